@@ -1,0 +1,42 @@
+// libcloud/kernels.h - SPH smoothing kernels as stateless host/device functions.
+// Each takes the support radius h (metres) as an argument: nothing static, so the same
+// functions run on the device. Poly6 for densities and splatting, Spiky's gradient for
+// gradients, as in Position Based Fluids (Macklin & Müller 2013).
+#pragma once
+
+#include "libcloud/platform.h"
+#include "libcloud/vec.h"
+
+namespace cloud {
+
+constexpr float kPi = 3.14159265358979323846f;
+
+/// Poly6: W(r, h) = 315 / (64 pi h^9) (h^2 - r^2)^3 for r < h; units 1/m^3. Takes r^2.
+CLOUD_HD_INLINE float poly6(float r2, float h) {
+    const float h2 = h * h;
+    if (r2 >= h2) return 0.f;
+    const float d = h2 - r2;
+    const float h3 = h2 * h;
+    return 315.f / (64.f * kPi * h3 * h3 * h3) * d * d * d;
+}
+
+/// Gradient of Spiky, W = 15 / (pi h^6) (h - r)^3: grad W = -45 / (pi h^6) (h - r)^2 r/|r|.
+/// `r` is x_i - x_j; units 1/m^4. Zero at r = 0 and beyond h.
+CLOUD_HD_INLINE Vec3f spikyGrad(const Vec3f& r, float h) {
+    const float r2 = length2(r);
+    if (r2 >= h * h || r2 <= 0.f) return Vec3f(0.f, 0.f, 0.f);
+    const float rl = sqrtf(r2);
+    const float d = h - rl;
+    const float h3 = h * h * h;
+    return r * (-45.f / (kPi * h3 * h3) * d * d / rl);
+}
+
+/// Spiky value (for tests of the gradient): 15 / (pi h^6) (h - r)^3.
+CLOUD_HD_INLINE float spiky(float r, float h) {
+    if (r >= h) return 0.f;
+    const float d = h - r;
+    const float h3 = h * h * h;
+    return 15.f / (kPi * h3 * h3) * d * d * d;
+}
+
+}  // namespace cloud

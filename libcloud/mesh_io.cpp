@@ -1,0 +1,138 @@
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+
+#include <assimp/Importer.hpp>
+#include <assimp/postprocess.h>
+#include <assimp/scene.h>
+
+#include "libcloud/error.h"
+#include "libcloud/fileutil.h"
+#include "libcloud/mesh.h"
+
+namespace cloud {
+
+Vec3f TriMesh::boundsMin() const {
+    Vec3f lo(INFINITY, INFINITY, INFINITY);
+    for (const auto& v : vertices) lo = vmin(lo, v);
+    return lo;
+}
+
+Vec3f TriMesh::boundsMax() const {
+    Vec3f hi(-INFINITY, -INFINITY, -INFINITY);
+    for (const auto& v : vertices) hi = vmax(hi, v);
+    return hi;
+}
+
+double TriMesh::area() const {
+    double a = 0;
+    for (const auto& t : triangles) {
+        Vec3f e1 = vertices[t[1]] - vertices[t[0]], e2 = vertices[t[2]] - vertices[t[0]];
+        a += 0.5 * double(length(cross(e1, e2)));
+    }
+    return a;
+}
+
+namespace {
+
+void appendNode(const aiScene* scene, const aiNode* node, const aiMatrix4x4& parent, TriMesh& out) {
+    aiMatrix4x4 m = parent * node->mTransformation;
+    for (unsigned k = 0; k < node->mNumMeshes; ++k) {
+        const aiMesh* mesh = scene->mMeshes[node->mMeshes[k]];
+        const uint32_t base = uint32_t(out.vertices.size());
+        for (unsigned i = 0; i < mesh->mNumVertices; ++i) {
+            aiVector3D p = m * mesh->mVertices[i];
+            out.vertices.emplace_back(float(p.x), float(p.y), float(p.z));
+        }
+        for (unsigned f = 0; f < mesh->mNumFaces; ++f) {
+            const aiFace& face = mesh->mFaces[f];
+            if (face.mNumIndices != 3) continue;  // points and lines after triangulation
+            out.triangles.push_back({base + face.mIndices[0], base + face.mIndices[1], base + face.mIndices[2]});
+        }
+    }
+    for (unsigned c = 0; c < node->mNumChildren; ++c) appendNode(scene, node->mChildren[c], m, out);
+}
+
+}  // namespace
+
+TriMesh loadMesh(const std::string& path, const MeshPlacement& placement) {
+    namespace fs = std::filesystem;
+    std::error_code ec;
+    if (!fs::exists(path, ec)) CLOUD_THROW(IoError, qpath(path) << ": no such file");
+    if (fs::is_directory(path, ec)) CLOUD_THROW(IoError, qpath(path) << ": is a directory, expected a mesh file");
+    {
+        std::ifstream probe(path, std::ios::binary);
+        if (!probe) CLOUD_THROW(IoError, qpath(path) << ": cannot open for reading");
+    }
+    Assimp::Importer importer;
+    // Keep only what we need: positions of triangles. Lines and points are dropped.
+    importer.SetPropertyInteger(AI_CONFIG_PP_SBP_REMOVE, aiPrimitiveType_POINT | aiPrimitiveType_LINE);
+    const aiScene* scene = importer.ReadFile(
+        path, aiProcess_Triangulate | aiProcess_JoinIdenticalVertices | aiProcess_SortByPType);
+    if (!scene && std::string(importer.GetErrorString()).find("No meshes") != std::string::npos)
+        CLOUD_THROW(ValueError, qpath(path) << ": the mesh has no faces (expected at least one triangle)");
+    if (!scene || !scene->mRootNode)
+        CLOUD_THROW(IoError, qpath(path) << ": not a mesh file assimp can read (" << importer.GetErrorString() << ")");
+    TriMesh mesh;
+    mesh.source = path;
+    appendNode(scene, scene->mRootNode, aiMatrix4x4(), mesh);
+    validateMesh(mesh);
+    placeMesh(mesh, placement);
+    validateMesh(mesh);
+    return mesh;
+}
+
+void placeMesh(TriMesh& mesh, const MeshPlacement& pl) {
+    const std::string where = mesh.source.empty() ? std::string("mesh") : qpath(mesh.source);
+    if (!(pl.scale > 0) || !std::isfinite(pl.scale))
+        CLOUD_THROW(ValueError, where << ": scale " << pl.scale << " must be a finite number > 0");
+    if (!(pl.fit >= 0) || !std::isfinite(pl.fit))
+        CLOUD_THROW(ValueError, where << ": fit " << pl.fit << " must be a finite number >= 0 (metres)");
+    if (!isFinite(pl.translate)) CLOUD_THROW(ValueError, where << ": translate must be finite");
+    if (pl.upAxis == "z") {
+        for (auto& v : mesh.vertices) v = Vec3f(v.x, v.z, -v.y);  // Z-up -> Y-up
+    } else if (pl.upAxis == "x") {
+        for (auto& v : mesh.vertices) v = Vec3f(-v.y, v.x, v.z);  // X-up -> Y-up
+    } else if (pl.upAxis != "y") {
+        CLOUD_THROW(ValueError, where << ": up axis '" << pl.upAxis << "': expected one of x|y|z");
+    }
+    if (pl.fit > 0 && !mesh.vertices.empty()) {
+        Vec3f lo = mesh.boundsMin(), hi = mesh.boundsMax(), c = (lo + hi) * 0.5f, e = hi - lo;
+        float longest = std::max({e.x, e.y, e.z});
+        if (!(longest > 0)) CLOUD_THROW(ValueError, where << ": cannot fit a mesh of zero extent");
+        float s = float(pl.fit) / longest;
+        for (auto& v : mesh.vertices) v = (v - c) * s;
+    }
+    for (auto& v : mesh.vertices) v = v * float(pl.scale) + pl.translate;
+}
+
+void validateMesh(const TriMesh& mesh) {
+    const std::string where = mesh.source.empty() ? std::string("mesh") : qpath(mesh.source);
+    if (mesh.triangles.empty())
+        CLOUD_THROW(ValueError, where << ": the mesh has no faces (expected at least one triangle)");
+    for (std::size_t i = 0; i < mesh.vertices.size(); ++i)
+        if (!isFinite(mesh.vertices[i]))
+            CLOUD_THROW(ValueError, where << ": vertex " << i << " has a NaN or infinite coordinate");
+    for (const auto& t : mesh.triangles)
+        for (uint32_t k : t)
+            if (k >= mesh.vertices.size())
+                CLOUD_THROW(ValueError, where << ": a face refers to vertex " << k << " of " << mesh.vertices.size());
+    if (!(mesh.area() > 0))
+        CLOUD_THROW(ValueError, where << ": every face has zero area (expected a surface)");
+}
+
+void writeObj(const TriMesh& mesh, const std::string& path) {
+    writeAtomically(path, [&](const std::string& tmp) {
+        std::ofstream os(tmp);
+        if (!os) CLOUD_THROW(IoError, qpath(path) << ": cannot open for writing");
+        os << "# written by cloudmorph " << CLOUD_VERSION << "\n";
+        os.precision(9);
+        for (const auto& v : mesh.vertices) os << "v " << v.x << " " << v.y << " " << v.z << "\n";
+        for (const auto& t : mesh.triangles) os << "f " << t[0] + 1 << " " << t[1] + 1 << " " << t[2] + 1 << "\n";
+        os.flush();
+        if (!os) CLOUD_THROW(IoError, qpath(path) << ": write failed (disk full?)");
+    });
+}
+
+}  // namespace cloud

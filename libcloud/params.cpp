@@ -1,0 +1,263 @@
+#include "libcloud/params.h"
+
+#include <algorithm>
+#include <cerrno>
+#include <cmath>
+#include <cstdlib>
+#include <iomanip>
+#include <sstream>
+
+#include "libcloud/error.h"
+
+namespace cloud {
+
+namespace {
+
+using K = ParamKind;
+
+std::vector<ParamInfo> makeTable() {
+    const double inf = 1e30;
+    return {
+        // --- target signed distance fields (mesh2sdf, and targets of simulate) ---------
+        {"sdf.voxel_size", K::Float, "m", "0", 0, 100, {},
+         "SDF voxel size; 0 = derive from sdf.resolution"},
+        {"sdf.resolution", K::Int, "voxels", "128", 8, 4096, {},
+         "voxels along the mesh's longest side when sdf.voxel_size is 0"},
+        {"sdf.half_width", K::Float, "voxels", "3", 1, 64, {},
+         "narrow band of exact distances on each side of the surface"},
+        {"sdf.exterior_width", K::Float, "m", "0", 0, 1000, {},
+         "extra exterior margin with exact distances (widens the dense box)"},
+        {"sdf.max_memory", K::Float, "GiB", "8", 0.001, 1024, {},
+         "refuse an SDF whose estimated memory exceeds this"},
+
+        // --- particles --------------------------------------------------------------------
+        {"particles.mass", K::Float, "kg", "5.12e-5", 1e-12, 1e6, {},
+         "cloud particle mass (paper: 0.0512 g); sets spacing when particles.spacing is 0"},
+        {"particles.spacing", K::Float, "m", "0", 0, 100, {},
+         "lattice spacing d of sampled sources; 0 = (mass/rest_density)^(1/3)"},
+        {"particles.seed", K::Int, "1", "1", 0, 2147483647, {},
+         "seed of every random choice (jitter, phase-transition picks)"},
+        {"particles.jitter", K::Float, "d", "0", 0, 0.5, {},
+         "random offset of lattice samples, as a fraction of the spacing"},
+        {"particles.water", K::Float, "kg/m^3", "0.8", 0, inf, {},
+         "initial liquid water density w of each cloud particle"},
+        {"particles.vapor", K::Float, "kg/m^3", "0.2", 0, inf, {},
+         "initial vapor density v of each cloud particle"},
+
+        // --- fluid (PBF) -------------------------------------------------------------------
+        {"fluid.rest_density", K::Float, "kg/m^3", "1", 1e-6, 1e6, {},
+         "rest density rho0 (paper: 1 kg/m^3)"},
+        {"fluid.h_factor", K::Float, "d", "2", 1.2, 6, {},
+         "kernel radius h as a multiple of the spacing d"},
+        {"fluid.calibrate", K::Choice, "1", "mass", 0, 0, {"mass", "none"},
+         "mass: scale m so a full lattice sums to rho0 exactly; none: m = rho0 d^3"},
+        {"fluid.iterations", K::Int, "1", "4", 0, 100, {}, "PBF density-constraint iterations"},
+        {"fluid.substeps", K::Int, "1", "2", 1, 100, {}, "time steps per frame (dt = 1/(fps*substeps))"},
+        {"fluid.constraint", K::Choice, "1", "unilateral", 0, 0, {"unilateral", "bilateral"},
+         "unilateral: only over-density is corrected; bilateral: C_i = 0 both ways"},
+        {"fluid.relaxation", K::Float, "1", "100", 0, 1e12, {},
+         "PBF constraint relaxation epsilon (in units of 1/rho0^2 ... per PBF paper, scaled)"},
+        {"fluid.scorr", K::Bool, "1", "false", 0, 0, {}, "PBF artificial pressure s_corr (tensile instability)"},
+        {"fluid.scorr_k", K::Float, "1", "0.001", 0, 1, {}, "s_corr strength k"},
+        {"fluid.scorr_n", K::Int, "1", "4", 1, 8, {}, "s_corr exponent n"},
+        {"fluid.scorr_dq", K::Float, "h", "0.2", 0, 1, {}, "s_corr reference distance as a fraction of h"},
+        {"fluid.xsph", K::Float, "1", "0", 0, 1, {}, "XSPH viscosity c (0 = off)"},
+        {"fluid.vorticity", K::Float, "1/s", "0", 0, 1e3, {}, "vorticity confinement epsilon (0 = off)"},
+        {"fluid.max_speed", K::Float, "m/s", "50", 0, 1e6, {},
+         "speed clamp applied after the velocity update (0 = none)"},
+
+        // --- control force (paper Section 4) ------------------------------------------------
+        {"control.controller", K::Choice, "1", "paper", 0, 0, {"paper", "potential"},
+         "paper: Eqs 12-17; potential: drive from the SDF gradient alone (Fig 16)"},
+        {"control.alpha", K::Float, "m/s^2", "0.16", 0, 1e4, {}, "driving force scale alpha (Eq 15)"},
+        {"control.beta", K::Float, "m/s^2", "0.76", 0, 1e4, {}, "damping force scale beta (Eq 17)"},
+        {"control.sigmoid", K::Choice, "1", "tanh", 0, 0, {"tanh", "logistic"},
+         "S(x): tanh = 2/(1+e^-x)-1 (0 at 0, METHOD.md); logistic = 1/(1+e^-x)"},
+        {"control.flip", K::Choice, "1", "inside", 0, 0, {"inside", "printed", "none"},
+         "Eq 14 direction fix: inside = flip inside the target when N.G<0; printed = literal; none"},
+        {"control.length_scale", K::Float, "m", "1", 1e-6, 1e6, {},
+         "phi is divided by this in Eq 15 (scenes in other units behave the same)"},
+        {"control.distance_ramp", K::Float, "m/s^2", "0", 0, 1e4, {},
+         "optional extra pull toward the target beyond h outside it (0 = off, not in the paper)"},
+
+        // --- phase transitions (paper Sections 4.3-5) ----------------------------------------
+        {"phase.eta", K::Float, "1", "0.1", 0, 1, {}, "density threshold eta for phase sites"},
+        {"phase.kc", K::Float, "1", "0.6", 0, 10, {}, "condensation rate Kc (per application)"},
+        {"phase.kv", K::Float, "1", "0.8", 0, 10, {}, "evaporation rate Kv (per application)"},
+        {"phase.condensation", K::Choice, "1", "auto", 0, 0, {"auto", "on", "off"},
+         "auto: only when the target holds more particles than the sources"},
+        {"phase.evaporation", K::Choice, "1", "auto", 0, 0, {"auto", "on", "off"},
+         "auto: only when the target holds fewer particles than the sources"},
+
+        // --- timeline and output -----------------------------------------------------------
+        {"frames", K::Int, "1", "120", 0, 1000000, {}, "frames to simulate"},
+        {"fps", K::Float, "1/s", "30", 1, 1000, {}, "frames per second"},
+        {"output.dir", K::String, "path", "out", 0, 0, {}, "output directory (relative to the scene)"},
+        {"output.name", K::String, "1", "cloud", 0, 0, {}, "file name stem: DIR/NAME.0001.vdb"},
+        {"output.voxel_size", K::Float, "h", "0.5", 0.05, 4, {},
+         "density grid voxel size as a fraction of h"},
+        {"output.vdb", K::Bool, "1", "true", 0, 0, {}, "write the per-frame density VDB"},
+        {"output.metrics", K::Bool, "1", "true", 0, 0, {}, "write metrics.csv and metrics.jsonl"},
+        {"output.iou_threshold", K::Float, "1", "0.5", 0, 10, {},
+         "density/rho0 above which a voxel counts as cloud for IoU and coverage"},
+    };
+}
+
+std::string trim(const std::string& s) {
+    auto b = s.find_first_not_of(" \t\r\n");
+    if (b == std::string::npos) return "";
+    auto e = s.find_last_not_of(" \t\r\n");
+    return s.substr(b, e - b + 1);
+}
+
+std::string rangeText(const ParamInfo& p) {
+    std::ostringstream os;
+    switch (p.kind) {
+    case K::Float:
+    case K::Int: os << "[" << p.min << ", " << p.max << "]"; break;
+    case K::Bool: os << "true|false"; break;
+    case K::Choice:
+        for (size_t i = 0; i < p.choices.size(); ++i) os << (i ? "|" : "") << p.choices[i];
+        break;
+    case K::String: os << "text"; break;
+    }
+    return os.str();
+}
+
+std::string prefixWhere(const std::string& where) { return where.empty() ? "" : where + ": "; }
+
+// Canonical text of `value` for `p`, or throw.
+std::string canonical(const ParamInfo& p, const std::string& value, const std::string& where) {
+    const std::string v = trim(value);
+    auto fail = [&](const std::string& expected) {
+        CLOUD_THROW(ValueError, prefixWhere(where) << "'" << p.name << "' = '" << v << "': expected "
+                                                   << expected << " (" << p.help << ")");
+    };
+    switch (p.kind) {
+    case K::Float: {
+        char* end = nullptr;
+        errno = 0;
+        double d = std::strtod(v.c_str(), &end);
+        if (v.empty() || end != v.c_str() + v.size() || errno == ERANGE || !std::isfinite(d))
+            fail("a finite number in " + p.unit);
+        if (d < p.min || d > p.max) fail("a number in " + rangeText(p) + " " + p.unit);
+        std::ostringstream os;
+        os << std::setprecision(17) << d;
+        return os.str();
+    }
+    case K::Int: {
+        char* end = nullptr;
+        errno = 0;
+        long long n = std::strtoll(v.c_str(), &end, 10);
+        if (v.empty() || end != v.c_str() + v.size() || errno == ERANGE) fail("an integer");
+        if (n < p.min || n > p.max) fail("an integer in " + rangeText(p));
+        return std::to_string(n);
+    }
+    case K::Bool:
+        if (v == "true" || v == "1" || v == "on" || v == "yes") return "true";
+        if (v == "false" || v == "0" || v == "off" || v == "no") return "false";
+        fail("true or false");
+        break;
+    case K::Choice:
+        if (std::find(p.choices.begin(), p.choices.end(), v) == p.choices.end())
+            fail("one of " + rangeText(p));
+        return v;
+    case K::String:
+        if (v.empty()) fail("a non-empty string");
+        return v;
+    }
+    return v;
+}
+
+}  // namespace
+
+const std::vector<ParamInfo>& paramTable() {
+    static const std::vector<ParamInfo> table = makeTable();
+    return table;
+}
+
+const ParamInfo* findParam(const std::string& name) {
+    for (const auto& p : paramTable())
+        if (p.name == name) return &p;
+    return nullptr;
+}
+
+std::size_t editDistance(const std::string& a, const std::string& b) {
+    std::vector<std::size_t> prev(b.size() + 1), cur(b.size() + 1);
+    for (std::size_t j = 0; j <= b.size(); ++j) prev[j] = j;
+    for (std::size_t i = 1; i <= a.size(); ++i) {
+        cur[0] = i;
+        for (std::size_t j = 1; j <= b.size(); ++j) {
+            std::size_t sub = prev[j - 1] + (a[i - 1] == b[j - 1] ? 0 : 1);
+            cur[j] = std::min({prev[j] + 1, cur[j - 1] + 1, sub});
+        }
+        std::swap(prev, cur);
+    }
+    return prev[b.size()];
+}
+
+std::string nearestParam(const std::string& name) {
+    std::string best;
+    std::size_t bestD = ~std::size_t(0);
+    for (const auto& p : paramTable()) {
+        // Compare with the whole name and with its last component, so "alpah" finds
+        // "control.alpha" as well as "control.alpah" does.
+        std::size_t d = editDistance(name, p.name);
+        auto dot = p.name.rfind('.');
+        if (dot != std::string::npos) d = std::min(d, editDistance(name, p.name.substr(dot + 1)) + 1);
+        if (d < bestD) bestD = d, best = p.name;
+    }
+    return best;
+}
+
+ParamSet::ParamSet() {
+    for (const auto& p : paramTable()) mValues[p.name] = p.defaultValue;
+}
+
+void ParamSet::set(const std::string& name, const std::string& value, const std::string& where) {
+    const ParamInfo* p = findParam(name);
+    if (!p)
+        CLOUD_THROW(ValueError, prefixWhere(where) << "unknown parameter '" << name
+                                                   << "' (did you mean '" << nearestParam(name)
+                                                   << "'? `cloudmorph params` lists them all)");
+    mValues[name] = canonical(*p, value, where);
+}
+
+void ParamSet::setAssignment(const std::string& a, const std::string& where) {
+    auto eq = a.find('=');
+    if (eq == std::string::npos || eq == 0)
+        CLOUD_THROW(ValueError, prefixWhere(where) << "'" << a << "': expected key=value");
+    set(trim(a.substr(0, eq)), a.substr(eq + 1), where);
+}
+
+const std::string& ParamSet::raw(const std::string& name, ParamKind kind) const {
+    const ParamInfo* p = findParam(name);
+    if (!p) CLOUD_THROW(ValueError, "internal: unknown parameter '" << name << "'");
+    if (p->kind != kind && !(kind == K::String && p->kind == K::Choice))
+        CLOUD_THROW(ValueError, "internal: parameter '" << name << "' read with the wrong kind");
+    return mValues.at(name);
+}
+
+double ParamSet::getFloat(const std::string& n) const { return std::strtod(raw(n, K::Float).c_str(), nullptr); }
+int ParamSet::getInt(const std::string& n) const { return std::atoi(raw(n, K::Int).c_str()); }
+bool ParamSet::getBool(const std::string& n) const { return raw(n, K::Bool) == "true"; }
+std::string ParamSet::getString(const std::string& n) const { return raw(n, K::String); }
+
+bool ParamSet::isDefault(const std::string& name) const {
+    const ParamInfo* p = findParam(name);
+    return p && canonical(*p, p->defaultValue, "") == mValues.at(name);
+}
+
+std::string formatParamTable(const std::string& prefix) {
+    std::ostringstream os;
+    os << std::left << std::setw(24) << "name" << std::setw(9) << "unit" << std::setw(12) << "default"
+       << std::setw(28) << "range" << "help\n";
+    for (const auto& p : paramTable()) {
+        if (p.name.compare(0, prefix.size(), prefix) != 0) continue;
+        os << std::left << std::setw(24) << p.name << std::setw(9) << p.unit << std::setw(12)
+           << p.defaultValue << std::setw(28) << rangeText(p) << p.help << "\n";
+    }
+    return os.str();
+}
+
+}  // namespace cloud

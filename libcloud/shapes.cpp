@@ -1,0 +1,76 @@
+#include "libcloud/shapes.h"
+
+#include <map>
+#include <utility>
+
+#include "libcloud/error.h"
+
+namespace cloud {
+
+TriMesh makeIcosphere(float radius, int subdivisions, const Vec3f& centre) {
+    if (!(radius > 0)) CLOUD_THROW(ValueError, "sphere radius " << radius << " must be > 0 m");
+    if (subdivisions < 0 || subdivisions > 8)
+        CLOUD_THROW(ValueError, "sphere subdivisions " << subdivisions << " must be in [0, 8]");
+    const float t = (1.f + std::sqrt(5.f)) / 2.f;
+    std::vector<Vec3f> v = {{-1, t, 0}, {1, t, 0}, {-1, -t, 0}, {1, -t, 0}, {0, -1, t}, {0, 1, t},
+                            {0, -1, -t}, {0, 1, -t}, {t, 0, -1}, {t, 0, 1}, {-t, 0, -1}, {-t, 0, 1}};
+    for (auto& p : v) p = p / length(p);
+    std::vector<std::array<uint32_t, 3>> f = {{0, 11, 5}, {0, 5, 1},  {0, 1, 7},   {0, 7, 10}, {0, 10, 11},
+                                              {1, 5, 9},  {5, 11, 4}, {11, 10, 2}, {10, 7, 6}, {7, 1, 8},
+                                              {3, 9, 4},  {3, 4, 2},  {3, 2, 6},   {3, 6, 8},  {3, 8, 9},
+                                              {4, 9, 5},  {2, 4, 11}, {6, 2, 10},  {8, 6, 7},  {9, 8, 1}};
+    for (int s = 0; s < subdivisions; ++s) {
+        std::map<std::pair<uint32_t, uint32_t>, uint32_t> mid;
+        auto midpoint = [&](uint32_t a, uint32_t b) {
+            auto key = std::make_pair(std::min(a, b), std::max(a, b));
+            auto it = mid.find(key);
+            if (it != mid.end()) return it->second;
+            Vec3f m = (v[a] + v[b]) * 0.5f;
+            v.push_back(m / length(m));
+            return mid[key] = uint32_t(v.size() - 1);
+        };
+        std::vector<std::array<uint32_t, 3>> nf;
+        nf.reserve(f.size() * 4);
+        for (auto& tri : f) {
+            uint32_t a = midpoint(tri[0], tri[1]), b = midpoint(tri[1], tri[2]), c = midpoint(tri[2], tri[0]);
+            nf.push_back({tri[0], a, c});
+            nf.push_back({tri[1], b, a});
+            nf.push_back({tri[2], c, b});
+            nf.push_back({a, b, c});
+        }
+        f.swap(nf);
+    }
+    TriMesh m;
+    m.vertices.reserve(v.size());
+    for (auto& p : v) m.vertices.push_back(centre + p * radius);
+    m.triangles = std::move(f);
+    return m;
+}
+
+TriMesh makeBox(const Vec3f& lo, const Vec3f& hi) {
+    if (!(hi.x > lo.x && hi.y > lo.y && hi.z > lo.z))
+        CLOUD_THROW(ValueError, "box max must exceed min on every axis");
+    TriMesh m;
+    for (int k = 0; k < 8; ++k) m.vertices.emplace_back(k & 1 ? hi.x : lo.x, k & 2 ? hi.y : lo.y, k & 4 ? hi.z : lo.z);
+    // Faces as quads (outward, counter-clockwise), split into two triangles each.
+    const int q[6][4] = {{0, 4, 6, 2}, {1, 3, 7, 5}, {0, 1, 5, 4}, {2, 6, 7, 3}, {0, 2, 3, 1}, {4, 5, 7, 6}};
+    for (auto& f : q) {
+        m.triangles.push_back({uint32_t(f[0]), uint32_t(f[1]), uint32_t(f[2])});
+        m.triangles.push_back({uint32_t(f[0]), uint32_t(f[2]), uint32_t(f[3])});
+    }
+    return m;
+}
+
+float icosphereFacetError(const TriMesh& mesh, float radius, const Vec3f& centre) {
+    float worst = 0.f;
+    for (const auto& t : mesh.triangles) {
+        Vec3f a = mesh.vertices[t[0]] - centre, b = mesh.vertices[t[1]] - centre, c = mesh.vertices[t[2]] - centre;
+        Vec3f n = cross(b - a, c - a);
+        n = n / length(n);
+        float planeDist = std::fabs(dot(n, a));  // the face's closest point to the centre is inside it
+        worst = std::max(worst, radius - planeDist);
+    }
+    return worst;
+}
+
+}  // namespace cloud

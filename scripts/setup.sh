@@ -1,0 +1,46 @@
+#!/usr/bin/env bash
+# scripts/setup.sh - install what cloudmorph needs on Debian 12, skipping what is present.
+# Idempotent: run it as often as you like. Needs root (or sudo) only when something is missing.
+#   --with-mitsuba   also pip-install Mitsuba 3 (for the .vol renderer handoff tests)
+#   --with-blender   also apt-install Blender (about 0.5 GB, for the Blender script test)
+set -euo pipefail
+
+PACKAGES=(
+    build-essential cmake ninja-build pkg-config
+    libopenvdb-dev libnanovdb-dev libboost-iostreams-dev libtbb-dev libeigen3-dev
+    libassimp-dev libembree-dev catch2 nlohmann-json3-dev libcli11-dev libpng-dev
+)
+WITH_MITSUBA=0
+WITH_BLENDER=0
+for arg in "$@"; do
+    case "$arg" in
+        --with-mitsuba) WITH_MITSUBA=1 ;;
+        --with-blender) WITH_BLENDER=1 ;;
+        *) echo "setup.sh: unknown option '$arg' (expected --with-mitsuba, --with-blender)" >&2; exit 2 ;;
+    esac
+done
+[ "$WITH_BLENDER" = 1 ] && PACKAGES+=(blender)
+
+missing=()
+for p in "${PACKAGES[@]}"; do
+    dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if [ "${#missing[@]}" -gt 0 ]; then
+    SUDO=""
+    [ "$(id -u)" -ne 0 ] && SUDO="sudo"
+    echo "setup.sh: installing ${missing[*]}"
+    export DEBIAN_FRONTEND=noninteractive
+    $SUDO apt-get update -q
+    $SUDO apt-get install -y -q --no-install-recommends "${missing[@]}"
+else
+    echo "setup.sh: all packages present"
+fi
+if [ "$WITH_MITSUBA" = 1 ]; then
+    python3 -c "import mitsuba" 2>/dev/null || python3 -m pip install -q mitsuba
+fi
+# nvcc is optional: the CUDA backend builds when it is found (CUDA 13 lives in /usr/local/cuda).
+if command -v nvcc >/dev/null 2>&1 || [ -x /usr/local/cuda/bin/nvcc ]; then
+    echo "setup.sh: nvcc found, the CUDA backend will be built"
+else
+    echo "setup.sh: nvcc not found, building the CPU (TBB) backend only"
+fi

@@ -1,0 +1,28 @@
+find_package(Catch2 2 REQUIRED)
+include(Catch)
+
+set(CLOUD_SHARED_DIR "${PROJECT_SOURCE_DIR}/../shared" CACHE PATH "the shared/ folder beside the checkout (test meshes)")
+
+add_executable(cloud_tests
+    test_main.cpp
+    test_params.cpp
+    test_kernels.cpp
+    test_sdf.cpp
+    test_cli_mesh2sdf.cpp
+)
+target_link_libraries(cloud_tests PRIVATE cloud_vdb cloud_backend Catch2::Catch2 cloud_warnings cloud_opt)
+target_compile_definitions(cloud_tests PRIVATE
+    CLOUD_CLI="$<TARGET_FILE:cloudmorph>"
+    CLOUD_SHARED_DIR="${CLOUD_SHARED_DIR}"
+    CLOUD_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
+add_dependencies(cloud_tests cloudmorph)
+catch_discover_tests(cloud_tests)
+
+if(CLOUD_HAVE_CUDA)
+    # GPU tests: their own executable; exits 77 ("skipped: no CUDA device") without a GPU.
+    add_executable(cloud_cuda_tests cuda/test_cuda_main.cpp cuda/test_cuda.cu)
+    target_link_libraries(cloud_cuda_tests PRIVATE cloud_cuda Catch2::Catch2)
+    target_compile_options(cloud_cuda_tests PRIVATE $<$<COMPILE_LANGUAGE:CUDA>:--extended-lambda --expt-relaxed-constexpr>)
+    add_test(NAME cuda COMMAND cloud_cuda_tests)
+    set_tests_properties(cuda PROPERTIES SKIP_RETURN_CODE 77 LABELS gpu)
+endif()

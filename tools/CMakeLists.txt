@@ -1,0 +1,6 @@
+add_executable(cloudmorph
+    cloudmorph/main.cpp
+    cloudmorph/cmd_mesh2sdf.cpp
+    cloudmorph/cmd_info.cpp
+)
+target_link_libraries(cloudmorph PRIVATE cloud_vdb cloud_backend CLI11::CLI11 cloud_warnings cloud_opt)

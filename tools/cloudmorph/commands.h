@@ -1,0 +1,19 @@
+// tools/cloudmorph/commands.h - each subcommand registers its options and a run function.
+#pragma once
+
+#include <functional>
+
+#include <CLI/CLI.hpp>
+
+namespace cloudmorph {
+
+using RunFn = std::function<int()>;
+
+RunFn addMesh2Sdf(CLI::App& app);
+RunFn addInfo(CLI::App& app);
+RunFn addParams(CLI::App& app);
+
+/// Add an option whose help text, unit and default come from the parameter table.
+CLI::Option* addParamOption(CLI::App& cmd, const std::string& flag, const std::string& param, std::string& target);
+
+}  // namespace cloudmorph
