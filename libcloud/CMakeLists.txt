@@ -6,6 +6,10 @@ add_library(cloud_core STATIC
     mesh_query.cpp
     fileutil.cpp
     shapes.cpp
+    neighbor_grid.cpp
+    simulation.cpp
+    splat.cpp
+    scene.cpp
 )
 add_library(cloud::core ALIAS cloud_core)
 target_include_directories(cloud_core PUBLIC ${PROJECT_SOURCE_DIR})

@@ -19,6 +19,8 @@ struct TriMesh {
     Vec3f boundsMin() const;
     Vec3f boundsMax() const;
     double area() const;  ///< total surface area, m^2
+    double signedVolume() const;  ///< enclosed volume, m^3 (> 0 for outward normals of a closed mesh)
+    void flip();                  ///< reverse every face's winding
 };
 
 /// Where a mesh goes in the world. Applied in this order: up-axis rotation, fit (uniform

@@ -34,6 +34,16 @@ double TriMesh::area() const {
     return a;
 }
 
+double TriMesh::signedVolume() const {
+    double v = 0;
+    for (const auto& t : triangles) v += dot(vertices[t[0]], cross(vertices[t[1]], vertices[t[2]])) / 6.0;
+    return v;
+}
+
+void TriMesh::flip() {
+    for (auto& t : triangles) std::swap(t[1], t[2]);
+}
+
 namespace {
 
 void appendNode(const aiScene* scene, const aiNode* node, const aiMatrix4x4& parent, TriMesh& out) {

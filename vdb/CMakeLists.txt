@@ -3,6 +3,9 @@ add_library(cloud_vdb STATIC
     mesh_to_sdf.cpp
     grid_io.cpp
     dense_field.cpp
+    shapes_io.cpp
+    run_scene.cpp
+    procedural.cpp
 )
 add_library(cloud::vdb ALIAS cloud_vdb)
 target_link_libraries(cloud_vdb

@@ -12,6 +12,8 @@ using RunFn = std::function<int()>;
 RunFn addMesh2Sdf(CLI::App& app);
 RunFn addInfo(CLI::App& app);
 RunFn addParams(CLI::App& app);
+RunFn addSimulate(CLI::App& app);
+RunFn addShape(CLI::App& app);
 
 /// Add an option whose help text, unit and default come from the parameter table.
 CLI::Option* addParamOption(CLI::App& cmd, const std::string& flag, const std::string& param, std::string& target);

@@ -37,7 +37,9 @@ int main(int argc, char** argv) {
     app.set_version_flag("--version", std::string("cloudmorph ") + CLOUD_VERSION);
     std::vector<std::pair<CLI::App*, cloudmorph::RunFn>> commands;
     auto reg = [&](cloudmorph::RunFn fn) { commands.emplace_back(app.get_subcommands({}).back(), std::move(fn)); };
+    reg(cloudmorph::addSimulate(app));
     reg(cloudmorph::addMesh2Sdf(app));
+    reg(cloudmorph::addShape(app));
     reg(cloudmorph::addInfo(app));
     reg(cloudmorph::addParams(app));
     try {

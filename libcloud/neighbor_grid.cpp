@@ -1,0 +1,71 @@
+#include "libcloud/neighbor_grid.h"
+
+#include <algorithm>
+
+
+namespace cloud {
+
+void NeighborGrid::build(const Vec3f* x, std::size_t n, float cell) {
+    mInvCell = 1.f / cell;
+    std::size_t table = 1024;
+    while (table < 2 * n) table <<= 1;
+    mMask = uint32_t(table - 1);
+    mKey.resize(n);
+    mOrder.resize(n);
+    mCellStart.assign(table + 1, 0);
+    const float inv = mInvCell;
+    const uint32_t mask = mMask;
+    uint32_t* key = mKey.data();
+    TbbExec{}.parallelFor("grid-keys", n, [=](std::size_t i) {
+        int c[3];
+        CellKey::cellOf(x[i], inv, c);
+        key[i] = CellKey::hash(c[0], c[1], c[2], mask);
+    });
+    // Counting sort: histogram, exclusive scan, stable scatter. Serial: O(n + table), about
+    // a millisecond per 100K particles, and deterministic.
+    for (std::size_t i = 0; i < n; ++i) ++mCellStart[key[i] + 1];
+    for (std::size_t b = 0; b < table; ++b) mCellStart[b + 1] += mCellStart[b];
+    mScatter.assign(mCellStart.begin(), mCellStart.end() - 1);
+    for (std::size_t i = 0; i < n; ++i) mOrder[mScatter[key[i]]++] = uint32_t(i);
+}
+
+void NeighborGrid::buildNeighbors(const Vec3f* x, std::size_t n, float h) {
+    mCount.resize(n);
+    const GridView g = grid();
+    const float h2 = h * h;
+    for (;;) {
+        if (mIndex.size() < n * mStride) mIndex.resize(n * mStride);
+        uint32_t* count = mCount.data();
+        uint32_t* index = mIndex.data();
+        const uint32_t stride = mStride;
+        TbbExec{}.parallelFor("neighbors", n, [=](std::size_t i) {
+            uint32_t c = 0;
+            uint32_t* out = index + i * stride;
+            const Vec3f xi = x[i];
+            g.forCandidates(xi, [&](uint32_t j) {
+                if (j != i && length2(xi - x[j]) < h2) {
+                    if (c < stride) out[c] = j;
+                    ++c;
+                }
+            });
+            count[i] = c;
+        });
+        uint32_t most = 0;
+        for (std::size_t i = 0; i < n; ++i) most = std::max(most, count[i]);
+        if (most <= mStride) return;
+        while (mStride < most) mStride *= 2;
+    }
+}
+
+std::size_t NeighborGrid::neighborCount() const {
+    std::size_t s = 0;
+    for (uint32_t c : mCount) s += c;
+    return s;
+}
+
+std::size_t NeighborGrid::bytes() const {
+    return sizeof(uint32_t) * (mKey.capacity() + mCellStart.capacity() + mOrder.capacity() + mIndex.capacity() +
+                               mCount.capacity() + mScatter.capacity());
+}
+
+}  // namespace cloud

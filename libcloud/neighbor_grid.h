@@ -1,0 +1,96 @@
+// libcloud/neighbor_grid.h - uniform hashed grid of cell size h, built by counting sort,
+// and the compressed neighbour lists (CSR) that the PBF passes read.
+//
+// Cells are hashed into a power-of-two table (no bound on the domain: a source 10 m away
+// costs nothing extra). Building is a counting sort over the hash keys: count, exclusive
+// scan, stable scatter - the same structure the CUDA side builds with a device sort. The
+// order of particles within a cell is their index order, so everything downstream is
+// deterministic whatever the thread count. No per-particle heap allocation: the buffers
+// grow geometrically and are reused step after step.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "libcloud/parallel.h"
+#include "libcloud/vec.h"
+
+namespace cloud {
+
+struct CellKey {
+    CLOUD_HD_INLINE static void cellOf(const Vec3f& p, float invCell, int c[3]) {
+        c[0] = int(floorf(p.x * invCell));
+        c[1] = int(floorf(p.y * invCell));
+        c[2] = int(floorf(p.z * invCell));
+    }
+    CLOUD_HD_INLINE static uint32_t hash(int x, int y, int z, uint32_t mask) {
+        return (uint32_t(x) * 73856093u ^ uint32_t(y) * 19349663u ^ uint32_t(z) * 83492791u) & mask;
+    }
+};
+
+/// Read-only view of the built grid: sorted particle order and the table's cell ranges.
+struct GridView {
+    float invCell = 1.f;
+    uint32_t mask = 0;                 ///< table size - 1
+    const uint32_t* cellStart = nullptr;  ///< tableSize + 1 entries, ranges into `order`
+    const uint32_t* order = nullptr;      ///< particle indices sorted by hash key
+
+    /// Call f(j) for every particle j in the 27 cells around p (each bucket once even when
+    /// two cells hash to the same bucket). Candidates only: the caller checks |p - x_j| < h.
+    template <typename F>
+    CLOUD_HD_INLINE void forCandidates(const Vec3f& p, const F& f) const {
+        int c[3];
+        CellKey::cellOf(p, invCell, c);
+        uint32_t seen[27];
+        int nseen = 0;
+        for (int dz = -1; dz <= 1; ++dz)
+            for (int dy = -1; dy <= 1; ++dy)
+                for (int dx = -1; dx <= 1; ++dx) {
+                    const uint32_t b = CellKey::hash(c[0] + dx, c[1] + dy, c[2] + dz, mask);
+                    bool dup = false;
+                    for (int s = 0; s < nseen; ++s) dup |= seen[s] == b;
+                    if (dup) continue;
+                    seen[nseen++] = b;
+                    for (uint32_t k = cellStart[b]; k < cellStart[b + 1]; ++k) f(order[k]);
+                }
+    }
+};
+
+/// Neighbour lists in fixed-stride slots: the neighbours of i are
+/// index[i * stride .. i * stride + count[i]). One pass fills them (no count-then-fill).
+struct NeighborView {
+    uint32_t stride = 0;
+    const uint32_t* count = nullptr;
+    const uint32_t* index = nullptr;
+    CLOUD_HD_INLINE uint32_t begin(std::size_t i) const { return uint32_t(i) * stride; }
+    CLOUD_HD_INLINE uint32_t end(std::size_t i) const { return uint32_t(i) * stride + count[i]; }
+};
+
+/// Host-side builder (TBB).
+class NeighborGrid {
+public:
+    /// Build the grid over positions `x` (n of them) with cell size `cell` (m).
+    void build(const Vec3f* x, std::size_t n, float cell);
+    /// Build neighbour lists (every j != i with |x_i - x_j| < h) from the built grid. The
+    /// slot stride starts at 64 and doubles (and the pass repeats) if a particle has more.
+    void buildNeighbors(const Vec3f* x, std::size_t n, float h);
+
+    /// After the particles were permuted into `order()`, the grid indexes them directly.
+    void markReordered() {
+        for (std::size_t k = 0; k < mOrder.size(); ++k) mOrder[k] = uint32_t(k);
+    }
+
+    GridView grid() const { return {mInvCell, mMask, mCellStart.data(), mOrder.data()}; }
+    NeighborView neighbors() const { return {mStride, mCount.data(), mIndex.data()}; }
+    const std::vector<uint32_t>& order() const { return mOrder; }
+    std::size_t neighborCount() const;
+    std::size_t bytes() const;
+
+private:
+    float mInvCell = 1.f;
+    uint32_t mMask = 0;
+    uint32_t mStride = 64;
+    std::vector<uint32_t> mKey, mCellStart, mOrder, mIndex, mCount, mScatter;
+};
+
+}  // namespace cloud

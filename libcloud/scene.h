@@ -1,0 +1,63 @@
+// libcloud/scene.h - the scene file (JSON): sources, a timeline of targets, parameters.
+//
+//   { "particles": {"spacing": 0.04, "seed": 1},
+//     "sources": [{"mesh": "a.obj", "scale": 1.0, "translate": [0,0,0]},
+//                 {"box": {"min": [0,0,0], "max": [1,1,1]}}],
+//     "targets": [{"frame": 0, "mesh": "b.obj"}, {"frame": 30, "vdb": "c.vdb"}],
+//     "frames": 120, "fps": 30, "output": {"dir": "out", "name": "cloud"} }
+//
+// Every other key is a parameter of the table (libcloud/params.h), nested objects giving
+// the dotted name ("particles": {"spacing": ..} is particles.spacing). Paths are relative to
+// the scene file; units are metres and seconds. Unknown keys are errors that name the file
+// and suggest the nearest known key; malformed JSON reports line and column.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "libcloud/mesh.h"
+#include "libcloud/params.h"
+
+namespace cloud {
+
+struct ShapeSpec {
+    enum class Kind { Mesh, Vdb, Box, Sphere };
+    Kind kind = Kind::Box;
+    std::string path;           ///< Mesh, Vdb: resolved against the scene's directory
+    MeshPlacement placement;    ///< Mesh (up axis, fit, scale, translate); Vdb: translate only
+    Vec3f lo{0, 0, 0}, hi{1, 1, 1};  ///< Box, m
+    Vec3f centre{0, 0, 0};      ///< Sphere, m
+    float radius = 0.5f;        ///< Sphere, m
+    std::string where;          ///< "scene.json: sources[1]" for messages
+
+    /// A key that identifies the shape and its placement (SDF cache key).
+    std::string key() const;
+};
+
+struct TargetSpec {
+    int frame = 0;
+    ShapeSpec shape;
+};
+
+struct Scene {
+    std::string file;      ///< the scene file ("" for a scene built from the command line)
+    std::string baseDir;   ///< directory paths are relative to
+    ParamSet params;
+    std::vector<ShapeSpec> sources;
+    std::vector<TargetSpec> targets;  ///< sorted by frame; the first is at frame 0
+
+    /// Check cross-key rules (targets within frames, a target at frame 0, ...).
+    /// @throw ValueError naming the file and key.
+    void validate() const;
+};
+
+/// Parse a scene file. @throw IoError (unreadable), ValueError (malformed or invalid), with
+/// the file, the key or the line and column, and what was expected.
+Scene loadScene(const std::string& path);
+/// Parse scene text; `path` is used for messages and to resolve relative paths.
+Scene parseScene(const std::string& text, const std::string& path);
+
+/// Parse one shape object ({"mesh": ...}, {"box": ...}, ...), for scenes and the CLI.
+ShapeSpec parseShapeJson(const std::string& json, const std::string& baseDir, const std::string& where);
+
+}  // namespace cloud

@@ -1,0 +1,265 @@
+#include "libcloud/simulation.h"
+
+#include <cmath>
+#include <numeric>
+
+#include <tbb/parallel_reduce.h>
+
+#include "libcloud/error.h"
+#include "libcloud/params.h"
+
+namespace cloud {
+
+float latticeDensity(float d, float h, float mass) {
+    const int r = int(std::ceil(h / d));
+    double s = 0;
+    for (int k = -r; k <= r; ++k)
+        for (int j = -r; j <= r; ++j)
+            for (int i = -r; i <= r; ++i) s += poly6(d * d * float(i * i + j * j + k * k), h);
+    return float(s * mass);
+}
+
+float latticeGradSum(float d, float h, float mass, float rho0) {
+    const int r = int(std::ceil(h / d));
+    Vec3f gi(0, 0, 0);
+    double sum2 = 0;
+    for (int k = -r; k <= r; ++k)
+        for (int j = -r; j <= r; ++j)
+            for (int i = -r; i <= r; ++i) {
+                Vec3f g = spikyGrad(Vec3f(float(i), float(j), float(k)) * d, h) * (mass / rho0);
+                gi += g;
+                sum2 += length2(g);
+            }
+    return float(sum2 + length2(gi));
+}
+
+SimSettings SimSettings::fromParams(const ParamSet& p) {
+    SimSettings s;
+    const float rho0 = float(p.getFloat("fluid.rest_density"));
+    const float givenMass = float(p.getFloat("particles.mass"));
+    const float givenSpacing = float(p.getFloat("particles.spacing"));
+    s.spacing = givenSpacing > 0 ? givenSpacing : std::cbrt(givenMass / rho0);
+    s.h = float(p.getFloat("fluid.h_factor")) * s.spacing;
+    s.nominalMass = givenSpacing > 0 ? rho0 * s.spacing * s.spacing * s.spacing : givenMass;
+    s.latticeRho = latticeDensity(s.spacing, s.h, s.nominalMass);
+    s.mass = p.getString("fluid.calibrate") == "mass" ? s.nominalMass * rho0 / s.latticeRho : s.nominalMass;
+    s.fps = float(p.getFloat("fps"));
+    s.substeps = p.getInt("fluid.substeps");
+    s.iterations = p.getInt("fluid.iterations");
+    s.maxSpeed = float(p.getFloat("fluid.max_speed"));
+    s.xsph = float(p.getFloat("fluid.xsph"));
+    s.vorticity = float(p.getFloat("fluid.vorticity"));
+    s.scorr = p.getBool("fluid.scorr");
+    s.water = float(p.getFloat("particles.water"));
+    s.vapor = float(p.getFloat("particles.vapor"));
+
+    s.fluid.h = s.h;
+    s.fluid.restDensity = rho0;
+    s.fluid.unilateral = p.getString("fluid.constraint") == "unilateral";
+    // epsilon relative to the denominator at rest, so the softening is scale-free.
+    s.fluid.relaxation = float(p.getFloat("fluid.relaxation")) * latticeGradSum(s.spacing, s.h, s.mass, rho0);
+    const float dq = float(p.getFloat("fluid.scorr_dq")) * s.h;
+    s.fluid.scorrK = s.scorr ? float(p.getFloat("fluid.scorr_k")) : 0.f;
+    s.fluid.scorrN = float(p.getInt("fluid.scorr_n"));
+    s.fluid.scorrW = 1.f / poly6(dq * dq, s.h);
+
+    ControlParams& c = s.control;
+    c.controller = p.getString("control.controller") == "potential" ? Controller::Potential : Controller::Paper;
+    c.alpha = float(p.getFloat("control.alpha"));
+    c.beta = float(p.getFloat("control.beta"));
+    c.sigmoid = p.getString("control.sigmoid") == "logistic" ? Sigmoid::Logistic : Sigmoid::Tanh;
+    const std::string flip = p.getString("control.flip");
+    c.flip = flip == "printed" ? FlipRule::Printed : (flip == "none" ? FlipRule::None : FlipRule::Inside);
+    c.lengthScale = float(p.getFloat("control.length_scale"));
+    c.restDensity = rho0;
+    c.densityUnit = float(p.getFloat("control.density_unit"));
+    c.velocityUnit = float(p.getFloat("control.velocity_unit"));
+    c.distanceRamp = float(p.getFloat("control.distance_ramp"));
+    c.rampStart = s.h;
+    if (!(s.spacing > 0) || !std::isfinite(s.spacing))
+        CLOUD_THROW(ValueError, "particles.spacing/particles.mass give a spacing of " << s.spacing << " m");
+    return s;
+}
+
+Simulation::Simulation(const SimSettings& s, ParticleStore particles) : mS(s), mP(std::move(particles)) {
+    const std::size_t n = mP.x.size();
+    if (mP.v.size() != n) mP.v.assign(n, Vec3f(0, 0, 0));
+    if (mP.p.size() != n) mP.p = mP.x;
+    if (mP.mass.size() != n) mP.mass.assign(n, mS.mass);
+    if (mP.water.size() != n) mP.water.assign(n, mS.water);
+    if (mP.vapor.size() != n) mP.vapor.assign(n, mS.vapor);
+    if (mP.id.size() != n) {
+        mP.id.resize(n);
+        std::iota(mP.id.begin(), mP.id.end(), 0u);
+    }
+}
+
+void Simulation::setTarget(std::shared_ptr<const SdfField> target) { mTarget = std::move(target); }
+
+template <typename T>
+void Simulation::gather(std::vector<T>& a, const std::vector<uint32_t>& order, std::vector<T>& tmp) {
+    tmp.resize(a.size());
+    const T* src = a.data();
+    T* dst = tmp.data();
+    const uint32_t* o = order.data();
+    TbbExec{}.parallelFor("reorder", a.size(), [=](std::size_t k) { dst[k] = src[o[k]]; });
+    a.swap(tmp);
+}
+
+void Simulation::reorder(const std::vector<uint32_t>& order) {
+    gather(mP.x, order, mTmpV);
+    gather(mP.p, order, mTmpV);
+    gather(mP.v, order, mTmpV);
+    gather(mP.mass, order, mTmpF);
+    gather(mP.water, order, mTmpF);
+    gather(mP.vapor, order, mTmpF);
+    gather(mP.id, order, mTmpU);
+}
+
+void Simulation::step() {
+    const TbbExec ex;
+    const std::size_t n = mP.size();
+    const float h = mS.h, dt = mS.dt();
+    mP.p.resize(n);
+    mRho.resize(n);
+    mLambda.resize(n);
+    mDp.resize(n);
+    ++mSteps;
+    if (n == 0) return;
+    // 1. neighbours and rho_i at x (particles sorted by cell for memory locality)
+    {
+        ScopedStage t(&mTimes, "grid");
+        mGrid.build(mP.x.data(), n, h);
+        reorder(mGrid.order());
+        mGrid.markReordered();
+        mGrid.buildNeighbors(mP.x.data(), n, h);
+    }
+    const bool control = mTarget != nullptr;
+    const bool needNormal = control && mS.control.controller == Controller::Paper && mS.control.flip != FlipRule::None;
+    {
+        ScopedStage t(&mTimes, "density");
+        densityPass(ex, n, mP.x.data(), mP.mass.data(), mGrid.neighbors(), h, mRho.data());
+    }
+    if (needNormal) {
+        ScopedStage t(&mTimes, "color-normal");
+        mNormal.resize(n);
+        colorNormalPass(ex, n, mP.x.data(), mP.mass.data(), mRho.data(), mGrid.neighbors(), h, mNormal.data());
+    }
+    // 2. F_con = F_drv + F_dam; v += dt F; predict
+    {
+        ScopedStage t(&mTimes, control ? "control" : "predict");
+        SdfFieldView sdf = control ? mTarget->view() : SdfFieldView();
+        if (!needNormal) mNormal.resize(n);  // read by the kernel only when the flip rule needs it
+        controlPredictPass(ex, mP.view(), mRho.data(), mNormal.data(), sdf, mS.control, dt, control);
+    }
+    // 3. neighbours again at the predicted positions
+    {
+        ScopedStage t(&mTimes, "grid-predicted");
+        mGrid.build(mP.p.data(), n, h);
+        reorder(mGrid.order());
+        mGrid.markReordered();
+        mGrid.buildNeighbors(mP.p.data(), n, h);
+    }
+    // 4. (phase transitions slot in here)
+    // 5. PBF density constraint iterations
+    {
+        ScopedStage t(&mTimes, "pbf");
+        for (int it = 0; it < mS.iterations; ++it) {
+            lambdaPass(ex, n, mP.p.data(), mP.mass.data(), mGrid.neighbors(), mS.fluid, mRho.data(), mLambda.data());
+            if (mS.scorr)
+                deltaPass<true>(ex, n, mP.p.data(), mP.mass.data(), mLambda.data(), mGrid.neighbors(), mS.fluid,
+                                mDp.data());
+            else
+                deltaPass<false>(ex, n, mP.p.data(), mP.mass.data(), mLambda.data(), mGrid.neighbors(), mS.fluid,
+                                 mDp.data());
+            applyDeltaPass(ex, n, mDp.data(), mP.p.data());
+        }
+    }
+    {
+        ScopedStage t(&mTimes, "velocity");
+        velocityPass(ex, mP.view(), 1.f / dt, mS.maxSpeed);
+    }
+    if (mS.xsph > 0 || mS.vorticity > 0) {
+        // Densities at the corrected positions for the optional velocity filters.
+        densityPass(ex, n, mP.p.data(), mP.mass.data(), mGrid.neighbors(), h, mRho.data());
+    }
+    if (mS.xsph > 0) {
+        ScopedStage t(&mTimes, "xsph");
+        mVTmp.resize(n);
+        xsphPass(ex, n, mP.p.data(), mP.v.data(), mP.mass.data(), mRho.data(), mGrid.neighbors(), h, mS.xsph,
+                 mVTmp.data());
+        mP.v.swap(mVTmp);
+    }
+    if (mS.vorticity > 0) {
+        ScopedStage t(&mTimes, "vorticity");
+        mOmega.resize(n);
+        vorticityPass(ex, n, mP.p.data(), mP.v.data(), mP.mass.data(), mRho.data(), mGrid.neighbors(), h,
+                      mOmega.data());
+        confinementPass(ex, n, mP.p.data(), mOmega.data(), mP.mass.data(), mRho.data(), mGrid.neighbors(), h,
+                        mS.vorticity, dt, mP.v.data());
+    }
+    {
+        ScopedStage t(&mTimes, "commit");
+        commitPositionsPass(ex, mP.view());
+    }
+}
+
+void Simulation::advanceFrame() {
+    for (int s = 0; s < mS.substeps; ++s) step();
+}
+
+Metrics Simulation::metrics(float eta) {
+    Metrics m;
+    const std::size_t n = mP.size();
+    m.count = n;
+    if (n == 0) return m;
+    ScopedStage t(&mTimes, "metrics");
+    mGrid.build(mP.x.data(), n, mS.h);
+    mGrid.buildNeighbors(mP.x.data(), n, mS.h);
+    mRho.resize(n);
+    densityPass(TbbExec{}, n, mP.x.data(), mP.mass.data(), mGrid.neighbors(), mS.h, mRho.data());
+    const float rho0 = mS.fluid.restDensity;
+    const SdfFieldView sdf = mTarget ? mTarget->view() : SdfFieldView();
+    struct Acc {
+        double rho = 0, below = 0, above = 0, mom = 0, ke = 0, leak = 0;
+        bool finite = true;
+    };
+    Acc a = tbb::parallel_reduce(
+        tbb::blocked_range<std::size_t>(0, n), Acc(),
+        [&](const tbb::blocked_range<std::size_t>& r, Acc acc) {
+            for (std::size_t i = r.begin(); i < r.end(); ++i) {
+                const double q = mRho[i] / rho0;
+                acc.rho += q;
+                acc.below += q < 1.0 - eta;
+                acc.above += q > 1.0 + eta;
+                const double sp = length(mP.v[i]);
+                acc.mom += mP.mass[i] * sp;
+                acc.ke += 0.5 * mP.mass[i] * sp * sp;
+                if (mTarget) acc.leak += sdf.sample(mP.x[i]).phi > mS.h;
+                acc.finite = acc.finite && isFinite(mP.x[i]) && isFinite(mP.v[i]);
+            }
+            return acc;
+        },
+        [](Acc x, const Acc& y) {
+            x.rho += y.rho, x.below += y.below, x.above += y.above, x.mom += y.mom, x.ke += y.ke, x.leak += y.leak;
+            x.finite = x.finite && y.finite;
+            return x;
+        });
+    m.meanDensity = a.rho / n;
+    m.fracBelow = a.below / n;
+    m.fracAbove = a.above / n;
+    m.meanMomentum = a.mom / n;
+    m.kineticEnergy = a.ke;
+    m.leakage = a.leak / n;
+    m.finite = a.finite;
+    return m;
+}
+
+std::size_t Simulation::bytes() const {
+    auto v3 = [](const std::vector<Vec3f>& v) { return v.capacity() * sizeof(Vec3f); };
+    auto f = [](const std::vector<float>& v) { return v.capacity() * sizeof(float); };
+    return v3(mP.x) + v3(mP.v) + v3(mP.p) + f(mP.mass) + f(mP.water) + f(mP.vapor) + f(mRho) + f(mLambda) +
+           f(mTmpF) + mP.id.capacity() * 4 + mTmpU.capacity() * 4 + v3(mNormal) + v3(mDp) + v3(mTmpV) + v3(mOmega) + v3(mVTmp) + mGrid.bytes();
+}
+
+}  // namespace cloud

@@ -1,0 +1,113 @@
+// libcloud/simulation.h - a cloud of particles driven toward a target shape: PBF with the
+// paper's control force (Algorithm 1). The target can be replaced between any two steps
+// (the paper's Fig 10, and the interactive use it stresses): nothing else is reset.
+#pragma once
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "libcloud/control.h"
+#include "libcloud/neighbor_grid.h"
+#include "libcloud/parallel.h"
+#include "libcloud/particles.h"
+#include "libcloud/passes.h"
+#include "libcloud/sdf_field.h"
+
+namespace cloud {
+
+class ParamSet;
+
+/// Everything a step needs, derived from the parameter table (see SimSettings::fromParams).
+struct SimSettings {
+    float spacing = 0.f;       ///< lattice spacing d, m
+    float h = 0.f;             ///< kernel radius, m
+    float mass = 0.f;          ///< particle mass after calibration, kg
+    float nominalMass = 0.f;   ///< rho0 d^3 (or the given mass), kg
+    float latticeRho = 0;  ///< Poly6 sum over a full lattice with the nominal mass, kg/m^3
+    float fps = 30.f;
+    int substeps = 2;
+    int iterations = 4;
+    float maxSpeed = 0.f;      ///< m/s, 0 = none
+    float xsph = 0.f;          ///< XSPH c, 0 = off
+    float vorticity = 0.f;     ///< confinement epsilon, 0 = off
+    bool scorr = false;
+    float water = 0.8f, vapor = 0.2f;  ///< initial w, v (kg/m^3)
+    FluidParams fluid;
+    ControlParams control;
+
+    float dt() const { return 1.f / (fps * float(substeps)); }
+
+    /// @throw ValueError when a combination is unusable (the message names the keys).
+    static SimSettings fromParams(const ParamSet& p);
+};
+
+/// Per-frame numbers (see the metrics files).
+struct Metrics {
+    std::size_t count = 0;
+    double meanDensity = 0;    ///< mean rho/rho0
+    double fracBelow = 0;      ///< fraction with rho < (1 - eta) rho0
+    double fracAbove = 0;      ///< fraction with rho > (1 + eta) rho0
+    double meanMomentum = 0;   ///< mean |m v|, kg m/s
+    double kineticEnergy = 0;  ///< sum 1/2 m |v|^2, J
+    double leakage = 0;        ///< fraction of particles with phi > h
+    double iou = 0, coverage = 0;  ///< filled by the splat (see splat.h)
+    bool finite = true;        ///< no NaN/Inf in positions or velocities
+};
+
+class Simulation {
+public:
+    /// Takes the initial particles (positions; velocities zero unless set). Masses, w and v
+    /// are set from `s` where the store leaves them empty.
+    Simulation(const SimSettings& s, ParticleStore particles);
+
+    /// Replace the target (nullptr = none: no control force). Takes effect at the next step.
+    void setTarget(std::shared_ptr<const SdfField> target);
+    const SdfField* target() const { return mTarget.get(); }
+
+    /// One time step of dt (Algorithm 1).
+    void step();
+    /// `substeps` steps.
+    void advanceFrame();
+
+    const ParticleStore& particles() const { return mP; }
+    ParticleStore& particles() { return mP; }
+    const SimSettings& settings() const { return mS; }
+    StageTimes& stageTimes() { return mTimes; }
+    const NeighborGrid& grid() const { return mGrid; }
+
+    /// Metrics of the current state (computes densities at the current positions).
+    Metrics metrics(float eta);
+    /// Densities (kg/m^3) from the last metrics() call, in particle order.
+    const std::vector<float>& densities() const { return mRho; }
+    /// Bytes held by the solver's buffers (particles, scratch, grid), for the effects table.
+    std::size_t bytes() const;
+    /// Whether the optional buffers exist (they are allocated only when their effect is on).
+    bool hasVorticityBuffers() const { return !mOmega.empty(); }
+    bool hasXsphBuffers() const { return !mVTmp.empty(); }
+    long stepCount() const { return mSteps; }
+
+private:
+    void reorder(const std::vector<uint32_t>& order);
+    template <typename T>
+    void gather(std::vector<T>& a, const std::vector<uint32_t>& order, std::vector<T>& tmp);
+
+    SimSettings mS;
+    ParticleStore mP;
+    std::shared_ptr<const SdfField> mTarget;
+    NeighborGrid mGrid;
+    std::vector<float> mRho, mLambda, mTmpF;
+    std::vector<uint32_t> mTmpU;
+    std::vector<Vec3f> mNormal, mDp, mTmpV;
+    std::vector<Vec3f> mOmega, mVTmp;  // only with vorticity / XSPH
+    StageTimes mTimes;
+    long mSteps = 0;
+};
+
+/// Poly6 summed over a full cubic lattice of spacing d around one point (the point itself
+/// included), times `mass`: the density a particle deep inside a rest lattice sees.
+float latticeDensity(float spacing, float h, float mass);
+/// sum_k |grad_k C_i|^2 on the same lattice (the PBF denominator at rest), 1/m^2.
+float latticeGradSum(float spacing, float h, float mass, float restDensity);
+
+}  // namespace cloud

@@ -1,0 +1,233 @@
+// The simulator: PBF relaxation, the control force's convergence (the paper's Fig 16),
+// merging sources, target switches, determinism, and effects that cost nothing when off.
+#include <catch2/catch.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <unordered_map>
+
+#include <tbb/global_control.h>
+
+#include "libcloud/params.h"
+#include "libcloud/simulation.h"
+#include "testutil.h"
+#include "vdb/grid_io.h"
+#include "vdb/run_scene.h"
+#include "vdb/shapes_io.h"
+
+using namespace cloud;
+
+namespace {
+
+ShapeSpec box(Vec3f lo, Vec3f hi) {
+    ShapeSpec s;
+    s.kind = ShapeSpec::Kind::Box;
+    s.lo = lo, s.hi = hi, s.where = "test box";
+    return s;
+}
+
+ShapeSpec sphere(Vec3f c, float r) {
+    ShapeSpec s;
+    s.kind = ShapeSpec::Kind::Sphere;
+    s.centre = c, s.radius = r, s.where = "test sphere";
+    return s;
+}
+
+Scene makeScene(std::vector<ShapeSpec> sources, std::vector<TargetSpec> targets, int frames, float spacing) {
+    Scene sc;
+    sc.sources = std::move(sources);
+    sc.targets = std::move(targets);
+    sc.params.set("frames", std::to_string(frames));
+    sc.params.set("particles.spacing", std::to_string(spacing));
+    sc.params.set("sdf.resolution", "48");
+    sc.params.set("output.vdb", "false");
+    sc.params.set("output.metrics", "false");
+    return sc;
+}
+
+TargetSpec at(int frame, ShapeSpec s) {
+    TargetSpec t;
+    t.frame = frame;
+    t.shape = std::move(s);
+    return t;
+}
+
+}  // namespace
+
+TEST_CASE("Lattice calibration: a full rest lattice sums to rho0 exactly", "[sim]") {
+    ParamSet p;
+    p.set("particles.spacing", "0.05");
+    SimSettings s = SimSettings::fromParams(p);
+    CHECK(latticeDensity(s.spacing, s.h, s.mass) == Approx(1.0).epsilon(1e-5));
+    // Uncalibrated, the lattice sum is off by a few percent (METHOD.md's warning).
+    CHECK(std::abs(s.latticeRho / 1.0 - 1.0) > 0.005);
+}
+
+TEST_CASE("PBF relaxes a block compressed to 1.5 rho0 within a few steps", "[sim][pbf]") {
+    ParamSet p;
+    p.set("particles.spacing", "0.05");
+    SimSettings s = SimSettings::fromParams(p);
+    const float d = s.spacing / std::cbrt(1.5f);  // 1.5x the particles per volume
+    ParticleStore P;
+    const int m = 14;
+    for (int k = 0; k < m; ++k)
+        for (int j = 0; j < m; ++j)
+            for (int i = 0; i < m; ++i) P.x.push_back(Vec3f(float(i), float(j), float(k)) * d);
+    Simulation sim(s, std::move(P));
+    auto meanC = [&]() {
+        sim.metrics(0.1f);
+        double c = 0;
+        for (float r : sim.densities()) c += std::max(0.f, r / s.fluid.restDensity - 1.f);
+        return c / sim.densities().size();
+    };
+    const double c0 = meanC();
+    REQUIRE(c0 > 0.3);
+    for (int i = 0; i < 4; ++i) sim.step();
+    const double c1 = meanC();
+    INFO("mean C before " << c0 << ", after 4 steps " << c1);
+    CHECK(c1 < 0.02);
+    CHECK(sim.metrics(0.1f).finite);
+}
+
+TEST_CASE("Sphere to cube of equal volume: the paper's control reaches IoU 0.9, the potential alone does not",
+          "[sim][control]") {
+    const float R = 0.45f;
+    const float a = std::cbrt(4.f / 3.f * kPi) * R / 2.f;  // half edge of the equal-volume cube
+    auto run = [&](const std::string& controller) {
+        Scene sc = makeScene({sphere(Vec3f(0, 0, 0), R)}, {at(0, box(Vec3f(-a, -a, -a), Vec3f(a, a, a)))}, 150, 0.04f);
+        sc.params.set("control.controller", controller);
+        return runScene(sc, RunOptions());
+    };
+    RunSummary paper = run("paper");
+    RunSummary pot = run("potential");
+    const auto& first = paper.frames.front().metrics;
+    const auto& last = paper.frames.back().metrics;
+    INFO("particles " << paper.particles << ", IoU " << first.iou << " -> paper " << last.iou << ", potential "
+                      << pot.frames.back().metrics.iou);
+    CHECK(first.iou < 0.75);
+    CHECK(last.iou >= 0.9);
+    CHECK(last.leakage < 0.01);
+    CHECK(pot.frames.back().metrics.iou < last.iou - 0.2);
+    // The geometric potential alone keeps accelerating the cloud (the paper's Fig 16): its
+    // mean momentum still grows over the last 30 frames.
+    CHECK(pot.frames[150].metrics.meanMomentum > 1.02 * pot.frames[120].metrics.meanMomentum);
+    for (const auto& f : paper.frames) CHECK(f.metrics.finite);
+}
+
+TEST_CASE("Two sources merge into one target", "[sim][control]") {
+    Scene sc = makeScene({sphere(Vec3f(-0.25f, 0, 0), 0.2f), sphere(Vec3f(0.25f, 0, 0), 0.2f)},
+                         {at(0, sphere(Vec3f(0, 0, 0), 0.252f))}, 100, 0.04f);
+    RunSummary r = runScene(sc, RunOptions());
+    const auto& first = r.frames.front().metrics;
+    double best = 0;
+    for (const auto& f : r.frames) {
+        best = std::max(best, f.metrics.iou);
+        CHECK(f.metrics.count == first.count);
+    }
+    INFO("IoU " << first.iou << " -> best " << best);
+    CHECK(first.iou < 0.3);
+    CHECK(best > 0.75);
+}
+
+TEST_CASE("A target switch continues without a jump in positions", "[sim][control]") {
+    ParamSet p;
+    p.set("particles.spacing", "0.05");
+    p.set("sdf.resolution", "40");
+    SimSettings s = SimSettings::fromParams(p);
+    ParticleStore P = sampleSources({sphere(Vec3f(0, 0, 0), 0.3f)}, s.spacing, 0.f, 1);
+    TargetCache cache(sdfSettingsFromParams(p));
+    auto a = cache.get(box(Vec3f(-0.3f, -0.3f, -0.3f), Vec3f(0.3f, 0.3f, 0.3f)));
+    auto b = cache.get(sphere(Vec3f(0.2f, 0, 0), 0.32f));
+    Simulation sim(s, std::move(P));
+    sim.setTarget(a);
+    auto positions = [&]() {
+        std::unordered_map<uint32_t, Vec3f> m;
+        for (std::size_t i = 0; i < sim.particles().size(); ++i) m[sim.particles().id[i]] = sim.particles().x[i];
+        return m;
+    };
+    auto maxStep = [](const std::unordered_map<uint32_t, Vec3f>& u, const std::unordered_map<uint32_t, Vec3f>& v) {
+        float worst = 0;
+        for (const auto& kv : u) worst = std::max(worst, length(kv.second - v.at(kv.first)));
+        return worst;
+    };
+    for (int f = 0; f < 20; ++f) sim.advanceFrame();
+    auto p0 = positions();
+    sim.advanceFrame();
+    auto p1 = positions();
+    sim.setTarget(b);  // the switch: only the target changes
+    sim.advanceFrame();
+    auto p2 = positions();
+    const float before = maxStep(p0, p1), across = maxStep(p1, p2);
+    // A frame's displacement is bounded by what the control acceleration can add in a frame.
+    const float dtFrame = 1.f / s.fps, bound = before + (s.control.alpha + s.control.beta) * dtFrame * dtFrame * 2;
+    INFO("max displacement: frame before " << before << " m, across the switch " << across << " m");
+    CHECK(across <= bound);
+    CHECK(across < 0.5f * s.spacing);
+    CHECK(sim.particles().size() == p0.size());
+}
+
+TEST_CASE("Same seed, same frames: every voxel bit for bit, whatever the thread count", "[sim][determinism]") {
+    testutil::TempDir dir("det");
+    auto runOnce = [&](const std::string& out, int threads) {
+        tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
+        Scene sc = makeScene({sphere(Vec3f(0, 0, 0), 0.3f)}, {at(0, box(Vec3f(-0.3f, -0.3f, -0.3f), Vec3f(0.3f, 0.3f, 0.3f)))},
+                             4, 0.05f);
+        sc.params.set("particles.jitter", "0.2");
+        sc.params.set("particles.seed", "7");
+        sc.params.set("output.vdb", "true");
+        RunOptions o;
+        o.outDir = out;
+        runScene(sc, o);
+    };
+    runOnce(dir / "a", 2);
+    runOnce(dir / "b", 1);
+    for (int f = 0; f <= 4; ++f) {
+        auto ga = readGrids(framePath(dir / "a", "cloud", f));
+        auto gb = readGrids(framePath(dir / "b", "cloud", f));
+        REQUIRE(ga.size() == 1);
+        REQUIRE(gb.size() == 1);
+        auto a = openvdb::gridPtrCast<openvdb::FloatGrid>(ga[0]);
+        auto b = openvdb::gridPtrCast<openvdb::FloatGrid>(gb[0]);
+        REQUIRE(a);
+        REQUIRE(b);
+        CHECK(a->getName() == "density");
+        CHECK(a->getGridClass() == openvdb::GRID_FOG_VOLUME);
+        CHECK(a->transform() == b->transform());
+        CHECK(a->activeVoxelCount() == b->activeVoxelCount());
+        for (auto m = a->beginMeta(); m != a->endMeta(); ++m) {
+            INFO("metadata " << m->first);
+            REQUIRE((*b)[m->first]);
+            CHECK((*b)[m->first]->str() == m->second->str());
+        }
+        std::size_t differ = 0;
+        auto acc = b->getConstAccessor();
+        for (auto it = a->cbeginValueOn(); it; ++it)
+            differ += !acc.isValueOn(it.getCoord()) || acc.getValue(it.getCoord()) != *it;
+        CHECK(differ == 0);
+    }
+}
+
+TEST_CASE("Effects a scene does not use run no stage and allocate nothing", "[sim][effects]") {
+    auto run = [](bool on) {
+        ParamSet p;
+        p.set("particles.spacing", "0.05");
+        if (on) p.set("fluid.xsph", "0.01"), p.set("fluid.vorticity", "0.01"), p.set("fluid.scorr", "true");
+        SimSettings s = SimSettings::fromParams(p);
+        ParticleStore P = sampleSources({sphere(Vec3f(0, 0, 0), 0.25f)}, s.spacing, 0.1f, 1);
+        Simulation sim(s, std::move(P));
+        sim.step();
+        return std::make_tuple(sim.stageTimes().ms, sim.hasXsphBuffers(), sim.hasVorticityBuffers(), sim.bytes());
+    };
+    auto [offStages, offX, offV, offBytes] = run(false);
+    auto [onStages, onX, onV, onBytes] = run(true);
+    CHECK_FALSE(offX);
+    CHECK_FALSE(offV);
+    CHECK(offStages.count("xsph") == 0);
+    CHECK(offStages.count("vorticity") == 0);
+    CHECK(offStages.count("control") == 0);  // no target: no control stage either
+    CHECK(onX);
+    CHECK(onV);
+    CHECK(onStages.count("xsph") == 1);
+    CHECK(onStages.count("vorticity") == 1);
+    CHECK(onBytes > offBytes);
+}

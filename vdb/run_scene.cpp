@@ -1,0 +1,180 @@
+#include "vdb/run_scene.h"
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iomanip>
+#include <sstream>
+
+#include "libcloud/error.h"
+#include "libcloud/fileutil.h"
+#include "vdb/grid_io.h"
+#include "vdb/shapes_io.h"
+
+namespace cloud {
+
+std::string framePath(const std::string& dir, const std::string& name, int frame) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, ".%04d.vdb", frame);
+    return (std::filesystem::path(dir) / (name + buf)).string();
+}
+
+openvdb::FloatGrid::Ptr densityGrid(const SparseVoxels& v, const std::string& name) {
+    openvdb::initialize();
+    auto g = openvdb::FloatGrid::create(0.f);
+    g->setTransform(openvdb::math::Transform::createLinearTransform(v.voxelSize));
+    g->setName(name);
+    g->setGridClass(openvdb::GRID_FOG_VOLUME);
+    auto acc = g->getAccessor();
+    for (std::size_t i = 0; i < v.value.size(); ++i)
+        acc.setValue(openvdb::Coord(v.ijk[i][0], v.ijk[i][1], v.ijk[i][2]), v.value[i]);
+    g->insertMeta("units", openvdb::StringMetadata("density / rest density (dimensionless); voxel size in metres"));
+    return g;
+}
+
+namespace {
+
+void writeMetrics(const std::string& dir, const std::vector<FrameReport>& frames) {
+    std::vector<std::string> stages;
+    for (const auto& f : frames)
+        for (const auto& kv : f.msStage)
+            if (std::find(stages.begin(), stages.end(), kv.first) == stages.end()) stages.push_back(kv.first);
+    std::sort(stages.begin(), stages.end());
+    writeAtomically((std::filesystem::path(dir) / "metrics.csv").string(), [&](const std::string& tmp) {
+        std::ofstream os(tmp);
+        os << "frame,time_s,count,mean_density,frac_below,frac_above,mean_momentum,kinetic_energy,iou,coverage,"
+              "leakage,ms_frame";
+        for (auto& s : stages) os << ",ms_" << s;
+        os << "\n" << std::setprecision(9);
+        for (const auto& f : frames) {
+            const Metrics& m = f.metrics;
+            os << f.frame << "," << f.time << "," << m.count << "," << m.meanDensity << "," << m.fracBelow << ","
+               << m.fracAbove << "," << m.meanMomentum << "," << m.kineticEnergy << "," << m.iou << "," << m.coverage
+               << "," << m.leakage << "," << f.msFrame;
+            for (auto& s : stages) {
+                auto it = f.msStage.find(s);
+                os << "," << (it == f.msStage.end() ? 0.0 : it->second);
+            }
+            os << "\n";
+        }
+        if (!os.flush()) CLOUD_THROW(IoError, qpath(tmp) << ": write failed (disk full?)");
+    });
+    writeAtomically((std::filesystem::path(dir) / "metrics.jsonl").string(), [&](const std::string& tmp) {
+        std::ofstream os(tmp);
+        os << std::setprecision(9);
+        for (const auto& f : frames) {
+            const Metrics& m = f.metrics;
+            os << "{\"frame\":" << f.frame << ",\"time\":" << f.time << ",\"count\":" << m.count
+               << ",\"mean_density\":" << m.meanDensity << ",\"frac_below\":" << m.fracBelow
+               << ",\"frac_above\":" << m.fracAbove << ",\"mean_momentum\":" << m.meanMomentum
+               << ",\"kinetic_energy\":" << m.kineticEnergy << ",\"iou\":" << m.iou << ",\"coverage\":" << m.coverage
+               << ",\"leakage\":" << m.leakage << ",\"ms_frame\":" << f.msFrame << ",\"ms_stage\":{";
+            bool first = true;
+            for (const auto& kv : f.msStage) os << (first ? "" : ",") << "\"" << kv.first << "\":" << kv.second, first = false;
+            os << "}}\n";
+        }
+        if (!os.flush()) CLOUD_THROW(IoError, qpath(tmp) << ": write failed (disk full?)");
+    });
+}
+
+}  // namespace
+
+RunSummary runScene(const Scene& scene, const RunOptions& opt) {
+    using clock = std::chrono::steady_clock;
+    scene.validate();
+    if (opt.backend == Backend::Cuda)
+        CLOUD_THROW(CudaError, "the CUDA simulation backend is not built into this version yet; use --device cpu");
+    const ParamSet& P = scene.params;
+    RunSummary sum;
+    sum.settings = SimSettings::fromParams(P);
+    const SimSettings& S = sum.settings;
+    const int frames = P.getInt("frames");
+    const float eta = float(P.getFloat("phase.eta"));
+    const float outVoxel = float(P.getFloat("output.voxel_size")) * S.h;
+    const float iouThr = float(P.getFloat("output.iou_threshold"));
+    const bool writeVdb = P.getBool("output.vdb"), writeMetricsFiles = P.getBool("output.metrics");
+    const std::string name = P.getString("output.name");
+    std::string outDir = opt.outDir;
+    if (outDir.empty()) {
+        std::filesystem::path d(P.getString("output.dir"));
+        outDir = d.is_absolute() || scene.baseDir.empty() ? d.string() : (std::filesystem::path(scene.baseDir) / d).string();
+    }
+    sum.outDir = outDir;
+
+    // Everything that reads input first: targets (SDFs) and sources.
+    TargetCache targets(sdfSettingsFromParams(P));
+    std::vector<std::shared_ptr<const SdfField>> fields;
+    for (const auto& t : scene.targets) fields.push_back(targets.get(t.shape));
+    ParticleStore particles = sampleSources(scene.sources, S.spacing, float(P.getFloat("particles.jitter")),
+                                            uint64_t(P.getInt("particles.seed")));
+    if (particles.size() == 0)
+        CLOUD_THROW(ValueError, (scene.file.empty() ? std::string("command line") : scene.file)
+                                    << ": the sources hold no particle at spacing " << S.spacing
+                                    << " m (a shape smaller than the spacing?)");
+    sum.particles = particles.size();
+
+    std::error_code ec;
+    std::filesystem::create_directories(outDir, ec);
+    if (ec || !std::filesystem::is_directory(outDir))
+        CLOUD_THROW(IoError, qpath(outDir) << ": cannot create the output directory (" << ec.message() << ")");
+
+    Simulation sim(S, std::move(particles));
+    std::size_t nextTarget = 0;
+    auto emit = [&](int frame, clock::time_point t0, const StageTimes& before) {
+        FrameReport r;
+        r.frame = frame;
+        r.time = frame / double(S.fps);
+        r.metrics = sim.metrics(eta);
+        const auto& Pp = sim.particles();
+        {
+            ScopedStage t(&sim.stageTimes(), "splat");
+            SparseVoxels vox = splatDensity(Pp.x.data(), Pp.mass.data(), Pp.size(), S.h, outVoxel, S.fluid.restDensity);
+            if (sim.target()) {
+                OverlapStats o = overlap(vox, iouThr, sim.target()->view());
+                r.metrics.iou = o.iou;
+                r.metrics.coverage = o.coverage;
+            }
+            if (writeVdb) {
+                ScopedStage tw(&sim.stageTimes(), "write");
+                auto g = densityGrid(vox);
+                g->insertMeta("frame", openvdb::Int32Metadata(frame));
+                g->insertMeta("time_s", openvdb::DoubleMetadata(r.time));
+                g->insertMeta("particles", openvdb::Int64Metadata(int64_t(Pp.size())));
+                g->insertMeta("tool_version", openvdb::StringMetadata(std::string("cloudmorph ") + CLOUD_VERSION));
+                writeGrids(framePath(outDir, name, frame), {g});
+            }
+        }
+        for (const auto& kv : sim.stageTimes().ms) {
+            auto it = before.ms.find(kv.first);
+            double d = kv.second - (it == before.ms.end() ? 0.0 : it->second);
+            if (d > 0) r.msStage[kv.first] = d;
+        }
+        r.msFrame = std::chrono::duration<double, std::milli>(clock::now() - t0).count();
+        sum.frames.push_back(r);
+        if (writeMetricsFiles) writeMetrics(outDir, sum.frames);
+        if (opt.onFrame) opt.onFrame(r, frames);
+    };
+    // Frame 0: the initial state, with the first target.
+    {
+        const auto t0 = clock::now();
+        StageTimes before = sim.stageTimes();
+        while (nextTarget < scene.targets.size() && scene.targets[nextTarget].frame <= 0)
+            sim.setTarget(fields[nextTarget++]);
+        emit(0, t0, before);
+    }
+    for (int f = 1; f <= frames; ++f) {
+        const auto t0 = clock::now();
+        StageTimes before = sim.stageTimes();
+        // A target listed at frame k drives the simulation from frame k on.
+        while (nextTarget < scene.targets.size() && scene.targets[nextTarget].frame < f)
+            sim.setTarget(fields[nextTarget++]);
+        sim.advanceFrame();
+        emit(f, t0, before);
+    }
+    sum.times = sim.stageTimes();
+    sum.solverBytes = sim.bytes();
+    return sum;
+}
+
+}  // namespace cloud

@@ -1,0 +1,52 @@
+// vdb/run_scene.h - a scene, simulated frame by frame, written as a VDB sequence with
+// per-frame metrics. The library form of `cloudmorph simulate`.
+#pragma once
+
+#include <functional>
+#include <string>
+#include <vector>
+
+#include <openvdb/openvdb.h>
+
+#include "libcloud/parallel.h"
+#include "libcloud/scene.h"
+#include "libcloud/simulation.h"
+#include "libcloud/splat.h"
+
+namespace cloud {
+
+struct FrameReport {
+    int frame = 0;          ///< 0 = the initial state
+    double time = 0;        ///< s
+    Metrics metrics;
+    double msFrame = 0;     ///< wall time of this frame (simulation + output), ms
+    std::map<std::string, double> msStage;  ///< this frame's stage times, ms
+};
+
+struct RunOptions {
+    std::string outDir;     ///< overrides output.dir (relative to the working directory)
+    Backend backend = Backend::Cpu;
+    std::function<void(const FrameReport&, int totalFrames)> onFrame;  ///< progress
+};
+
+struct RunSummary {
+    std::vector<FrameReport> frames;
+    StageTimes times;       ///< totals over the run
+    std::size_t particles = 0;
+    SimSettings settings;
+    std::string outDir;
+    std::size_t solverBytes = 0;
+};
+
+/// Simulate and write DIR/NAME.0000.vdb ... DIR/NAME.<frames>.vdb (grid "density", fog
+/// volume, density/rho0), DIR/metrics.csv and DIR/metrics.jsonl. Everything that can fail
+/// on input (meshes, SDFs, sources) is checked before the output directory is created.
+RunSummary runScene(const Scene& scene, const RunOptions& options);
+
+/// The density grid of a splat: FloatGrid "density", class fog volume, voxel size in metres.
+openvdb::FloatGrid::Ptr densityGrid(const SparseVoxels& v, const std::string& name = "density");
+
+/// Path of frame `frame`: DIR/NAME.0001.vdb (4 digits, the Houdini/Blender convention).
+std::string framePath(const std::string& dir, const std::string& name, int frame);
+
+}  // namespace cloud
