@@ -5,6 +5,7 @@ project(cloudmorph VERSION 0.1.0 LANGUAGES CXX)
 option(CLOUD_BUILD_CUDA "Build the CUDA backend when nvcc is found" ON)
 option(CLOUD_BUILD_TESTS "Build the Catch2 tests" ON)
 option(CLOUD_BUILD_BENCH "Build the benchmarks in bench/" ON)
+set(CLOUD_MARCH "x86-64-v3" CACHE STRING "-march for Release builds (x86-64-v3: AVX2 and FMA, any x86 CPU since 2013)")
 
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -57,7 +58,7 @@ target_compile_options(cloud_warnings INTERFACE
     $<$<COMPILE_LANGUAGE:CXX>:-Wall -Wextra -Wno-unused-parameter>)
 add_library(cloud_opt INTERFACE)
 target_compile_options(cloud_opt INTERFACE
-    $<$<AND:$<COMPILE_LANGUAGE:CXX>,$<CONFIG:Release>>:-O3 -march=x86-64-v2>)
+    $<$<AND:$<COMPILE_LANGUAGE:CXX>,$<CONFIG:Release>>:-O3 -march=${CLOUD_MARCH}>)
 
 add_subdirectory(libcloud)
 add_subdirectory(vdb)

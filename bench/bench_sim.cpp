@@ -20,10 +20,12 @@ int main(int argc, char** argv) {
     std::vector<int> counts;
     for (int i = 1; i < argc; ++i) counts.push_back(std::atoi(argv[i]));
     if (counts.empty()) counts = {25000, 85000, 100000};
-    std::printf("| particles | neighbours/particle | ms/step | grid | grid-predicted | density | color-normal | control | pbf (4 it) | velocity+commit |\n");
-    std::printf("|---|---|---|---|---|---|---|---|---|---|\n");
-    for (int count : counts) {
+    std::printf("| particles | skin (h) | list entries/particle | rebuilds/step | ms/step | neighbors | density | color-normal | control | pbf (4 it) | velocity+commit |\n");
+    std::printf("|---|---|---|---|---|---|---|---|---|---|---|\n");
+    for (int count : counts)
+    for (const char* skin : {"0", "0.2"}) {
         ParamSet p;
+        p.set("fluid.skin", skin);
         SimSettings s = SimSettings::fromParams(p);
         const int m = int(std::round(std::cbrt(double(count))));
         ParticleStore P;
@@ -39,14 +41,16 @@ int main(int argc, char** argv) {
         sim.setTarget(field);
         for (int i = 0; i < 3; ++i) sim.step();
         sim.stageTimes().clear();
+        const long rebuilds0 = sim.neighborRebuilds();
         const int steps = 10;
         const auto t0 = std::chrono::steady_clock::now();
         for (int i = 0; i < steps; ++i) sim.step();
         const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count() / steps;
         auto st = [&](const char* n) { auto it = sim.stageTimes().ms.find(n); return it == sim.stageTimes().ms.end() ? 0.0 : it->second / steps; };
-        std::printf("| %zu | %.1f | %.1f | %.1f | %.1f | %.1f | %.1f | %.1f | %.1f | %.1f |\n", sim.particles().size(),
-                    double(sim.grid().neighborCount()) / sim.particles().size(), ms, st("grid"), st("grid-predicted"),
-                    st("density"), st("color-normal"), st("control"), st("pbf"), st("velocity") + st("commit"));
+        std::printf("| %zu | %s | %.1f | %.2f | %.1f | %.1f | %.1f | %.1f | %.1f | %.1f | %.1f |\n", sim.particles().size(),
+                    skin, double(sim.grid().neighborCount()) / sim.particles().size(),
+                    double(sim.neighborRebuilds() - rebuilds0) / steps, ms, st("neighbors") + st("neighbors-filter"), st("density"),
+                    st("color-normal"), st("control"), st("pbf"), st("velocity") + st("commit"));
         std::fflush(stdout);
     }
     return 0;

@@ -57,15 +57,38 @@ void NeighborGrid::buildNeighbors(const Vec3f* x, std::size_t n, float h) {
     }
 }
 
+void NeighborGrid::filterNeighbors(const Vec3f* x, std::size_t n, float h) {
+    mExactCount.resize(n);
+    if (mExactIndex.size() < mIndex.size()) mExactIndex.resize(mIndex.size());
+    const uint32_t* cand = mIndex.data();
+    const uint32_t* ccount = mCount.data();
+    uint32_t* out = mExactIndex.data();
+    uint32_t* ocount = mExactCount.data();
+    const uint32_t stride = mStride;
+    const float h2 = h * h;
+    TbbExec{}.parallelFor("neighbors-filter", n, [=](std::size_t i) {
+        const Vec3f xi = x[i];
+        const uint32_t* c = cand + i * stride;
+        uint32_t* o = out + i * stride;
+        uint32_t k = 0;
+        for (uint32_t e = 0; e < ccount[i]; ++e) {
+            const uint32_t j = c[e];
+            if (length2(xi - x[j]) < h2) o[k++] = j;
+        }
+        ocount[i] = k;
+    });
+}
+
 std::size_t NeighborGrid::neighborCount() const {
     std::size_t s = 0;
-    for (uint32_t c : mCount) s += c;
+    for (uint32_t c : mExactCount) s += c;
     return s;
 }
 
 std::size_t NeighborGrid::bytes() const {
     return sizeof(uint32_t) * (mKey.capacity() + mCellStart.capacity() + mOrder.capacity() + mIndex.capacity() +
-                               mCount.capacity() + mScatter.capacity());
+                               mCount.capacity() + mScatter.capacity() + mExactIndex.capacity() +
+                               mExactCount.capacity());
 }
 
 }  // namespace cloud

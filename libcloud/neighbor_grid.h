@@ -80,8 +80,14 @@ public:
         for (std::size_t k = 0; k < mOrder.size(); ++k) mOrder[k] = uint32_t(k);
     }
 
+    /// From the candidate lists of the last buildNeighbors (radius h(1+skin)), keep the
+    /// pairs closer than h at positions x: the exact lists the passes read. One cheap pass
+    /// over ~2x the neighbours instead of a grid walk over ~6x.
+    void filterNeighbors(const Vec3f* x, std::size_t n, float h);
+
     GridView grid() const { return {mInvCell, mMask, mCellStart.data(), mOrder.data()}; }
-    NeighborView neighbors() const { return {mStride, mCount.data(), mIndex.data()}; }
+    /// The exact lists (after filterNeighbors).
+    NeighborView neighbors() const { return {mStride, mExactCount.data(), mExactIndex.data()}; }
     const std::vector<uint32_t>& order() const { return mOrder; }
     std::size_t neighborCount() const;
     std::size_t bytes() const;
@@ -90,7 +96,7 @@ private:
     float mInvCell = 1.f;
     uint32_t mMask = 0;
     uint32_t mStride = 64;
-    std::vector<uint32_t> mKey, mCellStart, mOrder, mIndex, mCount, mScatter;
+    std::vector<uint32_t> mKey, mCellStart, mOrder, mIndex, mCount, mScatter, mExactIndex, mExactCount;
 };
 
 }  // namespace cloud

@@ -51,6 +51,8 @@ std::vector<ParamInfo> makeTable() {
          "kernel radius h as a multiple of the spacing d"},
         {"fluid.calibrate", K::Choice, "1", "mass", 0, 0, {"mass", "none"},
          "mass: scale m so a full lattice sums to rho0 exactly; none: m = rho0 d^3"},
+        {"fluid.skin", K::Float, "h", "0.2", 0, 1, {},
+         "neighbour lists cover h(1+skin) and are rebuilt when a particle moved skin*h/2 (0 = every pass)"},
         {"fluid.iterations", K::Int, "1", "4", 0, 100, {}, "PBF density-constraint iterations"},
         {"fluid.substeps", K::Int, "1", "2", 1, 100, {}, "time steps per frame (dt = 1/(fps*substeps))"},
         {"fluid.constraint", K::Choice, "1", "unilateral", 0, 0, {"unilateral", "bilateral"},

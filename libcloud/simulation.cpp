@@ -1,6 +1,7 @@
 #include "libcloud/simulation.h"
 
 #include <cmath>
+#include <algorithm>
 #include <numeric>
 
 #include <tbb/parallel_reduce.h>
@@ -47,6 +48,7 @@ SimSettings SimSettings::fromParams(const ParamSet& p) {
     s.substeps = p.getInt("fluid.substeps");
     s.iterations = p.getInt("fluid.iterations");
     s.maxSpeed = float(p.getFloat("fluid.max_speed"));
+    s.skin = float(p.getFloat("fluid.skin"));
     s.xsph = float(p.getFloat("fluid.xsph"));
     s.vorticity = float(p.getFloat("fluid.vorticity"));
     s.scorr = p.getBool("fluid.scorr");
@@ -116,6 +118,59 @@ void Simulation::reorder(const std::vector<uint32_t>& order) {
     gather(mP.id, order, mTmpU);
 }
 
+bool Simulation::refreshNeighbors(bool predicted) {
+    const std::size_t n = mP.size();
+    const float skin = mS.skin * mS.h;
+    bool rebuild = mRefPos.size() != n || skin <= 0.f;
+    if (!rebuild) {
+        const Vec3f* pos = predicted ? mP.p.data() : mP.x.data();
+        const Vec3f* ref = mRefPos.data();
+        const float worst = tbb::parallel_reduce(
+            tbb::blocked_range<std::size_t>(0, n), 0.f,
+            [&](const tbb::blocked_range<std::size_t>& r, float m) {
+                for (std::size_t i = r.begin(); i < r.end(); ++i) m = std::max(m, length2(pos[i] - ref[i]));
+                return m;
+            },
+            [](float a, float b) { return std::max(a, b); });
+        rebuild = !(worst <= 0.25f * skin * skin);  // NaN positions rebuild too
+    }
+    if (!rebuild) {
+        ScopedStage t(&mTimes, "neighbors-filter");
+        mGrid.filterNeighbors(predicted ? mP.p.data() : mP.x.data(), n, mS.h);
+        return false;
+    }
+    ScopedStage t(&mTimes, "neighbors");
+    const float radius = mS.h + skin;
+    // Re-sort the particles along a Morton curve of their cells, so that neighbours (in
+    // adjacent cells too) sit close in memory for every pass; ties keep index order.
+    {
+        const Vec3f* pos = predicted ? mP.p.data() : mP.x.data();
+        mMorton.resize(n);
+        const float inv = 1.f / radius;
+        uint64_t* key = mMorton.data();
+        TbbExec{}.parallelFor("morton", n, [=](std::size_t i) {
+            int c[3];
+            CellKey::cellOf(pos[i], inv, c);
+            uint64_t k = 0;
+            for (int b = 0; b < 21; ++b)
+                for (int a = 0; a < 3; ++a) k |= uint64_t((uint32_t(c[a] + (1 << 20)) >> b) & 1u) << (3 * b + a);
+            key[i] = k;
+        });
+        mSortOrder.resize(n);
+        std::iota(mSortOrder.begin(), mSortOrder.end(), 0u);
+        std::stable_sort(mSortOrder.begin(), mSortOrder.end(),
+                         [&](uint32_t a, uint32_t b) { return mMorton[a] < mMorton[b]; });
+        reorder(mSortOrder);
+    }
+    const std::vector<Vec3f>& pos = predicted ? mP.p : mP.x;
+    mGrid.build(pos.data(), n, radius);
+    mGrid.buildNeighbors(pos.data(), n, radius);
+    mGrid.filterNeighbors(pos.data(), n, mS.h);
+    mRefPos = pos;
+    ++mRebuilds;
+    return true;
+}
+
 void Simulation::step() {
     const TbbExec ex;
     const std::size_t n = mP.size();
@@ -127,13 +182,7 @@ void Simulation::step() {
     ++mSteps;
     if (n == 0) return;
     // 1. neighbours and rho_i at x (particles sorted by cell for memory locality)
-    {
-        ScopedStage t(&mTimes, "grid");
-        mGrid.build(mP.x.data(), n, h);
-        reorder(mGrid.order());
-        mGrid.markReordered();
-        mGrid.buildNeighbors(mP.x.data(), n, h);
-    }
+    refreshNeighbors(false);
     const bool control = mTarget != nullptr;
     const bool needNormal = control && mS.control.controller == Controller::Paper && mS.control.flip != FlipRule::None;
     {
@@ -153,13 +202,7 @@ void Simulation::step() {
         controlPredictPass(ex, mP.view(), mRho.data(), mNormal.data(), sdf, mS.control, dt, control);
     }
     // 3. neighbours again at the predicted positions
-    {
-        ScopedStage t(&mTimes, "grid-predicted");
-        mGrid.build(mP.p.data(), n, h);
-        reorder(mGrid.order());
-        mGrid.markReordered();
-        mGrid.buildNeighbors(mP.p.data(), n, h);
-    }
+    refreshNeighbors(true);
     // 4. (phase transitions slot in here)
     // 5. PBF density constraint iterations
     {
@@ -213,9 +256,8 @@ Metrics Simulation::metrics(float eta) {
     const std::size_t n = mP.size();
     m.count = n;
     if (n == 0) return m;
+    refreshNeighbors(false);
     ScopedStage t(&mTimes, "metrics");
-    mGrid.build(mP.x.data(), n, mS.h);
-    mGrid.buildNeighbors(mP.x.data(), n, mS.h);
     mRho.resize(n);
     densityPass(TbbExec{}, n, mP.x.data(), mP.mass.data(), mGrid.neighbors(), mS.h, mRho.data());
     const float rho0 = mS.fluid.restDensity;
@@ -259,7 +301,7 @@ std::size_t Simulation::bytes() const {
     auto v3 = [](const std::vector<Vec3f>& v) { return v.capacity() * sizeof(Vec3f); };
     auto f = [](const std::vector<float>& v) { return v.capacity() * sizeof(float); };
     return v3(mP.x) + v3(mP.v) + v3(mP.p) + f(mP.mass) + f(mP.water) + f(mP.vapor) + f(mRho) + f(mLambda) +
-           f(mTmpF) + mP.id.capacity() * 4 + mTmpU.capacity() * 4 + v3(mNormal) + v3(mDp) + v3(mTmpV) + v3(mOmega) + v3(mVTmp) + mGrid.bytes();
+           f(mTmpF) + v3(mRefPos) + mP.id.capacity() * 4 + mTmpU.capacity() * 4 + v3(mNormal) + v3(mDp) + v3(mTmpV) + v3(mOmega) + v3(mVTmp) + mGrid.bytes();
 }
 
 }  // namespace cloud

@@ -29,6 +29,7 @@ struct SimSettings {
     int substeps = 2;
     int iterations = 4;
     float maxSpeed = 0.f;      ///< m/s, 0 = none
+    float skin = 0.2f;         ///< Verlet skin as a fraction of h (0: rebuild for every use)
     float xsph = 0.f;          ///< XSPH c, 0 = off
     float vorticity = 0.f;     ///< confinement epsilon, 0 = off
     bool scorr = false;
@@ -86,9 +87,15 @@ public:
     bool hasVorticityBuffers() const { return !mOmega.empty(); }
     bool hasXsphBuffers() const { return !mVTmp.empty(); }
     long stepCount() const { return mSteps; }
+    /// How often the neighbour lists were rebuilt (a skin > 0 lets steps reuse them).
+    long neighborRebuilds() const { return mRebuilds; }
 
 private:
     void reorder(const std::vector<uint32_t>& order);
+    /// Make the neighbour lists valid for the current x (predicted = false) or p (true):
+    /// rebuilt (and particles re-sorted by cell) only when some particle moved more than
+    /// skin*h/2 since the last build, so every pair closer than h is always in the lists.
+    bool refreshNeighbors(bool predicted);
     template <typename T>
     void gather(std::vector<T>& a, const std::vector<uint32_t>& order, std::vector<T>& tmp);
 
@@ -97,9 +104,12 @@ private:
     std::shared_ptr<const SdfField> mTarget;
     NeighborGrid mGrid;
     std::vector<float> mRho, mLambda, mTmpF;
-    std::vector<uint32_t> mTmpU;
+    std::vector<uint32_t> mTmpU, mSortOrder;
+    std::vector<uint64_t> mMorton;
     std::vector<Vec3f> mNormal, mDp, mTmpV;
     std::vector<Vec3f> mOmega, mVTmp;  // only with vorticity / XSPH
+    std::vector<Vec3f> mRefPos;        // positions at the last neighbour build
+    long mRebuilds = 0;
     StageTimes mTimes;
     long mSteps = 0;
 };

@@ -96,7 +96,7 @@ TEST_CASE("simulate rejects bad scenes: message, non-zero exit, no output direct
     CHECK_THAT(r.err, Catch::Contains("--set: unknown parameter 'control.alpah' (did you mean 'control.alpha'?"));
 }
 
-TEST_CASE("simulate writes a 4-digit VDB sequence with metrics; one-line mode works", "[scene][cli]") {
+TEST_CASE("simulate writes a 4-digit VDB sequence with metrics in one-line mode", "[scene][cli]") {
     testutil::TempDir dir("simcli");
     writeObj(makeIcosphere(0.25f, 2), dir / "ball.obj");
     auto r = runCli("simulate --source '" + (dir / "ball.obj") +
@@ -109,5 +109,5 @@ TEST_CASE("simulate writes a 4-digit VDB sequence with metrics; one-line mode wo
     CHECK_THAT(csv, Catch::StartsWith("frame,time_s,count,mean_density,frac_below,frac_above,mean_momentum"));
     CHECK(std::count(csv.begin(), csv.end(), '\n') == 5);
     CHECK(std::filesystem::exists(dir / "out/metrics.jsonl"));
-    CHECK_THAT(r.out, Catch::Contains("stage") && Catch::Contains("pbf") && Catch::Contains("grid"));
+    CHECK_THAT(r.out, Catch::Contains("stage") && Catch::Contains("pbf") && Catch::Contains("neighbors"));
 }
