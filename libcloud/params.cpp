@@ -95,6 +95,13 @@ std::vector<ParamInfo> makeTable() {
         {"phase.evaporation", K::Choice, "1", "auto", 0, 0, {"auto", "on", "off"},
          "auto: only when the target holds fewer particles than the sources"},
 
+        {"phase.auto_tolerance", K::Float, "1", "0.05", 0, 1, {},
+         "auto mode: condense (evaporate) when a target holds this fraction more (fewer) particles"},
+        {"phase.air_vapor", K::Float, "kg/m^3", "1", 0, 1e3, {},
+         "vapor density q_v of the air parcels laid out for condensation"},
+        {"phase.min_distance", K::Float, "d", "0.6", 0, 2, {},
+         "a condensed particle keeps this distance (fraction of the spacing) from every cloud particle"},
+
         // --- timeline and output -----------------------------------------------------------
         {"frames", K::Int, "1", "120", 0, 1000000, {}, "frames to simulate"},
         {"fps", K::Float, "1/s", "30", 1, 1000, {}, "frames per second"},

@@ -94,6 +94,14 @@ Simulation::Simulation(const SimSettings& s, ParticleStore particles) : mS(s), m
         mP.id.resize(n);
         std::iota(mP.id.begin(), mP.id.end(), 0u);
     }
+    mNextId = n ? *std::max_element(mP.id.begin(), mP.id.end()) + 1 : 0;
+}
+
+void Simulation::enablePhaseTransitions(const PhaseSettings& s, AirParcels air) {
+    mPhaseOn = s.condense || s.evaporate;
+    mPhaseSettings = s;
+    mAir = std::move(air);
+    for (auto& id : mAir.id) id = mNextId++;
 }
 
 void Simulation::setTarget(std::shared_ptr<const SdfField> target) { mTarget = std::move(target); }
@@ -203,19 +211,34 @@ void Simulation::step() {
     }
     // 3. neighbours again at the predicted positions
     refreshNeighbors(true);
-    // 4. (phase transitions slot in here)
+    // 4. phase transitions, once per frame (Kc, Kv are per frame), at the predicted positions
+    if (mPhaseOn && mSubstep == 0) {
+        ScopedStage t(&mTimes, "phase");
+        densityPass(ex, n, mP.p.data(), mP.mass.data(), mGrid.neighbors(), h, mRho.data());
+        const PhaseStats ps = applyPhaseTransitions(mPhaseSettings, mP, mAir, mRho.data(), mGrid.neighbors(),
+                                                    mTarget ? mTarget->view() : SdfFieldView(), dt, mFrame, mNextId);
+        mFramePhase.condensed += ps.condensed;
+        mFramePhase.evaporated += ps.evaporated;
+        if (ps.condensed || ps.evaporated) {
+            const std::size_t m = mP.size();
+            mRho.resize(m), mLambda.resize(m), mDp.resize(m), mNormal.resize(m);
+            mRefPos.clear();  // the lists no longer match the particles
+        }
+    }
+    const std::size_t nAfter = mP.size();
+    if (mRefPos.size() != nAfter) refreshNeighbors(true);
     // 5. PBF density constraint iterations
     {
         ScopedStage t(&mTimes, "pbf");
         for (int it = 0; it < mS.iterations; ++it) {
-            lambdaPass(ex, n, mP.p.data(), mP.mass.data(), mGrid.neighbors(), mS.fluid, mRho.data(), mLambda.data());
+            lambdaPass(ex, nAfter, mP.p.data(), mP.mass.data(), mGrid.neighbors(), mS.fluid, mRho.data(), mLambda.data());
             if (mS.scorr)
-                deltaPass<true>(ex, n, mP.p.data(), mP.mass.data(), mLambda.data(), mGrid.neighbors(), mS.fluid,
+                deltaPass<true>(ex, nAfter, mP.p.data(), mP.mass.data(), mLambda.data(), mGrid.neighbors(), mS.fluid,
                                 mDp.data());
             else
-                deltaPass<false>(ex, n, mP.p.data(), mP.mass.data(), mLambda.data(), mGrid.neighbors(), mS.fluid,
+                deltaPass<false>(ex, nAfter, mP.p.data(), mP.mass.data(), mLambda.data(), mGrid.neighbors(), mS.fluid,
                                  mDp.data());
-            applyDeltaPass(ex, n, mDp.data(), mP.p.data());
+            applyDeltaPass(ex, nAfter, mDp.data(), mP.p.data());
         }
     }
     {
@@ -224,21 +247,21 @@ void Simulation::step() {
     }
     if (mS.xsph > 0 || mS.vorticity > 0) {
         // Densities at the corrected positions for the optional velocity filters.
-        densityPass(ex, n, mP.p.data(), mP.mass.data(), mGrid.neighbors(), h, mRho.data());
+        densityPass(ex, nAfter, mP.p.data(), mP.mass.data(), mGrid.neighbors(), h, mRho.data());
     }
     if (mS.xsph > 0) {
         ScopedStage t(&mTimes, "xsph");
-        mVTmp.resize(n);
-        xsphPass(ex, n, mP.p.data(), mP.v.data(), mP.mass.data(), mRho.data(), mGrid.neighbors(), h, mS.xsph,
+        mVTmp.resize(nAfter);
+        xsphPass(ex, nAfter, mP.p.data(), mP.v.data(), mP.mass.data(), mRho.data(), mGrid.neighbors(), h, mS.xsph,
                  mVTmp.data());
         mP.v.swap(mVTmp);
     }
     if (mS.vorticity > 0) {
         ScopedStage t(&mTimes, "vorticity");
-        mOmega.resize(n);
-        vorticityPass(ex, n, mP.p.data(), mP.v.data(), mP.mass.data(), mRho.data(), mGrid.neighbors(), h,
+        mOmega.resize(nAfter);
+        vorticityPass(ex, nAfter, mP.p.data(), mP.v.data(), mP.mass.data(), mRho.data(), mGrid.neighbors(), h,
                       mOmega.data());
-        confinementPass(ex, n, mP.p.data(), mOmega.data(), mP.mass.data(), mRho.data(), mGrid.neighbors(), h,
+        confinementPass(ex, nAfter, mP.p.data(), mOmega.data(), mP.mass.data(), mRho.data(), mGrid.neighbors(), h,
                         mS.vorticity, dt, mP.v.data());
     }
     {
@@ -248,13 +271,20 @@ void Simulation::step() {
 }
 
 void Simulation::advanceFrame() {
-    for (int s = 0; s < mS.substeps; ++s) step();
+    mFramePhase = PhaseStats();
+    for (int s = 0; s < mS.substeps; ++s) {
+        mSubstep = s;
+        step();
+    }
+    mSubstep = 0;
+    ++mFrame;
 }
 
 Metrics Simulation::metrics(float eta) {
     Metrics m;
     const std::size_t n = mP.size();
     m.count = n;
+    m.air = mAir.size();
     if (n == 0) return m;
     refreshNeighbors(false);
     ScopedStage t(&mTimes, "metrics");
@@ -266,27 +296,29 @@ Metrics Simulation::metrics(float eta) {
         double rho = 0, below = 0, above = 0, mom = 0, ke = 0, leak = 0;
         bool finite = true;
     };
-    Acc a = tbb::parallel_reduce(
-        tbb::blocked_range<std::size_t>(0, n), Acc(),
-        [&](const tbb::blocked_range<std::size_t>& r, Acc acc) {
-            for (std::size_t i = r.begin(); i < r.end(); ++i) {
-                const double q = mRho[i] / rho0;
-                acc.rho += q;
-                acc.below += q < 1.0 - eta;
-                acc.above += q > 1.0 + eta;
-                const double sp = length(mP.v[i]);
-                acc.mom += mP.mass[i] * sp;
-                acc.ke += 0.5 * mP.mass[i] * sp * sp;
-                if (mTarget) acc.leak += sdf.sample(mP.x[i]).phi > mS.h;
-                acc.finite = acc.finite && isFinite(mP.x[i]) && isFinite(mP.v[i]);
-            }
-            return acc;
-        },
-        [](Acc x, const Acc& y) {
-            x.rho += y.rho, x.below += y.below, x.above += y.above, x.mom += y.mom, x.ke += y.ke, x.leak += y.leak;
-            x.finite = x.finite && y.finite;
-            return x;
-        });
+    // Fixed blocks summed in block order: the same bits whatever the thread count.
+    const std::size_t block = 4096, nb = (n + block - 1) / block;
+    std::vector<Acc> parts(nb);
+    tbb::parallel_for(std::size_t(0), nb, [&](std::size_t bi) {
+        Acc acc;
+        for (std::size_t i = bi * block; i < std::min(n, (bi + 1) * block); ++i) {
+            const double q = mRho[i] / rho0;
+            acc.rho += q;
+            acc.below += q < 1.0 - eta;
+            acc.above += q > 1.0 + eta;
+            const double sp = length(mP.v[i]);
+            acc.mom += mP.mass[i] * sp;
+            acc.ke += 0.5 * mP.mass[i] * sp * sp;
+            if (mTarget) acc.leak += sdf.sample(mP.x[i]).phi > mS.h;
+            acc.finite = acc.finite && isFinite(mP.x[i]) && isFinite(mP.v[i]);
+        }
+        parts[bi] = acc;
+    });
+    Acc a;
+    for (const Acc& y : parts) {
+        a.rho += y.rho, a.below += y.below, a.above += y.above, a.mom += y.mom, a.ke += y.ke, a.leak += y.leak;
+        a.finite = a.finite && y.finite;
+    }
     m.meanDensity = a.rho / n;
     m.fracBelow = a.below / n;
     m.fracAbove = a.above / n;
@@ -294,6 +326,12 @@ Metrics Simulation::metrics(float eta) {
     m.kineticEnergy = a.ke;
     m.leakage = a.leak / n;
     m.finite = a.finite;
+    m.air = mAir.size();
+    m.condensed = mFramePhase.condensed;
+    m.evaporated = mFramePhase.evaporated;
+    const PhaseTotals tot = phaseTotals(mP, mAir, mS.fluid.restDensity);
+    m.totalMass = tot.mass;
+    m.totalWater = tot.water;
     return m;
 }
 
@@ -301,7 +339,7 @@ std::size_t Simulation::bytes() const {
     auto v3 = [](const std::vector<Vec3f>& v) { return v.capacity() * sizeof(Vec3f); };
     auto f = [](const std::vector<float>& v) { return v.capacity() * sizeof(float); };
     return v3(mP.x) + v3(mP.v) + v3(mP.p) + f(mP.mass) + f(mP.water) + f(mP.vapor) + f(mRho) + f(mLambda) +
-           f(mTmpF) + v3(mRefPos) + mP.id.capacity() * 4 + mTmpU.capacity() * 4 + v3(mNormal) + v3(mDp) + v3(mTmpV) + v3(mOmega) + v3(mVTmp) + mGrid.bytes();
+           f(mTmpF) + v3(mRefPos) + v3(mAir.x) + f(mAir.mass) + f(mAir.vapor) + mAir.id.capacity() * 4 + mP.id.capacity() * 4 + mTmpU.capacity() * 4 + v3(mNormal) + v3(mDp) + v3(mTmpV) + v3(mOmega) + v3(mVTmp) + mGrid.bytes();
 }
 
 }  // namespace cloud

@@ -12,6 +12,7 @@
 #include "libcloud/parallel.h"
 #include "libcloud/particles.h"
 #include "libcloud/passes.h"
+#include "libcloud/phase.h"
 #include "libcloud/sdf_field.h"
 
 namespace cloud {
@@ -53,6 +54,10 @@ struct Metrics {
     double kineticEnergy = 0;  ///< sum 1/2 m |v|^2, J
     double leakage = 0;        ///< fraction of particles with phi > h
     double iou = 0, coverage = 0;  ///< filled by the splat (see splat.h)
+    std::size_t air = 0;       ///< air parcels
+    std::size_t condensed = 0, evaporated = 0;  ///< this frame
+    double totalMass = 0;      ///< kg, cloud + air
+    double totalWater = 0;     ///< kg, w and v of the cloud + q_v of the air
     bool finite = true;        ///< no NaN/Inf in positions or velocities
 };
 
@@ -61,6 +66,12 @@ public:
     /// Takes the initial particles (positions; velocities zero unless set). Masses, w and v
     /// are set from `s` where the store leaves them empty.
     Simulation(const SimSettings& s, ParticleStore particles);
+
+    /// Turn the phase-transition control on (call before the first step). `air` are the
+    /// parcels condensation may draw on (empty when only evaporation is on).
+    void enablePhaseTransitions(const PhaseSettings& s, AirParcels air);
+    bool phaseTransitionsOn() const { return mPhaseOn; }
+    const AirParcels& air() const { return mAir; }
 
     /// Replace the target (nullptr = none: no control force). Takes effect at the next step.
     void setTarget(std::shared_ptr<const SdfField> target);
@@ -109,6 +120,13 @@ private:
     std::vector<Vec3f> mNormal, mDp, mTmpV;
     std::vector<Vec3f> mOmega, mVTmp;  // only with vorticity / XSPH
     std::vector<Vec3f> mRefPos;        // positions at the last neighbour build
+    bool mPhaseOn = false;
+    PhaseSettings mPhaseSettings;
+    AirParcels mAir;                   // only with condensation
+    PhaseStats mFramePhase;            // this frame's transitions
+    uint32_t mNextId = 0;
+    long mFrame = 0;
+    int mSubstep = 0;
     long mRebuilds = 0;
     StageTimes mTimes;
     long mSteps = 0;

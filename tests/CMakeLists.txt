@@ -11,6 +11,7 @@ add_executable(cloud_tests
     test_cli_mesh2sdf.cpp
     test_sim.cpp
     test_scene.cpp
+    test_phase.cpp
 )
 target_link_libraries(cloud_tests PRIVATE cloud_vdb cloud_backend Catch2::Catch2 cloud_warnings cloud_opt)
 target_compile_definitions(cloud_tests PRIVATE

@@ -44,14 +44,15 @@ void writeMetrics(const std::string& dir, const std::vector<FrameReport>& frames
     writeAtomically((std::filesystem::path(dir) / "metrics.csv").string(), [&](const std::string& tmp) {
         std::ofstream os(tmp);
         os << "frame,time_s,count,mean_density,frac_below,frac_above,mean_momentum,kinetic_energy,iou,coverage,"
-              "leakage,ms_frame";
+              "leakage,air,condensed,evaporated,total_mass,total_water,ms_frame";
         for (auto& s : stages) os << ",ms_" << s;
         os << "\n" << std::setprecision(9);
         for (const auto& f : frames) {
             const Metrics& m = f.metrics;
             os << f.frame << "," << f.time << "," << m.count << "," << m.meanDensity << "," << m.fracBelow << ","
                << m.fracAbove << "," << m.meanMomentum << "," << m.kineticEnergy << "," << m.iou << "," << m.coverage
-               << "," << m.leakage << "," << f.msFrame;
+               << "," << m.leakage << "," << m.air << "," << m.condensed << "," << m.evaporated << ","
+               << m.totalMass << "," << m.totalWater << "," << f.msFrame;
             for (auto& s : stages) {
                 auto it = f.msStage.find(s);
                 os << "," << (it == f.msStage.end() ? 0.0 : it->second);
@@ -69,7 +70,9 @@ void writeMetrics(const std::string& dir, const std::vector<FrameReport>& frames
                << ",\"mean_density\":" << m.meanDensity << ",\"frac_below\":" << m.fracBelow
                << ",\"frac_above\":" << m.fracAbove << ",\"mean_momentum\":" << m.meanMomentum
                << ",\"kinetic_energy\":" << m.kineticEnergy << ",\"iou\":" << m.iou << ",\"coverage\":" << m.coverage
-               << ",\"leakage\":" << m.leakage << ",\"ms_frame\":" << f.msFrame << ",\"ms_stage\":{";
+               << ",\"leakage\":" << m.leakage << ",\"air\":" << m.air << ",\"condensed\":" << m.condensed
+               << ",\"evaporated\":" << m.evaporated << ",\"total_mass\":" << m.totalMass
+               << ",\"total_water\":" << m.totalWater << ",\"ms_frame\":" << f.msFrame << ",\"ms_stage\":{";
             bool first = true;
             for (const auto& kv : f.msStage) os << (first ? "" : ",") << "\"" << kv.first << "\":" << kv.second, first = false;
             os << "}}\n";
@@ -119,7 +122,54 @@ RunSummary runScene(const Scene& scene, const RunOptions& opt) {
     if (ec || !std::filesystem::is_directory(outDir))
         CLOUD_THROW(IoError, qpath(outDir) << ": cannot create the output directory (" << ec.message() << ")");
 
+    // Phase transitions: only when the volumes call for them (auto), or as the scene says.
+    const std::size_t nSource = particles.size();
+    std::size_t nMax = 0, nMin = ~std::size_t(0);
+    std::vector<std::size_t> nTarget;
+    for (const auto& f : fields) {
+        nTarget.push_back(latticeInside(f->view(), S.spacing).size());
+        nMax = std::max(nMax, nTarget.back()), nMin = std::min(nMin, nTarget.back());
+    }
+    sum.targetParticles = nTarget;
+    auto decide = [&](const std::string& mode, bool needed) { return mode == "on" || (mode == "auto" && needed); };
+    PhaseSettings ph;
+    const double tol = P.getFloat("phase.auto_tolerance");
+    ph.condense = decide(P.getString("phase.condensation"), double(nMax) > (1 + tol) * double(nSource));
+    ph.evaporate = decide(P.getString("phase.evaporation"), double(nMin) < (1 - tol) * double(nSource));
+    ph.eta = eta;
+    ph.kc = float(P.getFloat("phase.kc"));
+    ph.kv = float(P.getFloat("phase.kv"));
+    ph.h = S.h;
+    ph.spacing = S.spacing;
+    ph.restDensity = S.fluid.restDensity;
+    ph.densityUnit = S.control.densityUnit;
+    ph.minDistance = float(P.getFloat("phase.min_distance")) * S.spacing;
+    ph.seed = uint64_t(P.getInt("particles.seed"));
+    AirParcels air;
+    if (ph.condense) {
+        // Air parcels on the source lattice inside every target that needs growth (where
+        // condensation can take place: M(-phi)); each carries the particle mass and q_v.
+        std::vector<Vec3f> pts;
+        for (std::size_t t = 0; t < fields.size(); ++t)
+            if (nTarget[t] > nSource || P.getString("phase.condensation") == "on") {
+                auto in = latticeInside(fields[t]->view(), S.spacing);
+                pts.insert(pts.end(), in.begin(), in.end());
+            }
+        std::sort(pts.begin(), pts.end(), [](const Vec3f& a, const Vec3f& b) {
+            return a.z != b.z ? a.z < b.z : (a.y != b.y ? a.y < b.y : a.x < b.x);
+        });
+        pts.erase(std::unique(pts.begin(), pts.end(),
+                              [](const Vec3f& a, const Vec3f& b) { return a.x == b.x && a.y == b.y && a.z == b.z; }),
+                  pts.end());
+        air.x = pts;
+        air.mass.assign(pts.size(), S.mass);
+        air.vapor.assign(pts.size(), float(P.getFloat("phase.air_vapor")));
+        air.id.assign(pts.size(), 0);
+    }
     Simulation sim(S, std::move(particles));
+    if (ph.condense || ph.evaporate) sim.enablePhaseTransitions(ph, std::move(air));
+    sum.condensation = ph.condense;
+    sum.evaporation = ph.evaporate;
     std::size_t nextTarget = 0;
     auto emit = [&](int frame, clock::time_point t0, const StageTimes& before) {
         FrameReport r;

@@ -36,6 +36,8 @@ struct RunSummary {
     SimSettings settings;
     std::string outDir;
     std::size_t solverBytes = 0;
+    std::vector<std::size_t> targetParticles;  ///< lattice points inside each target at the spacing
+    bool condensation = false, evaporation = false;  ///< which phase controllers ran
 };
 
 /// Simulate and write DIR/NAME.0000.vdb ... DIR/NAME.<frames>.vdb (grid "density", fog

@@ -78,10 +78,15 @@ ParticleStore sampleSources(const std::vector<ShapeSpec>& shapes, float d, float
                 for (int j = 0; j < n[1]; ++j)
                     for (int i = 0; i < n[0]; ++i) {
                         const Vec3f p = origin + Vec3f(float(i), float(j), float(k)) * d;
+                        // Strictly inside by eps: lattice points on a face (a box aligned with
+                        // the lattice) count as outside, here and in latticeInside alike.
+                        const float eps = 1e-3f * d;
                         bool in;
-                        if (s.kind == ShapeSpec::Kind::Box) in = true;  // the range is the box
-                        else if (s.kind == ShapeSpec::Kind::Sphere) in = length(p - s.centre) < s.radius;
-                        else in = fv.sample(p).phi < 0.f;
+                        if (s.kind == ShapeSpec::Kind::Box)
+                            in = p.x > s.lo.x + eps && p.x < s.hi.x - eps && p.y > s.lo.y + eps && p.y < s.hi.y - eps &&
+                                 p.z > s.lo.z + eps && p.z < s.hi.z - eps;
+                        else if (s.kind == ShapeSpec::Kind::Sphere) in = length(p - s.centre) < s.radius - eps;
+                        else in = fv.sample(p).phi < -eps;
                         inside[std::size_t(i) + std::size_t(n[0]) * (j + std::size_t(n[1]) * k)] = in;
                     }
         }
@@ -112,6 +117,21 @@ ParticleStore sampleSources(const std::vector<ShapeSpec>& shapes, float d, float
         P.x[n] = p;
     }
     return P;
+}
+
+std::vector<Vec3f> latticeInside(const SdfFieldView& f, float d) {
+    std::vector<Vec3f> out;
+    if (!f.valid()) return out;
+    const Vec3f lo = f.boxMin(), hi = f.boxMax();
+    int a0[3], a1[3];
+    for (int a = 0; a < 3; ++a) latticeRange(lo[a], hi[a], d, a0[a], a1[a]);
+    for (int k = a0[2]; k <= a1[2]; ++k)
+        for (int j = a0[1]; j <= a1[1]; ++j)
+            for (int i = a0[0]; i <= a1[0]; ++i) {
+                const Vec3f p = Vec3f(float(i) + 0.5f, float(j) + 0.5f, float(k) + 0.5f) * d;
+                if (f.sample(p).phi < -1e-3f * d) out.push_back(p);
+            }
+    return out;
 }
 
 std::shared_ptr<SdfField> buildTargetField(const ShapeSpec& s, const SdfSettings& settings) {

@@ -20,6 +20,9 @@ namespace cloud {
 ParticleStore sampleSources(const std::vector<ShapeSpec>& shapes, float spacing, float jitter, uint64_t seed,
                             std::size_t maxParticles = 200000000);
 
+/// Points of the source lattice (i + 1/2) d inside `field` (phi < 0), in lattice order.
+std::vector<Vec3f> latticeInside(const SdfFieldView& field, float spacing);
+
 /// The signed distance field of a shape (mesh2sdf for meshes and primitives; VDB level
 /// sets read and densified).
 std::shared_ptr<SdfField> buildTargetField(const ShapeSpec& shape, const SdfSettings& settings);

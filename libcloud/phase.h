@@ -1,0 +1,70 @@
+// libcloud/phase.h - phase-transition control (paper Sections 3.2, 4.3-5, Eqs 18-21):
+// condensation turns air parcels into cloud particles where the cloud is too thin inside
+// the target; evaporation merges pairs of cloud particles where it is too dense, the merged
+// pair giving one cloud particle and one air parcel. Cloud + air count, total mass and total
+// water are conserved exactly (to float rounding).
+//
+// Conventions (METHOD.md leaves them open):
+//  * Applied once per frame (at the frame's first step, after the prediction), so Kc and Kv
+//    are fractions per frame, independent of the substeps.
+//  * Per site (Eq 21) the transition continues until Kc (resp. Kv S(rho - rho0)) of the
+//    density error |rho_i - rho0| is corrected, estimated with the Poly6 contribution of each
+//    added or removed particle at the site.
+//  * A condensed particle keeps >= 0.6 d from every cloud particle (no overlap, Figure 5),
+//    and appears only where the density it would sit in (its own mass included) stays
+//    below (1 - eta) rho0, so growth stops when the target is full.
+//  * Sites whose neighbourhoods could overlap are never processed together: cells of 3h
+//    are coloured by parity (8 colours); cells of one colour run in parallel, the sites of a
+//    cell in index order. Candidates within h of sites 3h apart never meet.
+//  * Random choices (which neighbours an evaporation site draws) hash the scene seed, the
+//    frame and the particles' stable ids: results do not depend on threads or timing.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "libcloud/neighbor_grid.h"
+#include "libcloud/particles.h"
+#include "libcloud/sdf_field.h"
+
+namespace cloud {
+
+struct AirParcels {
+    std::vector<Vec3f> x;       ///< fixed positions, m
+    std::vector<float> mass;    ///< kg
+    std::vector<float> vapor;   ///< q_v, kg/m^3
+    std::vector<uint32_t> id;
+    std::size_t size() const { return x.size(); }
+};
+
+struct PhaseSettings {
+    bool condense = false, evaporate = false;
+    float eta = 0.1f, kc = 0.6f, kv = 0.8f;
+    float h = 0.074f, spacing = 0.037f, restDensity = 1.f;
+    float densityUnit = 1e-3f;  ///< unit of rho - rho0 inside S() of Eq 20 (as Eq 15)
+    float minDistance = 0.f;    ///< m; condensed particles keep this from every cloud particle
+    uint64_t seed = 1;
+};
+
+struct PhaseStats {
+    std::size_t condensed = 0, evaporated = 0, condensationSites = 0, evaporationSites = 0;
+};
+
+/// Totals for the conservation checks.
+struct PhaseTotals {
+    std::size_t cloud = 0, air = 0;
+    double mass = 0;   ///< kg, cloud + air
+    double water = 0;  ///< kg: sum (w + v) m/rho0 over cloud + sum q_v m/rho0 over air
+};
+
+/// Apply one round of condensation and evaporation to the cloud at its predicted positions
+/// P.p. `rho` are the densities at P.p, `nb` the exact neighbour lists at P.p. Removed cloud
+/// particles are compacted away and new ones appended (x = p - v dt so that the velocity
+/// update keeps their site's velocity).
+PhaseStats applyPhaseTransitions(const PhaseSettings& s, ParticleStore& P, AirParcels& air, const float* rho,
+                                 NeighborView nb, const SdfFieldView& target, float dt, long frame,
+                                 uint32_t& nextId);
+
+PhaseTotals phaseTotals(const ParticleStore& P, const AirParcels& air, float restDensity);
+
+}  // namespace cloud

@@ -1,0 +1,136 @@
+// Phase-transition control: conservation on every frame, growth that stops when the target
+// is full, evaporation of an over-dense cloud, determinism, and nothing when not needed.
+#include <catch2/catch.hpp>
+
+#include <algorithm>
+#include <cmath>
+
+#include <tbb/global_control.h>
+
+#include "libcloud/params.h"
+#include "libcloud/simulation.h"
+#include "vdb/run_scene.h"
+#include "vdb/shapes_io.h"
+
+using namespace cloud;
+
+namespace {
+
+ShapeSpec box(Vec3f lo, Vec3f hi) {
+    ShapeSpec s;
+    s.kind = ShapeSpec::Kind::Box;
+    s.lo = lo, s.hi = hi, s.where = "test box";
+    return s;
+}
+
+ShapeSpec sphere(Vec3f c, float r) {
+    ShapeSpec s;
+    s.kind = ShapeSpec::Kind::Sphere;
+    s.centre = c, s.radius = r, s.where = "test sphere";
+    return s;
+}
+
+Scene growthScene(int frames) {
+    Scene sc;
+    sc.sources = {box(Vec3f(-0.3f, 0, -0.3f), Vec3f(0.3f, 0.5f, 0.3f))};
+    TargetSpec t;
+    t.shape = sphere(Vec3f(0, 0.4f, 0), 0.5f);
+    sc.targets = {t};
+    sc.params.set("frames", std::to_string(frames));
+    sc.params.set("particles.spacing", "0.04");
+    sc.params.set("sdf.resolution", "48");
+    sc.params.set("output.vdb", "false");
+    sc.params.set("output.metrics", "false");
+    return sc;
+}
+
+void checkConserved(const RunSummary& r) {
+    const Metrics& m0 = r.frames.front().metrics;
+    for (const auto& f : r.frames) {
+        INFO("frame " << f.frame);
+        CHECK(f.metrics.count + f.metrics.air == m0.count + m0.air);
+        CHECK(f.metrics.totalMass == Approx(m0.totalMass).epsilon(1e-6));
+        CHECK(f.metrics.totalWater == Approx(m0.totalWater).epsilon(1e-6));
+        CHECK(f.metrics.finite);
+    }
+}
+
+}  // namespace
+
+TEST_CASE("Growth: condensation fills the target and stops near its particle count", "[phase]") {
+    RunSummary r = runScene(growthScene(60), RunOptions());
+    REQUIRE(r.condensation);
+    CHECK_FALSE(r.evaporation);
+    const double target = double(r.targetParticles.at(0));
+    const auto& first = r.frames.front().metrics;
+    REQUIRE(first.air > 0);
+    REQUIRE(first.count < 0.5 * target);  // the source holds less than half of it
+    checkConserved(r);
+    std::size_t most = 0;
+    for (const auto& f : r.frames) most = std::max(most, f.metrics.count);
+    INFO("source " << first.count << ", target " << target << ", most " << most << ", final "
+                   << r.frames.back().metrics.count << ", IoU " << r.frames.back().metrics.iou);
+    CHECK(double(most) >= 0.98 * target);
+    CHECK(double(most) <= 1.10 * target);
+    CHECK(r.frames.back().metrics.iou > 0.8);
+    CHECK(r.frames.back().msStage.count("phase") == 1);
+}
+
+TEST_CASE("Evaporation merges an over-dense cloud toward rest density, conserving everything", "[phase]") {
+    ParamSet p;
+    p.set("particles.spacing", "0.05");
+    p.set("fluid.iterations", "0");  // leave the over-density to the phase control alone
+    SimSettings s = SimSettings::fromParams(p);
+    const float d = s.spacing / std::cbrt(1.4f);
+    ParticleStore P;
+    for (int k = 0; k < 12; ++k)
+        for (int j = 0; j < 12; ++j)
+            for (int i = 0; i < 12; ++i) P.x.push_back(Vec3f(float(i), float(j), float(k)) * d);
+    Simulation sim(s, std::move(P));
+    PhaseSettings ph;
+    ph.evaporate = true;
+    ph.h = s.h, ph.spacing = s.spacing, ph.restDensity = s.fluid.restDensity;
+    ph.densityUnit = s.control.densityUnit;
+    sim.enablePhaseTransitions(ph, AirParcels());
+    Metrics m0 = sim.metrics(0.1f);
+    double above0 = m0.fracAbove;
+    for (int f = 0; f < 10; ++f) {
+        sim.advanceFrame();
+        Metrics m = sim.metrics(0.1f);
+        INFO("frame " << f);
+        CHECK(m.count + m.air == m0.count + m0.air);
+        CHECK(m.totalMass == Approx(m0.totalMass).epsilon(1e-6));
+        CHECK(m.totalWater == Approx(m0.totalWater).epsilon(1e-6));
+    }
+    Metrics m = sim.metrics(0.1f);
+    INFO("count " << m0.count << " -> " << m.count << ", over-dense fraction " << above0 << " -> " << m.fracAbove);
+    CHECK(m.count < m0.count);
+    CHECK(m.air == m0.count - m.count);
+    CHECK(m.fracAbove < 0.5 * above0);
+}
+
+TEST_CASE("Phase transitions are identical whatever the thread count", "[phase][determinism]") {
+    auto run = [](int threads) {
+        tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
+        Scene sc = growthScene(12);
+        sc.params.set("particles.jitter", "0.1");
+        RunSummary r = runScene(sc, RunOptions());
+        return r.frames.back().metrics;
+    };
+    Metrics a = run(1), b = run(2);
+    CHECK(a.count == b.count);
+    CHECK(a.air == b.air);
+    CHECK(a.meanDensity == b.meanDensity);  // bit for bit
+    CHECK(a.meanMomentum == b.meanMomentum);
+    CHECK(a.iou == b.iou);
+}
+
+TEST_CASE("Equal volumes: no air parcels, no phase stage", "[phase][effects]") {
+    Scene sc = growthScene(3);
+    sc.targets[0].shape = box(Vec3f(-0.3f, 0, -0.3f), Vec3f(0.3f, 0.5f, 0.3f));  // same as the source
+    RunSummary r = runScene(sc, RunOptions());
+    CHECK_FALSE(r.condensation);
+    CHECK_FALSE(r.evaporation);
+    CHECK(r.times.ms.count("phase") == 0);
+    for (const auto& f : r.frames) CHECK(f.metrics.air == 0);
+}
