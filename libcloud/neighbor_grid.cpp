@@ -42,7 +42,7 @@ void NeighborGrid::buildNeighbors(const Vec3f* x, std::size_t n, float h) {
             uint32_t c = 0;
             uint32_t* out = index + i * stride;
             const Vec3f xi = x[i];
-            g.forCandidates(xi, [&](uint32_t j) {
+            g.forCandidatesWithin(xi, h, [&](uint32_t j) {
                 if (j != i && length2(xi - x[j]) < h2) {
                     if (c < stride) out[c] = j;
                     ++c;

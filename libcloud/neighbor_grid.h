@@ -39,13 +39,33 @@ struct GridView {
     /// two cells hash to the same bucket). Candidates only: the caller checks |p - x_j| < h.
     template <typename F>
     CLOUD_HD_INLINE void forCandidates(const Vec3f& p, const F& f) const {
+        forCandidatesWithin(p, 1e30f, f);
+    }
+
+    /// The same, skipping the cells whose box lies farther than `radius` (<= the cell size)
+    /// from p: about 21 of the 27 cells on average, and the emptiest ones.
+    template <typename F>
+    CLOUD_HD_INLINE void forCandidatesWithin(const Vec3f& p, float radius, const F& f) const {
         int c[3];
         CellKey::cellOf(p, invCell, c);
+        // Distance from p to the lower and upper face of its cell, per axis.
+        float lo[3], hi[3];
+        const float cell = 1.f / invCell;
+        for (int a = 0; a < 3; ++a) {
+            lo[a] = p[a] - float(c[a]) * cell;
+            hi[a] = cell - lo[a];
+            lo[a] *= lo[a];
+            hi[a] *= hi[a];
+        }
+        const float r2 = radius * radius;
         uint32_t seen[27];
         int nseen = 0;
         for (int dz = -1; dz <= 1; ++dz)
             for (int dy = -1; dy <= 1; ++dy)
                 for (int dx = -1; dx <= 1; ++dx) {
+                    const float d2 = (dx < 0 ? lo[0] : (dx > 0 ? hi[0] : 0.f)) + (dy < 0 ? lo[1] : (dy > 0 ? hi[1] : 0.f)) +
+                                     (dz < 0 ? lo[2] : (dz > 0 ? hi[2] : 0.f));
+                    if (d2 >= r2) continue;
                     const uint32_t b = CellKey::hash(c[0] + dx, c[1] + dy, c[2] + dz, mask);
                     bool dup = false;
                     for (int s = 0; s < nseen; ++s) dup |= seen[s] == b;

@@ -75,7 +75,7 @@ SparseVoxels splat(const Vec3f* x, const float* mass, const float* q, std::size_
                 for (int i = lo[0]; i <= hi[0]; ++i, ++s) {
                     const Vec3f p = Vec3f(float(i), float(j), float(k)) * vs;
                     float sum = 0.f;
-                    g.forCandidates(p, [&](uint32_t jp) {
+                    g.forCandidatesWithin(p, h, [&](uint32_t jp) {
                         const float r2 = length2(p - x[jp]);
                         if (r2 < h2) sum += mass[jp] * (q ? q[jp] : 1.f) * poly6(r2, h);
                     });

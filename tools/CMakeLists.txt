@@ -4,5 +4,6 @@ add_executable(cloudmorph
     cloudmorph/cmd_info.cpp
     cloudmorph/cmd_simulate.cpp
     cloudmorph/cmd_shape.cpp
+    cloudmorph/cmd_render.cpp
 )
 target_link_libraries(cloudmorph PRIVATE cloud_vdb cloud_backend CLI11::CLI11 cloud_warnings cloud_opt)

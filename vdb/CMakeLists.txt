@@ -6,8 +6,10 @@ add_library(cloud_vdb STATIC
     shapes_io.cpp
     run_scene.cpp
     procedural.cpp
+    render.cpp
+    volumes.cpp
 )
 add_library(cloud::vdb ALIAS cloud_vdb)
 target_link_libraries(cloud_vdb
-    PUBLIC cloud_core OpenVDB::openvdb
+    PUBLIC cloud_core OpenVDB::openvdb PNG::PNG
     PRIVATE cloud_warnings cloud_opt)

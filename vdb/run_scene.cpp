@@ -11,6 +11,7 @@
 #include "libcloud/fileutil.h"
 #include "vdb/grid_io.h"
 #include "vdb/shapes_io.h"
+#include "vdb/volumes.h"
 
 namespace cloud {
 
@@ -97,6 +98,7 @@ RunSummary runScene(const Scene& scene, const RunOptions& opt) {
     const float outVoxel = float(P.getFloat("output.voxel_size")) * S.h;
     const float iouThr = float(P.getFloat("output.iou_threshold"));
     const bool writeVdb = P.getBool("output.vdb"), writeMetricsFiles = P.getBool("output.metrics");
+    const bool writeNvdb = P.getBool("output.nvdb"), writeVol = P.getBool("output.vol"), water = P.getBool("output.water");
     const std::string name = P.getString("output.name");
     std::string outDir = opt.outDir;
     if (outDir.empty()) {
@@ -185,14 +187,34 @@ RunSummary runScene(const Scene& scene, const RunOptions& opt) {
                 r.metrics.iou = o.iou;
                 r.metrics.coverage = o.coverage;
             }
-            if (writeVdb) {
+            if (writeVdb || writeNvdb || writeVol) {
                 ScopedStage tw(&sim.stageTimes(), "write");
                 auto g = densityGrid(vox);
                 g->insertMeta("frame", openvdb::Int32Metadata(frame));
                 g->insertMeta("time_s", openvdb::DoubleMetadata(r.time));
                 g->insertMeta("particles", openvdb::Int64Metadata(int64_t(Pp.size())));
                 g->insertMeta("tool_version", openvdb::StringMetadata(std::string("cloudmorph ") + CLOUD_VERSION));
-                writeGrids(framePath(outDir, name, frame), {g});
+                const std::string base = framePath(outDir, name, frame);
+                const std::string stem = base.substr(0, base.size() - 4);
+                if (writeVdb) {
+                    openvdb::GridPtrVec grids{g};
+                    if (water) {
+                        auto w = densityGrid(splatQuantity(Pp.x.data(), Pp.mass.data(), Pp.water.data(), Pp.size(), S.h,
+                                                           outVoxel, S.fluid.restDensity), "liquid");
+                        auto v = densityGrid(splatQuantity(Pp.x.data(), Pp.mass.data(), Pp.vapor.data(), Pp.size(), S.h,
+                                                           outVoxel, S.fluid.restDensity), "vapor");
+                        w->insertMeta("units", openvdb::StringMetadata("liquid water density w, kg/m^3"));
+                        v->insertMeta("units", openvdb::StringMetadata("vapor density v, kg/m^3"));
+                        grids.push_back(w), grids.push_back(v);
+                    }
+                    writeGrids(base, grids);
+                }
+                if (writeNvdb) writeNanoVdb(*g, stem + ".nvdb");
+                if (writeVol) {
+                    writeMitsubaVol(*g, stem + ".vol");
+                    const std::string volName = std::filesystem::path(stem + ".vol").filename().string();
+                    writeMitsubaScene(denseVolume(*g), volName, stem + ".xml");
+                }
             }
         }
         for (const auto& kv : sim.stageTimes().ms) {

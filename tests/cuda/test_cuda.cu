@@ -38,10 +38,14 @@ TEST_CASE("Poly6 and Spiky agree between the TBB and the CUDA side", "[cuda]") {
     CLOUD_CUDA_CHECK(cudaMemcpy(g.data(), gd, n * sizeof(Vec3f), cudaMemcpyDeviceToHost));
     cudaFree(wd);
     cudaFree(gd);
+    // Relative to each kernel's scale (W(0), max |grad W|): nvcc contracts to FMA, so near
+    // r = h, where (h^2 - r^2)^3 cancels, the two sides differ by rounding of the scale.
+    const float wScale = poly6(0.f, h), gScale = 45.f / (kPi * h * h * h * h * h * h) * h * h;
     double worst = 0;
     for (std::size_t i = 0; i < n; ++i) {
-        worst = std::max(worst, double(std::abs(w[i] - wh[i]) / (std::abs(wh[i]) + 1e-3f)));
-        worst = std::max(worst, double(length(g[i] - gh[i]) / (length(gh[i]) + 1e-3f)));
+        worst = std::max(worst, double(std::abs(w[i] - wh[i]) / wScale));
+        worst = std::max(worst, double(length(g[i] - gh[i]) / gScale));
     }
-    CHECK(worst < 1e-5);
+    INFO("worst difference relative to the kernel scale: " << worst);
+    CHECK(worst < 1e-6);
 }

@@ -14,6 +14,7 @@ RunFn addInfo(CLI::App& app);
 RunFn addParams(CLI::App& app);
 RunFn addSimulate(CLI::App& app);
 RunFn addShape(CLI::App& app);
+RunFn addRender(CLI::App& app);
 
 /// Add an option whose help text, unit and default come from the parameter table.
 CLI::Option* addParamOption(CLI::App& cmd, const std::string& flag, const std::string& param, std::string& target);

@@ -40,6 +40,7 @@ int main(int argc, char** argv) {
     reg(cloudmorph::addSimulate(app));
     reg(cloudmorph::addMesh2Sdf(app));
     reg(cloudmorph::addShape(app));
+    reg(cloudmorph::addRender(app));
     reg(cloudmorph::addInfo(app));
     reg(cloudmorph::addParams(app));
     try {
