@@ -11,6 +11,7 @@ add_library(cloud_core STATIC
     phase.cpp
     splat.cpp
     scene.cpp
+    plot.cpp
 )
 add_library(cloud::core ALIAS cloud_core)
 target_include_directories(cloud_core PUBLIC ${PROJECT_SOURCE_DIR})

@@ -30,3 +30,7 @@ if(CLOUD_HAVE_CUDA)
     add_test(NAME cuda COMMAND cloud_cuda_tests)
     set_tests_properties(cuda PROPERTIES SKIP_RETURN_CODE 77 LABELS gpu)
 endif()
+
+# External renderers (Blender, Mitsuba 3): skipped with a message when neither is installed.
+add_test(NAME external_renderers COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_renderers.sh $<TARGET_FILE:cloudmorph>)
+set_tests_properties(external_renderers PROPERTIES SKIP_RETURN_CODE 77 LABELS renderers)

@@ -5,5 +5,6 @@ add_executable(cloudmorph
     cloudmorph/cmd_simulate.cpp
     cloudmorph/cmd_shape.cpp
     cloudmorph/cmd_render.cpp
+    cloudmorph/cmd_plot.cpp
 )
 target_link_libraries(cloudmorph PRIVATE cloud_vdb cloud_backend CLI11::CLI11 cloud_warnings cloud_opt)

@@ -60,14 +60,17 @@ void writeMitsubaScene(const DenseVolume& v, const std::string& volFile, const s
         os.precision(9);
         os << "<scene version=\"3.0.0\">\n"
            << "  <!-- written by cloudmorph " << CLOUD_VERSION << ": render with `mitsuba` (scalar_rgb) -->\n"
+           << "  <default name=\"resx\" value=\"" << width << "\"/>\n"
+           << "  <default name=\"resy\" value=\"" << height << "\"/>\n"
+           << "  <default name=\"spp\" value=\"" << spp << "\"/>\n"
            << "  <integrator type=\"volpath\"><integer name=\"max_depth\" value=\"16\"/></integrator>\n"
            << "  <sensor type=\"perspective\">\n"
            << "    <float name=\"fov\" value=\"40\"/>\n"
            << "    <transform name=\"to_world\"><lookat origin=\"" << eye[0] << ", " << eye[1] << ", " << eye[2]
            << "\" target=\"" << c[0] << ", " << c[1] << ", " << c[2] << "\" up=\"0, 1, 0\"/></transform>\n"
-           << "    <sampler type=\"independent\"><integer name=\"sample_count\" value=\"" << spp << "\"/></sampler>\n"
-           << "    <film type=\"hdrfilm\"><integer name=\"width\" value=\"" << width
-           << "\"/><integer name=\"height\" value=\"" << height << "\"/><rfilter type=\"box\"/></film>\n"
+           << "    <sampler type=\"independent\"><integer name=\"sample_count\" value=\"$spp\"/></sampler>\n"
+           << "    <film type=\"hdrfilm\"><integer name=\"width\" value=\"$resx\"/>"
+           << "<integer name=\"height\" value=\"$resy\"/><rfilter type=\"box\"/></film>\n"
            << "  </sensor>\n"
            << "  <emitter type=\"directional\"><vector name=\"direction\" value=\"-0.4, -0.8, -0.45\"/>"
            << "<rgb name=\"irradiance\" value=\"3.0\"/></emitter>\n"

@@ -9,6 +9,9 @@
 #include "vdb/dense_field.h"
 #include "vdb/grid_io.h"
 #include "vdb/render.h"
+#include "vdb/volumes.h"
+
+#include <filesystem>
 
 namespace cloudmorph {
 
@@ -67,6 +70,39 @@ RunFn addRender(CLI::App& app) {
         for (auto& g : grids) images.push_back(cloud::renderDensity(*g, o->rs, target ? &tv : nullptr));
         cloud::writePng(images.size() == 1 ? images[0] : cloud::contactSheet(images, o->columns), o->output);
         std::cout << "render: " << frames.size() << " frame(s) -> " << o->output << "\n";
+        return 0;
+    };
+}
+
+}  // namespace cloudmorph
+
+namespace cloudmorph {
+
+RunFn addExport(CLI::App& app) {
+    struct Opts {
+        std::vector<std::string> inputs;
+        std::string grid = "density";
+        bool vol = false, nvdb = false;
+    };
+    auto o = std::make_shared<Opts>();
+    auto* cmd = app.add_subcommand("export", "convert density VDBs for other renderers: --vol (Mitsuba 3 + scene XML), --nvdb");
+    cmd->add_option("inputs", o->inputs, "VDB files; outputs go beside them (NAME.vol, NAME.xml, NAME.nvdb)")->required();
+    cmd->add_option("--grid", o->grid, "grid to export [density]");
+    cmd->add_flag("--vol", o->vol, "Mitsuba 3 .vol and a scene .xml that renders it");
+    cmd->add_flag("--nvdb", o->nvdb, "NanoVDB .nvdb");
+    return [o]() {
+        if (!o->vol && !o->nvdb) throw cloud::ValueError("export: give --vol and/or --nvdb");
+        for (const auto& in : o->inputs) {
+            auto g = findGrid(in, o->grid);
+            const std::string stem = in.size() > 4 && in.compare(in.size() - 4, 4, ".vdb") == 0 ? in.substr(0, in.size() - 4) : in;
+            if (o->vol) {
+                cloud::writeMitsubaVol(*g, stem + ".vol");
+                cloud::writeMitsubaScene(cloud::denseVolume(*g), std::filesystem::path(stem + ".vol").filename().string(),
+                                         stem + ".xml");
+            }
+            if (o->nvdb) cloud::writeNanoVdb(*g, stem + ".nvdb");
+        }
+        std::cout << "export: " << o->inputs.size() << " file(s)\n";
         return 0;
     };
 }

@@ -15,6 +15,8 @@ RunFn addParams(CLI::App& app);
 RunFn addSimulate(CLI::App& app);
 RunFn addShape(CLI::App& app);
 RunFn addRender(CLI::App& app);
+RunFn addPlot(CLI::App& app);
+RunFn addExport(CLI::App& app);
 
 /// Add an option whose help text, unit and default come from the parameter table.
 CLI::Option* addParamOption(CLI::App& cmd, const std::string& flag, const std::string& param, std::string& target);

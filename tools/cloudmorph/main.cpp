@@ -41,6 +41,8 @@ int main(int argc, char** argv) {
     reg(cloudmorph::addMesh2Sdf(app));
     reg(cloudmorph::addShape(app));
     reg(cloudmorph::addRender(app));
+    reg(cloudmorph::addPlot(app));
+    reg(cloudmorph::addExport(app));
     reg(cloudmorph::addInfo(app));
     reg(cloudmorph::addParams(app));
     try {
