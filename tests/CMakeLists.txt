@@ -20,7 +20,14 @@ target_compile_definitions(cloud_tests PRIVATE
     CLOUD_SHARED_DIR="${CLOUD_SHARED_DIR}"
     CLOUD_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
 add_dependencies(cloud_tests cloudmorph)
-catch_discover_tests(cloud_tests)
+catch_discover_tests(cloud_tests TEST_SPEC "~[stability]")
+
+# The stability suite: its own executable run and ctest label.
+add_executable(cloud_stability_tests test_main.cpp test_stability.cpp)
+target_link_libraries(cloud_stability_tests PRIVATE cloud_vdb cloud_backend Catch2::Catch2 cloud_warnings cloud_opt)
+target_compile_definitions(cloud_stability_tests PRIVATE CLOUD_CLI="$<TARGET_FILE:cloudmorph>"
+    CLOUD_SHARED_DIR="${CLOUD_SHARED_DIR}")
+catch_discover_tests(cloud_stability_tests TEST_PREFIX "stability: " PROPERTIES LABELS stability)
 
 if(CLOUD_HAVE_CUDA)
     # GPU tests: their own executable; exits 77 ("skipped: no CUDA device") without a GPU.
