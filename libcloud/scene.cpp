@@ -166,6 +166,20 @@ void flattenParams(const json& o, const std::string& prefix, ParamSet& params, c
 
 }  // namespace
 
+ShapeSpec ShapeSpec::box(const Vec3f& lo, const Vec3f& hi, const std::string& where) {
+    ShapeSpec s;
+    s.kind = Kind::Box;
+    s.lo = lo, s.hi = hi, s.where = where;
+    return s;
+}
+
+ShapeSpec ShapeSpec::sphere(const Vec3f& centre, float radius, const std::string& where) {
+    ShapeSpec s;
+    s.kind = Kind::Sphere;
+    s.centre = centre, s.radius = radius, s.where = where;
+    return s;
+}
+
 std::string ShapeSpec::key() const {
     std::ostringstream os;
     os.precision(9);

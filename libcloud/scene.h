@@ -32,11 +32,17 @@ struct ShapeSpec {
 
     /// A key that identifies the shape and its placement (SDF cache key).
     std::string key() const;
+
+    /// Primitives, for code that builds scenes (metres).
+    static ShapeSpec box(const Vec3f& lo, const Vec3f& hi, const std::string& where = "box");
+    static ShapeSpec sphere(const Vec3f& centre, float radius, const std::string& where = "sphere");
 };
 
 struct TargetSpec {
     int frame = 0;
     ShapeSpec shape;
+    /// The target `shape` from frame `frame` on.
+    static TargetSpec at(int frame, ShapeSpec shape) { return {frame, std::move(shape)}; }
 };
 
 struct Scene {

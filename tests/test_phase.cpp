@@ -16,19 +16,8 @@ using namespace cloud;
 
 namespace {
 
-ShapeSpec box(Vec3f lo, Vec3f hi) {
-    ShapeSpec s;
-    s.kind = ShapeSpec::Kind::Box;
-    s.lo = lo, s.hi = hi, s.where = "test box";
-    return s;
-}
-
-ShapeSpec sphere(Vec3f c, float r) {
-    ShapeSpec s;
-    s.kind = ShapeSpec::Kind::Sphere;
-    s.centre = c, s.radius = r, s.where = "test sphere";
-    return s;
-}
+ShapeSpec box(Vec3f lo, Vec3f hi) { return ShapeSpec::box(lo, hi); }
+ShapeSpec sphere(Vec3f c, float r) { return ShapeSpec::sphere(c, r); }
 
 Scene growthScene(int frames) {
     Scene sc;

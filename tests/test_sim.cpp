@@ -19,19 +19,8 @@ using namespace cloud;
 
 namespace {
 
-ShapeSpec box(Vec3f lo, Vec3f hi) {
-    ShapeSpec s;
-    s.kind = ShapeSpec::Kind::Box;
-    s.lo = lo, s.hi = hi, s.where = "test box";
-    return s;
-}
-
-ShapeSpec sphere(Vec3f c, float r) {
-    ShapeSpec s;
-    s.kind = ShapeSpec::Kind::Sphere;
-    s.centre = c, s.radius = r, s.where = "test sphere";
-    return s;
-}
+ShapeSpec box(Vec3f lo, Vec3f hi) { return ShapeSpec::box(lo, hi); }
+ShapeSpec sphere(Vec3f c, float r) { return ShapeSpec::sphere(c, r); }
 
 Scene makeScene(std::vector<ShapeSpec> sources, std::vector<TargetSpec> targets, int frames, float spacing) {
     Scene sc;
@@ -45,12 +34,7 @@ Scene makeScene(std::vector<ShapeSpec> sources, std::vector<TargetSpec> targets,
     return sc;
 }
 
-TargetSpec at(int frame, ShapeSpec s) {
-    TargetSpec t;
-    t.frame = frame;
-    t.shape = std::move(s);
-    return t;
-}
+TargetSpec at(int frame, ShapeSpec s) { return TargetSpec::at(frame, std::move(s)); }
 
 }  // namespace
 

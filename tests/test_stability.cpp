@@ -16,23 +16,9 @@ using namespace cloud;
 
 namespace {
 
-ShapeSpec box(Vec3f lo, Vec3f hi) {
-    ShapeSpec s;
-    s.kind = ShapeSpec::Kind::Box;
-    s.lo = lo, s.hi = hi, s.where = "box";
-    return s;
-}
-ShapeSpec sphere(Vec3f c, float r) {
-    ShapeSpec s;
-    s.kind = ShapeSpec::Kind::Sphere;
-    s.centre = c, s.radius = r, s.where = "sphere";
-    return s;
-}
-TargetSpec at(int f, ShapeSpec s) {
-    TargetSpec t;
-    t.frame = f, t.shape = std::move(s);
-    return t;
-}
+ShapeSpec box(Vec3f lo, Vec3f hi) { return ShapeSpec::box(lo, hi); }
+ShapeSpec sphere(Vec3f c, float r) { return ShapeSpec::sphere(c, r); }
+TargetSpec at(int f, ShapeSpec s) { return TargetSpec::at(f, std::move(s)); }
 Scene scene(std::vector<ShapeSpec> src, std::vector<TargetSpec> tgt, int frames, float spacing = 0.06f) {
     Scene sc;
     sc.sources = std::move(src), sc.targets = std::move(tgt);
