@@ -13,12 +13,18 @@ ran=0
 if command -v blender >/dev/null 2>&1; then
     blender -b -P "$(dirname "$0")/../tools/blender/render_vdb.py" -- "$work/seq/cloud.0001.vdb" "$work/blender" \
         --size 64 --samples 4 >"$work/blender.log" 2>&1
-    python3 - "$work/blender/frame_0001.png" <<'PY'
-import sys, zlib, struct
-data = open(sys.argv[1], "rb").read()
-assert data[:8] == b"\x89PNG\r\n\x1a\n", "not a PNG"
-print("blender: wrote", len(data), "bytes")
-PY
+    # Coverage measured with Blender's own image loader (no Python imaging library needed).
+    blender -b --python-expr "
+import bpy, sys
+img = bpy.data.images.load('$work/blender/frame_0001.png')
+w, h = img.size
+px = list(img.pixels)
+bg = px[0:3]
+cloud = sum(1 for i in range(0, len(px), 4) if max(abs(px[i + k] - bg[k]) for k in range(3)) > 0.03) / (w * h)
+print('blender: cloud covers %.1f%% of the pixels' % (100 * cloud))
+sys.exit(0 if 0.02 < cloud < 0.9 else 1)
+" >"$work/blender-check.log" 2>&1 || { cat "$work/blender-check.log"; exit 1; }
+    grep "blender: cloud covers" "$work/blender-check.log"
     ran=1
 else
     echo "skipped: blender not installed (scripts/setup.sh --with-blender)"

@@ -41,6 +41,8 @@ def main():
     scene.render.engine = "CYCLES"
     scene.cycles.device = "CPU"
     scene.cycles.samples = o["samples"]
+    scene.cycles.use_denoising = False  # Debian's Blender is built without OpenImageDenoise
+    scene.cycles.volume_bounces = 4      # clouds are bright from multiple scattering
     scene.render.resolution_x = scene.render.resolution_y = o["size"]
     scene.render.image_settings.file_format = "PNG"
 
