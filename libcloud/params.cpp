@@ -115,6 +115,8 @@ std::vector<ParamInfo> makeTable() {
          "also write NAME.NNNN.vol (Mitsuba 3 gridvolume) and NAME.NNNN.xml (a scene rendering it)"},
         {"output.water", K::Bool, "1", "false", 0, 0, {}, "add grids 'liquid' (w) and 'vapor' (v) beside 'density'"},
         {"output.metrics", K::Bool, "1", "true", 0, 0, {}, "write metrics.csv and metrics.jsonl"},
+        {"output.checkpoint_every", K::Int, "frames", "10", 0, 1000000, {},
+         "write DIR/checkpoint.cmck every this many frames (0 = only when stopped by a signal)"},
         {"output.iou_threshold", K::Float, "1", "0.5", 0, 10, {},
          "density/rho0 above which a voxel counts as cloud for IoU and coverage"},
     };
@@ -158,9 +160,13 @@ std::string canonical(const ParamInfo& p, const std::string& value, const std::s
         if (v.empty() || end != v.c_str() + v.size() || errno == ERANGE || !std::isfinite(d))
             fail("a finite number in " + p.unit);
         if (d < p.min || d > p.max) fail("a number in " + rangeText(p) + " " + p.unit);
-        std::ostringstream os;
-        os << std::setprecision(17) << d;
-        return os.str();
+        // The shortest text that reads back as the same double (0.76, not 0.76000000000000001).
+        for (int prec = 1; prec <= 17; ++prec) {
+            std::ostringstream os;
+            os << std::setprecision(prec) << d;
+            if (std::strtod(os.str().c_str(), nullptr) == d || prec == 17) return os.str();
+        }
+        return v;
     }
     case K::Int: {
         char* end = nullptr;
@@ -228,7 +234,7 @@ std::string nearestParam(const std::string& name) {
 }
 
 ParamSet::ParamSet() {
-    for (const auto& p : paramTable()) mValues[p.name] = p.defaultValue;
+    for (const auto& p : paramTable()) mValues[p.name] = canonical(p, p.defaultValue, "");
 }
 
 void ParamSet::set(const std::string& name, const std::string& value, const std::string& where) {

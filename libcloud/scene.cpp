@@ -266,6 +266,68 @@ Scene loadScene(const std::string& path) {
     return parseScene(ss.str(), path);
 }
 
+namespace {
+json shapeJson(const ShapeSpec& s) {
+    json o;
+    o["kind"] = int(s.kind);
+    o["path"] = s.path;
+    o["up_axis"] = s.placement.upAxis;
+    o["fit"] = s.placement.fit;
+    o["scale"] = s.placement.scale;
+    o["translate"] = {s.placement.translate.x, s.placement.translate.y, s.placement.translate.z};
+    o["lo"] = {s.lo.x, s.lo.y, s.lo.z};
+    o["hi"] = {s.hi.x, s.hi.y, s.hi.z};
+    o["centre"] = {s.centre.x, s.centre.y, s.centre.z};
+    o["radius"] = s.radius;
+    o["where"] = s.where;
+    return o;
+}
+ShapeSpec shapeFrom(const json& o) {
+    ShapeSpec s;
+    s.kind = ShapeSpec::Kind(o.at("kind").get<int>());
+    s.path = o.at("path").get<std::string>();
+    s.placement.upAxis = o.at("up_axis").get<std::string>();
+    s.placement.fit = o.at("fit").get<double>();
+    s.placement.scale = o.at("scale").get<double>();
+    auto v = [&](const char* k) { return Vec3f(o.at(k)[0].get<float>(), o.at(k)[1].get<float>(), o.at(k)[2].get<float>()); };
+    s.placement.translate = v("translate");
+    s.lo = v("lo"), s.hi = v("hi"), s.centre = v("centre");
+    s.radius = o.at("radius").get<float>();
+    s.where = o.at("where").get<std::string>();
+    return s;
+}
+}  // namespace
+
+std::string sceneToJson(const Scene& sc) {
+    json o;
+    o["file"] = sc.file;
+    o["base_dir"] = sc.baseDir;
+    o["params"] = sc.params.values();
+    for (const auto& s : sc.sources) o["sources"].push_back(shapeJson(s));
+    for (const auto& t : sc.targets) {
+        json j = shapeJson(t.shape);
+        j["frame"] = t.frame;
+        o["targets"].push_back(j);
+    }
+    return o.dump();
+}
+
+Scene sceneFromJson(const std::string& text, const std::string& where) {
+    try {
+        json o = json::parse(text);
+        Scene sc;
+        sc.file = o.at("file").get<std::string>();
+        sc.baseDir = o.at("base_dir").get<std::string>();
+        for (auto it = o.at("params").begin(); it != o.at("params").end(); ++it)
+            sc.params.set(it.key(), it.value().get<std::string>(), where);
+        for (const auto& s : o.at("sources")) sc.sources.push_back(shapeFrom(s));
+        for (const auto& t : o.at("targets")) sc.targets.push_back({t.at("frame").get<int>(), shapeFrom(t)});
+        return sc;
+    } catch (const json::exception& e) {
+        CLOUD_THROW(IoError, where << ": corrupt scene record (" << e.what() << ")");
+    }
+}
+
 void Scene::validate() const {
     const std::string where = file.empty() ? std::string("command line") : file;
     const int frames = params.getInt("frames");

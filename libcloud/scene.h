@@ -63,6 +63,11 @@ Scene loadScene(const std::string& path);
 /// Parse scene text; `path` is used for messages and to resolve relative paths.
 Scene parseScene(const std::string& text, const std::string& path);
 
+/// The whole scene (every parameter value, shapes with resolved paths) as JSON text, and
+/// back: what a checkpoint stores, so `simulate --resume DIR` needs nothing else.
+std::string sceneToJson(const Scene& scene);
+Scene sceneFromJson(const std::string& text, const std::string& where);
+
 /// Parse one shape object ({"mesh": ...}, {"box": ...}, ...), for scenes and the CLI.
 ShapeSpec parseShapeJson(const std::string& json, const std::string& baseDir, const std::string& where);
 

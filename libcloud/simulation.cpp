@@ -9,6 +9,9 @@
 #include "libcloud/error.h"
 #include "libcloud/params.h"
 
+#include <istream>
+#include <ostream>
+
 namespace cloud {
 
 float latticeDensity(float d, float h, float mass) {
@@ -333,6 +336,75 @@ Metrics Simulation::metrics(float eta) {
     m.totalMass = tot.mass;
     m.totalWater = tot.water;
     return m;
+}
+
+namespace {
+constexpr uint32_t kStateMagic = 0x4B434D43;  // "CMCK"
+constexpr uint32_t kStateVersion = 1;
+
+template <typename T>
+void putVec(std::ostream& os, const std::vector<T>& v) {
+    const uint64_t n = v.size();
+    os.write(reinterpret_cast<const char*>(&n), sizeof n);
+    os.write(reinterpret_cast<const char*>(v.data()), std::streamsize(n * sizeof(T)));
+}
+template <typename T>
+void getVec(std::istream& is, std::vector<T>& v) {
+    uint64_t n = 0;
+    is.read(reinterpret_cast<char*>(&n), sizeof n);
+    if (!is || n > (uint64_t(1) << 34)) CLOUD_THROW(IoError, "checkpoint: truncated or corrupt particle data");
+    v.resize(n);
+    is.read(reinterpret_cast<char*>(v.data()), std::streamsize(n * sizeof(T)));
+    if (!is) CLOUD_THROW(IoError, "checkpoint: truncated particle data");
+}
+template <typename T>
+void putPod(std::ostream& os, const T& v) { os.write(reinterpret_cast<const char*>(&v), sizeof v); }
+template <typename T>
+void getPod(std::istream& is, T& v) {
+    is.read(reinterpret_cast<char*>(&v), sizeof v);
+    if (!is) CLOUD_THROW(IoError, "checkpoint: truncated state");
+}
+}  // namespace
+
+void Simulation::saveState(std::ostream& os) const {
+    putPod(os, kStateMagic);
+    putPod(os, kStateVersion);
+    putPod(os, int64_t(mFrame));
+    putPod(os, mNextId);
+    putVec(os, mP.x), putVec(os, mP.v), putVec(os, mP.p), putVec(os, mP.mass), putVec(os, mP.water);
+    putVec(os, mP.vapor), putVec(os, mP.id);
+    putVec(os, mRefPos);
+    putVec(os, mAir.x), putVec(os, mAir.mass), putVec(os, mAir.vapor), putVec(os, mAir.id);
+}
+
+void Simulation::loadState(std::istream& is) {
+    uint32_t magic = 0, version = 0;
+    getPod(is, magic);
+    getPod(is, version);
+    if (magic != kStateMagic) CLOUD_THROW(IoError, "checkpoint: not a cloudmorph simulation state");
+    if (version != kStateVersion)
+        CLOUD_THROW(IoError, "checkpoint: state version " << version << ", this build reads version " << kStateVersion);
+    int64_t frame = 0;
+    getPod(is, frame);
+    getPod(is, mNextId);
+    getVec(is, mP.x), getVec(is, mP.v), getVec(is, mP.p), getVec(is, mP.mass), getVec(is, mP.water);
+    getVec(is, mP.vapor), getVec(is, mP.id);
+    getVec(is, mRefPos);
+    getVec(is, mAir.x), getVec(is, mAir.mass), getVec(is, mAir.vapor), getVec(is, mAir.id);
+    const std::size_t n = mP.x.size();
+    if (mP.v.size() != n || mP.p.size() != n || mP.mass.size() != n || mP.water.size() != n ||
+        mP.vapor.size() != n || mP.id.size() != n || (!mRefPos.empty() && mRefPos.size() != n) ||
+        mAir.mass.size() != mAir.x.size() || mAir.vapor.size() != mAir.x.size() || mAir.id.size() != mAir.x.size())
+        CLOUD_THROW(IoError, "checkpoint: inconsistent array sizes");
+    mFrame = long(frame);
+    mSubstep = 0;
+    // The neighbour lists are a function of the positions they were built at: rebuild them
+    // there (the particles are already in that build's order).
+    if (!mRefPos.empty()) {
+        const float radius = mS.h + mS.skin * mS.h;
+        mGrid.build(mRefPos.data(), n, radius);
+        mGrid.buildNeighbors(mRefPos.data(), n, radius);
+    }
 }
 
 std::size_t Simulation::bytes() const {

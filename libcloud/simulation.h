@@ -3,6 +3,7 @@
 // (the paper's Fig 10, and the interactive use it stresses): nothing else is reset.
 #pragma once
 
+#include <iosfwd>
 #include <memory>
 #include <string>
 #include <vector>
@@ -92,6 +93,13 @@ public:
     Metrics metrics(float eta);
     /// Densities (kg/m^3) from the last metrics() call, in particle order.
     const std::vector<float>& densities() const { return mRho; }
+    /// The full dynamic state (particles in their current order, air parcels, the positions
+    /// the neighbour lists were built at, ids, frame): a resumed simulation computes the very
+    /// same bits as one that never stopped. Binary, versioned. @throw IoError on a bad stream.
+    void saveState(std::ostream& os) const;
+    void loadState(std::istream& is);
+    long frame() const { return mFrame; }
+
     /// Bytes held by the solver's buffers (particles, scratch, grid), for the effects table.
     std::size_t bytes() const;
     /// Whether the optional buffers exist (they are allocated only when their effect is on).

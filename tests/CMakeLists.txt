@@ -13,6 +13,7 @@ add_executable(cloud_tests
     test_scene.cpp
     test_phase.cpp
     test_volumes.cpp
+    test_checkpoint.cpp
 )
 target_link_libraries(cloud_tests PRIVATE cloud_vdb cloud_backend Catch2::Catch2 cloud_warnings cloud_opt)
 target_compile_definitions(cloud_tests PRIVATE
@@ -41,3 +42,7 @@ endif()
 # External renderers (Blender, Mitsuba 3): skipped with a message when neither is installed.
 add_test(NAME external_renderers COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_renderers.sh $<TARGET_FILE:cloudmorph>)
 set_tests_properties(external_renderers PROPERTIES SKIP_RETURN_CODE 77 LABELS renderers)
+
+# A full disk (tmpfs): clear error, earlier frames intact, resumable. Skipped where no tmpfs can be mounted.
+add_test(NAME full_disk COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_full_disk.sh $<TARGET_FILE:cloudmorph>)
+set_tests_properties(full_disk PROPERTIES SKIP_RETURN_CODE 77 LABELS reliability)

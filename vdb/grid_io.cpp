@@ -5,6 +5,7 @@
 #include <sstream>
 
 #include <openvdb/io/File.h>
+#include <openvdb/io/Stream.h>
 #include <openvdb/math/Stats.h>
 #include <openvdb/tools/Statistics.h>
 
@@ -16,17 +17,19 @@ namespace cloud {
 void writeGrids(const std::string& path, const openvdb::GridPtrVec& grids) {
     openvdb::initialize();
     writeAtomically(path, [&](const std::string& tmp) {
+        // Through a stream we own, so that a short write (a full disk) is seen: io::File does
+        // not report it on every path.
+        std::ofstream os(tmp, std::ios::binary);
+        if (!os) CLOUD_THROW(IoError, qpath(path) << ": cannot open for writing");
         try {
-            openvdb::io::File file(tmp);
-            file.write(grids);
-            file.close();
+            openvdb::io::Stream(os).write(grids);
         } catch (const openvdb::Exception& e) {
             CLOUD_THROW(IoError, qpath(path) << ": cannot write VDB: " << e.what());
         }
-        // OpenVDB does not report a short write on every path; check the size.
-        std::error_code ec;
-        if (std::filesystem::file_size(tmp, ec) == 0 || ec)
-            CLOUD_THROW(IoError, qpath(path) << ": the VDB file came out empty (disk full?)");
+        os.flush();
+        if (!os) CLOUD_THROW(IoError, qpath(path) << ": write failed (disk full?)");
+        os.close();
+        if (os.fail()) CLOUD_THROW(IoError, qpath(path) << ": write failed (disk full?)");
     });
 }
 

@@ -13,7 +13,133 @@
 #include "vdb/shapes_io.h"
 #include "vdb/volumes.h"
 
+#include <nlohmann/json.hpp>
+
 namespace cloud {
+
+namespace {
+std::atomic<bool> gStop{false};
+const char kCheckpointMagic[] = "CLOUDMORPH-CHECKPOINT 1\n";
+
+uint64_t fnv1a(const std::string& s) {
+    uint64_t h = 1469598103934665603ull;
+    for (unsigned char c : s) h = (h ^ c) * 1099511628211ull;
+    return h;
+}
+
+// The scene's identity for resuming: everything but the frame count (a run may be extended).
+uint64_t sceneHash(const Scene& sc) {
+    Scene copy = sc;
+    copy.params.set("frames", "0");
+    return fnv1a(sceneToJson(copy));
+}
+
+nlohmann::json reportJson(const FrameReport& f) {
+    const Metrics& m = f.metrics;
+    return {{"frame", f.frame}, {"time", f.time}, {"ms_frame", f.msFrame}, {"ms_stage", f.msStage},
+            {"count", m.count}, {"mean_density", m.meanDensity}, {"frac_below", m.fracBelow},
+            {"frac_above", m.fracAbove}, {"mean_momentum", m.meanMomentum}, {"kinetic_energy", m.kineticEnergy},
+            {"leakage", m.leakage}, {"iou", m.iou}, {"coverage", m.coverage}, {"air", m.air},
+            {"condensed", m.condensed}, {"evaporated", m.evaporated}, {"total_mass", m.totalMass},
+            {"total_water", m.totalWater}, {"finite", m.finite}};
+}
+
+FrameReport reportFrom(const nlohmann::json& j) {
+    FrameReport f;
+    f.frame = j.at("frame"), f.time = j.at("time"), f.msFrame = j.at("ms_frame");
+    f.msStage = j.at("ms_stage").get<std::map<std::string, double>>();
+    Metrics& m = f.metrics;
+    m.count = j.at("count"), m.meanDensity = j.at("mean_density"), m.fracBelow = j.at("frac_below");
+    m.fracAbove = j.at("frac_above"), m.meanMomentum = j.at("mean_momentum"), m.kineticEnergy = j.at("kinetic_energy");
+    m.leakage = j.at("leakage"), m.iou = j.at("iou"), m.coverage = j.at("coverage"), m.air = j.at("air");
+    m.condensed = j.at("condensed"), m.evaporated = j.at("evaporated"), m.totalMass = j.at("total_mass");
+    m.totalWater = j.at("total_water"), m.finite = j.at("finite");
+    return f;
+}
+
+struct CheckpointInfo {
+    std::string version, sceneJson;
+    uint64_t hash = 0, nSource = 0;
+    int32_t frame = 0;
+    std::vector<FrameReport> reports;
+};
+
+void writeString(std::ostream& os, const std::string& s) {
+    const uint64_t n = s.size();
+    os.write(reinterpret_cast<const char*>(&n), sizeof n);
+    os.write(s.data(), std::streamsize(n));
+}
+
+std::string readString(std::istream& is, const std::string& path) {
+    uint64_t n = 0;
+    is.read(reinterpret_cast<char*>(&n), sizeof n);
+    if (!is || n > (uint64_t(1) << 32)) CLOUD_THROW(IoError, qpath(path) << ": truncated or corrupt checkpoint");
+    std::string s(n, '\0');
+    is.read(&s[0], std::streamsize(n));
+    if (!is) CLOUD_THROW(IoError, qpath(path) << ": truncated checkpoint");
+    return s;
+}
+
+void writeCheckpoint(const std::string& outDir, const Scene& scene, const Simulation& sim, int frame,
+                     std::size_t nSource, const std::vector<FrameReport>& reports) {
+    const std::string path = checkpointPath(outDir);
+    writeAtomically(path, [&](const std::string& tmp) {
+        std::ofstream os(tmp, std::ios::binary);
+        if (!os) CLOUD_THROW(IoError, qpath(path) << ": cannot open for writing");
+        os << kCheckpointMagic;
+        writeString(os, std::string("cloudmorph ") + CLOUD_VERSION);
+        writeString(os, sceneToJson(scene));
+        const uint64_t hash = sceneHash(scene), ns = nSource;
+        const int32_t fr = frame;
+        os.write(reinterpret_cast<const char*>(&hash), sizeof hash);
+        os.write(reinterpret_cast<const char*>(&ns), sizeof ns);
+        os.write(reinterpret_cast<const char*>(&fr), sizeof fr);
+        nlohmann::json rep = nlohmann::json::array();
+        for (const auto& r : reports) rep.push_back(reportJson(r));
+        writeString(os, rep.dump());
+        sim.saveState(os);
+        if (!os.flush()) CLOUD_THROW(IoError, qpath(path) << ": write failed (disk full?)");
+    });
+}
+
+CheckpointInfo readCheckpointHeader(std::istream& is, const std::string& path) {
+    char magic[sizeof kCheckpointMagic - 1];
+    is.read(magic, sizeof magic);
+    if (!is || std::string(magic, sizeof magic) != kCheckpointMagic)
+        CLOUD_THROW(IoError, qpath(path) << ": not a cloudmorph checkpoint");
+    CheckpointInfo c;
+    c.version = readString(is, path);
+    if (c.version != std::string("cloudmorph ") + CLOUD_VERSION)
+        CLOUD_THROW(IoError, qpath(path) << ": written by " << c.version << ", this is cloudmorph " << CLOUD_VERSION
+                                         << "; a checkpoint resumes only with the version that wrote it");
+    c.sceneJson = readString(is, path);
+    is.read(reinterpret_cast<char*>(&c.hash), sizeof c.hash);
+    is.read(reinterpret_cast<char*>(&c.nSource), sizeof c.nSource);
+    is.read(reinterpret_cast<char*>(&c.frame), sizeof c.frame);
+    if (!is) CLOUD_THROW(IoError, qpath(path) << ": truncated checkpoint");
+    try {
+        for (const auto& j : nlohmann::json::parse(readString(is, path))) c.reports.push_back(reportFrom(j));
+    } catch (const nlohmann::json::exception& e) {
+        CLOUD_THROW(IoError, qpath(path) << ": corrupt metrics record (" << e.what() << ")");
+    }
+    return c;
+}
+}  // namespace
+
+void requestStop() { gStop.store(true); }
+bool stopRequested() { return gStop.load(); }
+
+std::string checkpointPath(const std::string& outDir) {
+    return (std::filesystem::path(outDir) / "checkpoint.cmck").string();
+}
+
+Scene sceneFromCheckpoint(const std::string& outDir) {
+    const std::string path = checkpointPath(outDir);
+    std::ifstream is(path, std::ios::binary);
+    if (!is) CLOUD_THROW(IoError, qpath(path) << ": no checkpoint to resume from");
+    CheckpointInfo c = readCheckpointHeader(is, path);
+    return sceneFromJson(c.sceneJson, path);
+}
 
 std::string framePath(const std::string& dir, const std::string& name, int frame) {
     char buf[32];
@@ -111,21 +237,38 @@ RunSummary runScene(const Scene& scene, const RunOptions& opt) {
     TargetCache targets(sdfSettingsFromParams(P));
     std::vector<std::shared_ptr<const SdfField>> fields;
     for (const auto& t : scene.targets) fields.push_back(targets.get(t.shape));
-    ParticleStore particles = sampleSources(scene.sources, S.spacing, float(P.getFloat("particles.jitter")),
-                                            uint64_t(P.getInt("particles.seed")));
-    if (particles.size() == 0)
+    // Resuming: the checkpoint must come from this scene and this version.
+    std::unique_ptr<std::ifstream> resumeStream;
+    CheckpointInfo resumed;
+    if (opt.resume) {
+        const std::string path = checkpointPath(outDir);
+        resumeStream = std::make_unique<std::ifstream>(path, std::ios::binary);
+        if (!*resumeStream) CLOUD_THROW(IoError, qpath(path) << ": no checkpoint to resume from");
+        resumed = readCheckpointHeader(*resumeStream, path);
+        if (resumed.hash != sceneHash(scene))
+            CLOUD_THROW(ValueError, qpath(path) << ": the checkpoint is from another scene (or other parameters); "
+                                                   "resume with the scene that wrote it, or `simulate --resume "
+                                                << outDir << "` alone");
+        if (resumed.frame > frames)
+            CLOUD_THROW(ValueError, qpath(path) << ": the checkpoint is at frame " << resumed.frame
+                                                << ", beyond 'frames' = " << frames);
+    }
+    ParticleStore particles;
+    if (!opt.resume)
+        particles = sampleSources(scene.sources, S.spacing, float(P.getFloat("particles.jitter")),
+                                  uint64_t(P.getInt("particles.seed")));
+    if (!opt.resume && particles.size() == 0)
         CLOUD_THROW(ValueError, (scene.file.empty() ? std::string("command line") : scene.file)
                                     << ": the sources hold no particle at spacing " << S.spacing
                                     << " m (a shape smaller than the spacing?)");
-    sum.particles = particles.size();
-
     std::error_code ec;
     std::filesystem::create_directories(outDir, ec);
     if (ec || !std::filesystem::is_directory(outDir))
         CLOUD_THROW(IoError, qpath(outDir) << ": cannot create the output directory (" << ec.message() << ")");
 
     // Phase transitions: only when the volumes call for them (auto), or as the scene says.
-    const std::size_t nSource = particles.size();
+    const std::size_t nSource = opt.resume ? std::size_t(resumed.nSource) : particles.size();
+    sum.particles = nSource;
     std::size_t nMax = 0, nMin = ~std::size_t(0);
     std::vector<std::size_t> nTarget;
     for (const auto& f : fields) {
@@ -169,7 +312,9 @@ RunSummary runScene(const Scene& scene, const RunOptions& opt) {
         air.id.assign(pts.size(), 0);
     }
     Simulation sim(S, std::move(particles));
-    if (ph.condense || ph.evaporate) sim.enablePhaseTransitions(ph, std::move(air));
+    if (ph.condense || ph.evaporate) sim.enablePhaseTransitions(ph, opt.resume ? AirParcels() : std::move(air));
+    if (opt.resume) sim.loadState(*resumeStream);
+    const int every = P.getInt("output.checkpoint_every");
     sum.condensation = ph.condense;
     sum.evaporation = ph.evaporate;
     std::size_t nextTarget = 0;
@@ -228,14 +373,21 @@ RunSummary runScene(const Scene& scene, const RunOptions& opt) {
         if (opt.onFrame) opt.onFrame(r, frames);
     };
     // Frame 0: the initial state, with the first target.
-    {
+    int first = 1;
+    if (!opt.resume) {
         const auto t0 = clock::now();
         StageTimes before = sim.stageTimes();
         while (nextTarget < scene.targets.size() && scene.targets[nextTarget].frame <= 0)
             sim.setTarget(fields[nextTarget++]);
         emit(0, t0, before);
+    } else {
+        // Replay the timeline up to the checkpoint's frame.
+        sum.frames = resumed.reports;
+        first = resumed.frame + 1;
+        while (nextTarget < scene.targets.size() && scene.targets[nextTarget].frame < first)
+            sim.setTarget(fields[nextTarget++]);
     }
-    for (int f = 1; f <= frames; ++f) {
+    for (int f = first; f <= frames; ++f) {
         const auto t0 = clock::now();
         StageTimes before = sim.stageTimes();
         // A target listed at frame k drives the simulation from frame k on.
@@ -243,6 +395,12 @@ RunSummary runScene(const Scene& scene, const RunOptions& opt) {
             sim.setTarget(fields[nextTarget++]);
         sim.advanceFrame();
         emit(f, t0, before);
+        const bool stop = stopRequested() || f == opt.stopAfterFrame;
+        if ((every > 0 && (f % every == 0 || f == frames)) || (stop && f < frames))
+            writeCheckpoint(outDir, scene, sim, f, nSource, sum.frames);
+        if (stop && f < frames)
+            CLOUD_THROW(Interrupted, "stopped after frame " << f << " of " << frames << "; continue with `cloudmorph "
+                                     "simulate --resume " << outDir << "`");
     }
     sum.times = sim.stageTimes();
     sum.solverBytes = sim.bytes();

@@ -2,12 +2,14 @@
 // per-frame metrics. The library form of `cloudmorph simulate`.
 #pragma once
 
+#include <atomic>
 #include <functional>
 #include <string>
 #include <vector>
 
 #include <openvdb/openvdb.h>
 
+#include "libcloud/error.h"
 #include "libcloud/parallel.h"
 #include "libcloud/scene.h"
 #include "libcloud/simulation.h"
@@ -23,8 +25,20 @@ struct FrameReport {
     std::map<std::string, double> msStage;  ///< this frame's stage times, ms
 };
 
+/// Thrown when a run stopped on request (SIGINT/SIGTERM) after writing a checkpoint.
+class Interrupted : public Error {
+public:
+    using Error::Error;
+};
+
+/// Ask a running runScene to stop after the frame in progress (async-signal-safe).
+void requestStop();
+bool stopRequested();
+
 struct RunOptions {
     std::string outDir;     ///< overrides output.dir (relative to the working directory)
+    bool resume = false;    ///< continue from outDir/checkpoint.cmck (the scene must match)
+    int stopAfterFrame = -1;  ///< tests: behave as if a stop was requested after this frame
     Backend backend = Backend::Cpu;
     std::function<void(const FrameReport&, int totalFrames)> onFrame;  ///< progress
 };
@@ -47,6 +61,12 @@ RunSummary runScene(const Scene& scene, const RunOptions& options);
 
 /// The density grid of a splat: FloatGrid "density", class fog volume, voxel size in metres.
 openvdb::FloatGrid::Ptr densityGrid(const SparseVoxels& v, const std::string& name = "density");
+
+/// The checkpoint of a run: outDir/checkpoint.cmck.
+std::string checkpointPath(const std::string& outDir);
+/// The scene recorded in a checkpoint (for `simulate --resume DIR`).
+/// @throw IoError naming the file when it is missing, corrupt or from another version.
+Scene sceneFromCheckpoint(const std::string& outDir);
 
 /// Path of frame `frame`: DIR/NAME.0001.vdb (4 digits, the Houdini/Blender convention).
 std::string framePath(const std::string& dir, const std::string& name, int frame);

@@ -1,4 +1,5 @@
 // cloudmorph simulate SCENE.json | --source A --target B: scene -> VDB sequence.
+#include <csignal>
 #include <cstdio>
 #include <iomanip>
 #include <iostream>
@@ -16,7 +17,7 @@ namespace cloudmorph {
 
 namespace {
 struct SimOptions {
-    std::string scene, outDir, device = "auto", spacing;
+    std::string scene, outDir, device = "auto", spacing, resume;
     std::vector<std::string> sources, targets, sets;
     int frames = -1;
     bool quiet = false, progress = false;
@@ -50,11 +51,24 @@ RunFn addSimulate(CLI::App& app) {
     cmd->add_option("--source", o->sources, "source shape: mesh, .vdb or JSON object (no scene file)");
     cmd->add_option("--target", o->targets, "target shape: mesh, .vdb or JSON (no scene file); repeat as FRAME:PATH");
     cmd->add_option("--spacing", o->spacing, "particle spacing in metres (particles.spacing)");
+    cmd->add_option("--resume", o->resume,
+                    "continue the run in DIR from its checkpoint (DIR/checkpoint.cmck); the scene comes from it")
+        ->expected(0, 1);
     cmd->add_flag("-q,--quiet", o->quiet, "no progress and no stage table");
     cmd->add_flag("--progress", o->progress, "progress line even when stderr is not a terminal");
-    return [o]() {
+    return [o, cmd]() {
         cloud::Scene scene;
-        if (!o->scene.empty()) {
+        const bool resume = cmd->count("--resume") > 0;
+        if (resume && o->resume.empty() && o->outDir.empty())
+            throw cloud::ValueError("--resume: give the run's directory (--resume DIR, or -o DIR with the scene)");
+        if (resume && !o->resume.empty()) {
+            if (!o->outDir.empty() && o->outDir != o->resume)
+                throw cloud::ValueError("--resume " + o->resume + " and -o " + o->outDir + " name different directories");
+            o->outDir = o->resume;
+        }
+        if (resume && o->scene.empty() && o->sources.empty()) {
+            scene = cloud::sceneFromCheckpoint(o->outDir);
+        } else if (!o->scene.empty()) {
             if (!o->sources.empty() || !o->targets.empty())
                 throw cloud::ValueError("give a scene file or --source/--target, not both");
             scene = cloud::loadScene(o->scene);
@@ -84,6 +98,10 @@ RunFn addSimulate(CLI::App& app) {
 
         cloud::RunOptions ro;
         ro.outDir = o->outDir;
+        ro.resume = resume;
+        // SIGINT/SIGTERM: finish the frame, write a checkpoint, stop (exit 130).
+        std::signal(SIGINT, [](int) { cloud::requestStop(); });
+        std::signal(SIGTERM, [](int) { cloud::requestStop(); });
         const cloud::CudaDeviceInfo dev = cloud::queryCudaDevices();
         if (o->device == "cuda") {
             if (dev.count == 0) throw cloud::CudaError("--device cuda: no CUDA device (" + dev.whyNone + ")");

@@ -7,6 +7,7 @@
 #include "libcloud/error.h"
 #include "libcloud/params.h"
 #include "tools/cloudmorph/commands.h"
+#include "vdb/run_scene.h"
 
 namespace cloudmorph {
 
@@ -53,6 +54,9 @@ int main(int argc, char** argv) {
     try {
         for (auto& [cmd, fn] : commands)
             if (cmd->parsed()) return fn();
+    } catch (const cloud::Interrupted& e) {
+        std::cerr << "cloudmorph: " << e.what() << "\n";
+        return 130;
     } catch (const cloud::Error& e) {
         std::cerr << "cloudmorph: error: " << e.what() << "\n";
         return EXIT_FAILURE;

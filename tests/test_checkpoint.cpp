@@ -1,0 +1,122 @@
+// Checkpoint and resume: a stopped run continues to the very same frames, voxel for voxel;
+// a checkpoint from another scene or version is refused; a SIGINT stops cleanly.
+#include <catch2/catch.hpp>
+
+#include <fstream>
+
+#include "libcloud/error.h"
+#include "testutil.h"
+#include "vdb/grid_io.h"
+#include "vdb/run_scene.h"
+
+using namespace cloud;
+using testutil::runCli;
+
+namespace {
+
+Scene growth(int frames) {
+    Scene sc;
+    sc.sources = {ShapeSpec::box(Vec3f(-0.2f, 0, -0.2f), Vec3f(0.2f, 0.3f, 0.2f))};
+    sc.targets = {TargetSpec::at(0, ShapeSpec::sphere(Vec3f(0, 0.25f, 0), 0.32f)),
+                  TargetSpec::at(9, ShapeSpec::sphere(Vec3f(0.1f, 0.25f, 0), 0.32f))};
+    sc.params.set("frames", std::to_string(frames));
+    sc.params.set("particles.spacing", "0.05");
+    sc.params.set("particles.jitter", "0.1");
+    sc.params.set("sdf.resolution", "32");
+    sc.params.set("output.checkpoint_every", "4");
+    return sc;
+}
+
+// Same grids, transforms and every voxel value (contents, not file bytes: fresh UUIDs).
+std::size_t differingVoxels(const std::string& a, const std::string& b) {
+    auto ga = openvdb::gridPtrCast<openvdb::FloatGrid>(readGrids(a).at(0));
+    auto gb = openvdb::gridPtrCast<openvdb::FloatGrid>(readGrids(b).at(0));
+    if (!ga || !gb || ga->transform() != gb->transform() || ga->activeVoxelCount() != gb->activeVoxelCount())
+        return ~std::size_t(0);
+    std::size_t d = 0;
+    auto acc = gb->getConstAccessor();
+    for (auto it = ga->cbeginValueOn(); it; ++it) d += !acc.isValueOn(it.getCoord()) || acc.getValue(it.getCoord()) != *it;
+    return d;
+}
+
+}  // namespace
+
+TEST_CASE("A stopped run resumes to the same frames, voxel for voxel (phase transitions on)", "[checkpoint]") {
+    testutil::TempDir dir("ckpt");
+    RunOptions whole;
+    whole.outDir = dir / "whole";
+    RunSummary ref = runScene(growth(14), whole);
+    REQUIRE(ref.condensation);
+
+    RunOptions part;
+    part.outDir = dir / "part";
+    part.stopAfterFrame = 6;  // the path a SIGINT takes, at a known frame
+    CHECK_THROWS_AS(runScene(growth(14), part), Interrupted);
+    CHECK(std::filesystem::exists(checkpointPath(dir / "part")));
+    CHECK_FALSE(std::filesystem::exists(framePath(dir / "part", "cloud", 7)));
+    RunOptions again;
+    again.outDir = dir / "part";
+    again.resume = true;
+    RunSummary res = runScene(growth(14), again);
+    REQUIRE(res.frames.size() == ref.frames.size());
+    for (int f = 0; f <= 14; ++f) {
+        INFO("frame " << f);
+        CHECK(differingVoxels(framePath(dir / "whole", "cloud", f), framePath(dir / "part", "cloud", f)) == 0);
+        CHECK(res.frames[f].metrics.count == ref.frames[f].metrics.count);
+        CHECK(res.frames[f].metrics.air == ref.frames[f].metrics.air);
+        CHECK(res.frames[f].metrics.meanMomentum == ref.frames[f].metrics.meanMomentum);
+    }
+    // The scene recorded in the checkpoint is the scene.
+    Scene back = sceneFromCheckpoint(dir / "part");
+    CHECK(sceneToJson(back) == sceneToJson(growth(14)));
+}
+
+TEST_CASE("A checkpoint from another scene, version or file is refused", "[checkpoint][bad-input]") {
+    testutil::TempDir dir("ckbad");
+    RunOptions o;
+    o.outDir = dir / "run";
+    o.stopAfterFrame = 2;
+    CHECK_THROWS_AS(runScene(growth(10), o), Interrupted);
+    RunOptions r = o;
+    r.stopAfterFrame = -1;
+    r.resume = true;
+    Scene other = growth(10);
+    other.params.set("control.alpha", "0.2");
+    CHECK_THROWS_WITH(runScene(other, r), Catch::Contains("the checkpoint is from another scene"));
+    // A longer run of the same scene may continue it (frames are not part of its identity).
+    CHECK_NOTHROW(runScene(growth(12), r));
+    // Another version: patch the version string.
+    const std::string path = checkpointPath(dir / "run");
+    std::string bytes = testutil::slurp(path);
+    auto at = bytes.find("cloudmorph ");
+    REQUIRE(at != std::string::npos);
+    bytes[at + 11] = '9';
+    testutil::writeText(path, bytes);
+    CHECK_THROWS_WITH(sceneFromCheckpoint(dir / "run"), Catch::Contains("a checkpoint resumes only with the version"));
+    testutil::writeText(path, "garbage");
+    CHECK_THROWS_WITH(sceneFromCheckpoint(dir / "run"), Catch::Contains("not a cloudmorph checkpoint"));
+    CHECK_THROWS_WITH(sceneFromCheckpoint(dir / "nowhere"), Catch::Contains("no checkpoint to resume from"));
+}
+
+TEST_CASE("SIGINT stops the CLI after a frame with a checkpoint; --resume DIR finishes it identically",
+          "[checkpoint][cli]") {
+    testutil::TempDir dir("sigint");
+    const std::string scene = R"('{"sphere": {"center": [0, 0, 0], "radius": 0.3}}')";
+    const std::string common = " --source " + scene + " --target '{\"box\": {\"min\": [-0.25,-0.25,-0.25], \"max\": "
+                               "[0.25,0.25,0.25]}}' --spacing 0.05 -q --set sdf.resolution=32 --set output.checkpoint_every=0";
+    // Run long, signal once frame 3 exists, then resume only to frame 12.
+    const std::string script = "'" + std::string(CLOUD_CLI) + "' simulate" + common + " --frames 100000 -o '" +
+                               (dir / "a") + "' & pid=$!; while [ ! -f '" + (dir / "a/cloud.0003.vdb") +
+                               "' ]; do sleep 0.02; done; kill -INT $pid; wait $pid; echo $? > '" + (dir / "rc") + "'";
+    testutil::writeText(dir / "run.sh", script);
+    REQUIRE(std::system(("bash '" + (dir / "run.sh") + "'").c_str()) == 0);
+    CHECK(std::stoi(testutil::slurp(dir / "rc")) == 130);
+    REQUIRE(std::filesystem::exists(checkpointPath(dir / "a")));
+    auto r = runCli("simulate --resume '" + (dir / "a") + "' --frames 12 -q");
+    INFO(r.err);
+    REQUIRE(r.exitCode == 0);
+    auto w = runCli("simulate" + common + " --frames 12 -o '" + (dir / "b") + "'");
+    REQUIRE(w.exitCode == 0);
+    for (int f : {4, 8, 12})
+        CHECK(differingVoxels(framePath(dir / "a", "cloud", f), framePath(dir / "b", "cloud", f)) == 0);
+}
