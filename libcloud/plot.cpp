@@ -31,6 +31,10 @@ Table readCsv(const std::string& path) {
         std::vector<double> row;
         std::stringstream ls(line);
         for (std::string c; std::getline(ls, c, ',');) {
+            if (!c.empty() && c[0] == '"') {  // a quoted text cell (no commas inside): not a number
+                row.push_back(std::nan(""));
+                continue;
+            }
             char* end = nullptr;
             double v = std::strtod(c.c_str(), &end);
             if (end == c.c_str()) CLOUD_THROW(ValueError, qpath(path) << ":" << lineNo << ": '" << c << "' is not a number");

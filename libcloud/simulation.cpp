@@ -296,7 +296,7 @@ Metrics Simulation::metrics(float eta) {
     const float rho0 = mS.fluid.restDensity;
     const SdfFieldView sdf = mTarget ? mTarget->view() : SdfFieldView();
     struct Acc {
-        double rho = 0, below = 0, above = 0, mom = 0, ke = 0, leak = 0;
+        double rho = 0, err = 0, below = 0, above = 0, mom = 0, ke = 0, leak = 0;
         bool finite = true;
     };
     // Fixed blocks summed in block order: the same bits whatever the thread count.
@@ -307,6 +307,7 @@ Metrics Simulation::metrics(float eta) {
         for (std::size_t i = bi * block; i < std::min(n, (bi + 1) * block); ++i) {
             const double q = mRho[i] / rho0;
             acc.rho += q;
+            acc.err += std::abs(q - 1.0);
             acc.below += q < 1.0 - eta;
             acc.above += q > 1.0 + eta;
             const double sp = length(mP.v[i]);
@@ -319,10 +320,11 @@ Metrics Simulation::metrics(float eta) {
     });
     Acc a;
     for (const Acc& y : parts) {
-        a.rho += y.rho, a.below += y.below, a.above += y.above, a.mom += y.mom, a.ke += y.ke, a.leak += y.leak;
+        a.rho += y.rho, a.err += y.err, a.below += y.below, a.above += y.above, a.mom += y.mom, a.ke += y.ke, a.leak += y.leak;
         a.finite = a.finite && y.finite;
     }
     m.meanDensity = a.rho / n;
+    m.densityError = a.err / n;
     m.fracBelow = a.below / n;
     m.fracAbove = a.above / n;
     m.meanMomentum = a.mom / n;

@@ -49,6 +49,7 @@ struct SimSettings {
 struct Metrics {
     std::size_t count = 0;
     double meanDensity = 0;    ///< mean rho/rho0
+    double densityError = 0;   ///< mean |rho/rho0 - 1|
     double fracBelow = 0;      ///< fraction with rho < (1 - eta) rho0
     double fracAbove = 0;      ///< fraction with rho > (1 + eta) rho0
     double meanMomentum = 0;   ///< mean |m v|, kg m/s

@@ -14,6 +14,7 @@ add_executable(cloud_tests
     test_phase.cpp
     test_volumes.cpp
     test_checkpoint.cpp
+    test_study.cpp
 )
 target_link_libraries(cloud_tests PRIVATE cloud_vdb cloud_backend Catch2::Catch2 cloud_warnings cloud_opt)
 target_compile_definitions(cloud_tests PRIVATE

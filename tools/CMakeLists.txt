@@ -6,5 +6,6 @@ add_executable(cloudmorph
     cloudmorph/cmd_shape.cpp
     cloudmorph/cmd_render.cpp
     cloudmorph/cmd_plot.cpp
+    cloudmorph/cmd_study.cpp
 )
 target_link_libraries(cloudmorph PRIVATE cloud_vdb cloud_backend CLI11::CLI11 cloud_warnings cloud_opt)

@@ -8,6 +8,7 @@ add_library(cloud_vdb STATIC
     procedural.cpp
     render.cpp
     volumes.cpp
+    study.cpp
 )
 add_library(cloud::vdb ALIAS cloud_vdb)
 target_link_libraries(cloud_vdb

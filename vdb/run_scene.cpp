@@ -41,7 +41,7 @@ nlohmann::json reportJson(const FrameReport& f) {
             {"frac_above", m.fracAbove}, {"mean_momentum", m.meanMomentum}, {"kinetic_energy", m.kineticEnergy},
             {"leakage", m.leakage}, {"iou", m.iou}, {"coverage", m.coverage}, {"air", m.air},
             {"condensed", m.condensed}, {"evaporated", m.evaporated}, {"total_mass", m.totalMass},
-            {"total_water", m.totalWater}, {"finite", m.finite}};
+            {"total_water", m.totalWater}, {"density_error", m.densityError}, {"finite", m.finite}};
 }
 
 FrameReport reportFrom(const nlohmann::json& j) {
@@ -53,7 +53,7 @@ FrameReport reportFrom(const nlohmann::json& j) {
     m.fracAbove = j.at("frac_above"), m.meanMomentum = j.at("mean_momentum"), m.kineticEnergy = j.at("kinetic_energy");
     m.leakage = j.at("leakage"), m.iou = j.at("iou"), m.coverage = j.at("coverage"), m.air = j.at("air");
     m.condensed = j.at("condensed"), m.evaporated = j.at("evaporated"), m.totalMass = j.at("total_mass");
-    m.totalWater = j.at("total_water"), m.finite = j.at("finite");
+    m.totalWater = j.at("total_water"), m.densityError = j.at("density_error"), m.finite = j.at("finite");
     return f;
 }
 
@@ -171,7 +171,7 @@ void writeMetrics(const std::string& dir, const std::vector<FrameReport>& frames
     writeAtomically((std::filesystem::path(dir) / "metrics.csv").string(), [&](const std::string& tmp) {
         std::ofstream os(tmp);
         os << "frame,time_s,count,mean_density,frac_below,frac_above,mean_momentum,kinetic_energy,iou,coverage,"
-              "leakage,air,condensed,evaporated,total_mass,total_water,ms_frame";
+              "leakage,air,condensed,evaporated,total_mass,total_water,density_error,ms_frame";
         for (auto& s : stages) os << ",ms_" << s;
         os << "\n" << std::setprecision(9);
         for (const auto& f : frames) {
@@ -179,7 +179,7 @@ void writeMetrics(const std::string& dir, const std::vector<FrameReport>& frames
             os << f.frame << "," << f.time << "," << m.count << "," << m.meanDensity << "," << m.fracBelow << ","
                << m.fracAbove << "," << m.meanMomentum << "," << m.kineticEnergy << "," << m.iou << "," << m.coverage
                << "," << m.leakage << "," << m.air << "," << m.condensed << "," << m.evaporated << ","
-               << m.totalMass << "," << m.totalWater << "," << f.msFrame;
+               << m.totalMass << "," << m.totalWater << "," << m.densityError << "," << f.msFrame;
             for (auto& s : stages) {
                 auto it = f.msStage.find(s);
                 os << "," << (it == f.msStage.end() ? 0.0 : it->second);
@@ -199,7 +199,7 @@ void writeMetrics(const std::string& dir, const std::vector<FrameReport>& frames
                << ",\"kinetic_energy\":" << m.kineticEnergy << ",\"iou\":" << m.iou << ",\"coverage\":" << m.coverage
                << ",\"leakage\":" << m.leakage << ",\"air\":" << m.air << ",\"condensed\":" << m.condensed
                << ",\"evaporated\":" << m.evaporated << ",\"total_mass\":" << m.totalMass
-               << ",\"total_water\":" << m.totalWater << ",\"ms_frame\":" << f.msFrame << ",\"ms_stage\":{";
+               << ",\"total_water\":" << m.totalWater << ",\"density_error\":" << m.densityError << ",\"ms_frame\":" << f.msFrame << ",\"ms_stage\":{";
             bool first = true;
             for (const auto& kv : f.msStage) os << (first ? "" : ",") << "\"" << kv.first << "\":" << kv.second, first = false;
             os << "}}\n";
