@@ -1,7 +1,10 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <cctype>
+#include <cstring>
 #include <fstream>
+#include <sstream>
 
 #include <assimp/Importer.hpp>
 #include <assimp/postprocess.h>
@@ -64,6 +67,42 @@ void appendNode(const aiScene* scene, const aiNode* node, const aiMatrix4x4& par
     for (unsigned c = 0; c < node->mNumChildren; ++c) appendNode(scene, node->mChildren[c], m, out);
 }
 
+// Cheap checks before assimp sees the file, for what it handles badly (found by fuzzing):
+// a PLY header without end_header hangs its parser; element counts far beyond the file's size
+// make it allocate gigabytes before it fails.
+void preflight(const std::string& path) {
+    namespace fs = std::filesystem;
+    std::error_code ec;
+    const auto size = fs::file_size(path, ec);
+    std::string ext = fs::path(path).extension().string();
+    for (auto& c : ext) c = char(std::tolower(static_cast<unsigned char>(c)));
+    std::ifstream is(path, std::ios::binary);
+    std::string head(std::min<std::uintmax_t>(size, 65536), '\0');
+    is.read(&head[0], std::streamsize(head.size()));
+    if (ext == ".ply" || head.compare(0, 4, "ply\n") == 0 || head.compare(0, 5, "ply\r\n") == 0) {
+        const auto end = head.find("end_header");
+        if (end == std::string::npos)
+            CLOUD_THROW(IoError, qpath(path) << ": PLY header without end_header (truncated or not a PLY file)");
+        std::istringstream hs(head.substr(0, end));
+        std::string line;
+        while (std::getline(hs, line)) {
+            std::istringstream ls(line);
+            std::string word, name;
+            double count = 0;
+            if (ls >> word >> name >> count && word == "element" && count > double(size))
+                CLOUD_THROW(IoError, qpath(path) << ": PLY declares " << count << " " << name
+                                                 << " elements but the file has only " << size << " bytes");
+        }
+    }
+    if (ext == ".stl" && size >= 84 && head.compare(0, 5, "solid") != 0) {
+        uint32_t tris = 0;
+        std::memcpy(&tris, head.data() + 80, 4);
+        if (84.0 + 50.0 * tris > double(size))
+            CLOUD_THROW(IoError, qpath(path) << ": binary STL declares " << tris << " triangles but the file has only "
+                                             << size << " bytes");
+    }
+}
+
 }  // namespace
 
 TriMesh loadMesh(const std::string& path, const MeshPlacement& placement) {
@@ -75,6 +114,7 @@ TriMesh loadMesh(const std::string& path, const MeshPlacement& placement) {
         std::ifstream probe(path, std::ios::binary);
         if (!probe) CLOUD_THROW(IoError, qpath(path) << ": cannot open for reading");
     }
+    preflight(path);
     Assimp::Importer importer;
     // Keep only what we need: positions of triangles. Lines and points are dropped.
     importer.SetPropertyInteger(AI_CONFIG_PP_SBP_REMOVE, aiPrimitiveType_POINT | aiPrimitiveType_LINE);
@@ -121,9 +161,14 @@ void validateMesh(const TriMesh& mesh) {
     const std::string where = mesh.source.empty() ? std::string("mesh") : qpath(mesh.source);
     if (mesh.triangles.empty())
         CLOUD_THROW(ValueError, where << ": the mesh has no faces (expected at least one triangle)");
-    for (std::size_t i = 0; i < mesh.vertices.size(); ++i)
+    for (std::size_t i = 0; i < mesh.vertices.size(); ++i) {
         if (!isFinite(mesh.vertices[i]))
             CLOUD_THROW(ValueError, where << ": vertex " << i << " has a NaN or infinite coordinate");
+        const Vec3f& v = mesh.vertices[i];
+        if (std::fabs(v.x) > 1e7f || std::fabs(v.y) > 1e7f || std::fabs(v.z) > 1e7f)
+            CLOUD_THROW(ValueError, where << ": vertex " << i << " lies beyond 1e7 m from the origin (expected scene "
+                                             "coordinates in metres; use --scale/--fit)");
+    }
     for (const auto& t : mesh.triangles)
         for (uint32_t k : t)
             if (k >= mesh.vertices.size())

@@ -202,7 +202,7 @@ ShapeSpec parseShapeJson(const std::string& text, const std::string& baseDir, co
     json o;
     try {
         o = json::parse(text);
-    } catch (const json::parse_error& e) {
+    } catch (const json::exception& e) {
         CLOUD_THROW(ValueError, where << ": malformed shape JSON: " << e.what());
     }
     return parseShape(o, baseDir, where, false);
@@ -224,6 +224,11 @@ Scene parseScene(const std::string& text, const std::string& path) {
         if (pos == std::string::npos) pos = msg.find("] ");
         CLOUD_THROW(ValueError, path << ":" << line << ":" << col << ": malformed JSON ("
                                      << (pos == std::string::npos ? msg : msg.substr(pos + 2)) << ")");
+    } catch (const json::exception& e) {  // e.g. a number too large for a double
+        std::string msg = e.what();
+        auto pos = msg.find("] ");
+        CLOUD_THROW(ValueError, path << ": malformed JSON (" << (pos == std::string::npos ? msg : msg.substr(pos + 2))
+                                     << ")");
     }
     if (!root.is_object()) CLOUD_THROW(ValueError, path << ": expected a JSON object at the top level");
     Scene s;
@@ -242,8 +247,9 @@ Scene parseScene(const std::string& text, const std::string& path) {
         TargetSpec ts;
         ts.shape = parseShape(t, s.baseDir, where, true);
         if (t.contains("frame")) {
-            if (!t["frame"].is_number_integer() || t["frame"].get<long long>() < 0)
-                CLOUD_THROW(ValueError, where << ".frame: expected an integer >= 0, got " << t["frame"].dump());
+            if (!t["frame"].is_number_integer() || t["frame"].get<long long>() < 0 ||
+                t["frame"].get<long long>() > 100000000)
+                CLOUD_THROW(ValueError, where << ".frame: expected an integer in [0, 1e8], got " << t["frame"].dump());
             ts.frame = t["frame"].get<int>();
         } else if (i != 0) {
             CLOUD_THROW(ValueError, where << ": key 'frame' is required for every target but the first");

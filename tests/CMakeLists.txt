@@ -15,12 +15,14 @@ add_executable(cloud_tests
     test_volumes.cpp
     test_checkpoint.cpp
     test_study.cpp
+    test_corpus.cpp
 )
-target_link_libraries(cloud_tests PRIVATE cloud_vdb cloud_backend Catch2::Catch2 cloud_warnings cloud_opt)
+target_link_libraries(cloud_tests PRIVATE cloud_vdb cloud_backend cloud_fuzz_inputs Catch2::Catch2 cloud_warnings cloud_opt)
 target_compile_definitions(cloud_tests PRIVATE
     CLOUD_CLI="$<TARGET_FILE:cloudmorph>"
     CLOUD_SHARED_DIR="${CLOUD_SHARED_DIR}"
-    CLOUD_DATA_DIR="${PROJECT_SOURCE_DIR}/data")
+    CLOUD_DATA_DIR="${PROJECT_SOURCE_DIR}/data"
+    CLOUD_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(cloud_tests cloudmorph)
 catch_discover_tests(cloud_tests TEST_SPEC "~[stability]")
 

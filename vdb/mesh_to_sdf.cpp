@@ -110,7 +110,21 @@ openvdb::Vec3fGrid::Ptr sdfGradient(const openvdb::FloatGrid& sdf) {
     return grad;
 }
 
+namespace {
+SdfResult meshToSdfImpl(const TriMesh& mesh, const SdfSettings& s);
+}
+
 SdfResult meshToSdf(const TriMesh& mesh, const SdfSettings& s) {
+    try {
+        return meshToSdfImpl(mesh, s);
+    } catch (const openvdb::Exception& e) {
+        CLOUD_THROW(ValueError, (mesh.source.empty() ? std::string("mesh") : qpath(mesh.source))
+                                    << ": cannot build a signed distance field (" << e.what() << ")");
+    }
+}
+
+namespace {
+SdfResult meshToSdfImpl(const TriMesh& mesh, const SdfSettings& s) {
     using namespace openvdb;
     openvdb::initialize();
     validateMesh(mesh);
@@ -157,6 +171,9 @@ SdfResult meshToSdf(const TriMesh& mesh, const SdfSettings& s) {
     const int n[3] = {L.dims[0], L.dims[1], L.dims[2]};
     const Vec3f origin(float(L.lo[0] * L.voxel), float(L.lo[1] * L.voxel), float(L.lo[2] * L.voxel));
     std::vector<uint8_t> in = query.classifyLattice(origin, float(L.voxel), n);
+    if (std::find(in.begin(), in.end(), uint8_t(1)) == in.end())
+        CLOUD_THROW(ValueError, where << ": the mesh encloses no volume at voxel size " << L.voxel
+                                      << " m (an open sheet, or thinner than a voxel?)");
     auto insideAt = [&](const Coord& c) -> bool {
         Coord r = c - L.lo;
         if (r[0] < 0 || r[1] < 0 || r[2] < 0 || r[0] >= n[0] || r[1] >= n[1] || r[2] >= n[2]) return false;
@@ -215,5 +232,7 @@ SdfResult meshToSdf(const TriMesh& mesh, const SdfSettings& s) {
     }
     return res;
 }
+
+}  // namespace
 
 }  // namespace cloud

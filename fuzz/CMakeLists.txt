@@ -1,0 +1,12 @@
+# Fuzz front ends: a library shared by the libFuzzer targets (CLOUD_BUILD_FUZZ, clang only)
+# and the corpus regression test (always built with the tests).
+add_library(cloud_fuzz_inputs STATIC fuzz_inputs.cpp)
+target_link_libraries(cloud_fuzz_inputs PUBLIC cloud_vdb PRIVATE cloud_warnings)
+if(CLOUD_BUILD_FUZZ)
+    foreach(t scene obj ply stl vdb)
+        add_executable(fuzz_${t} fuzz_target.cpp)
+        target_compile_definitions(fuzz_${t} PRIVATE FUZZ_TARGET=${t})
+        target_link_libraries(fuzz_${t} PRIVATE cloud_fuzz_inputs)
+        target_link_options(fuzz_${t} PRIVATE -fsanitize=fuzzer,address,undefined)
+    endforeach()
+endif()
