@@ -39,6 +39,8 @@ std::vector<ParamInfo> makeTable() {
          "seed of every random choice (jitter, phase-transition picks)"},
         {"particles.jitter", K::Float, "d", "0", 0, 0.5, {},
          "random offset of lattice samples, as a fraction of the spacing"},
+        {"particles.max_memory", K::Float, "GiB", "8", 0.001, 4096, {},
+         "refuse a scene whose particles, air parcels and solver buffers are estimated above this"},
         {"particles.water", K::Float, "kg/m^3", "0.8", 0, inf, {},
          "initial liquid water density w of each cloud particle"},
         {"particles.vapor", K::Float, "kg/m^3", "0.2", 0, inf, {},

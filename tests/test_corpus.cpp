@@ -8,6 +8,7 @@
 #include <iterator>
 
 #include "fuzz/fuzz_inputs.h"
+#include "testutil.h"
 
 namespace fs = std::filesystem;
 
@@ -33,4 +34,48 @@ TEST_CASE("Every corpus input is accepted or rejected cleanly", "[fuzz][bad-inpu
     }
     CHECK(files >= 20);
     CHECK(rejected >= 10);  // most of the corpus is hostile by design
+}
+
+TEST_CASE("Through the CLI, every rejected corpus input exits non-zero, names the input, writes nothing",
+          "[fuzz][bad-input][cli]") {
+    const fs::path root = fs::path(CLOUD_SOURCE_DIR) / "fuzz" / "corpus";
+    testutil::TempDir dir("corpuscli");
+    int checked = 0;
+    for (const auto& e : fs::directory_iterator(root / "mesh")) {
+        std::ifstream is(e.path(), std::ios::binary);
+        std::string bytes((std::istreambuf_iterator<char>(is)), std::istreambuf_iterator<char>());
+        std::string why;
+        if (cloudfuzz::mesh(reinterpret_cast<const uint8_t*>(bytes.data()), bytes.size(),
+                            e.path().extension().string().c_str(), &why) == 0)
+            continue;
+        const std::string out = dir / "out.vdb";
+        auto r = testutil::runCli("mesh2sdf '" + e.path().string() + "' -o '" + out + "' --resolution 16");
+        INFO(e.path() << ": " << r.err);
+        CHECK(r.exitCode == 1);
+        CHECK_THAT(r.err, Catch::StartsWith("cloudmorph: error: '" + e.path().string() + "'"));
+        CHECK_FALSE(fs::exists(out));
+        ++checked;
+    }
+    for (const auto& e : fs::directory_iterator(root / "vdb")) {
+        if (e.path().filename() == "tetra.vdb") continue;  // the valid seed
+        const std::string out = dir / "seq";
+        auto r = testutil::runCli("simulate --source '{\"sphere\": {\"center\": [0,0,0], \"radius\": 0.2}}' --target '" +
+                                  e.path().string() + "' --frames 1 --spacing 0.05 -q -o '" + out + "'");
+        INFO(e.path() << ": " << r.err);
+        CHECK(r.exitCode == 1);
+        CHECK_THAT(r.err, Catch::StartsWith("cloudmorph: error: ") && Catch::Contains(e.path().filename().string()));
+        CHECK_FALSE(fs::exists(out));
+        ++checked;
+    }
+    CHECK(checked >= 15);
+}
+
+TEST_CASE("A scene beyond the particle memory limit is refused with the estimate", "[bad-input][cli]") {
+    testutil::TempDir dir("memlimit");
+    auto r = testutil::runCli(R"(simulate --source '{"box": {"min": [0,0,0], "max": [1,1,1]}}' --target '{"box": {"min": [0,0,0], "max": [1,1,1]}}' --frames 1 --spacing 0.02 -q --set particles.max_memory=0.01 -o ')" +
+                              (dir / "out") + "'");
+    CHECK(r.exitCode == 1);
+    CHECK_THAT(r.err, Catch::Contains("particles and 0 air parcels need about") &&
+                          Catch::Contains("GiB, over particles.max_memory = 0.01 GiB"));
+    CHECK_FALSE(fs::exists(dir / "out"));
 }

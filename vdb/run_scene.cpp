@@ -261,10 +261,6 @@ RunSummary runScene(const Scene& scene, const RunOptions& opt) {
         CLOUD_THROW(ValueError, (scene.file.empty() ? std::string("command line") : scene.file)
                                     << ": the sources hold no particle at spacing " << S.spacing
                                     << " m (a shape smaller than the spacing?)");
-    std::error_code ec;
-    std::filesystem::create_directories(outDir, ec);
-    if (ec || !std::filesystem::is_directory(outDir))
-        CLOUD_THROW(IoError, qpath(outDir) << ": cannot create the output directory (" << ec.message() << ")");
 
     // Phase transitions: only when the volumes call for them (auto), or as the scene says.
     const std::size_t nSource = opt.resume ? std::size_t(resumed.nSource) : particles.size();
@@ -311,6 +307,24 @@ RunSummary runScene(const Scene& scene, const RunOptions& opt) {
         air.vapor.assign(pts.size(), float(P.getFloat("phase.air_vapor")));
         air.id.assign(pts.size(), 0);
     }
+    // Memory before the solver allocates: per cloud particle the state (44 B), scratch (~40 B)
+    // and neighbour lists (2 x 64 slots of 4 B plus the grid, ~560 B), per air parcel 24 B;
+    // cloud particles may grow to the largest target's count with condensation.
+    {
+        const double nCloud = double(std::max(nSource, ph.condense ? nMax : std::size_t(0)));
+        const double bytes = nCloud * 650.0 + double(air.size()) * 24.0;
+        const double limit = P.getFloat("particles.max_memory") * double(1ull << 30);
+        if (bytes > limit)
+            CLOUD_THROW(ResourceError, (scene.file.empty() ? std::string("command line") : scene.file)
+                                           << ": " << nCloud << " particles and " << air.size()
+                                           << " air parcels need about " << bytes / double(1ull << 30)
+                                           << " GiB, over particles.max_memory = " << limit / double(1ull << 30)
+                                           << " GiB (raise it or use a larger particles.spacing)");
+    }
+    std::error_code ec;
+    std::filesystem::create_directories(outDir, ec);
+    if (ec || !std::filesystem::is_directory(outDir))
+        CLOUD_THROW(IoError, qpath(outDir) << ": cannot create the output directory (" << ec.message() << ")");
     Simulation sim(S, std::move(particles));
     if (ph.condense || ph.evaporate) sim.enablePhaseTransitions(ph, opt.resume ? AirParcels() : std::move(air));
     if (opt.resume) sim.loadState(*resumeStream);
