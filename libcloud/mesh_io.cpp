@@ -58,10 +58,16 @@ void appendNode(const aiScene* scene, const aiNode* node, const aiMatrix4x4& par
             aiVector3D p = m * mesh->mVertices[i];
             out.vertices.emplace_back(float(p.x), float(p.y), float(p.z));
         }
+        // Polygons are fan-triangulated here, not by aiProcess_Triangulate: on malformed PLY
+        // faces that step trips an assertion that aborts the process (found by fuzzing).
         for (unsigned f = 0; f < mesh->mNumFaces; ++f) {
             const aiFace& face = mesh->mFaces[f];
-            if (face.mNumIndices != 3) continue;  // points and lines after triangulation
-            out.triangles.push_back({base + face.mIndices[0], base + face.mIndices[1], base + face.mIndices[2]});
+            if (face.mNumIndices < 3 || !face.mIndices) continue;  // points and lines
+            for (unsigned k = 1; k + 1 < face.mNumIndices; ++k) {
+                const unsigned a = face.mIndices[0], b = face.mIndices[k], c = face.mIndices[k + 1];
+                if (a >= mesh->mNumVertices || b >= mesh->mNumVertices || c >= mesh->mNumVertices) continue;
+                out.triangles.push_back({base + a, base + b, base + c});
+            }
         }
     }
     for (unsigned c = 0; c < node->mNumChildren; ++c) appendNode(scene, node->mChildren[c], m, out);
@@ -83,15 +89,51 @@ void preflight(const std::string& path) {
         const auto end = head.find("end_header");
         if (end == std::string::npos)
             CLOUD_THROW(IoError, qpath(path) << ": PLY header without end_header (truncated or not a PLY file)");
+        // A strict header grammar: assimp's token-based PLY reader loops on headers it half
+        // understands (found by fuzzing), so anything else is refused here.
         std::istringstream hs(head.substr(0, end));
         std::string line;
+        int lineNo = 0;
+        auto bad = [&](const std::string& why) {
+            CLOUD_THROW(IoError, qpath(path) << ": malformed PLY header line " << lineNo << " '" << line << "' (" << why
+                                             << ")");
+        };
+        auto isInt = [](const std::string& t) {
+            return !t.empty() && t.size() <= 12 && t.find_first_not_of("0123456789") == std::string::npos;
+        };
+        static const char* types[] = {"char", "uchar", "short", "ushort", "int", "uint", "float", "double",
+                                      "int8", "uint8", "int16", "uint16", "int32", "uint32", "float32", "float64"};
+        auto isType = [&](const std::string& t) {
+            for (const char* x : types)
+                if (t == x) return true;
+            return false;
+        };
         while (std::getline(hs, line)) {
+            ++lineNo;
+            if (!line.empty() && line.back() == '\r') line.pop_back();
             std::istringstream ls(line);
-            std::string word, name;
-            double count = 0;
-            if (ls >> word >> name >> count && word == "element" && count > double(size))
-                CLOUD_THROW(IoError, qpath(path) << ": PLY declares " << count << " " << name
-                                                 << " elements but the file has only " << size << " bytes");
+            std::vector<std::string> tok;
+            for (std::string t; ls >> t;) tok.push_back(t);
+            if (tok.empty()) continue;
+            const std::string& w = tok[0];
+            if (lineNo == 1) {
+                if (w != "ply" || tok.size() != 1) bad("expected 'ply'");
+            } else if (w == "comment" || w == "obj_info") {
+            } else if (w == "format") {
+                if (tok.size() != 3 || (tok[1] != "ascii" && tok[1] != "binary_little_endian" &&
+                                        tok[1] != "binary_big_endian"))
+                    bad("expected: format ascii|binary_little_endian|binary_big_endian VERSION");
+            } else if (w == "element") {
+                if (tok.size() != 3 || !isInt(tok[2])) bad("expected: element NAME COUNT");
+                if (std::stod(tok[2]) > double(size))
+                    CLOUD_THROW(IoError, qpath(path) << ": PLY declares " << tok[2] << " " << tok[1]
+                                                     << " elements but the file has only " << size << " bytes");
+            } else if (w == "property") {
+                const bool list = tok.size() == 5 && tok[1] == "list" && isType(tok[2]) && isType(tok[3]);
+                if (!list && !(tok.size() == 3 && isType(tok[1]))) bad("expected: property TYPE NAME or property list T T NAME");
+            } else {
+                bad("unknown keyword");
+            }
         }
     }
     if (ext == ".stl" && size >= 84 && head.compare(0, 5, "solid") != 0) {
@@ -116,10 +158,8 @@ TriMesh loadMesh(const std::string& path, const MeshPlacement& placement) {
     }
     preflight(path);
     Assimp::Importer importer;
-    // Keep only what we need: positions of triangles. Lines and points are dropped.
-    importer.SetPropertyInteger(AI_CONFIG_PP_SBP_REMOVE, aiPrimitiveType_POINT | aiPrimitiveType_LINE);
-    const aiScene* scene = importer.ReadFile(
-        path, aiProcess_Triangulate | aiProcess_JoinIdenticalVertices | aiProcess_SortByPType);
+    // Keep only what we need: vertex positions and faces (triangulated below).
+    const aiScene* scene = importer.ReadFile(path, aiProcess_JoinIdenticalVertices);
     if (!scene && std::string(importer.GetErrorString()).find("No meshes") != std::string::npos)
         CLOUD_THROW(ValueError, qpath(path) << ": the mesh has no faces (expected at least one triangle)");
     if (!scene || !scene->mRootNode)

@@ -209,6 +209,28 @@ ShapeSpec parseShapeJson(const std::string& text, const std::string& baseDir, co
 }
 
 Scene parseScene(const std::string& text, const std::string& path) {
+    // Nesting depth first (found by fuzzing: 5,000 nested objects overflow recursive walks).
+    {
+        int depth = 0;
+        bool inString = false, escaped = false;
+        std::size_t line = 1, col = 0;
+        for (char ch : text) {
+            ++col;
+            if (ch == '\n') ++line, col = 0;
+            if (inString) {
+                if (escaped) escaped = false;
+                else if (ch == '\\') escaped = true;
+                else if (ch == '"') inString = false;
+                continue;
+            }
+            if (ch == '"') inString = true;
+            else if (ch == '{' || ch == '[') {
+                if (++depth > 32)
+                    CLOUD_THROW(ValueError, path << ":" << line << ":" << col
+                                                 << ": nesting deeper than 32 levels (a scene needs 4)");
+            } else if (ch == '}' || ch == ']') --depth;
+        }
+    }
     json root;
     try {
         root = json::parse(text);

@@ -29,7 +29,7 @@ for t in "${targets[@]}"; do
     case "$t" in scene) seeds=fuzz/corpus/scene ;; vdb) seeds=fuzz/corpus/vdb ;; *) seeds=fuzz/corpus/mesh ;; esac
     work=$(mktemp -d); cp "$seeds"/* "$work"/
     echo "== fuzz_$t for ${SECONDS_EACH}s"
-    if ! ASAN_OPTIONS=detect_leaks=0 ./build-fuzz/fuzz/fuzz_$t "$work" -max_total_time="$SECONDS_EACH" \
+    if ! ASAN_OPTIONS=detect_leaks=0:allocator_may_return_null=1 ./build-fuzz/fuzz/fuzz_$t "$work" -max_total_time="$SECONDS_EACH" \
         -rss_limit_mb=3072 -malloc_limit_mb=3072 -timeout=20 -max_len=65536 \
         -artifact_prefix=build-fuzz/findings/"$t"- -print_final_stats=1 2>build-fuzz/findings/"$t".log; then
         echo "fuzz_$t: FINDING (see build-fuzz/findings/$t.log)"; tail -30 build-fuzz/findings/"$t".log; status=1
