@@ -86,7 +86,15 @@ void preflight(const std::string& path) {
     std::string head(std::min<std::uintmax_t>(size, 65536), '\0');
     is.read(&head[0], std::streamsize(head.size()));
     if (ext == ".ply" || head.compare(0, 4, "ply\n") == 0 || head.compare(0, 5, "ply\r\n") == 0) {
-        const auto end = head.find("end_header");
+        // end_header on a line of its own (inside another token it fooled the check before).
+        std::size_t end = std::string::npos;
+        for (std::size_t at = head.find("\nend_header"); at != std::string::npos; at = head.find("\nend_header", at + 1)) {
+            const std::size_t after = at + 11;
+            if (after >= head.size() || head[after] == '\n' || head[after] == '\r') {
+                end = at + 1;
+                break;
+            }
+        }
         if (end == std::string::npos)
             CLOUD_THROW(IoError, qpath(path) << ": PLY header without end_header (truncated or not a PLY file)");
         // A strict header grammar: assimp's token-based PLY reader loops on headers it half
@@ -108,6 +116,12 @@ void preflight(const std::string& path) {
                 if (t == x) return true;
             return false;
         };
+        auto isName = [](const std::string& t) {
+            return !t.empty() && t.size() <= 64 &&
+                   t.find_first_not_of("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_-") ==
+                       std::string::npos;
+        };
+        std::string element;
         while (std::getline(hs, line)) {
             ++lineNo;
             if (!line.empty() && line.back() == '\r') line.pop_back();
@@ -124,13 +138,18 @@ void preflight(const std::string& path) {
                                         tok[1] != "binary_big_endian"))
                     bad("expected: format ascii|binary_little_endian|binary_big_endian VERSION");
             } else if (w == "element") {
-                if (tok.size() != 3 || !isInt(tok[2])) bad("expected: element NAME COUNT");
+                if (tok.size() != 3 || !isName(tok[1]) || !isInt(tok[2])) bad("expected: element NAME COUNT");
+                element = tok[1];
                 if (std::stod(tok[2]) > double(size))
                     CLOUD_THROW(IoError, qpath(path) << ": PLY declares " << tok[2] << " " << tok[1]
                                                      << " elements but the file has only " << size << " bytes");
             } else if (w == "property") {
-                const bool list = tok.size() == 5 && tok[1] == "list" && isType(tok[2]) && isType(tok[3]);
-                if (!list && !(tok.size() == 3 && isType(tok[1]))) bad("expected: property TYPE NAME or property list T T NAME");
+                const bool list = tok.size() == 5 && tok[1] == "list" && isType(tok[2]) && isType(tok[3]) && isName(tok[4]);
+                if (!list && !(tok.size() == 3 && isType(tok[1]) && isName(tok[2])))
+                    bad("expected: property TYPE NAME or property list T T NAME");
+                // assimp sizes list buffers from the data; lists belong to faces only here.
+                if (list && element != "face" && element != "tristrips")
+                    bad("a list property outside the face element");
             } else {
                 bad("unknown keyword");
             }
@@ -158,8 +177,10 @@ TriMesh loadMesh(const std::string& path, const MeshPlacement& placement) {
     }
     preflight(path);
     Assimp::Importer importer;
-    // Keep only what we need: vertex positions and faces (triangulated below).
-    const aiScene* scene = importer.ReadFile(path, aiProcess_JoinIdenticalVertices);
+    // No assimp post-processing at all: its steps trust face indices, and a malformed PLY face
+    // made JoinIdenticalVertices read out of bounds (found by fuzzing). appendNode checks the
+    // indices, triangulates, and nothing downstream needs shared vertices.
+    const aiScene* scene = importer.ReadFile(path, 0);
     if (!scene && std::string(importer.GetErrorString()).find("No meshes") != std::string::npos)
         CLOUD_THROW(ValueError, qpath(path) << ": the mesh has no faces (expected at least one triangle)");
     if (!scene || !scene->mRootNode)
