@@ -106,8 +106,8 @@ TEST_CASE("SIGINT stops the CLI after a frame with a checkpoint; --resume DIR fi
                                "[0.25,0.25,0.25]}}' --spacing 0.05 -q --set sdf.resolution=32 --set output.checkpoint_every=0";
     // Run long, signal once frame 3 exists, then resume only to frame 12.
     const std::string script = "'" + std::string(CLOUD_CLI) + "' simulate" + common + " --frames 100000 -o '" +
-                               (dir / "a") + "' & pid=$!; while [ ! -f '" + (dir / "a/cloud.0003.vdb") +
-                               "' ]; do sleep 0.02; done; kill -INT $pid; wait $pid; echo $? > '" + (dir / "rc") + "'";
+                               (dir / "a") + "' & pid=$!; for i in $(seq 1 1500); do [ -f '" + (dir / "a/cloud.0003.vdb") +
+                               "' ] && break; sleep 0.02; done; kill -INT $pid; wait $pid; echo $? > '" + (dir / "rc") + "'";
     testutil::writeText(dir / "run.sh", script);
     REQUIRE(std::system(("bash '" + (dir / "run.sh") + "'").c_str()) == 0);
     CHECK(std::stoi(testutil::slurp(dir / "rc")) == 130);
