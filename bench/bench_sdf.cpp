@@ -40,7 +40,8 @@ RefPoints makeRef(const TriMesh& mesh, size_t n, ExactFn exact) {
     std::uniform_real_distribution<float> u(0.f, 1.f);
     r.p.resize(n);
     r.d.resize(n);
-    for (auto& q : r.p) q = Vec3f(lo.x + u(rng) * (hi.x - lo.x), lo.y + u(rng) * (hi.y - lo.y), lo.z + u(rng) * (hi.z - lo.z));
+    for (auto& q : r.p)
+        q = Vec3f(lo.x + u(rng) * (hi.x - lo.x), lo.y + u(rng) * (hi.y - lo.y), lo.z + u(rng) * (hi.z - lo.z));
     tbb::parallel_for(size_t(0), n, [&](size_t i) { r.d[i] = exact(r.p[i]); });
     return r;
 }
@@ -60,8 +61,10 @@ void row(const char* name, const TriMesh& mesh, int res, const RefPoints& ref) {
     for (size_t i = 0; i < ref.p.size(); ++i) {
         const double e = std::abs(double(v.sample(ref.p[i]).phi) - ref.d[i]);
         if ((v.sample(ref.p[i]).phi < 0) != (ref.d[i] < 0) && std::abs(ref.d[i]) > vs) ++signErr;
-        if (std::abs(ref.d[i]) < s.halfWidth * vs) ++nearN, nearMax = std::max(nearMax, e), nearSum2 += e * e;
-        else farMax = std::max(farMax, e);
+        if (std::abs(ref.d[i]) < s.halfWidth * vs)
+            ++nearN, nearMax = std::max(nearMax, e), nearSum2 += e * e;
+        else
+            farMax = std::max(farMax, e);
     }
     std::printf("| %s | %d | %.5f | %zu | %.0f | %.2e | %.3f | %.2e | %.2e | %.0f |\n", name, res, vs,
                 size_t(r.sdf->activeVoxelCount()), ms, std::sqrt(nearSum2 / std::max<size_t>(nearN, 1)),
@@ -77,8 +80,9 @@ int main(int argc, char** argv) {
     for (int i = 2; i < argc; ++i) res.push_back(std::atoi(argv[i]));
     if (res.empty()) res = {32, 64, 128, 256};
     const size_t n = 200000;
-    std::printf("| shape | resolution | voxel (m) | voxels | time (ms) | near RMS err (m) | near RMS err (voxels) | "
-                "near max err (m) | far max err (m) | sign errors |\n|---|---|---|---|---|---|---|---|---|---|\n");
+    std::printf(
+        "| shape | resolution | voxel (m) | voxels | time (ms) | near RMS err (m) | near RMS err (voxels) | "
+        "near max err (m) | far max err (m) | sign errors |\n|---|---|---|---|---|---|---|---|---|---|\n");
     {
         const float R = 1.f;
         TriMesh sphere = makeIcosphere(R, 6);  // 81,920 triangles; faceting error ~7e-5 m

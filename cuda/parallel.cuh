@@ -9,12 +9,12 @@
 #include "libcloud/parallel.h"
 
 /// Wrap every CUDA runtime call: reports the error string, file and line, throws CudaError.
-#define CLOUD_CUDA_CHECK(call)                                                                  \
-    do {                                                                                        \
-        cudaError_t cloud_err_ = (call);                                                        \
-        if (cloud_err_ != cudaSuccess)                                                          \
-            CLOUD_THROW(CudaError, "CUDA: " << cudaGetErrorString(cloud_err_) << " (" #call ") at " \
-                                            << __FILE__ << ":" << __LINE__);                    \
+#define CLOUD_CUDA_CHECK(call)                                                                                         \
+    do {                                                                                                               \
+        cudaError_t cloud_err_ = (call);                                                                               \
+        if (cloud_err_ != cudaSuccess)                                                                                 \
+            CLOUD_THROW(CudaError, "CUDA: " << cudaGetErrorString(cloud_err_) << " (" #call ") at " << __FILE__ << ":" \
+                                            << __LINE__);                                                              \
     } while (0)
 
 namespace cloud {
@@ -43,7 +43,8 @@ struct CudaExec {
         const std::size_t blocks = (n + blockSize - 1) / blockSize;
         cloudParallelForKernel<F><<<unsigned(blocks), blockSize, 0, stream>>>(n, f);
         cudaError_t err = cudaGetLastError();
-        if (err != cudaSuccess) CLOUD_THROW(CudaError, "CUDA: launch of '" << name << "' failed: " << cudaGetErrorString(err));
+        if (err != cudaSuccess)
+            CLOUD_THROW(CudaError, "CUDA: launch of '" << name << "' failed: " << cudaGetErrorString(err));
         if (debugSync) CLOUD_CUDA_CHECK(cudaStreamSynchronize(stream));
     }
     void synchronize() const { CLOUD_CUDA_CHECK(cudaStreamSynchronize(stream)); }

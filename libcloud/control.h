@@ -15,16 +15,16 @@ enum class Controller : int { Paper = 0, Potential = 1 };
 
 struct ControlParams {
     Controller controller = Controller::Paper;
-    float alpha = 0.16f;       ///< drive scale, m/s^2 (Eq 15)
-    float beta = 0.76f;        ///< damping scale, m/s^2 (Eq 17)
+    float alpha = 0.16f;  ///< drive scale, m/s^2 (Eq 15)
+    float beta = 0.76f;   ///< damping scale, m/s^2 (Eq 17)
     Sigmoid sigmoid = Sigmoid::Tanh;
     FlipRule flip = FlipRule::Inside;
-    float lengthScale = 1.f;   ///< phi is divided by this in Eq 15, m
-    float restDensity = 1.f;   ///< rho0, kg/m^3
-    float velocityUnit = 1.f;  ///< u is expressed in this unit in Eq 17's S(|u|^2), m/s
-    float densityUnit = 1e-3f; ///< rho - rho0 is expressed in this unit in Eq 15, kg/m^3 (1e-3: g/m^3)
-    float distanceRamp = 0.f;  ///< optional extra pull beyond `rampStart` outside, m/s^2 (0 = off)
-    float rampStart = 0.f;     ///< m (the kernel radius h)
+    float lengthScale = 1.f;    ///< phi is divided by this in Eq 15, m
+    float restDensity = 1.f;    ///< rho0, kg/m^3
+    float velocityUnit = 1.f;   ///< u is expressed in this unit in Eq 17's S(|u|^2), m/s
+    float densityUnit = 1e-3f;  ///< rho - rho0 is expressed in this unit in Eq 15, kg/m^3 (1e-3: g/m^3)
+    float distanceRamp = 0.f;   ///< optional extra pull beyond `rampStart` outside, m/s^2 (0 = off)
+    float rampStart = 0.f;      ///< m (the kernel radius h)
 };
 
 /// S(x): tanh reading 2/(1+e^-x) - 1 (0 at 0, saturates at 1) or the logistic 1/(1+e^-x).
@@ -39,9 +39,12 @@ CLOUD_HD_INLINE Vec3f targetDirection(float phi, const Vec3f& gradPhi) { return 
 CLOUD_HD_INLINE Vec3f fixedDirection(const Vec3f& gHat, const Vec3f& n, float phi, FlipRule rule) {
     const bool against = dot(n, gHat) < 0.f;
     switch (rule) {
-    case FlipRule::Inside: return (against && phi < 0.f) ? -gHat : gHat;   // METHOD.md's reading
-    case FlipRule::Printed: return (against && phi > 0.f) ? -gHat : gHat;  // "G^ if N.G^>=0 or phi<=0"
-    default: return gHat;
+        case FlipRule::Inside:
+            return (against && phi < 0.f) ? -gHat : gHat;  // METHOD.md's reading
+        case FlipRule::Printed:
+            return (against && phi > 0.f) ? -gHat : gHat;  // "G^ if N.G^>=0 or phi<=0"
+        default:
+            return gHat;
     }
 }
 
@@ -52,7 +55,8 @@ CLOUD_HD_INLINE Vec3f controlForce(const ControlParams& c, float phi, const Vec3
     const Vec3f gHat = targetDirection(phi, grad);
     Vec3f f(0.f, 0.f, 0.f);
     if (c.controller == Controller::Paper) {
-        const float mag = c.alpha * sigmoid(fabsf(phi / c.lengthScale * (rho - c.restDensity) / c.densityUnit), c.sigmoid);
+        const float mag =
+            c.alpha * sigmoid(fabsf(phi / c.lengthScale * (rho - c.restDensity) / c.densityUnit), c.sigmoid);
         f = fixedDirection(gHat, n, phi, c.flip) * mag;  // Eq 16
     } else {
         // The geometric potential alone (the paper's Fig 16 comparison): no density term.

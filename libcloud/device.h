@@ -7,11 +7,11 @@
 namespace cloud {
 
 struct CudaDeviceInfo {
-    bool compiled = false;   ///< this build has the CUDA backend
-    int count = 0;           ///< devices present (0 if none or no driver)
-    std::string name;        ///< device 0
+    bool compiled = false;                        ///< this build has the CUDA backend
+    int count = 0;                                ///< devices present (0 if none or no driver)
+    std::string name;                             ///< device 0
     std::size_t totalMemory = 0, freeMemory = 0;  ///< device 0, bytes
-    std::string whyNone;     ///< reason when count == 0
+    std::string whyNone;                          ///< reason when count == 0
 };
 
 CudaDeviceInfo queryCudaDevices();

@@ -41,9 +41,9 @@ public:
 
 /// Throw `Type` with a message built by streaming, e.g.
 /// CLOUD_THROW(ValueError, "h=" << h << " must be > 0").
-#define CLOUD_THROW(Type, msg)                 \
-    do {                                       \
-        std::ostringstream cloud_os_;          \
-        cloud_os_ << msg;                      \
-        throw ::cloud::Type(cloud_os_.str());  \
+#define CLOUD_THROW(Type, msg)                \
+    do {                                      \
+        std::ostringstream cloud_os_;         \
+        cloud_os_ << msg;                     \
+        throw ::cloud::Type(cloud_os_.str()); \
     } while (0)

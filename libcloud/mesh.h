@@ -12,13 +12,13 @@
 namespace cloud {
 
 struct TriMesh {
-    std::vector<Vec3f> vertices;                   ///< world space, metres
+    std::vector<Vec3f> vertices;                     ///< world space, metres
     std::vector<std::array<uint32_t, 3>> triangles;  ///< indices into vertices
-    std::string source;                            ///< file it came from ("" if generated)
+    std::string source;                              ///< file it came from ("" if generated)
 
     Vec3f boundsMin() const;
     Vec3f boundsMax() const;
-    double area() const;  ///< total surface area, m^2
+    double area() const;          ///< total surface area, m^2
     double signedVolume() const;  ///< enclosed volume, m^3 (> 0 for outward normals of a closed mesh)
     void flip();                  ///< reverse every face's winding
 };
@@ -27,10 +27,10 @@ struct TriMesh {
 /// scale so the longest side is `fit` metres, bounding-box centre moved to the origin),
 /// scale, translate.
 struct MeshPlacement {
-    std::string upAxis = "y";     ///< the file's up axis: "y" (as is), "z" (Z-up: Blender, 3ds Max), "x"
-    double fit = 0.0;              ///< metres; 0 = keep the file's size
-    double scale = 1.0;            ///< uniform factor, > 0
-    Vec3f translate{0, 0, 0};      ///< metres
+    std::string upAxis = "y";  ///< the file's up axis: "y" (as is), "z" (Z-up: Blender, 3ds Max), "x"
+    double fit = 0.0;          ///< metres; 0 = keep the file's size
+    double scale = 1.0;        ///< uniform factor, > 0
+    Vec3f translate{0, 0, 0};  ///< metres
 };
 
 /// Load every mesh of `path` (merged, triangulated, node transforms applied) and place it.

@@ -88,7 +88,8 @@ void preflight(const std::string& path) {
     if (ext == ".ply" || head.compare(0, 4, "ply\n") == 0 || head.compare(0, 5, "ply\r\n") == 0) {
         // end_header on a line of its own (inside another token it fooled the check before).
         std::size_t end = std::string::npos;
-        for (std::size_t at = head.find("\nend_header"); at != std::string::npos; at = head.find("\nend_header", at + 1)) {
+        for (std::size_t at = head.find("\nend_header"); at != std::string::npos;
+             at = head.find("\nend_header", at + 1)) {
             const std::size_t after = at + 11;
             if (after >= head.size() || head[after] == '\n' || head[after] == '\r') {
                 end = at + 1;
@@ -103,13 +104,13 @@ void preflight(const std::string& path) {
         std::string line;
         int lineNo = 0;
         auto bad = [&](const std::string& why) {
-            CLOUD_THROW(IoError, qpath(path) << ": malformed PLY header line " << lineNo << " '" << line << "' (" << why
-                                             << ")");
+            CLOUD_THROW(IoError,
+                        qpath(path) << ": malformed PLY header line " << lineNo << " '" << line << "' (" << why << ")");
         };
         auto isInt = [](const std::string& t) {
             return !t.empty() && t.size() <= 12 && t.find_first_not_of("0123456789") == std::string::npos;
         };
-        static const char* types[] = {"char", "uchar", "short", "ushort", "int", "uint", "float", "double",
+        static const char* types[] = {"char", "uchar", "short", "ushort", "int",   "uint",   "float",   "double",
                                       "int8", "uint8", "int16", "uint16", "int32", "uint32", "float32", "float64"};
         auto isType = [&](const std::string& t) {
             for (const char* x : types)
@@ -134,8 +135,8 @@ void preflight(const std::string& path) {
                 if (w != "ply" || tok.size() != 1) bad("expected 'ply'");
             } else if (w == "comment" || w == "obj_info") {
             } else if (w == "format") {
-                if (tok.size() != 3 || (tok[1] != "ascii" && tok[1] != "binary_little_endian" &&
-                                        tok[1] != "binary_big_endian"))
+                if (tok.size() != 3 ||
+                    (tok[1] != "ascii" && tok[1] != "binary_little_endian" && tok[1] != "binary_big_endian"))
                     bad("expected: format ascii|binary_little_endian|binary_big_endian VERSION");
             } else if (w == "element") {
                 if (tok.size() != 3 || !isName(tok[1]) || !isInt(tok[2])) bad("expected: element NAME COUNT");
@@ -144,7 +145,8 @@ void preflight(const std::string& path) {
                     CLOUD_THROW(IoError, qpath(path) << ": PLY declares " << tok[2] << " " << tok[1]
                                                      << " elements but the file has only " << size << " bytes");
             } else if (w == "property") {
-                const bool list = tok.size() == 5 && tok[1] == "list" && isType(tok[2]) && isType(tok[3]) && isName(tok[4]);
+                const bool list =
+                    tok.size() == 5 && tok[1] == "list" && isType(tok[2]) && isType(tok[3]) && isName(tok[4]);
                 if (!list && !(tok.size() == 3 && isType(tok[1]) && isName(tok[2])))
                     bad("expected: property TYPE NAME or property list T T NAME");
                 // assimp sizes list buffers from the data; lists belong to faces only here.
@@ -227,15 +229,15 @@ void validateMesh(const TriMesh& mesh) {
             CLOUD_THROW(ValueError, where << ": vertex " << i << " has a NaN or infinite coordinate");
         const Vec3f& v = mesh.vertices[i];
         if (std::fabs(v.x) > 1e7f || std::fabs(v.y) > 1e7f || std::fabs(v.z) > 1e7f)
-            CLOUD_THROW(ValueError, where << ": vertex " << i << " lies beyond 1e7 m from the origin (expected scene "
+            CLOUD_THROW(ValueError, where << ": vertex " << i
+                                          << " lies beyond 1e7 m from the origin (expected scene "
                                              "coordinates in metres; use --scale/--fit)");
     }
     for (const auto& t : mesh.triangles)
         for (uint32_t k : t)
             if (k >= mesh.vertices.size())
                 CLOUD_THROW(ValueError, where << ": a face refers to vertex " << k << " of " << mesh.vertices.size());
-    if (!(mesh.area() > 0))
-        CLOUD_THROW(ValueError, where << ": every face has zero area (expected a surface)");
+    if (!(mesh.area() > 0)) CLOUD_THROW(ValueError, where << ": every face has zero area (expected a surface)");
 }
 
 void writeObj(const TriMesh& mesh, const std::string& path) {

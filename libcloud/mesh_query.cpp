@@ -23,7 +23,8 @@ struct MeshQuery::Impl {
 MeshQuery::MeshQuery(const TriMesh& mesh) : mImpl(new Impl), mMesh(&mesh) {
     validateMesh(mesh);
     mImpl->device = rtcNewDevice(nullptr);
-    if (!mImpl->device) CLOUD_THROW(Error, "Embree: cannot create a device (error " << rtcGetDeviceError(nullptr) << ")");
+    if (!mImpl->device)
+        CLOUD_THROW(Error, "Embree: cannot create a device (error " << rtcGetDeviceError(nullptr) << ")");
     mImpl->scene = rtcNewScene(mImpl->device);
     rtcSetSceneFlags(mImpl->scene, RTC_SCENE_FLAG_ROBUST);
     rtcSetSceneBuildQuality(mImpl->scene, RTC_BUILD_QUALITY_HIGH);
@@ -64,8 +65,12 @@ int MeshQuery::countCrossings(const Vec3f& org, const Vec3f& dir, std::vector<fl
     for (int guard = 0; guard < 100000; ++guard) {
         rtcInitIntersectContext(&ctx);
         RTCRayHit rh;
-        rh.ray.org_x = org.x; rh.ray.org_y = org.y; rh.ray.org_z = org.z;
-        rh.ray.dir_x = dir.x; rh.ray.dir_y = dir.y; rh.ray.dir_z = dir.z;
+        rh.ray.org_x = org.x;
+        rh.ray.org_y = org.y;
+        rh.ray.org_z = org.z;
+        rh.ray.dir_x = dir.x;
+        rh.ray.dir_y = dir.y;
+        rh.ray.dir_z = dir.z;
         rh.ray.tnear = tnear;
         rh.ray.tfar = std::numeric_limits<float>::infinity();
         rh.ray.mask = 0xFFFFFFFFu;
@@ -93,7 +98,8 @@ struct ClosestQuery {
 bool closestCallback(RTCPointQueryFunctionArguments* args) {
     auto* q = static_cast<ClosestQuery*>(args->userPtr);
     const auto& t = q->mesh->triangles[args->primID];
-    const float d2 = pointTriangleDistance2(q->p, q->mesh->vertices[t[0]], q->mesh->vertices[t[1]], q->mesh->vertices[t[2]]);
+    const float d2 =
+        pointTriangleDistance2(q->p, q->mesh->vertices[t[0]], q->mesh->vertices[t[1]], q->mesh->vertices[t[2]]);
     if (d2 < q->best2) {
         q->best2 = d2;
         q->tri = int(args->primID);
@@ -122,10 +128,10 @@ float MeshQuery::closestDistance(const Vec3f& p, float maxDist, int* triangle) c
 bool MeshQuery::inside(const Vec3f& p) const {
     // Seven directions well spread over the sphere and off every axis and diagonal, so
     // that lattice-aligned meshes (boxes) are never grazed.
-    static const Vec3f dirs[7] = {
-        {0.5774f, 0.6318f, 0.5172f}, {-0.6851f, 0.4322f, 0.5865f}, {0.3113f, -0.8047f, 0.5055f},
-        {-0.4472f, -0.3711f, -0.8139f}, {0.8230f, -0.2917f, -0.4873f}, {-0.2012f, 0.9231f, -0.3278f},
-        {-0.9159f, -0.3346f, 0.2216f}};
+    static const Vec3f dirs[7] = {{0.5774f, 0.6318f, 0.5172f},   {-0.6851f, 0.4322f, 0.5865f},
+                                  {0.3113f, -0.8047f, 0.5055f},  {-0.4472f, -0.3711f, -0.8139f},
+                                  {0.8230f, -0.2917f, -0.4873f}, {-0.2012f, 0.9231f, -0.3278f},
+                                  {-0.9159f, -0.3346f, 0.2216f}};
     int votes = 0;
     for (const auto& d : dirs) votes += (countCrossings(p, d * (1.f / length(d)), nullptr) & 1) ? 1 : -1;
     return votes > 0;

@@ -2,7 +2,6 @@
 
 #include <algorithm>
 
-
 namespace cloud {
 
 void NeighborGrid::build(const Vec3f* x, std::size_t n, float cell) {
@@ -86,9 +85,9 @@ std::size_t NeighborGrid::neighborCount() const {
 }
 
 std::size_t NeighborGrid::bytes() const {
-    return sizeof(uint32_t) * (mKey.capacity() + mCellStart.capacity() + mOrder.capacity() + mIndex.capacity() +
-                               mCount.capacity() + mScatter.capacity() + mExactIndex.capacity() +
-                               mExactCount.capacity());
+    return sizeof(uint32_t) *
+           (mKey.capacity() + mCellStart.capacity() + mOrder.capacity() + mIndex.capacity() + mCount.capacity() +
+            mScatter.capacity() + mExactIndex.capacity() + mExactCount.capacity());
 }
 
 }  // namespace cloud

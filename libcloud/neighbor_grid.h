@@ -31,7 +31,7 @@ struct CellKey {
 /// Read-only view of the built grid: sorted particle order and the table's cell ranges.
 struct GridView {
     float invCell = 1.f;
-    uint32_t mask = 0;                 ///< table size - 1
+    uint32_t mask = 0;                    ///< table size - 1
     const uint32_t* cellStart = nullptr;  ///< tableSize + 1 entries, ranges into `order`
     const uint32_t* order = nullptr;      ///< particle indices sorted by hash key
 
@@ -63,7 +63,8 @@ struct GridView {
         for (int dz = -1; dz <= 1; ++dz)
             for (int dy = -1; dy <= 1; ++dy)
                 for (int dx = -1; dx <= 1; ++dx) {
-                    const float d2 = (dx < 0 ? lo[0] : (dx > 0 ? hi[0] : 0.f)) + (dy < 0 ? lo[1] : (dy > 0 ? hi[1] : 0.f)) +
+                    const float d2 = (dx < 0 ? lo[0] : (dx > 0 ? hi[0] : 0.f)) +
+                                     (dy < 0 ? lo[1] : (dy > 0 ? hi[1] : 0.f)) +
                                      (dz < 0 ? lo[2] : (dz > 0 ? hi[2] : 0.f));
                     if (d2 >= r2) continue;
                     const uint32_t b = CellKey::hash(c[0] + dx, c[1] + dy, c[2] + dz, mask);

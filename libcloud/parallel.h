@@ -36,7 +36,8 @@ public:
         : mTimes(times), mName(name), mT0(std::chrono::steady_clock::now()) {}
     ~ScopedStage() {
         if (mTimes)
-            mTimes->add(mName, std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - mT0).count());
+            mTimes->add(mName,
+                        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - mT0).count());
     }
 
 private:

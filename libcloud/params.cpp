@@ -19,47 +19,120 @@ std::vector<ParamInfo> makeTable() {
     const double inf = 1e30;
     return {
         // --- target signed distance fields (mesh2sdf, and targets of simulate) ---------
-        {"sdf.voxel_size", K::Float, "m", "0", 0, 100, {},
-         "SDF voxel size; 0 = derive from sdf.resolution"},
-        {"sdf.resolution", K::Int, "voxels", "128", 8, 4096, {},
+        {"sdf.voxel_size", K::Float, "m", "0", 0, 100, {}, "SDF voxel size; 0 = derive from sdf.resolution"},
+        {"sdf.resolution",
+         K::Int,
+         "voxels",
+         "128",
+         8,
+         4096,
+         {},
          "voxels along the mesh's longest side when sdf.voxel_size is 0"},
-        {"sdf.half_width", K::Float, "voxels", "3", 1, 64, {},
+        {"sdf.half_width",
+         K::Float,
+         "voxels",
+         "3",
+         1,
+         64,
+         {},
          "narrow band of exact distances on each side of the surface"},
-        {"sdf.exterior_width", K::Float, "m", "0", 0, 1000, {},
+        {"sdf.exterior_width",
+         K::Float,
+         "m",
+         "0",
+         0,
+         1000,
+         {},
          "extra exterior margin with exact distances (widens the dense box)"},
-        {"sdf.max_memory", K::Float, "GiB", "8", 0.001, 1024, {},
-         "refuse an SDF whose estimated memory exceeds this"},
+        {"sdf.max_memory", K::Float, "GiB", "8", 0.001, 1024, {}, "refuse an SDF whose estimated memory exceeds this"},
 
         // --- particles --------------------------------------------------------------------
-        {"particles.mass", K::Float, "kg", "5.12e-5", 1e-12, 1e6, {},
+        {"particles.mass",
+         K::Float,
+         "kg",
+         "5.12e-5",
+         1e-12,
+         1e6,
+         {},
          "cloud particle mass (paper: 0.0512 g); sets spacing when particles.spacing is 0"},
-        {"particles.spacing", K::Float, "m", "0", 0, 100, {},
+        {"particles.spacing",
+         K::Float,
+         "m",
+         "0",
+         0,
+         100,
+         {},
          "lattice spacing d of sampled sources; 0 = (mass/rest_density)^(1/3)"},
-        {"particles.seed", K::Int, "1", "1", 0, 2147483647, {},
+        {"particles.seed",
+         K::Int,
+         "1",
+         "1",
+         0,
+         2147483647,
+         {},
          "seed of every random choice (jitter, phase-transition picks)"},
-        {"particles.jitter", K::Float, "d", "0", 0, 0.5, {},
+        {"particles.jitter",
+         K::Float,
+         "d",
+         "0",
+         0,
+         0.5,
+         {},
          "random offset of lattice samples, as a fraction of the spacing"},
-        {"particles.max_memory", K::Float, "GiB", "8", 0.001, 4096, {},
+        {"particles.max_memory",
+         K::Float,
+         "GiB",
+         "8",
+         0.001,
+         4096,
+         {},
          "refuse a scene whose particles, air parcels and solver buffers are estimated above this"},
-        {"particles.water", K::Float, "kg/m^3", "0.8", 0, inf, {},
+        {"particles.water",
+         K::Float,
+         "kg/m^3",
+         "0.8",
+         0,
+         inf,
+         {},
          "initial liquid water density w of each cloud particle"},
-        {"particles.vapor", K::Float, "kg/m^3", "0.2", 0, inf, {},
-         "initial vapor density v of each cloud particle"},
+        {"particles.vapor", K::Float, "kg/m^3", "0.2", 0, inf, {}, "initial vapor density v of each cloud particle"},
 
         // --- fluid (PBF) -------------------------------------------------------------------
-        {"fluid.rest_density", K::Float, "kg/m^3", "1", 1e-6, 1e6, {},
-         "rest density rho0 (paper: 1 kg/m^3)"},
-        {"fluid.h_factor", K::Float, "d", "2", 1.2, 6, {},
-         "kernel radius h as a multiple of the spacing d"},
-        {"fluid.calibrate", K::Choice, "1", "mass", 0, 0, {"mass", "none"},
+        {"fluid.rest_density", K::Float, "kg/m^3", "1", 1e-6, 1e6, {}, "rest density rho0 (paper: 1 kg/m^3)"},
+        {"fluid.h_factor", K::Float, "d", "2", 1.2, 6, {}, "kernel radius h as a multiple of the spacing d"},
+        {"fluid.calibrate",
+         K::Choice,
+         "1",
+         "mass",
+         0,
+         0,
+         {"mass", "none"},
          "mass: scale m so a full lattice sums to rho0 exactly; none: m = rho0 d^3"},
-        {"fluid.skin", K::Float, "h", "0.2", 0, 1, {},
+        {"fluid.skin",
+         K::Float,
+         "h",
+         "0.2",
+         0,
+         1,
+         {},
          "neighbour lists cover h(1+skin) and are rebuilt when a particle moved skin*h/2 (0 = every pass)"},
         {"fluid.iterations", K::Int, "1", "4", 0, 100, {}, "PBF density-constraint iterations"},
         {"fluid.substeps", K::Int, "1", "2", 1, 100, {}, "time steps per frame (dt = 1/(fps*substeps))"},
-        {"fluid.constraint", K::Choice, "1", "unilateral", 0, 0, {"unilateral", "bilateral"},
+        {"fluid.constraint",
+         K::Choice,
+         "1",
+         "unilateral",
+         0,
+         0,
+         {"unilateral", "bilateral"},
          "unilateral: only over-density is corrected; bilateral: C_i = 0 both ways"},
-        {"fluid.relaxation", K::Float, "1", "0.01", 0, 100, {},
+        {"fluid.relaxation",
+         K::Float,
+         "1",
+         "0.01",
+         0,
+         100,
+         {},
          "PBF relaxation epsilon, as a fraction of the lambda denominator at rest"},
         {"fluid.scorr", K::Bool, "1", "false", 0, 0, {}, "PBF artificial pressure s_corr (tensile instability)"},
         {"fluid.scorr_k", K::Float, "1", "0.001", 0, 1, {}, "s_corr strength k"},
@@ -67,41 +140,119 @@ std::vector<ParamInfo> makeTable() {
         {"fluid.scorr_dq", K::Float, "h", "0.2", 0, 1, {}, "s_corr reference distance as a fraction of h"},
         {"fluid.xsph", K::Float, "1", "0", 0, 1, {}, "XSPH viscosity c (0 = off)"},
         {"fluid.vorticity", K::Float, "1/s", "0", 0, 1e3, {}, "vorticity confinement epsilon (0 = off)"},
-        {"fluid.max_speed", K::Float, "m/s", "50", 0, 1e6, {},
+        {"fluid.max_speed",
+         K::Float,
+         "m/s",
+         "50",
+         0,
+         1e6,
+         {},
          "speed clamp applied after the velocity update (0 = none)"},
 
         // --- control force (paper Section 4) ------------------------------------------------
-        {"control.controller", K::Choice, "1", "paper", 0, 0, {"paper", "potential"},
+        {"control.controller",
+         K::Choice,
+         "1",
+         "paper",
+         0,
+         0,
+         {"paper", "potential"},
          "paper: Eqs 12-17; potential: drive from the SDF gradient alone (Fig 16)"},
         {"control.alpha", K::Float, "m/s^2", "0.16", 0, 1e4, {}, "driving force scale alpha (Eq 15)"},
         {"control.beta", K::Float, "m/s^2", "0.76", 0, 1e4, {}, "damping force scale beta (Eq 17)"},
-        {"control.sigmoid", K::Choice, "1", "tanh", 0, 0, {"tanh", "logistic"},
+        {"control.sigmoid",
+         K::Choice,
+         "1",
+         "tanh",
+         0,
+         0,
+         {"tanh", "logistic"},
          "S(x): tanh = 2/(1+e^-x)-1 (0 at 0, METHOD.md); logistic = 1/(1+e^-x)"},
-        {"control.flip", K::Choice, "1", "inside", 0, 0, {"inside", "printed", "none"},
+        {"control.flip",
+         K::Choice,
+         "1",
+         "inside",
+         0,
+         0,
+         {"inside", "printed", "none"},
          "Eq 14 direction fix: inside = flip inside the target when N.G<0; printed = literal; none"},
-        {"control.length_scale", K::Float, "m", "1", 1e-6, 1e6, {},
+        {"control.length_scale",
+         K::Float,
+         "m",
+         "1",
+         1e-6,
+         1e6,
+         {},
          "phi is divided by this in Eq 15 (scenes in other units behave the same)"},
-        {"control.velocity_unit", K::Float, "m/s", "1", 1e-6, 1e6, {},
+        {"control.velocity_unit",
+         K::Float,
+         "m/s",
+         "1",
+         1e-6,
+         1e6,
+         {},
          "u is read in this unit in Eq 17's S(|u|^2): 1 = m/s, 0.01 = cm/s"},
-        {"control.density_unit", K::Float, "kg/m^3", "0.001", 1e-9, 1e6, {},
+        {"control.density_unit",
+         K::Float,
+         "kg/m^3",
+         "0.001",
+         1e-9,
+         1e6,
+         {},
          "rho - rho0 is read in this unit in Eq 15: 0.001 = g/m^3 (paper's 1000 g/m^3), 1 = kg/m^3"},
-        {"control.distance_ramp", K::Float, "m/s^2", "0", 0, 1e4, {},
+        {"control.distance_ramp",
+         K::Float,
+         "m/s^2",
+         "0",
+         0,
+         1e4,
+         {},
          "optional extra pull toward the target beyond h outside it (0 = off, not in the paper)"},
 
         // --- phase transitions (paper Sections 4.3-5) ----------------------------------------
         {"phase.eta", K::Float, "1", "0.1", 0, 1, {}, "density threshold eta for phase sites"},
         {"phase.kc", K::Float, "1", "0.6", 0, 10, {}, "condensation rate Kc (per application)"},
         {"phase.kv", K::Float, "1", "0.8", 0, 10, {}, "evaporation rate Kv (per application)"},
-        {"phase.condensation", K::Choice, "1", "auto", 0, 0, {"auto", "on", "off"},
+        {"phase.condensation",
+         K::Choice,
+         "1",
+         "auto",
+         0,
+         0,
+         {"auto", "on", "off"},
          "auto: only when the target holds more particles than the sources"},
-        {"phase.evaporation", K::Choice, "1", "auto", 0, 0, {"auto", "on", "off"},
+        {"phase.evaporation",
+         K::Choice,
+         "1",
+         "auto",
+         0,
+         0,
+         {"auto", "on", "off"},
          "auto: only when the target holds fewer particles than the sources"},
 
-        {"phase.auto_tolerance", K::Float, "1", "0.05", 0, 1, {},
+        {"phase.auto_tolerance",
+         K::Float,
+         "1",
+         "0.05",
+         0,
+         1,
+         {},
          "auto mode: condense (evaporate) when a target holds this fraction more (fewer) particles"},
-        {"phase.air_vapor", K::Float, "kg/m^3", "1", 0, 1e3, {},
+        {"phase.air_vapor",
+         K::Float,
+         "kg/m^3",
+         "1",
+         0,
+         1e3,
+         {},
          "vapor density q_v of the air parcels laid out for condensation"},
-        {"phase.min_distance", K::Float, "d", "0.6", 0, 2, {},
+        {"phase.min_distance",
+         K::Float,
+         "d",
+         "0.6",
+         0,
+         2,
+         {},
          "a condensed particle keeps this distance (fraction of the spacing) from every cloud particle"},
 
         // --- timeline and output -----------------------------------------------------------
@@ -109,17 +260,34 @@ std::vector<ParamInfo> makeTable() {
         {"fps", K::Float, "1/s", "30", 1, 1000, {}, "frames per second"},
         {"output.dir", K::String, "path", "out", 0, 0, {}, "output directory (relative to the scene)"},
         {"output.name", K::String, "1", "cloud", 0, 0, {}, "file name stem: DIR/NAME.0001.vdb"},
-        {"output.voxel_size", K::Float, "h", "0.5", 0.05, 4, {},
-         "density grid voxel size as a fraction of h"},
+        {"output.voxel_size", K::Float, "h", "0.5", 0.05, 4, {}, "density grid voxel size as a fraction of h"},
         {"output.vdb", K::Bool, "1", "true", 0, 0, {}, "write the per-frame density VDB"},
         {"output.nvdb", K::Bool, "1", "false", 0, 0, {}, "also write NAME.NNNN.nvdb (NanoVDB: pbrt-v4, GPU renderers)"},
-        {"output.vol", K::Bool, "1", "false", 0, 0, {},
+        {"output.vol",
+         K::Bool,
+         "1",
+         "false",
+         0,
+         0,
+         {},
          "also write NAME.NNNN.vol (Mitsuba 3 gridvolume) and NAME.NNNN.xml (a scene rendering it)"},
         {"output.water", K::Bool, "1", "false", 0, 0, {}, "add grids 'liquid' (w) and 'vapor' (v) beside 'density'"},
         {"output.metrics", K::Bool, "1", "true", 0, 0, {}, "write metrics.csv and metrics.jsonl"},
-        {"output.checkpoint_every", K::Int, "frames", "10", 0, 1000000, {},
+        {"output.checkpoint_every",
+         K::Int,
+         "frames",
+         "10",
+         0,
+         1000000,
+         {},
          "write DIR/checkpoint.cmck every this many frames (0 = only when stopped by a signal)"},
-        {"output.iou_threshold", K::Float, "1", "0.5", 0, 10, {},
+        {"output.iou_threshold",
+         K::Float,
+         "1",
+         "0.5",
+         0,
+         10,
+         {},
          "density/rho0 above which a voxel counts as cloud for IoU and coverage"},
     };
 }
@@ -134,13 +302,19 @@ std::string trim(const std::string& s) {
 std::string rangeText(const ParamInfo& p) {
     std::ostringstream os;
     switch (p.kind) {
-    case K::Float:
-    case K::Int: os << "[" << p.min << ", " << p.max << "]"; break;
-    case K::Bool: os << "true|false"; break;
-    case K::Choice:
-        for (size_t i = 0; i < p.choices.size(); ++i) os << (i ? "|" : "") << p.choices[i];
-        break;
-    case K::String: os << "text"; break;
+        case K::Float:
+        case K::Int:
+            os << "[" << p.min << ", " << p.max << "]";
+            break;
+        case K::Bool:
+            os << "true|false";
+            break;
+        case K::Choice:
+            for (size_t i = 0; i < p.choices.size(); ++i) os << (i ? "|" : "") << p.choices[i];
+            break;
+        case K::String:
+            os << "text";
+            break;
     }
     return os.str();
 }
@@ -151,45 +325,44 @@ std::string prefixWhere(const std::string& where) { return where.empty() ? "" : 
 std::string canonical(const ParamInfo& p, const std::string& value, const std::string& where) {
     const std::string v = trim(value);
     auto fail = [&](const std::string& expected) {
-        CLOUD_THROW(ValueError, prefixWhere(where) << "'" << p.name << "' = '" << v << "': expected "
-                                                   << expected << " (" << p.help << ")");
+        CLOUD_THROW(ValueError, prefixWhere(where) << "'" << p.name << "' = '" << v << "': expected " << expected
+                                                   << " (" << p.help << ")");
     };
     switch (p.kind) {
-    case K::Float: {
-        char* end = nullptr;
-        errno = 0;
-        double d = std::strtod(v.c_str(), &end);
-        if (v.empty() || end != v.c_str() + v.size() || errno == ERANGE || !std::isfinite(d))
-            fail("a finite number in " + p.unit);
-        if (d < p.min || d > p.max) fail("a number in " + rangeText(p) + " " + p.unit);
-        // The shortest text that reads back as the same double (0.76, not 0.76000000000000001).
-        for (int prec = 1; prec <= 17; ++prec) {
-            std::ostringstream os;
-            os << std::setprecision(prec) << d;
-            if (std::strtod(os.str().c_str(), nullptr) == d || prec == 17) return os.str();
+        case K::Float: {
+            char* end = nullptr;
+            errno = 0;
+            double d = std::strtod(v.c_str(), &end);
+            if (v.empty() || end != v.c_str() + v.size() || errno == ERANGE || !std::isfinite(d))
+                fail("a finite number in " + p.unit);
+            if (d < p.min || d > p.max) fail("a number in " + rangeText(p) + " " + p.unit);
+            // The shortest text that reads back as the same double (0.76, not 0.76000000000000001).
+            for (int prec = 1; prec <= 17; ++prec) {
+                std::ostringstream os;
+                os << std::setprecision(prec) << d;
+                if (std::strtod(os.str().c_str(), nullptr) == d || prec == 17) return os.str();
+            }
+            return v;
         }
-        return v;
-    }
-    case K::Int: {
-        char* end = nullptr;
-        errno = 0;
-        long long n = std::strtoll(v.c_str(), &end, 10);
-        if (v.empty() || end != v.c_str() + v.size() || errno == ERANGE) fail("an integer");
-        if (n < p.min || n > p.max) fail("an integer in " + rangeText(p));
-        return std::to_string(n);
-    }
-    case K::Bool:
-        if (v == "true" || v == "1" || v == "on" || v == "yes") return "true";
-        if (v == "false" || v == "0" || v == "off" || v == "no") return "false";
-        fail("true or false");
-        break;
-    case K::Choice:
-        if (std::find(p.choices.begin(), p.choices.end(), v) == p.choices.end())
-            fail("one of " + rangeText(p));
-        return v;
-    case K::String:
-        if (v.empty()) fail("a non-empty string");
-        return v;
+        case K::Int: {
+            char* end = nullptr;
+            errno = 0;
+            long long n = std::strtoll(v.c_str(), &end, 10);
+            if (v.empty() || end != v.c_str() + v.size() || errno == ERANGE) fail("an integer");
+            if (n < p.min || n > p.max) fail("an integer in " + rangeText(p));
+            return std::to_string(n);
+        }
+        case K::Bool:
+            if (v == "true" || v == "1" || v == "on" || v == "yes") return "true";
+            if (v == "false" || v == "0" || v == "off" || v == "no") return "false";
+            fail("true or false");
+            break;
+        case K::Choice:
+            if (std::find(p.choices.begin(), p.choices.end(), v) == p.choices.end()) fail("one of " + rangeText(p));
+            return v;
+        case K::String:
+            if (v.empty()) fail("a non-empty string");
+            return v;
     }
     return v;
 }
@@ -242,9 +415,8 @@ ParamSet::ParamSet() {
 void ParamSet::set(const std::string& name, const std::string& value, const std::string& where) {
     const ParamInfo* p = findParam(name);
     if (!p)
-        CLOUD_THROW(ValueError, prefixWhere(where) << "unknown parameter '" << name
-                                                   << "' (did you mean '" << nearestParam(name)
-                                                   << "'? `cloudmorph params` lists them all)");
+        CLOUD_THROW(ValueError, prefixWhere(where) << "unknown parameter '" << name << "' (did you mean '"
+                                                   << nearestParam(name) << "'? `cloudmorph params` lists them all)");
     mValues[name] = canonical(*p, value, where);
 }
 
@@ -275,12 +447,13 @@ bool ParamSet::isDefault(const std::string& name) const {
 
 std::string formatParamTable(const std::string& prefix) {
     std::ostringstream os;
-    os << std::left << std::setw(24) << "name" << std::setw(9) << "unit" << std::setw(12) << "default"
-       << std::setw(28) << "range" << "help\n";
+    os << std::left << std::setw(24) << "name" << std::setw(9) << "unit" << std::setw(12) << "default" << std::setw(28)
+       << "range"
+       << "help\n";
     for (const auto& p : paramTable()) {
         if (p.name.compare(0, prefix.size(), prefix) != 0) continue;
-        os << std::left << std::setw(24) << p.name << std::setw(9) << p.unit << std::setw(12)
-           << p.defaultValue << std::setw(28) << rangeText(p) << p.help << "\n";
+        os << std::left << std::setw(24) << p.name << std::setw(9) << p.unit << std::setw(12) << p.defaultValue
+           << std::setw(28) << rangeText(p) << p.help << "\n";
     }
     return os.str();
 }

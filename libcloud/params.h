@@ -15,11 +15,11 @@ namespace cloud {
 enum class ParamKind { Float, Int, Bool, Choice, String };
 
 struct ParamInfo {
-    std::string name;          ///< dotted key, e.g. "control.alpha"
+    std::string name;  ///< dotted key, e.g. "control.alpha"
     ParamKind kind;
-    std::string unit;          ///< SI unit ("m", "s", "kg/m^3", "m/s^2", "1" for none)
-    std::string defaultValue;  ///< textual default, parsed like a `--set` value
-    double min = 0, max = 0;   ///< inclusive range (Float, Int)
+    std::string unit;                  ///< SI unit ("m", "s", "kg/m^3", "m/s^2", "1" for none)
+    std::string defaultValue;          ///< textual default, parsed like a `--set` value
+    double min = 0, max = 0;           ///< inclusive range (Float, Int)
     std::vector<std::string> choices;  ///< allowed values (Choice)
     std::string help;
 };

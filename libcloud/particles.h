@@ -30,9 +30,7 @@ struct ParticleStore {
     void resize(std::size_t n) {
         x.resize(n), v.resize(n), p.resize(n), mass.resize(n), water.resize(n), vapor.resize(n), id.resize(n);
     }
-    ParticlesView view() {
-        return {size(), x.data(), v.data(), p.data(), mass.data(), water.data(), vapor.data()};
-    }
+    ParticlesView view() { return {size(), x.data(), v.data(), p.data(), mass.data(), water.data(), vapor.data()}; }
 };
 
 }  // namespace cloud

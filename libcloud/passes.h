@@ -12,10 +12,10 @@
 namespace cloud {
 
 struct FluidParams {
-    float h = 0.074f;            ///< kernel radius, m
-    float restDensity = 1.f;     ///< rho0, kg/m^3
-    float relaxation = 1.f;      ///< epsilon of the lambda denominator, 1/m^2
-    bool unilateral = true;      ///< clamp C_i at 0 (only over-density is corrected)
+    float h = 0.074f;                                ///< kernel radius, m
+    float restDensity = 1.f;                         ///< rho0, kg/m^3
+    float relaxation = 1.f;                          ///< epsilon of the lambda denominator, 1/m^2
+    bool unilateral = true;                          ///< clamp C_i at 0 (only over-density is corrected)
     float scorrK = 0.f, scorrN = 4.f, scorrW = 1.f;  ///< s_corr: k, n, 1/W(dq)
 };
 
@@ -153,8 +153,8 @@ void xsphPass(const Exec& ex, std::size_t n, const Vec3f* p, const Vec3f* v, con
 
 /// Vorticity [MM13 Eq 15]: omega_i = sum_j m_j/rho_j (v_j - v_i) x grad_j W_ij.
 template <typename Exec>
-void vorticityPass(const Exec& ex, std::size_t n, const Vec3f* p, const Vec3f* v, const float* mass,
-                   const float* rho, NeighborView nb, float h, Vec3f* omega) {
+void vorticityPass(const Exec& ex, std::size_t n, const Vec3f* p, const Vec3f* v, const float* mass, const float* rho,
+                   NeighborView nb, float h, Vec3f* omega) {
     ex.parallelFor("vorticity", n, [=] CLOUD_HD(std::size_t i) {
         const Vec3f pi = p[i], vi = v[i];
         Vec3f w(0.f, 0.f, 0.f);

@@ -50,16 +50,21 @@ std::vector<std::vector<std::vector<uint32_t>>> colourSites(const std::vector<ui
 }  // namespace
 
 PhaseStats applyPhaseTransitions(const PhaseSettings& s, ParticleStore& P, AirParcels& air, const float* rho,
-                                 NeighborView nb, const SdfFieldView& target, float dt, long frame,
-                                 uint32_t& nextId) {
+                                 NeighborView nb, const SdfFieldView& target, float dt, long frame, uint32_t& nextId) {
     PhaseStats st;
     const std::size_t n = P.size();
     const float rho0 = s.restDensity, h = s.h;
     std::vector<uint8_t> removed(n, 0);
     std::vector<uint8_t> airUsed(air.size(), 0);
     // New cloud particles and air parcels, per site cell (merged in a fixed order after).
-    struct NewCloud { Vec3f p, v; float mass, water, vapor; };
-    struct NewAir { Vec3f x; float mass, vapor; };
+    struct NewCloud {
+        Vec3f p, v;
+        float mass, water, vapor;
+    };
+    struct NewAir {
+        Vec3f x;
+        float mass, vapor;
+    };
 
     // ---- condensation (Eqs 18-19) -----------------------------------------------------
     if (s.condense && air.size() > 0 && target.valid()) {
@@ -163,7 +168,8 @@ PhaseStats applyPhaseTransitions(const PhaseSettings& s, ParticleStore& P, AirPa
                             for (uint32_t k = nb.begin(i); k < nb.end(i); ++k)
                                 if (!removed[nb.index[k]]) live.push_back(nb.index[k]);
                             if (live.size() < 2) break;
-                            uint64_t r = mix(s.seed ^ mix(uint64_t(frame) * 0x100000001b3ull ^ P.id[i]) ^ uint64_t(attempt));
+                            uint64_t r =
+                                mix(s.seed ^ mix(uint64_t(frame) * 0x100000001b3ull ^ P.id[i]) ^ uint64_t(attempt));
                             for (std::size_t k = 0; k + 1 < live.size() && k < 6; ++k) {
                                 r = mix(r);
                                 std::swap(live[k], live[k + std::size_t(r % (live.size() - k))]);
@@ -228,7 +234,8 @@ PhaseStats applyPhaseTransitions(const PhaseSettings& s, ParticleStore& P, AirPa
                 next.vapor.push_back(air.vapor[a]), next.id.push_back(air.id[a]);
             }
         for (const NewAir& a : newAir)
-            next.x.push_back(a.x), next.mass.push_back(a.mass), next.vapor.push_back(a.vapor), next.id.push_back(nextId++);
+            next.x.push_back(a.x), next.mass.push_back(a.mass), next.vapor.push_back(a.vapor),
+                next.id.push_back(nextId++);
         air = std::move(next);
     }
     return st;

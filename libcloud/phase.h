@@ -30,9 +30,9 @@
 namespace cloud {
 
 struct AirParcels {
-    std::vector<Vec3f> x;       ///< fixed positions, m
-    std::vector<float> mass;    ///< kg
-    std::vector<float> vapor;   ///< q_v, kg/m^3
+    std::vector<Vec3f> x;      ///< fixed positions, m
+    std::vector<float> mass;   ///< kg
+    std::vector<float> vapor;  ///< q_v, kg/m^3
     std::vector<uint32_t> id;
     std::size_t size() const { return x.size(); }
 };
@@ -62,8 +62,7 @@ struct PhaseTotals {
 /// particles are compacted away and new ones appended (x = p - v dt so that the velocity
 /// update keeps their site's velocity).
 PhaseStats applyPhaseTransitions(const PhaseSettings& s, ParticleStore& P, AirParcels& air, const float* rho,
-                                 NeighborView nb, const SdfFieldView& target, float dt, long frame,
-                                 uint32_t& nextId);
+                                 NeighborView nb, const SdfFieldView& target, float dt, long frame, uint32_t& nextId);
 
 PhaseTotals phaseTotals(const ParticleStore& P, const AirParcels& air, float restDensity);
 

@@ -37,12 +37,13 @@ Table readCsv(const std::string& path) {
             }
             char* end = nullptr;
             double v = std::strtod(c.c_str(), &end);
-            if (end == c.c_str()) CLOUD_THROW(ValueError, qpath(path) << ":" << lineNo << ": '" << c << "' is not a number");
+            if (end == c.c_str())
+                CLOUD_THROW(ValueError, qpath(path) << ":" << lineNo << ": '" << c << "' is not a number");
             row.push_back(v);
         }
         if (row.size() != t.columns.size())
-            CLOUD_THROW(ValueError, qpath(path) << ":" << lineNo << ": " << row.size() << " values, expected "
-                                                << t.columns.size());
+            CLOUD_THROW(ValueError,
+                        qpath(path) << ":" << lineNo << ": " << row.size() << " values, expected " << t.columns.size());
         t.rows.push_back(row);
     }
     return t;

@@ -13,7 +13,8 @@ struct Table {
     int column(const std::string& name) const;  ///< -1 if absent
 };
 
-/// Read a CSV with a header line (metrics.csv); quoted text cells read as NaN. @throw IoError / ValueError naming file and line.
+/// Read a CSV with a header line (metrics.csv); quoted text cells read as NaN. @throw IoError / ValueError naming file
+/// and line.
 Table readCsv(const std::string& path);
 
 /// One panel per column in `ys`, against column `x`; written atomically.

@@ -57,8 +57,8 @@ std::string resolve(const std::string& base, const std::string& p) {
 
 ShapeSpec parseShape(const json& o, const std::string& baseDir, const std::string& where, bool target) {
     if (!o.is_object()) CLOUD_THROW(ValueError, where << ": expected an object, got " << typeName(o));
-    static const std::vector<std::string> common = {"mesh", "vdb", "box", "sphere", "scale",
-                                                    "translate", "up_axis", "fit"};
+    static const std::vector<std::string> common = {"mesh",  "vdb",       "box",     "sphere",
+                                                    "scale", "translate", "up_axis", "fit"};
     std::vector<std::string> allowed = common;
     if (target) allowed.push_back("frame");
     for (auto it = o.begin(); it != o.end(); ++it)
@@ -131,34 +131,40 @@ void flattenParams(const json& o, const std::string& prefix, ParamSet& params, c
             // Not a parameter group: an empty object is reported here, a non-empty one at its
             // first leaf, where the whole dotted name finds the nearest parameter.
             if (!group && v.empty())
-                CLOUD_THROW(ValueError, file << ": unknown key '" << name << "' (did you mean '" << nearestParam(name)
-                                             << "'?)");
+                CLOUD_THROW(ValueError,
+                            file << ": unknown key '" << name << "' (did you mean '" << nearestParam(name) << "'?)");
             flattenParams(v, name, params, file);
             continue;
         }
         const ParamInfo* p = findParam(name);
         if (!p)
-            CLOUD_THROW(ValueError, file << ": unknown key '" << name << "' (did you mean '" << nearestParam(name)
-                                         << "'?)");
+            CLOUD_THROW(ValueError,
+                        file << ": unknown key '" << name << "' (did you mean '" << nearestParam(name) << "'?)");
         std::string text;
         switch (p->kind) {
-        case ParamKind::Float:
-            if (!v.is_number()) CLOUD_THROW(ValueError, file << ": key '" << name << "': expected a number in " << p->unit << ", got " << typeName(v));
-            text = v.dump();
-            break;
-        case ParamKind::Int:
-            if (!v.is_number_integer()) CLOUD_THROW(ValueError, file << ": key '" << name << "': expected an integer, got " << typeName(v));
-            text = v.dump();
-            break;
-        case ParamKind::Bool:
-            if (!v.is_boolean()) CLOUD_THROW(ValueError, file << ": key '" << name << "': expected true or false, got " << typeName(v));
-            text = v.get<bool>() ? "true" : "false";
-            break;
-        case ParamKind::Choice:
-        case ParamKind::String:
-            if (!v.is_string()) CLOUD_THROW(ValueError, file << ": key '" << name << "': expected a string, got " << typeName(v));
-            text = v.get<std::string>();
-            break;
+            case ParamKind::Float:
+                if (!v.is_number())
+                    CLOUD_THROW(ValueError, file << ": key '" << name << "': expected a number in " << p->unit
+                                                 << ", got " << typeName(v));
+                text = v.dump();
+                break;
+            case ParamKind::Int:
+                if (!v.is_number_integer())
+                    CLOUD_THROW(ValueError, file << ": key '" << name << "': expected an integer, got " << typeName(v));
+                text = v.dump();
+                break;
+            case ParamKind::Bool:
+                if (!v.is_boolean())
+                    CLOUD_THROW(ValueError,
+                                file << ": key '" << name << "': expected true or false, got " << typeName(v));
+                text = v.get<bool>() ? "true" : "false";
+                break;
+            case ParamKind::Choice:
+            case ParamKind::String:
+                if (!v.is_string())
+                    CLOUD_THROW(ValueError, file << ": key '" << name << "': expected a string, got " << typeName(v));
+                text = v.get<std::string>();
+                break;
         }
         params.set(name, text, file);
     }
@@ -184,16 +190,20 @@ std::string ShapeSpec::key() const {
     std::ostringstream os;
     os.precision(9);
     switch (kind) {
-    case Kind::Mesh:
-        os << "mesh:" << path << "|" << placement.upAxis << "|" << placement.fit << "|" << placement.scale << "|"
-           << placement.translate.x << "," << placement.translate.y << "," << placement.translate.z;
-        break;
-    case Kind::Vdb:
-        os << "vdb:" << path << "|" << placement.translate.x << "," << placement.translate.y << ","
-           << placement.translate.z;
-        break;
-    case Kind::Box: os << "box:" << lo.x << "," << lo.y << "," << lo.z << "|" << hi.x << "," << hi.y << "," << hi.z; break;
-    case Kind::Sphere: os << "sphere:" << centre.x << "," << centre.y << "," << centre.z << "|" << radius; break;
+        case Kind::Mesh:
+            os << "mesh:" << path << "|" << placement.upAxis << "|" << placement.fit << "|" << placement.scale << "|"
+               << placement.translate.x << "," << placement.translate.y << "," << placement.translate.z;
+            break;
+        case Kind::Vdb:
+            os << "vdb:" << path << "|" << placement.translate.x << "," << placement.translate.y << ","
+               << placement.translate.z;
+            break;
+        case Kind::Box:
+            os << "box:" << lo.x << "," << lo.y << "," << lo.z << "|" << hi.x << "," << hi.y << "," << hi.z;
+            break;
+        case Kind::Sphere:
+            os << "sphere:" << centre.x << "," << centre.y << "," << centre.z << "|" << radius;
+            break;
     }
     return os.str();
 }
@@ -218,17 +228,22 @@ Scene parseScene(const std::string& text, const std::string& path) {
             ++col;
             if (ch == '\n') ++line, col = 0;
             if (inString) {
-                if (escaped) escaped = false;
-                else if (ch == '\\') escaped = true;
-                else if (ch == '"') inString = false;
+                if (escaped)
+                    escaped = false;
+                else if (ch == '\\')
+                    escaped = true;
+                else if (ch == '"')
+                    inString = false;
                 continue;
             }
-            if (ch == '"') inString = true;
+            if (ch == '"')
+                inString = true;
             else if (ch == '{' || ch == '[') {
                 if (++depth > 32)
                     CLOUD_THROW(ValueError, path << ":" << line << ":" << col
                                                  << ": nesting deeper than 32 levels (a scene needs 4)");
-            } else if (ch == '}' || ch == ']') --depth;
+            } else if (ch == '}' || ch == ']')
+                --depth;
         }
     }
     json root;
@@ -238,8 +253,10 @@ Scene parseScene(const std::string& text, const std::string& path) {
         // Byte offset -> line and column.
         std::size_t line = 1, col = 1;
         for (std::size_t i = 0; i + 1 < e.byte && i < text.size(); ++i) {
-            if (text[i] == '\n') ++line, col = 1;
-            else ++col;
+            if (text[i] == '\n')
+                ++line, col = 1;
+            else
+                ++col;
         }
         std::string msg = e.what();
         auto pos = msg.find(": syntax error");
@@ -249,8 +266,8 @@ Scene parseScene(const std::string& text, const std::string& path) {
     } catch (const json::exception& e) {  // e.g. a number too large for a double
         std::string msg = e.what();
         auto pos = msg.find("] ");
-        CLOUD_THROW(ValueError, path << ": malformed JSON (" << (pos == std::string::npos ? msg : msg.substr(pos + 2))
-                                     << ")");
+        CLOUD_THROW(ValueError,
+                    path << ": malformed JSON (" << (pos == std::string::npos ? msg : msg.substr(pos + 2)) << ")");
     }
     if (!root.is_object()) CLOUD_THROW(ValueError, path << ": expected a JSON object at the top level");
     Scene s;
@@ -262,7 +279,8 @@ Scene parseScene(const std::string& text, const std::string& path) {
     if (!root.contains("targets") || !root["targets"].is_array() || root["targets"].empty())
         CLOUD_THROW(ValueError, path << ": key 'targets': expected a non-empty array of shapes with a frame");
     for (std::size_t i = 0; i < root["sources"].size(); ++i)
-        s.sources.push_back(parseShape(root["sources"][i], s.baseDir, path + ": sources[" + std::to_string(i) + "]", false));
+        s.sources.push_back(
+            parseShape(root["sources"][i], s.baseDir, path + ": sources[" + std::to_string(i) + "]", false));
     for (std::size_t i = 0; i < root["targets"].size(); ++i) {
         const json& t = root["targets"][i];
         const std::string where = path + ": targets[" + std::to_string(i) + "]";
@@ -317,7 +335,9 @@ ShapeSpec shapeFrom(const json& o) {
     s.placement.upAxis = o.at("up_axis").get<std::string>();
     s.placement.fit = o.at("fit").get<double>();
     s.placement.scale = o.at("scale").get<double>();
-    auto v = [&](const char* k) { return Vec3f(o.at(k)[0].get<float>(), o.at(k)[1].get<float>(), o.at(k)[2].get<float>()); };
+    auto v = [&](const char* k) {
+        return Vec3f(o.at(k)[0].get<float>(), o.at(k)[1].get<float>(), o.at(k)[2].get<float>());
+    };
     s.placement.translate = v("translate");
     s.lo = v("lo"), s.hi = v("hi"), s.centre = v("centre");
     s.radius = o.at("radius").get<float>();
@@ -361,8 +381,8 @@ void Scene::validate() const {
     const int frames = params.getInt("frames");
     if (targets.empty()) CLOUD_THROW(ValueError, where << ": no target");
     if (targets.front().frame != 0)
-        CLOUD_THROW(ValueError, where << ": the first target must start at frame 0 (it starts at "
-                                      << targets.front().frame << ")");
+        CLOUD_THROW(ValueError,
+                    where << ": the first target must start at frame 0 (it starts at " << targets.front().frame << ")");
     for (std::size_t i = 0; i < targets.size(); ++i) {
         if (targets[i].frame > frames)
             CLOUD_THROW(ValueError, targets[i].shape.where << ".frame: target switch at frame " << targets[i].frame

@@ -23,12 +23,12 @@ namespace cloud {
 struct ShapeSpec {
     enum class Kind { Mesh, Vdb, Box, Sphere };
     Kind kind = Kind::Box;
-    std::string path;           ///< Mesh, Vdb: resolved against the scene's directory
-    MeshPlacement placement;    ///< Mesh (up axis, fit, scale, translate); Vdb: translate only
+    std::string path;                ///< Mesh, Vdb: resolved against the scene's directory
+    MeshPlacement placement;         ///< Mesh (up axis, fit, scale, translate); Vdb: translate only
     Vec3f lo{0, 0, 0}, hi{1, 1, 1};  ///< Box, m
-    Vec3f centre{0, 0, 0};      ///< Sphere, m
-    float radius = 0.5f;        ///< Sphere, m
-    std::string where;          ///< "scene.json: sources[1]" for messages
+    Vec3f centre{0, 0, 0};           ///< Sphere, m
+    float radius = 0.5f;             ///< Sphere, m
+    std::string where;               ///< "scene.json: sources[1]" for messages
 
     /// A key that identifies the shape and its placement (SDF cache key).
     std::string key() const;
@@ -46,8 +46,8 @@ struct TargetSpec {
 };
 
 struct Scene {
-    std::string file;      ///< the scene file ("" for a scene built from the command line)
-    std::string baseDir;   ///< directory paths are relative to
+    std::string file;     ///< the scene file ("" for a scene built from the command line)
+    std::string baseDir;  ///< directory paths are relative to
     ParamSet params;
     std::vector<ShapeSpec> sources;
     std::vector<TargetSpec> targets;  ///< sorted by frame; the first is at frame 0

@@ -12,8 +12,8 @@ TriMesh makeIcosphere(float radius, int subdivisions, const Vec3f& centre) {
     if (subdivisions < 0 || subdivisions > 8)
         CLOUD_THROW(ValueError, "sphere subdivisions " << subdivisions << " must be in [0, 8]");
     const float t = (1.f + std::sqrt(5.f)) / 2.f;
-    std::vector<Vec3f> v = {{-1, t, 0}, {1, t, 0}, {-1, -t, 0}, {1, -t, 0}, {0, -1, t}, {0, 1, t},
-                            {0, -1, -t}, {0, 1, -t}, {t, 0, -1}, {t, 0, 1}, {-t, 0, -1}, {-t, 0, 1}};
+    std::vector<Vec3f> v = {{-1, t, 0},  {1, t, 0},  {-1, -t, 0}, {1, -t, 0}, {0, -1, t},  {0, 1, t},
+                            {0, -1, -t}, {0, 1, -t}, {t, 0, -1},  {t, 0, 1},  {-t, 0, -1}, {-t, 0, 1}};
     for (auto& p : v) p = p / length(p);
     std::vector<std::array<uint32_t, 3>> f = {{0, 11, 5}, {0, 5, 1},  {0, 1, 7},   {0, 7, 10}, {0, 10, 11},
                                               {1, 5, 9},  {5, 11, 4}, {11, 10, 2}, {10, 7, 6}, {7, 1, 8},
@@ -48,8 +48,7 @@ TriMesh makeIcosphere(float radius, int subdivisions, const Vec3f& centre) {
 }
 
 TriMesh makeBox(const Vec3f& lo, const Vec3f& hi) {
-    if (!(hi.x > lo.x && hi.y > lo.y && hi.z > lo.z))
-        CLOUD_THROW(ValueError, "box max must exceed min on every axis");
+    if (!(hi.x > lo.x && hi.y > lo.y && hi.z > lo.z)) CLOUD_THROW(ValueError, "box max must exceed min on every axis");
     TriMesh m;
     for (int k = 0; k < 8; ++k) m.vertices.emplace_back(k & 1 ? hi.x : lo.x, k & 2 ? hi.y : lo.y, k & 4 ? hi.z : lo.z);
     // Faces as quads (outward, counter-clockwise), split into two triangles each.

@@ -234,7 +234,8 @@ void Simulation::step() {
     {
         ScopedStage t(&mTimes, "pbf");
         for (int it = 0; it < mS.iterations; ++it) {
-            lambdaPass(ex, nAfter, mP.p.data(), mP.mass.data(), mGrid.neighbors(), mS.fluid, mRho.data(), mLambda.data());
+            lambdaPass(ex, nAfter, mP.p.data(), mP.mass.data(), mGrid.neighbors(), mS.fluid, mRho.data(),
+                       mLambda.data());
             if (mS.scorr)
                 deltaPass<true>(ex, nAfter, mP.p.data(), mP.mass.data(), mLambda.data(), mGrid.neighbors(), mS.fluid,
                                 mDp.data());
@@ -320,7 +321,8 @@ Metrics Simulation::metrics(float eta) {
     });
     Acc a;
     for (const Acc& y : parts) {
-        a.rho += y.rho, a.err += y.err, a.below += y.below, a.above += y.above, a.mom += y.mom, a.ke += y.ke, a.leak += y.leak;
+        a.rho += y.rho, a.err += y.err, a.below += y.below, a.above += y.above, a.mom += y.mom, a.ke += y.ke,
+            a.leak += y.leak;
         a.finite = a.finite && y.finite;
     }
     m.meanDensity = a.rho / n;
@@ -360,7 +362,9 @@ void getVec(std::istream& is, std::vector<T>& v) {
     if (!is) CLOUD_THROW(IoError, "checkpoint: truncated particle data");
 }
 template <typename T>
-void putPod(std::ostream& os, const T& v) { os.write(reinterpret_cast<const char*>(&v), sizeof v); }
+void putPod(std::ostream& os, const T& v) {
+    os.write(reinterpret_cast<const char*>(&v), sizeof v);
+}
 template <typename T>
 void getPod(std::istream& is, T& v) {
     is.read(reinterpret_cast<char*>(&v), sizeof v);
@@ -394,9 +398,9 @@ void Simulation::loadState(std::istream& is) {
     getVec(is, mRefPos);
     getVec(is, mAir.x), getVec(is, mAir.mass), getVec(is, mAir.vapor), getVec(is, mAir.id);
     const std::size_t n = mP.x.size();
-    if (mP.v.size() != n || mP.p.size() != n || mP.mass.size() != n || mP.water.size() != n ||
-        mP.vapor.size() != n || mP.id.size() != n || (!mRefPos.empty() && mRefPos.size() != n) ||
-        mAir.mass.size() != mAir.x.size() || mAir.vapor.size() != mAir.x.size() || mAir.id.size() != mAir.x.size())
+    if (mP.v.size() != n || mP.p.size() != n || mP.mass.size() != n || mP.water.size() != n || mP.vapor.size() != n ||
+        mP.id.size() != n || (!mRefPos.empty() && mRefPos.size() != n) || mAir.mass.size() != mAir.x.size() ||
+        mAir.vapor.size() != mAir.x.size() || mAir.id.size() != mAir.x.size())
         CLOUD_THROW(IoError, "checkpoint: inconsistent array sizes");
     mFrame = long(frame);
     mSubstep = 0;
@@ -412,8 +416,9 @@ void Simulation::loadState(std::istream& is) {
 std::size_t Simulation::bytes() const {
     auto v3 = [](const std::vector<Vec3f>& v) { return v.capacity() * sizeof(Vec3f); };
     auto f = [](const std::vector<float>& v) { return v.capacity() * sizeof(float); };
-    return v3(mP.x) + v3(mP.v) + v3(mP.p) + f(mP.mass) + f(mP.water) + f(mP.vapor) + f(mRho) + f(mLambda) +
-           f(mTmpF) + v3(mRefPos) + v3(mAir.x) + f(mAir.mass) + f(mAir.vapor) + mAir.id.capacity() * 4 + mP.id.capacity() * 4 + mTmpU.capacity() * 4 + v3(mNormal) + v3(mDp) + v3(mTmpV) + v3(mOmega) + v3(mVTmp) + mGrid.bytes();
+    return v3(mP.x) + v3(mP.v) + v3(mP.p) + f(mP.mass) + f(mP.water) + f(mP.vapor) + f(mRho) + f(mLambda) + f(mTmpF) +
+           v3(mRefPos) + v3(mAir.x) + f(mAir.mass) + f(mAir.vapor) + mAir.id.capacity() * 4 + mP.id.capacity() * 4 +
+           mTmpU.capacity() * 4 + v3(mNormal) + v3(mDp) + v3(mTmpV) + v3(mOmega) + v3(mVTmp) + mGrid.bytes();
 }
 
 }  // namespace cloud

@@ -22,18 +22,18 @@ class ParamSet;
 
 /// Everything a step needs, derived from the parameter table (see SimSettings::fromParams).
 struct SimSettings {
-    float spacing = 0.f;       ///< lattice spacing d, m
-    float h = 0.f;             ///< kernel radius, m
-    float mass = 0.f;          ///< particle mass after calibration, kg
-    float nominalMass = 0.f;   ///< rho0 d^3 (or the given mass), kg
-    float latticeRho = 0;  ///< Poly6 sum over a full lattice with the nominal mass, kg/m^3
+    float spacing = 0.f;      ///< lattice spacing d, m
+    float h = 0.f;            ///< kernel radius, m
+    float mass = 0.f;         ///< particle mass after calibration, kg
+    float nominalMass = 0.f;  ///< rho0 d^3 (or the given mass), kg
+    float latticeRho = 0;     ///< Poly6 sum over a full lattice with the nominal mass, kg/m^3
     float fps = 30.f;
     int substeps = 2;
     int iterations = 4;
-    float maxSpeed = 0.f;      ///< m/s, 0 = none
-    float skin = 0.2f;         ///< Verlet skin as a fraction of h (0: rebuild for every use)
-    float xsph = 0.f;          ///< XSPH c, 0 = off
-    float vorticity = 0.f;     ///< confinement epsilon, 0 = off
+    float maxSpeed = 0.f;   ///< m/s, 0 = none
+    float skin = 0.2f;      ///< Verlet skin as a fraction of h (0: rebuild for every use)
+    float xsph = 0.f;       ///< XSPH c, 0 = off
+    float vorticity = 0.f;  ///< confinement epsilon, 0 = off
     bool scorr = false;
     float water = 0.8f, vapor = 0.2f;  ///< initial w, v (kg/m^3)
     FluidParams fluid;
@@ -48,19 +48,19 @@ struct SimSettings {
 /// Per-frame numbers (see the metrics files).
 struct Metrics {
     std::size_t count = 0;
-    double meanDensity = 0;    ///< mean rho/rho0
-    double densityError = 0;   ///< mean |rho/rho0 - 1|
-    double fracBelow = 0;      ///< fraction with rho < (1 - eta) rho0
-    double fracAbove = 0;      ///< fraction with rho > (1 + eta) rho0
-    double meanMomentum = 0;   ///< mean |m v|, kg m/s
-    double kineticEnergy = 0;  ///< sum 1/2 m |v|^2, J
-    double leakage = 0;        ///< fraction of particles with phi > h
-    double iou = 0, coverage = 0;  ///< filled by the splat (see splat.h)
-    std::size_t air = 0;       ///< air parcels
+    double meanDensity = 0;                     ///< mean rho/rho0
+    double densityError = 0;                    ///< mean |rho/rho0 - 1|
+    double fracBelow = 0;                       ///< fraction with rho < (1 - eta) rho0
+    double fracAbove = 0;                       ///< fraction with rho > (1 + eta) rho0
+    double meanMomentum = 0;                    ///< mean |m v|, kg m/s
+    double kineticEnergy = 0;                   ///< sum 1/2 m |v|^2, J
+    double leakage = 0;                         ///< fraction of particles with phi > h
+    double iou = 0, coverage = 0;               ///< filled by the splat (see splat.h)
+    std::size_t air = 0;                        ///< air parcels
     std::size_t condensed = 0, evaporated = 0;  ///< this frame
-    double totalMass = 0;      ///< kg, cloud + air
-    double totalWater = 0;     ///< kg, w and v of the cloud + q_v of the air
-    bool finite = true;        ///< no NaN/Inf in positions or velocities
+    double totalMass = 0;                       ///< kg, cloud + air
+    double totalWater = 0;                      ///< kg, w and v of the cloud + q_v of the air
+    bool finite = true;                         ///< no NaN/Inf in positions or velocities
 };
 
 class Simulation {
@@ -131,8 +131,8 @@ private:
     std::vector<Vec3f> mRefPos;        // positions at the last neighbour build
     bool mPhaseOn = false;
     PhaseSettings mPhaseSettings;
-    AirParcels mAir;                   // only with condensation
-    PhaseStats mFramePhase;            // this frame's transitions
+    AirParcels mAir;         // only with condensation
+    PhaseStats mFramePhase;  // this frame's transitions
     uint32_t mNextId = 0;
     long mFrame = 0;
     int mSubstep = 0;

@@ -117,9 +117,9 @@ std::size_t countInterior(const SdfFieldView& t, float vs) {
         std::plus<std::size_t>());
 }
 
-OverlapStats overlap(const SparseVoxels& v, float threshold, const SdfFieldView& t) {
+OverlapStats overlap(const SparseVoxels& v, float threshold, const SdfFieldView& t, std::size_t targetVoxels) {
     OverlapStats s;
-    s.targetVoxels = countInterior(t, v.voxelSize);
+    s.targetVoxels = targetVoxels != ~std::size_t(0) ? targetVoxels : countInterior(t, v.voxelSize);
     for (std::size_t i = 0; i < v.value.size(); ++i) {
         if (!(v.value[i] > threshold)) continue;
         ++s.cloudVoxels;

@@ -28,8 +28,8 @@ SparseVoxels splatDensity(const Vec3f* x, const float* mass, std::size_t n, floa
                           float restDensity);
 
 /// Same, for a per-particle quantity q (kg/m^3, e.g. w or v): sum_j m_j/rho0 q_j W.
-SparseVoxels splatQuantity(const Vec3f* x, const float* mass, const float* q, std::size_t n, float h,
-                           float voxelSize, float restDensity);
+SparseVoxels splatQuantity(const Vec3f* x, const float* mass, const float* q, std::size_t n, float h, float voxelSize,
+                           float restDensity);
 
 struct OverlapStats {
     double iou = 0;       ///< |A and B| / |A or B|
@@ -38,7 +38,9 @@ struct OverlapStats {
 };
 
 /// A = voxels with value > threshold; B = lattice voxels inside the target (phi < 0).
-OverlapStats overlap(const SparseVoxels& v, float threshold, const SdfFieldView& target);
+/// `targetVoxels` is |B| when the caller already has it (countInterior), else it is counted.
+OverlapStats overlap(const SparseVoxels& v, float threshold, const SdfFieldView& target,
+                     std::size_t targetVoxels = ~std::size_t(0));
 
 /// Number of voxels of the lattice `voxelSize` whose centre is inside the target.
 std::size_t countInterior(const SdfFieldView& target, float voxelSize);

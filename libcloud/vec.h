@@ -19,9 +19,24 @@ struct Vec3f {
     CLOUD_HD_INLINE Vec3f operator-() const { return {-x, -y, -z}; }
     CLOUD_HD_INLINE Vec3f operator*(float s) const { return {x * s, y * s, z * s}; }
     CLOUD_HD_INLINE Vec3f operator/(float s) const { return {x / s, y / s, z / s}; }
-    CLOUD_HD_INLINE Vec3f& operator+=(const Vec3f& o) { x += o.x; y += o.y; z += o.z; return *this; }
-    CLOUD_HD_INLINE Vec3f& operator-=(const Vec3f& o) { x -= o.x; y -= o.y; z -= o.z; return *this; }
-    CLOUD_HD_INLINE Vec3f& operator*=(float s) { x *= s; y *= s; z *= s; return *this; }
+    CLOUD_HD_INLINE Vec3f& operator+=(const Vec3f& o) {
+        x += o.x;
+        y += o.y;
+        z += o.z;
+        return *this;
+    }
+    CLOUD_HD_INLINE Vec3f& operator-=(const Vec3f& o) {
+        x -= o.x;
+        y -= o.y;
+        z -= o.z;
+        return *this;
+    }
+    CLOUD_HD_INLINE Vec3f& operator*=(float s) {
+        x *= s;
+        y *= s;
+        z *= s;
+        return *this;
+    }
 };
 
 CLOUD_HD_INLINE Vec3f operator*(float s, const Vec3f& v) { return v * s; }

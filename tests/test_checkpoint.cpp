@@ -35,7 +35,8 @@ std::size_t differingVoxels(const std::string& a, const std::string& b) {
         return ~std::size_t(0);
     std::size_t d = 0;
     auto acc = gb->getConstAccessor();
-    for (auto it = ga->cbeginValueOn(); it; ++it) d += !acc.isValueOn(it.getCoord()) || acc.getValue(it.getCoord()) != *it;
+    for (auto it = ga->cbeginValueOn(); it; ++it)
+        d += !acc.isValueOn(it.getCoord()) || acc.getValue(it.getCoord()) != *it;
     return d;
 }
 
@@ -102,12 +103,15 @@ TEST_CASE("SIGINT stops the CLI after a frame with a checkpoint; --resume DIR fi
           "[checkpoint][cli]") {
     testutil::TempDir dir("sigint");
     const std::string scene = R"('{"sphere": {"center": [0, 0, 0], "radius": 0.3}}')";
-    const std::string common = " --source " + scene + " --target '{\"box\": {\"min\": [-0.25,-0.25,-0.25], \"max\": "
-                               "[0.25,0.25,0.25]}}' --spacing 0.05 -q --set sdf.resolution=32 --set output.checkpoint_every=0";
+    const std::string common =
+        " --source " + scene +
+        " --target '{\"box\": {\"min\": [-0.25,-0.25,-0.25], \"max\": "
+        "[0.25,0.25,0.25]}}' --spacing 0.05 -q --set sdf.resolution=32 --set output.checkpoint_every=0";
     // Run long, signal once frame 3 exists, then resume only to frame 12.
-    const std::string script = "'" + std::string(CLOUD_CLI) + "' simulate" + common + " --frames 100000 -o '" +
-                               (dir / "a") + "' & pid=$!; for i in $(seq 1 1500); do [ -f '" + (dir / "a/cloud.0003.vdb") +
-                               "' ] && break; sleep 0.02; done; kill -INT $pid; wait $pid; echo $? > '" + (dir / "rc") + "'";
+    const std::string script =
+        "'" + std::string(CLOUD_CLI) + "' simulate" + common + " --frames 100000 -o '" + (dir / "a") +
+        "' & pid=$!; for i in $(seq 1 1500); do [ -f '" + (dir / "a/cloud.0003.vdb") +
+        "' ] && break; sleep 0.02; done; kill -INT $pid; wait $pid; echo $? > '" + (dir / "rc") + "'";
     testutil::writeText(dir / "run.sh", script);
     REQUIRE(std::system(("bash '" + (dir / "run.sh") + "'").c_str()) == 0);
     CHECK(std::stoi(testutil::slurp(dir / "rc")) == 130);

@@ -23,9 +23,12 @@ TEST_CASE("Every corpus input is accepted or rejected cleanly", "[fuzz][bad-inpu
             const auto* d = reinterpret_cast<const uint8_t*>(bytes.data());
             std::string why;
             int r;
-            if (std::string(kind) == "scene") r = cloudfuzz::scene(d, bytes.size(), &why);
-            else if (std::string(kind) == "vdb") r = cloudfuzz::vdb(d, bytes.size(), &why);
-            else r = cloudfuzz::mesh(d, bytes.size(), e.path().extension().string().c_str(), &why);
+            if (std::string(kind) == "scene")
+                r = cloudfuzz::scene(d, bytes.size(), &why);
+            else if (std::string(kind) == "vdb")
+                r = cloudfuzz::vdb(d, bytes.size(), &why);
+            else
+                r = cloudfuzz::mesh(d, bytes.size(), e.path().extension().string().c_str(), &why);
             INFO(e.path().string() << ": " << (r ? why : "accepted"));
             CHECK((r == 0 || !why.empty()));
             ++files;
@@ -59,8 +62,9 @@ TEST_CASE("Through the CLI, every rejected corpus input exits non-zero, names th
     for (const auto& e : fs::directory_iterator(root / "vdb")) {
         if (e.path().filename() == "tetra.vdb") continue;  // the valid seed
         const std::string out = dir / "seq";
-        auto r = testutil::runCli("simulate --source '{\"sphere\": {\"center\": [0,0,0], \"radius\": 0.2}}' --target '" +
-                                  e.path().string() + "' --frames 1 --spacing 0.05 -q -o '" + out + "'");
+        auto r =
+            testutil::runCli("simulate --source '{\"sphere\": {\"center\": [0,0,0], \"radius\": 0.2}}' --target '" +
+                             e.path().string() + "' --frames 1 --spacing 0.05 -q -o '" + out + "'");
         INFO(e.path() << ": " << r.err);
         CHECK(r.exitCode == 1);
         CHECK_THAT(r.err, Catch::StartsWith("cloudmorph: error: ") && Catch::Contains(e.path().filename().string()));
@@ -72,8 +76,9 @@ TEST_CASE("Through the CLI, every rejected corpus input exits non-zero, names th
 
 TEST_CASE("A scene beyond the particle memory limit is refused with the estimate", "[bad-input][cli]") {
     testutil::TempDir dir("memlimit");
-    auto r = testutil::runCli(R"(simulate --source '{"box": {"min": [0,0,0], "max": [1,1,1]}}' --target '{"box": {"min": [0,0,0], "max": [1,1,1]}}' --frames 1 --spacing 0.02 -q --set particles.max_memory=0.01 -o ')" +
-                              (dir / "out") + "'");
+    auto r = testutil::runCli(
+        R"(simulate --source '{"box": {"min": [0,0,0], "max": [1,1,1]}}' --target '{"box": {"min": [0,0,0], "max": [1,1,1]}}' --frames 1 --spacing 0.02 -q --set particles.max_memory=0.01 -o ')" +
+        (dir / "out") + "'");
     CHECK(r.exitCode == 1);
     CHECK_THAT(r.err, Catch::Contains("particles and 0 air parcels need about") &&
                           Catch::Contains("GiB, over particles.max_memory = 0.01 GiB"));

@@ -32,9 +32,9 @@ TEST_CASE("Values are checked against kind and range, with the key in the messag
     ParamSet p;
     CHECK_THROWS_WITH(p.set("control.alpha", "-1", "scene.json"),
                       Catch::StartsWith("scene.json: 'control.alpha' = '-1': expected a number in [0, 10000] m/s^2"));
-    CHECK_THROWS_WITH(p.set("fluid.iterations", "2.5"), Catch::Contains("'fluid.iterations' = '2.5': expected an integer"));
-    CHECK_THROWS_WITH(p.set("control.sigmoid", "relu"),
-                      Catch::Contains("expected one of tanh|logistic"));
+    CHECK_THROWS_WITH(p.set("fluid.iterations", "2.5"),
+                      Catch::Contains("'fluid.iterations' = '2.5': expected an integer"));
+    CHECK_THROWS_WITH(p.set("control.sigmoid", "relu"), Catch::Contains("expected one of tanh|logistic"));
     CHECK_THROWS_WITH(p.set("fluid.scorr", "maybe"), Catch::Contains("expected true or false"));
     CHECK_THROWS_WITH(p.set("fps", "nan"), Catch::Contains("expected a finite number"));
     CHECK_THROWS_AS(p.set("fps", "1e999"), ValueError);

@@ -40,9 +40,11 @@ TEST_CASE("Bad scene text is rejected with the file, the key or the line", "[sce
     };
     const Case cases[] = {
         {"{\n  \"frames\": 10,\n  \"fps\": ,\n}", "s.json:3:10: malformed JSON"},
-        {"{" + ok + ", \"particles\": {\"spacng\": 0.1}}", "s.json: unknown key 'particles.spacng' (did you mean 'particles.spacing'?)"},
+        {"{" + ok + ", \"particles\": {\"spacng\": 0.1}}",
+         "s.json: unknown key 'particles.spacng' (did you mean 'particles.spacing'?)"},
         {"{" + ok + ", \"frames\": \"ten\"}", "s.json: key 'frames': expected an integer, got a string"},
-        {"{" + ok + ", \"particles\": {\"spacing\": -0.1}}", "'particles.spacing' = '-0.1': expected a number in [0, 100] m"},
+        {"{" + ok + ", \"particles\": {\"spacing\": -0.1}}",
+         "'particles.spacing' = '-0.1': expected a number in [0, 100] m"},
         {"{" + ok + ", \"frames\": 10, \"targets\": [{\"mesh\": \"a.obj\"}, {\"frame\": 20, \"mesh\": \"b.obj\"}]}",
          "targets[1].frame: target switch at frame 20 is beyond 'frames' = 10"},
         {"{" + ok + ", \"sources\": []}", "key 'sources': expected a non-empty array"},
@@ -66,10 +68,11 @@ TEST_CASE("simulate rejects bad scenes: message, non-zero exit, no output direct
     writeText(dir / "malformed.json", "{\n \"frames\": 3\n \"fps\": 30 }");
     writeText(dir / "unknown.json", "{" + src + R"(, "targets": [{"mesh": "ball.obj"}], "contrl": {"alpha": 1}})");
     writeText(dir / "type.json", "{" + src + R"(, "targets": [{"mesh": "ball.obj"}], "fps": [30]})");
-    writeText(dir / "spacing.json", "{" + src + R"(, "targets": [{"mesh": "ball.obj"}], "particles": {"spacing": -1}})");
+    writeText(dir / "spacing.json",
+              "{" + src + R"(, "targets": [{"mesh": "ball.obj"}], "particles": {"spacing": -1}})");
     writeText(dir / "missing.json", "{" + src + R"(, "targets": [{"mesh": "nothere.obj"}], "frames": 2})");
-    writeText(dir / "switch.json", "{" + src +
-                                       R"(, "targets": [{"mesh": "ball.obj"}, {"frame": 50, "mesh": "ball.obj"}], "frames": 5})");
+    writeText(dir / "switch.json",
+              "{" + src + R"(, "targets": [{"mesh": "ball.obj"}, {"frame": 50, "mesh": "ball.obj"}], "frames": 5})");
     struct Case {
         std::string file, expect;
     };
@@ -99,9 +102,10 @@ TEST_CASE("simulate rejects bad scenes: message, non-zero exit, no output direct
 TEST_CASE("simulate writes a 4-digit VDB sequence with metrics in one-line mode", "[scene][cli]") {
     testutil::TempDir dir("simcli");
     writeObj(makeIcosphere(0.25f, 2), dir / "ball.obj");
-    auto r = runCli("simulate --source '" + (dir / "ball.obj") +
-                    R"(' --target '{"box": {"min": [-0.2,-0.2,-0.2], "max": [0.2,0.2,0.2]}}' --frames 3 --spacing 0.05 -o ')" +
-                    (dir / "out") + "' --set sdf.resolution=32");
+    auto r = runCli(
+        "simulate --source '" + (dir / "ball.obj") +
+        R"(' --target '{"box": {"min": [-0.2,-0.2,-0.2], "max": [0.2,0.2,0.2]}}' --frames 3 --spacing 0.05 -o ')" +
+        (dir / "out") + "' --set sdf.resolution=32");
     INFO(r.err);
     REQUIRE(r.exitCode == 0);
     for (int f = 0; f <= 3; ++f) CHECK(std::filesystem::exists(dir / ("out/cloud.000" + std::to_string(f) + ".vdb")));

@@ -154,8 +154,8 @@ TEST_CASE("Same seed, same frames: every voxel bit for bit, whatever the thread 
     testutil::TempDir dir("det");
     auto runOnce = [&](const std::string& out, int threads) {
         tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
-        Scene sc = makeScene({sphere(Vec3f(0, 0, 0), 0.3f)}, {at(0, box(Vec3f(-0.3f, -0.3f, -0.3f), Vec3f(0.3f, 0.3f, 0.3f)))},
-                             4, 0.05f);
+        Scene sc = makeScene({sphere(Vec3f(0, 0, 0), 0.3f)},
+                             {at(0, box(Vec3f(-0.3f, -0.3f, -0.3f), Vec3f(0.3f, 0.3f, 0.3f)))}, 4, 0.05f);
         sc.params.set("particles.jitter", "0.2");
         sc.params.set("particles.seed", "7");
         sc.params.set("output.vdb", "true");

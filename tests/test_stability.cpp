@@ -46,7 +46,8 @@ void checkBounded(const RunSummary& r, double maxSpeed = 50.0) {
 }  // namespace
 
 TEST_CASE("Hazard: a time step 10x the default (dt = 1/6 s) does not blow up", "[stability]") {
-    Scene sc = scene({sphere(Vec3f(0, 0, 0), 0.3f)}, {at(0, box(Vec3f(-0.25f, -0.25f, -0.25f), Vec3f(0.25f, 0.25f, 0.25f)))}, 20);
+    Scene sc = scene({sphere(Vec3f(0, 0, 0), 0.3f)},
+                     {at(0, box(Vec3f(-0.25f, -0.25f, -0.25f), Vec3f(0.25f, 0.25f, 0.25f)))}, 20);
     sc.params.set("fps", "3");  // 3 fps x 2 substeps: dt = 1/6 s, ten times 1/60
     RunSummary r = runScene(sc, RunOptions());
     checkBounded(r);
@@ -116,8 +117,8 @@ TEST_CASE("Hazard: thin features (the dragon as the target)", "[stability][share
 TEST_CASE("Hazard: the target switched every frame", "[stability]") {
     std::vector<TargetSpec> ts;
     for (int f = 0; f <= 20; ++f)
-        ts.push_back(at(f, f % 2 ? box(Vec3f(-0.3f, -0.2f, -0.2f), Vec3f(0.3f, 0.2f, 0.2f))
-                                 : sphere(Vec3f(0, 0, 0), 0.28f)));
+        ts.push_back(
+            at(f, f % 2 ? box(Vec3f(-0.3f, -0.2f, -0.2f), Vec3f(0.3f, 0.2f, 0.2f)) : sphere(Vec3f(0, 0, 0), 0.28f)));
     Scene sc = scene({sphere(Vec3f(0, 0, 0), 0.28f)}, ts, 20);
     RunSummary r = runScene(sc, RunOptions());
     checkBounded(r);
@@ -125,18 +126,21 @@ TEST_CASE("Hazard: the target switched every frame", "[stability]") {
 
 TEST_CASE("Hazard: 10x growth and 10x shrink", "[stability]") {
     const float r1 = 0.15f, r10 = r1 * std::cbrt(10.f);
-    RunSummary g = runScene(scene({sphere(Vec3f(0, 0, 0), r1)}, {at(0, sphere(Vec3f(0, 0, 0), r10))}, 20), RunOptions());
+    RunSummary g =
+        runScene(scene({sphere(Vec3f(0, 0, 0), r1)}, {at(0, sphere(Vec3f(0, 0, 0), r10))}, 20), RunOptions());
     checkBounded(g);
     CHECK(g.condensation);
     CHECK(g.frames.back().metrics.count > 3 * g.frames.front().metrics.count);
-    RunSummary s = runScene(scene({sphere(Vec3f(0, 0, 0), r10)}, {at(0, sphere(Vec3f(0, 0, 0), r1))}, 20), RunOptions());
+    RunSummary s =
+        runScene(scene({sphere(Vec3f(0, 0, 0), r10)}, {at(0, sphere(Vec3f(0, 0, 0), r1))}, 20), RunOptions());
     checkBounded(s);
     CHECK(s.evaporation);
 }
 
 TEST_CASE("Hazard: a scene placed 1e4 m from the origin (float precision)", "[stability]") {
     const Vec3f o(1e4f, 0, -1e4f);
-    Scene sc = scene({sphere(o, 0.3f)}, {at(0, box(o - Vec3f(0.25f, 0.25f, 0.25f), o + Vec3f(0.25f, 0.25f, 0.25f)))}, 20);
+    Scene sc =
+        scene({sphere(o, 0.3f)}, {at(0, box(o - Vec3f(0.25f, 0.25f, 0.25f), o + Vec3f(0.25f, 0.25f, 0.25f)))}, 20);
     RunSummary r = runScene(sc, RunOptions());
     checkBounded(r);
     CHECK(r.frames.back().metrics.iou > 0.5);
@@ -162,7 +166,8 @@ TEST_CASE("Hazard: an empty source is refused up front", "[stability]") {
 
 TEST_CASE("Hazard: extreme alpha and beta", "[stability]") {
     for (const char* ab : {"1e4", "0"}) {
-        Scene sc = scene({sphere(Vec3f(0, 0, 0), 0.3f)}, {at(0, box(Vec3f(-0.25f, -0.25f, -0.25f), Vec3f(0.25f, 0.25f, 0.25f)))}, 10);
+        Scene sc = scene({sphere(Vec3f(0, 0, 0), 0.3f)},
+                         {at(0, box(Vec3f(-0.25f, -0.25f, -0.25f), Vec3f(0.25f, 0.25f, 0.25f)))}, 10);
         sc.params.set("control.alpha", ab);
         sc.params.set("control.beta", ab);
         sc.params.set("phase.condensation", "off");
@@ -173,7 +178,8 @@ TEST_CASE("Hazard: extreme alpha and beta", "[stability]") {
 }
 
 TEST_CASE("Hazard: zero PBF iterations", "[stability]") {
-    Scene sc = scene({sphere(Vec3f(0, 0, 0), 0.3f)}, {at(0, box(Vec3f(-0.25f, -0.25f, -0.25f), Vec3f(0.25f, 0.25f, 0.25f)))}, 15);
+    Scene sc = scene({sphere(Vec3f(0, 0, 0), 0.3f)},
+                     {at(0, box(Vec3f(-0.25f, -0.25f, -0.25f), Vec3f(0.25f, 0.25f, 0.25f)))}, 15);
     sc.params.set("fluid.iterations", "0");
     checkBounded(runScene(sc, RunOptions()));
 }

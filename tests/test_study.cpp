@@ -42,8 +42,8 @@ TEST_CASE("A study runs every setting; its job list and merge give the same tabl
     testutil::writeText(dir / "scene.json", R"({"sources": [{"mesh": "ball.obj"}],
         "targets": [{"box": {"min": [-0.2,-0.2,-0.2], "max": [0.2,0.2,0.2]}}],
         "particles": {"spacing": 0.05}, "sdf": {"resolution": 32}, "frames": 6})");
-    auto r = testutil::runCli("study '" + (dir / "scene.json") + "' --vary fluid.iterations=1,4 --vary fluid.substeps=1,2 -o '" +
-                              (dir / "s") + "'");
+    auto r = testutil::runCli("study '" + (dir / "scene.json") +
+                              "' --vary fluid.iterations=1,4 --vary fluid.substeps=1,2 -o '" + (dir / "s") + "'");
     INFO(r.err);
     REQUIRE(r.exitCode == 0);
     Table t = readCsv(dir / "s/study.csv");
@@ -55,8 +55,9 @@ TEST_CASE("A study runs every setting; its job list and merge give the same tabl
     CHECK(front >= 1);
     CHECK(std::filesystem::exists(dir / "s/study.svg"));
     // The job list: one shell command per setting, then a merge.
-    auto jobs = testutil::runCli("study '" + (dir / "scene.json") + "' --vary fluid.iterations=1,4 --vary fluid.substeps=1,2 -o '" +
-                                 (dir / "j") + "' --jobs");
+    auto jobs =
+        testutil::runCli("study '" + (dir / "scene.json") +
+                         "' --vary fluid.iterations=1,4 --vary fluid.substeps=1,2 -o '" + (dir / "j") + "' --jobs");
     REQUIRE(jobs.exitCode == 0);
     std::stringstream ss(jobs.out);
     int lines = 0;

@@ -26,7 +26,8 @@ openvdb::FloatGrid::Ptr fogSphere(const openvdb::Vec3d& c, double R, double vs) 
             for (int i = -r; i <= r; ++i) {
                 openvdb::Vec3d p = openvdb::Vec3d(cc[0] + i, cc[1] + j, cc[2] + k) * vs;
                 const double d = (p - c).length();
-                if (d < R) v.ijk.push_back({cc[0] + i, cc[1] + j, cc[2] + k}), v.value.push_back(float(1.0 - d / R * 0.3));
+                if (d < R)
+                    v.ijk.push_back({cc[0] + i, cc[1] + j, cc[2] + k}), v.value.push_back(float(1.0 - d / R * 0.3));
             }
     return densityGrid(v);
 }
@@ -135,8 +136,9 @@ TEST_CASE("The preview of a known sphere has its disc where the camera math says
         float px, py, qx, qy;
         projectPoint(s, s.frameLo, s.frameHi, Vec3f(float(c[0]), float(c[1]), float(c[2])), px, py);
         // A point on the sphere's rim, perpendicular to the view: its distance is the disc radius.
-        projectPoint(s, s.frameLo, s.frameHi, Vec3f(float(c[0]), float(c[1]), float(c[2])) +
-                                                  (std::string(view) == "top" ? Vec3f(float(R), 0, 0) : Vec3f(0, float(R), 0)),
+        projectPoint(s, s.frameLo, s.frameHi,
+                     Vec3f(float(c[0]), float(c[1]), float(c[2])) +
+                         (std::string(view) == "top" ? Vec3f(float(R), 0, 0) : Vec3f(0, float(R), 0)),
                      qx, qy);
         const double rPix = std::hypot(qx - px, qy - py);
         INFO(view << ": centroid (" << sx / n << ", " << sy / n << ") expected (" << px << ", " << py << "), area " << n

@@ -50,9 +50,9 @@ inline void writeText(const std::string& path, const std::string& text) {
 /// Run the cloudmorph CLI with `args` (a shell-quoted string).
 inline RunResult runCli(const std::string& args) {
     static int counter = 0;
-    const std::string base = (fs::temp_directory_path() / ("cloudmorph-cli-" + std::to_string(::getpid()) + "-" +
-                                                           std::to_string(counter++)))
-                                 .string();
+    const std::string base =
+        (fs::temp_directory_path() / ("cloudmorph-cli-" + std::to_string(::getpid()) + "-" + std::to_string(counter++)))
+            .string();
     const std::string cmd = std::string("'") + CLOUD_CLI + "' " + args + " >'" + base + ".out' 2>'" + base + ".err'";
     const int status = std::system(cmd.c_str());
     RunResult r;
@@ -66,6 +66,8 @@ inline RunResult runCli(const std::string& args) {
 }
 
 /// A mesh from ../shared/data/meshes (tests may read them; they are not in the repo).
-inline std::string sharedMesh(const std::string& name) { return std::string(CLOUD_SHARED_DIR) + "/data/meshes/" + name; }
+inline std::string sharedMesh(const std::string& name) {
+    return std::string(CLOUD_SHARED_DIR) + "/data/meshes/" + name;
+}
 
 }  // namespace testutil

@@ -58,8 +58,9 @@ openvdb::FloatGrid::Ptr findLevelSet(const openvdb::GridPtrVec& grids, const std
     for (auto& g : grids) {
         auto f = openvdb::gridPtrCast<openvdb::FloatGrid>(g);
         if (g->getName() == "sdf") {
-            if (!f) CLOUD_THROW(ValueError, qpath(path) << ": grid 'sdf' is of type " << g->valueType()
-                                                          << ", expected a float level set");
+            if (!f)
+                CLOUD_THROW(ValueError, qpath(path) << ": grid 'sdf' is of type " << g->valueType()
+                                                    << ", expected a float level set");
             found = f;
         }
         if (f && g->getGridClass() == openvdb::GRID_LEVEL_SET) ++levelSets, onlyLs = f;
@@ -67,7 +68,7 @@ openvdb::FloatGrid::Ptr findLevelSet(const openvdb::GridPtrVec& grids, const std
     if (!found && levelSets == 1) found = onlyLs;
     if (!found)
         CLOUD_THROW(ValueError, qpath(path) << ": no float level set grid named 'sdf' (found " << grids.size()
-                                              << " grid(s); `cloudmorph mesh2sdf` writes one)");
+                                            << " grid(s); `cloudmorph mesh2sdf` writes one)");
     if (!found->hasUniformVoxels())
         CLOUD_THROW(ValueError, qpath(path) << ": grid '" << found->getName() << "' has non-uniform voxels");
     if (found->activeVoxelCount() == 0)
@@ -112,13 +113,15 @@ std::string describeVdb(const std::string& path) {
             os << "    bbox (index): " << bb.min() << " .. " << bb.max() << "\n";
             os << "    bbox (world, m): " << wlo << " .. " << whi << "\n";
         }
-        if (auto f = openvdb::gridConstPtrCast<openvdb::FloatGrid>(g)) describeScalar(os, *f);
-        else if (auto v = openvdb::gridConstPtrCast<openvdb::Vec3fGrid>(g)) describeVector(os, *v);
+        if (auto f = openvdb::gridConstPtrCast<openvdb::FloatGrid>(g))
+            describeScalar(os, *f);
+        else if (auto v = openvdb::gridConstPtrCast<openvdb::Vec3fGrid>(g))
+            describeVector(os, *v);
         for (auto m = g->beginMeta(); m != g->endMeta(); ++m) {
             const std::string& k = m->first;
-            if (k == "class" || k == "name" || k == "file_bbox_min" || k == "file_bbox_max" ||
-                k == "file_mem_bytes" || k == "file_voxel_count" || k == "file_compression" ||
-                k == "file_delayed_load" || k == "is_saved_as_half_float" || k == "vector_type")
+            if (k == "class" || k == "name" || k == "file_bbox_min" || k == "file_bbox_max" || k == "file_mem_bytes" ||
+                k == "file_voxel_count" || k == "file_compression" || k == "file_delayed_load" ||
+                k == "is_saved_as_half_float" || k == "vector_type")
                 continue;
             os << "    meta " << k << ": " << m->second->str() << "\n";
         }

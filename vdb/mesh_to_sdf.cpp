@@ -43,8 +43,7 @@ Layout layoutFor(const TriMesh& mesh, const SdfSettings& s) {
     Layout L;
     if (s.voxelSize < 0 || !std::isfinite(s.voxelSize))
         CLOUD_THROW(ValueError, "voxel size " << s.voxelSize << " must be a finite number > 0 (metres)");
-    if (s.voxelSize == 0 && s.resolution < 1)
-        CLOUD_THROW(ValueError, "resolution " << s.resolution << " must be >= 1");
+    if (s.voxelSize == 0 && s.resolution < 1) CLOUD_THROW(ValueError, "resolution " << s.resolution << " must be >= 1");
     L.voxel = s.voxelSize > 0 ? s.voxelSize : longest / s.resolution;
     if (!(s.halfWidth >= 1)) CLOUD_THROW(ValueError, "half width " << s.halfWidth << " must be >= 1 voxel");
     if (!(s.exteriorWidth >= 0)) CLOUD_THROW(ValueError, "exterior width " << s.exteriorWidth << " must be >= 0 m");
@@ -53,8 +52,9 @@ Layout layoutFor(const TriMesh& mesh, const SdfSettings& s) {
     double bandVox = std::max(s.halfWidth, s.exteriorWidth / L.voxel);
     // Guard against int overflow before computing the box.
     double maxDim = longest / L.voxel + 2 * bandVox + 4;
-    if (maxDim > 1e6) CLOUD_THROW(ResourceError, where << ": voxel size " << L.voxel << " m would need " << maxDim
-                                                       << " voxels along the longest side (limit 1e6)");
+    if (maxDim > 1e6)
+        CLOUD_THROW(ResourceError, where << ": voxel size " << L.voxel << " m would need " << maxDim
+                                         << " voxels along the longest side (limit 1e6)");
     for (int a = 0; a < 3; ++a) {
         L.lo[a] = int(std::floor(lo[a] / L.voxel)) - L.band - 1;
         int hiI = int(std::ceil(hi[a] / L.voxel)) + L.band + 1;
@@ -97,10 +97,14 @@ openvdb::Vec3fGrid::Ptr sdfGradient(const openvdb::FloatGrid& sdf) {
                     cm[a] -= 1;
                     const bool hp = acc.isValueOn(cp), hm = acc.isValueOn(cm);
                     const float v0 = acc.getValue(c);
-                    if (hp && hm) g[a] = (acc.getValue(cp) - acc.getValue(cm)) * inv2dx;
-                    else if (hp) g[a] = (acc.getValue(cp) - v0) * 2.f * inv2dx;
-                    else if (hm) g[a] = (v0 - acc.getValue(cm)) * 2.f * inv2dx;
-                    else g[a] = 0.f;
+                    if (hp && hm)
+                        g[a] = (acc.getValue(cp) - acc.getValue(cm)) * inv2dx;
+                    else if (hp)
+                        g[a] = (acc.getValue(cp) - v0) * 2.f * inv2dx;
+                    else if (hm)
+                        g[a] = (v0 - acc.getValue(cm)) * 2.f * inv2dx;
+                    else
+                        g[a] = 0.f;
                 }
                 const float len = g.length();
                 it.setValue(len > 0 ? g / len : openvdb::Vec3f(0.f));
@@ -133,8 +137,8 @@ SdfResult meshToSdfImpl(const TriMesh& mesh, const SdfSettings& s) {
     Coord dims;
     const double bytes = estimateSdfBytes(mesh, s, &voxel, &dims);
     if (bytes > s.maxMemoryGiB * double(1ull << 30))
-        CLOUD_THROW(ResourceError, where << ": voxel size " << voxel << " m gives a " << dims[0] << "x" << dims[1] << "x"
-                                         << dims[2] << " box needing about " << bytes / double(1ull << 30)
+        CLOUD_THROW(ResourceError, where << ": voxel size " << voxel << " m gives a " << dims[0] << "x" << dims[1]
+                                         << "x" << dims[2] << " box needing about " << bytes / double(1ull << 30)
                                          << " GiB, over the limit of " << s.maxMemoryGiB
                                          << " GiB (raise sdf.max_memory / --max-memory or use a larger voxel size)");
     const Layout L = layoutFor(mesh, s);

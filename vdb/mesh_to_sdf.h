@@ -40,9 +40,9 @@ class ParamSet;
 SdfSettings sdfSettingsFromParams(const ParamSet& params);
 
 struct SdfResult {
-    openvdb::FloatGrid::Ptr sdf;        ///< grid "sdf", class level set, world metres
-    openvdb::Vec3fGrid::Ptr gradient;   ///< grid "sdf_gradient", unit vectors (outward normal)
-    std::size_t fallbackVoxels = 0;     ///< voxels whose sign needed the 7-ray fallback
+    openvdb::FloatGrid::Ptr sdf;       ///< grid "sdf", class level set, world metres
+    openvdb::Vec3fGrid::Ptr gradient;  ///< grid "sdf_gradient", unit vectors (outward normal)
+    std::size_t fallbackVoxels = 0;    ///< voxels whose sign needed the 7-ray fallback
 };
 
 /// Estimated peak memory in bytes for the given mesh and settings (before allocating).

@@ -14,11 +14,15 @@ namespace cloud {
 
 TriMesh makeCumulus(const CumulusSettings& s) {
     if (!(s.width > 0) || s.blobs < 1 || s.blobs > 1000 || s.resolution < 8 || s.resolution > 1024 || !(s.tower > 0))
-        CLOUD_THROW(ValueError, "cumulus: width > 0 m, blobs in [1, 1000], tower > 0, resolution in [8, 1024] expected");
+        CLOUD_THROW(ValueError,
+                    "cumulus: width > 0 m, blobs in [1, 1000], tower > 0, resolution in [8, 1024] expected");
     openvdb::initialize();
     std::mt19937 rng(s.seed);
     std::uniform_real_distribution<float> u(0.f, 1.f);
-    struct Ball { Vec3f c; float r; };
+    struct Ball {
+        Vec3f c;
+        float r;
+    };
     std::vector<Ball> balls;
     const float W = s.width;
     for (int b = 0; b < s.blobs; ++b) {
@@ -48,10 +52,9 @@ TriMesh makeCumulus(const CumulusSettings& s) {
     }
     lo.y = -0.05f * W;
     const float vs = std::max({hi.x - lo.x, hi.y - lo.y, hi.z - lo.z}) / s.resolution;
-    openvdb::CoordBBox bb(openvdb::Coord(int(std::floor(lo.x / vs)) - 2, int(std::floor(lo.y / vs)) - 2,
-                                         int(std::floor(lo.z / vs)) - 2),
-                          openvdb::Coord(int(std::ceil(hi.x / vs)) + 2, int(std::ceil(hi.y / vs)) + 2,
-                                         int(std::ceil(hi.z / vs)) + 2));
+    openvdb::CoordBBox bb(
+        openvdb::Coord(int(std::floor(lo.x / vs)) - 2, int(std::floor(lo.y / vs)) - 2, int(std::floor(lo.z / vs)) - 2),
+        openvdb::Coord(int(std::ceil(hi.x / vs)) + 2, int(std::ceil(hi.y / vs)) + 2, int(std::ceil(hi.z / vs)) + 2));
     auto grid = openvdb::FloatGrid::create(3.f * vs);
     grid->setTransform(openvdb::math::Transform::createLinearTransform(vs));
     grid->setGridClass(openvdb::GRID_LEVEL_SET);
@@ -61,8 +64,10 @@ TriMesh makeCumulus(const CumulusSettings& s) {
             for (int y = bb.min().y(); y <= bb.max().y(); ++y)
                 for (int x = bb.min().x(); x <= bb.max().x(); ++x) {
                     const float d = sdf(Vec3f(float(x), float(y), float(z)) * vs);
-                    if (std::abs(d) < 3.f * vs) acc.setValue(openvdb::Coord(x, y, z), d);
-                    else if (d < 0) acc.setValueOff(openvdb::Coord(x, y, z), -3.f * vs);
+                    if (std::abs(d) < 3.f * vs)
+                        acc.setValue(openvdb::Coord(x, y, z), d);
+                    else if (d < 0)
+                        acc.setValueOff(openvdb::Coord(x, y, z), -3.f * vs);
                 }
     }
     std::vector<openvdb::Vec3s> pts;

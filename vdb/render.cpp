@@ -18,13 +18,20 @@ namespace {
 // Camera basis for a preset: forward (view direction), right, up.
 void basis(const std::string& view, Vec3f& fwd, Vec3f& right, Vec3f& up) {
     up = Vec3f(0, 1, 0);
-    if (view == "front") fwd = Vec3f(0, 0, -1);
-    else if (view == "back") fwd = Vec3f(0, 0, 1);
-    else if (view == "left") fwd = Vec3f(1, 0, 0);
-    else if (view == "right") fwd = Vec3f(-1, 0, 0);
-    else if (view == "top") fwd = Vec3f(0, -1, 0), up = Vec3f(0, 0, -1);
-    else if (view == "three-quarter") fwd = Vec3f(-0.6f, -0.35f, -0.72f);
-    else CLOUD_THROW(ValueError, "view '" << view << "': expected front|back|left|right|top|three-quarter");
+    if (view == "front")
+        fwd = Vec3f(0, 0, -1);
+    else if (view == "back")
+        fwd = Vec3f(0, 0, 1);
+    else if (view == "left")
+        fwd = Vec3f(1, 0, 0);
+    else if (view == "right")
+        fwd = Vec3f(-1, 0, 0);
+    else if (view == "top")
+        fwd = Vec3f(0, -1, 0), up = Vec3f(0, 0, -1);
+    else if (view == "three-quarter")
+        fwd = Vec3f(-0.6f, -0.35f, -0.72f);
+    else
+        CLOUD_THROW(ValueError, "view '" << view << "': expected front|back|left|right|top|three-quarter");
     fwd = fwd / length(fwd);
     right = cross(fwd, up);
     right = right / length(right);
@@ -46,8 +53,10 @@ Frame makeFrame(const RenderSettings& s, const Vec3f& lo, const Vec3f& hi) {
     const float eu = std::abs(e.x * f.up.x) + std::abs(e.y * f.up.y) + std::abs(e.z * f.up.z);
     const float aspect = float(s.width) / float(s.height);
     float hw = er * (1 + 2 * s.margin), hh = eu * (1 + 2 * s.margin);
-    if (hw / hh < aspect) hw = hh * aspect;
-    else hh = hw / aspect;
+    if (hw / hh < aspect)
+        hw = hh * aspect;
+    else
+        hh = hw / aspect;
     f.halfW = std::max(hw, 1e-6f), f.halfH = std::max(hh, 1e-6f);
     f.depth = length(e) * 1.01f + 1e-6f;
     return f;
@@ -77,10 +86,12 @@ Image renderDensity(const openvdb::FloatGrid& grid, const RenderSettings& s, con
     openvdb::CoordBBox bb = grid.evalActiveVoxelBoundingBox();
     const float vs = float(grid.voxelSize()[0]);
     Vec3f lo, hi;
-    if (s.haveFrame) lo = s.frameLo, hi = s.frameHi;
+    if (s.haveFrame)
+        lo = s.frameLo, hi = s.frameHi;
     else if (!bb.empty()) {
         auto wlo = grid.indexToWorld(bb.min()), whi = grid.indexToWorld(bb.max());
-        lo = Vec3f(float(wlo[0]), float(wlo[1]), float(wlo[2])), hi = Vec3f(float(whi[0]), float(whi[1]), float(whi[2]));
+        lo = Vec3f(float(wlo[0]), float(wlo[1]), float(wlo[2])),
+        hi = Vec3f(float(whi[0]), float(whi[1]), float(whi[2]));
     } else {
         lo = Vec3f(-1, -1, -1), hi = Vec3f(1, 1, 1);
     }
@@ -160,7 +171,8 @@ Image renderDensity(const openvdb::FloatGrid& grid, const RenderSettings& s, con
                 float minPhi = 1e30f;
                 const float tstep = std::max(0.5f * target->voxel, step);
                 const int tsteps = int(2.f * f.depth / tstep) + 1;
-                for (int n = 0; n < tsteps; ++n) minPhi = std::min(minPhi, target->sample(o + f.fwd * ((n + 0.5f) * tstep)).phi);
+                for (int n = 0; n < tsteps; ++n)
+                    minPhi = std::min(minPhi, target->sample(o + f.fwd * ((n + 0.5f) * tstep)).phi);
                 inTarget[std::size_t(y) * s.width + x] = minPhi < 0.f;
             }
         }

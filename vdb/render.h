@@ -16,14 +16,14 @@ namespace cloud {
 
 struct RenderSettings {
     int width = 512, height = 512;
-    std::string view = "front";   ///< front (-z), back, left, right, top, three-quarter
-    float extinction = 30.f;      ///< 1/m per unit density (sigma_t = extinction * density)
+    std::string view = "front";  ///< front (-z), back, left, right, top, three-quarter
+    float extinction = 30.f;     ///< 1/m per unit density (sigma_t = extinction * density)
     float albedo = 0.95f;
     Vec3f sunDir{0.4f, 0.8f, 0.45f};  ///< toward the sun (normalised inside)
     float sun = 3.0f, sky = 0.6f;     ///< radiance scales
-    float margin = 0.1f;          ///< fraction of the framed box added on each side
-    bool haveFrame = false;       ///< use frameLo/frameHi instead of the grid's bbox
-    Vec3f frameLo, frameHi;       ///< world box to frame (so a sequence keeps one camera)
+    float margin = 0.1f;              ///< fraction of the framed box added on each side
+    bool haveFrame = false;           ///< use frameLo/frameHi instead of the grid's bbox
+    Vec3f frameLo, frameHi;           ///< world box to frame (so a sequence keeps one camera)
 };
 
 struct Image {

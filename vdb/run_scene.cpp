@@ -36,12 +36,26 @@ uint64_t sceneHash(const Scene& sc) {
 
 nlohmann::json reportJson(const FrameReport& f) {
     const Metrics& m = f.metrics;
-    return {{"frame", f.frame}, {"time", f.time}, {"ms_frame", f.msFrame}, {"ms_stage", f.msStage},
-            {"count", m.count}, {"mean_density", m.meanDensity}, {"frac_below", m.fracBelow},
-            {"frac_above", m.fracAbove}, {"mean_momentum", m.meanMomentum}, {"kinetic_energy", m.kineticEnergy},
-            {"leakage", m.leakage}, {"iou", m.iou}, {"coverage", m.coverage}, {"air", m.air},
-            {"condensed", m.condensed}, {"evaporated", m.evaporated}, {"total_mass", m.totalMass},
-            {"total_water", m.totalWater}, {"density_error", m.densityError}, {"finite", m.finite}};
+    return {{"frame", f.frame},
+            {"time", f.time},
+            {"ms_frame", f.msFrame},
+            {"ms_stage", f.msStage},
+            {"count", m.count},
+            {"mean_density", m.meanDensity},
+            {"frac_below", m.fracBelow},
+            {"frac_above", m.fracAbove},
+            {"mean_momentum", m.meanMomentum},
+            {"kinetic_energy", m.kineticEnergy},
+            {"leakage", m.leakage},
+            {"iou", m.iou},
+            {"coverage", m.coverage},
+            {"air", m.air},
+            {"condensed", m.condensed},
+            {"evaporated", m.evaporated},
+            {"total_mass", m.totalMass},
+            {"total_water", m.totalWater},
+            {"density_error", m.densityError},
+            {"finite", m.finite}};
 }
 
 FrameReport reportFrom(const nlohmann::json& j) {
@@ -178,8 +192,8 @@ void writeMetrics(const std::string& dir, const std::vector<FrameReport>& frames
             const Metrics& m = f.metrics;
             os << f.frame << "," << f.time << "," << m.count << "," << m.meanDensity << "," << m.fracBelow << ","
                << m.fracAbove << "," << m.meanMomentum << "," << m.kineticEnergy << "," << m.iou << "," << m.coverage
-               << "," << m.leakage << "," << m.air << "," << m.condensed << "," << m.evaporated << ","
-               << m.totalMass << "," << m.totalWater << "," << m.densityError << "," << f.msFrame;
+               << "," << m.leakage << "," << m.air << "," << m.condensed << "," << m.evaporated << "," << m.totalMass
+               << "," << m.totalWater << "," << m.densityError << "," << f.msFrame;
             for (auto& s : stages) {
                 auto it = f.msStage.find(s);
                 os << "," << (it == f.msStage.end() ? 0.0 : it->second);
@@ -199,9 +213,11 @@ void writeMetrics(const std::string& dir, const std::vector<FrameReport>& frames
                << ",\"kinetic_energy\":" << m.kineticEnergy << ",\"iou\":" << m.iou << ",\"coverage\":" << m.coverage
                << ",\"leakage\":" << m.leakage << ",\"air\":" << m.air << ",\"condensed\":" << m.condensed
                << ",\"evaporated\":" << m.evaporated << ",\"total_mass\":" << m.totalMass
-               << ",\"total_water\":" << m.totalWater << ",\"density_error\":" << m.densityError << ",\"ms_frame\":" << f.msFrame << ",\"ms_stage\":{";
+               << ",\"total_water\":" << m.totalWater << ",\"density_error\":" << m.densityError
+               << ",\"ms_frame\":" << f.msFrame << ",\"ms_stage\":{";
             bool first = true;
-            for (const auto& kv : f.msStage) os << (first ? "" : ",") << "\"" << kv.first << "\":" << kv.second, first = false;
+            for (const auto& kv : f.msStage)
+                os << (first ? "" : ",") << "\"" << kv.first << "\":" << kv.second, first = false;
             os << "}}\n";
         }
         if (!os.flush()) CLOUD_THROW(IoError, qpath(tmp) << ": write failed (disk full?)");
@@ -224,12 +240,14 @@ RunSummary runScene(const Scene& scene, const RunOptions& opt) {
     const float outVoxel = float(P.getFloat("output.voxel_size")) * S.h;
     const float iouThr = float(P.getFloat("output.iou_threshold"));
     const bool writeVdb = P.getBool("output.vdb"), writeMetricsFiles = P.getBool("output.metrics");
-    const bool writeNvdb = P.getBool("output.nvdb"), writeVol = P.getBool("output.vol"), water = P.getBool("output.water");
+    const bool writeNvdb = P.getBool("output.nvdb"), writeVol = P.getBool("output.vol"),
+               water = P.getBool("output.water");
     const std::string name = P.getString("output.name");
     std::string outDir = opt.outDir;
     if (outDir.empty()) {
         std::filesystem::path d(P.getString("output.dir"));
-        outDir = d.is_absolute() || scene.baseDir.empty() ? d.string() : (std::filesystem::path(scene.baseDir) / d).string();
+        outDir =
+            d.is_absolute() || scene.baseDir.empty() ? d.string() : (std::filesystem::path(scene.baseDir) / d).string();
     }
     sum.outDir = outDir;
 
@@ -332,6 +350,8 @@ RunSummary runScene(const Scene& scene, const RunOptions& opt) {
     sum.condensation = ph.condense;
     sum.evaporation = ph.evaporate;
     std::size_t nextTarget = 0;
+    const SdfField* interiorOf = nullptr;
+    std::size_t interiorVoxels = 0;
     auto emit = [&](int frame, clock::time_point t0, const StageTimes& before) {
         FrameReport r;
         r.frame = frame;
@@ -342,7 +362,12 @@ RunSummary runScene(const Scene& scene, const RunOptions& opt) {
             ScopedStage t(&sim.stageTimes(), "splat");
             SparseVoxels vox = splatDensity(Pp.x.data(), Pp.mass.data(), Pp.size(), S.h, outVoxel, S.fluid.restDensity);
             if (sim.target()) {
-                OverlapStats o = overlap(vox, iouThr, sim.target()->view());
+                // |target interior| on the output lattice changes only with the target.
+                if (sim.target() != interiorOf) {
+                    interiorOf = sim.target();
+                    interiorVoxels = countInterior(interiorOf->view(), outVoxel);
+                }
+                OverlapStats o = overlap(vox, iouThr, sim.target()->view(), interiorVoxels);
                 r.metrics.iou = o.iou;
                 r.metrics.coverage = o.coverage;
             }
@@ -359,9 +384,11 @@ RunSummary runScene(const Scene& scene, const RunOptions& opt) {
                     openvdb::GridPtrVec grids{g};
                     if (water) {
                         auto w = densityGrid(splatQuantity(Pp.x.data(), Pp.mass.data(), Pp.water.data(), Pp.size(), S.h,
-                                                           outVoxel, S.fluid.restDensity), "liquid");
+                                                           outVoxel, S.fluid.restDensity),
+                                             "liquid");
                         auto v = densityGrid(splatQuantity(Pp.x.data(), Pp.mass.data(), Pp.vapor.data(), Pp.size(), S.h,
-                                                           outVoxel, S.fluid.restDensity), "vapor");
+                                                           outVoxel, S.fluid.restDensity),
+                                             "vapor");
                         w->insertMeta("units", openvdb::StringMetadata("liquid water density w, kg/m^3"));
                         v->insertMeta("units", openvdb::StringMetadata("vapor density v, kg/m^3"));
                         grids.push_back(w), grids.push_back(v);
@@ -413,8 +440,10 @@ RunSummary runScene(const Scene& scene, const RunOptions& opt) {
         if ((every > 0 && (f % every == 0 || f == frames)) || (stop && f < frames))
             writeCheckpoint(outDir, scene, sim, f, nSource, sum.frames);
         if (stop && f < frames)
-            CLOUD_THROW(Interrupted, "stopped after frame " << f << " of " << frames << "; continue with `cloudmorph "
-                                     "simulate --resume " << outDir << "`");
+            CLOUD_THROW(Interrupted, "stopped after frame " << f << " of " << frames
+                                                            << "; continue with `cloudmorph "
+                                                               "simulate --resume "
+                                                            << outDir << "`");
     }
     sum.times = sim.stageTimes();
     sum.solverBytes = sim.bytes();

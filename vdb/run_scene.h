@@ -18,10 +18,10 @@
 namespace cloud {
 
 struct FrameReport {
-    int frame = 0;          ///< 0 = the initial state
-    double time = 0;        ///< s
+    int frame = 0;    ///< 0 = the initial state
+    double time = 0;  ///< s
     Metrics metrics;
-    double msFrame = 0;     ///< wall time of this frame (simulation + output), ms
+    double msFrame = 0;                     ///< wall time of this frame (simulation + output), ms
     std::map<std::string, double> msStage;  ///< this frame's stage times, ms
 };
 
@@ -36,8 +36,8 @@ void requestStop();
 bool stopRequested();
 
 struct RunOptions {
-    std::string outDir;     ///< overrides output.dir (relative to the working directory)
-    bool resume = false;    ///< continue from outDir/checkpoint.cmck (the scene must match)
+    std::string outDir;       ///< overrides output.dir (relative to the working directory)
+    bool resume = false;      ///< continue from outDir/checkpoint.cmck (the scene must match)
     int stopAfterFrame = -1;  ///< tests: behave as if a stop was requested after this frame
     Backend backend = Backend::Cpu;
     std::function<void(const FrameReport&, int totalFrames)> onFrame;  ///< progress
@@ -45,12 +45,12 @@ struct RunOptions {
 
 struct RunSummary {
     std::vector<FrameReport> frames;
-    StageTimes times;       ///< totals over the run
+    StageTimes times;  ///< totals over the run
     std::size_t particles = 0;
     SimSettings settings;
     std::string outDir;
     std::size_t solverBytes = 0;
-    std::vector<std::size_t> targetParticles;  ///< lattice points inside each target at the spacing
+    std::vector<std::size_t> targetParticles;        ///< lattice points inside each target at the spacing
     bool condensation = false, evaporation = false;  ///< which phase controllers ran
 };
 

@@ -85,8 +85,10 @@ ParticleStore sampleSources(const std::vector<ShapeSpec>& shapes, float d, float
                         if (s.kind == ShapeSpec::Kind::Box)
                             in = p.x > s.lo.x + eps && p.x < s.hi.x - eps && p.y > s.lo.y + eps && p.y < s.hi.y - eps &&
                                  p.z > s.lo.z + eps && p.z < s.hi.z - eps;
-                        else if (s.kind == ShapeSpec::Kind::Sphere) in = length(p - s.centre) < s.radius - eps;
-                        else in = fv.sample(p).phi < -eps;
+                        else if (s.kind == ShapeSpec::Kind::Sphere)
+                            in = length(p - s.centre) < s.radius - eps;
+                        else
+                            in = fv.sample(p).phi < -eps;
                         inside[std::size_t(i) + std::size_t(n[0]) * (j + std::size_t(n[1]) * k)] = in;
                     }
         }
@@ -96,8 +98,8 @@ ParticleStore sampleSources(const std::vector<ShapeSpec>& shapes, float d, float
                     if (inside[std::size_t(i) + std::size_t(n[0]) * (j + std::size_t(n[1]) * k)])
                         keys.push_back({a0[0] + i, a0[1] + j, a0[2] + k});
         if (keys.size() > maxParticles)
-            CLOUD_THROW(ResourceError, s.where << ": sources give more than " << maxParticles << " particles at spacing "
-                                               << d << " m");
+            CLOUD_THROW(ResourceError, s.where << ": sources give more than " << maxParticles
+                                               << " particles at spacing " << d << " m");
     }
     std::sort(keys.begin(), keys.end());
     keys.erase(std::unique(keys.begin(), keys.end()), keys.end());
@@ -142,9 +144,12 @@ std::shared_ptr<SdfField> buildTargetField(const ShapeSpec& s, const SdfSettings
         return f;
     }
     TriMesh mesh;
-    if (s.kind == ShapeSpec::Kind::Mesh) mesh = loadMesh(s.path, s.placement);
-    else if (s.kind == ShapeSpec::Kind::Box) mesh = makeBox(s.lo, s.hi);
-    else mesh = makeIcosphere(s.radius, 5, s.centre);
+    if (s.kind == ShapeSpec::Kind::Mesh)
+        mesh = loadMesh(s.path, s.placement);
+    else if (s.kind == ShapeSpec::Kind::Box)
+        mesh = makeBox(s.lo, s.hi);
+    else
+        mesh = makeIcosphere(s.radius, 5, s.centre);
     if (mesh.source.empty()) mesh.source = s.where;
     SdfResult r = meshToSdf(mesh, settings);
     return std::make_shared<SdfField>(toDenseField(*r.sdf, r.gradient.get(), maxBytes));

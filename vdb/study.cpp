@@ -114,9 +114,9 @@ void writeStudy(const std::vector<StudyRow>& rows, const std::string& dir) {
         for (const auto& s : stages) os << ",ms_" << s;
         os << "\n";
         for (const auto& r : rows) {
-            os << "\"" << r.setting << "\"," << r.particles << "," << r.msFrame << "," << r.finalIou << "," << r.coverage
-               << "," << r.leakage << "," << r.densityError << "," << r.framesToIou90 << "," << r.peakMomentum << ","
-               << r.finalMomentum << "," << (r.pareto ? 1 : 0);
+            os << "\"" << r.setting << "\"," << r.particles << "," << r.msFrame << "," << r.finalIou << ","
+               << r.coverage << "," << r.leakage << "," << r.densityError << "," << r.framesToIou90 << ","
+               << r.peakMomentum << "," << r.finalMomentum << "," << (r.pareto ? 1 : 0);
             for (const auto& s : stages) {
                 double v = 0;
                 for (const auto& q : r.msStage)
@@ -137,7 +137,8 @@ void writeStudy(const std::vector<StudyRow>& rows, const std::string& dir) {
     std::ostringstream os;
     os << "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"" << W << "\" height=\"" << H
        << "\" font-family=\"sans-serif\" font-size=\"11\"><rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n"
-       << "<text x=\"" << W / 2 << "\" y=\"22\" text-anchor=\"middle\" font-size=\"14\">final IoU against ms per frame "
+       << "<text x=\"" << W / 2
+       << "\" y=\"22\" text-anchor=\"middle\" font-size=\"14\">final IoU against ms per frame "
           "(red: Pareto front)</text>\n"
        << "<rect x=\"" << L << "\" y=\"" << T << "\" width=\"" << W - L - R << "\" height=\"" << H - T - B
        << "\" fill=\"none\" stroke=\"#888\"/>\n"
@@ -178,9 +179,8 @@ std::vector<StudyRow> runStudy(const Scene& scene, const std::vector<Variation>&
         RunOptions o;
         o.outDir = (fs::path(dir) / runName(k)).string();
         runScene(sc, o);
-        writeAtomically((fs::path(o.outDir) / "setting.txt").string(), [&](const std::string& tmp) {
-            std::ofstream(tmp) << join(grid[k]) << "\n";
-        });
+        writeAtomically((fs::path(o.outDir) / "setting.txt").string(),
+                        [&](const std::string& tmp) { std::ofstream(tmp) << join(grid[k]) << "\n"; });
         rows.push_back(summariseRun(o.outDir, join(grid[k])));
     }
     markPareto(rows);

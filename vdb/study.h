@@ -22,12 +22,12 @@ Variation parseVariation(const std::string& arg);
 std::vector<std::vector<std::string>> settingGrid(const std::vector<Variation>& vars);
 
 struct StudyRow {
-    std::string setting;   ///< "key=value key=value"
+    std::string setting;  ///< "key=value key=value"
     double particles = 0, msFrame = 0, finalIou = 0, coverage = 0, leakage = 0, densityError = 0;
     int framesToIou90 = -1;  ///< first frame with IoU >= 0.9, -1 if never
     double peakMomentum = 0, finalMomentum = 0;
     std::vector<std::pair<std::string, double>> msStage;  ///< per frame
-    bool pareto = false;   ///< no other row is both faster and more accurate (IoU)
+    bool pareto = false;                                  ///< no other row is both faster and more accurate (IoU)
 };
 
 /// Summarise one run directory: `setting` as given, numbers from DIR/metrics.csv.

@@ -24,8 +24,8 @@ void writeMitsubaVol(const openvdb::FloatGrid& grid, const std::string& path);
 
 /// Write a Mitsuba 3 scene that renders `volFile` (relative to the XML) as a heterogeneous
 /// medium inside a cube fitted to its bounds, with a camera and a sun framing it.
-void writeMitsubaScene(const DenseVolume& v, const std::string& volFile, const std::string& xmlPath,
-                       int width = 512, int height = 512, int spp = 64);
+void writeMitsubaScene(const DenseVolume& v, const std::string& volFile, const std::string& xmlPath, int width = 512,
+                       int height = 512, int spp = 64);
 
 /// Write the grids as NanoVDB (.nvdb).
 void writeNanoVdb(const openvdb::FloatGrid& grid, const std::string& path);

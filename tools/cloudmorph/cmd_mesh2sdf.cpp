@@ -25,7 +25,8 @@ struct Mesh2SdfOptions {
 
 RunFn addMesh2Sdf(CLI::App& app) {
     auto o = std::make_shared<Mesh2SdfOptions>();
-    auto* cmd = app.add_subcommand("mesh2sdf", "mesh (any format assimp reads) -> signed distance VDB (grids sdf, sdf_gradient)");
+    auto* cmd = app.add_subcommand("mesh2sdf",
+                                   "mesh (any format assimp reads) -> signed distance VDB (grids sdf, sdf_gradient)");
     cmd->add_option("input", o->input, "mesh file (OBJ, PLY, STL, glTF, FBX, ...)")->required();
     cmd->add_option("-o,--output", o->output, "output .vdb")->required();
     auto* vs = addParamOption(*cmd, "--voxel-size", "sdf.voxel_size", o->voxelSize);

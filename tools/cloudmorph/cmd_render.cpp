@@ -85,8 +85,10 @@ RunFn addExport(CLI::App& app) {
         bool vol = false, nvdb = false;
     };
     auto o = std::make_shared<Opts>();
-    auto* cmd = app.add_subcommand("export", "convert density VDBs for other renderers: --vol (Mitsuba 3 + scene XML), --nvdb");
-    cmd->add_option("inputs", o->inputs, "VDB files; outputs go beside them (NAME.vol, NAME.xml, NAME.nvdb)")->required();
+    auto* cmd =
+        app.add_subcommand("export", "convert density VDBs for other renderers: --vol (Mitsuba 3 + scene XML), --nvdb");
+    cmd->add_option("inputs", o->inputs, "VDB files; outputs go beside them (NAME.vol, NAME.xml, NAME.nvdb)")
+        ->required();
     cmd->add_option("--grid", o->grid, "grid to export [density]");
     cmd->add_flag("--vol", o->vol, "Mitsuba 3 .vol and a scene .xml that renders it");
     cmd->add_flag("--nvdb", o->nvdb, "NanoVDB .nvdb");
@@ -94,11 +96,12 @@ RunFn addExport(CLI::App& app) {
         if (!o->vol && !o->nvdb) throw cloud::ValueError("export: give --vol and/or --nvdb");
         for (const auto& in : o->inputs) {
             auto g = findGrid(in, o->grid);
-            const std::string stem = in.size() > 4 && in.compare(in.size() - 4, 4, ".vdb") == 0 ? in.substr(0, in.size() - 4) : in;
+            const std::string stem =
+                in.size() > 4 && in.compare(in.size() - 4, 4, ".vdb") == 0 ? in.substr(0, in.size() - 4) : in;
             if (o->vol) {
                 cloud::writeMitsubaVol(*g, stem + ".vol");
-                cloud::writeMitsubaScene(cloud::denseVolume(*g), std::filesystem::path(stem + ".vol").filename().string(),
-                                         stem + ".xml");
+                cloud::writeMitsubaScene(cloud::denseVolume(*g),
+                                         std::filesystem::path(stem + ".vol").filename().string(), stem + ".xml");
             }
             if (o->nvdb) cloud::writeNanoVdb(*g, stem + ".nvdb");
         }

@@ -21,7 +21,9 @@ struct ShapeOptions {
 RunFn addShape(CLI::App& app) {
     auto o = std::make_shared<ShapeOptions>();
     auto* cmd = app.add_subcommand("shape", "write a procedural shape as OBJ: cumulus | box | sphere");
-    cmd->add_option("kind", o->kind, "cumulus | box | sphere")->required()->check(CLI::IsMember({"cumulus", "box", "sphere"}));
+    cmd->add_option("kind", o->kind, "cumulus | box | sphere")
+        ->required()
+        ->check(CLI::IsMember({"cumulus", "box", "sphere"}));
     cmd->add_option("-o,--output", o->output, "output .obj")->required();
     cmd->add_option("--width", o->cumulus.width, "cumulus: base width in metres [2]");
     cmd->add_option("--blobs", o->cumulus.blobs, "cumulus: spheres in the union [14]");
@@ -32,7 +34,8 @@ RunFn addShape(CLI::App& app) {
     cmd->add_option("--subdivisions", o->subdivisions, "sphere: icosphere subdivisions [4]");
     return [o]() {
         cloud::TriMesh m;
-        if (o->kind == "cumulus") m = cloud::makeCumulus(o->cumulus);
+        if (o->kind == "cumulus")
+            m = cloud::makeCumulus(o->cumulus);
         else if (o->kind == "box") {
             const float a = float(o->size) / 2;
             m = cloud::makeBox(cloud::Vec3f(-a, -a, -a), cloud::Vec3f(a, a, a));

@@ -38,10 +38,11 @@ cloud::ShapeSpec shapeFromArg(const std::string& arg, const std::string& where) 
 RunFn addSimulate(CLI::App& app) {
     auto o = std::make_shared<SimOptions>();
     auto* cmd = app.add_subcommand(
-        "simulate", "scene -> simulated VDB sequence (density grids, metrics).\n"
-                    "  cloudmorph simulate SCENE.json [-o DIR] [--frames N] [--device cpu|cuda|auto] [--set k=v]...\n"
-                    "  cloudmorph simulate --source A.obj [--source B.obj] --target C.obj --frames N --spacing D -o DIR\n"
-                    "Every parameter: `cloudmorph params`.");
+        "simulate",
+        "scene -> simulated VDB sequence (density grids, metrics).\n"
+        "  cloudmorph simulate SCENE.json [-o DIR] [--frames N] [--device cpu|cuda|auto] [--set k=v]...\n"
+        "  cloudmorph simulate --source A.obj [--source B.obj] --target C.obj --frames N --spacing D -o DIR\n"
+        "Every parameter: `cloudmorph params`.");
     cmd->add_option("scene", o->scene, "scene file (JSON)");
     cmd->add_option("-o,--output", o->outDir, "output directory (overrides output.dir)");
     cmd->add_option("--frames", o->frames, "frames to simulate (overrides 'frames')");
@@ -63,7 +64,8 @@ RunFn addSimulate(CLI::App& app) {
             throw cloud::ValueError("--resume: give the run's directory (--resume DIR, or -o DIR with the scene)");
         if (resume && !o->resume.empty()) {
             if (!o->outDir.empty() && o->outDir != o->resume)
-                throw cloud::ValueError("--resume " + o->resume + " and -o " + o->outDir + " name different directories");
+                throw cloud::ValueError("--resume " + o->resume + " and -o " + o->outDir +
+                                        " name different directories");
             o->outDir = o->resume;
         }
         if (resume && o->scene.empty() && o->sources.empty()) {
@@ -109,7 +111,8 @@ RunFn addSimulate(CLI::App& app) {
         } else if (o->device == "auto") {
             if (!o->quiet)
                 std::cerr << "simulate: device auto -> cpu ("
-                          << (dev.count ? "the CUDA simulation backend is not in this build yet" : dev.whyNone) << ")\n";
+                          << (dev.count ? "the CUDA simulation backend is not in this build yet" : dev.whyNone)
+                          << ")\n";
         }
         const bool tty = o->progress || ::isatty(2);
         if (!o->quiet && tty)
