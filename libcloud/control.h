@@ -4,6 +4,7 @@
 
 #include <cmath>
 
+#include "libcloud/kernels.h"
 #include "libcloud/platform.h"
 #include "libcloud/vec.h"
 
@@ -25,7 +26,17 @@ struct ControlParams {
     float densityUnit = 1e-3f;  ///< rho - rho0 is expressed in this unit in Eq 15, kg/m^3 (1e-3: g/m^3)
     float distanceRamp = 0.f;   ///< optional extra pull beyond `rampStart` outside, m/s^2 (0 = off)
     float rampStart = 0.f;      ///< m (the kernel radius h)
+    /// Eq 15's rest density: false = rho0 everywhere (as printed); true = the density a
+    /// target filled at rho0 shows at the particle's depth, rho0 F(-phi/h) (F: the Poly6
+    /// half-space fraction), so that the drive vanishes on a filled target, surface included.
+    bool filledProfile = false;
+    float h = 0.074f;  ///< kernel radius, m (for the filled profile)
+    /// Density deviations up to this fraction of rho0 count as rest in Eq 15 (0 = as printed).
+    float deadZone = 0.f;
 };
+
+/// The density a target filled at rest density shows at signed distance phi (kg/m^3).
+CLOUD_HD_INLINE float filledDensity(float phi, float h, float rho0) { return rho0 * poly6HalfSpaceFraction(-phi, h); }
 
 /// S(x): tanh reading 2/(1+e^-x) - 1 (0 at 0, saturates at 1) or the logistic 1/(1+e^-x).
 CLOUD_HD_INLINE float sigmoid(float x, Sigmoid s) {
@@ -55,8 +66,9 @@ CLOUD_HD_INLINE Vec3f controlForce(const ControlParams& c, float phi, const Vec3
     const Vec3f gHat = targetDirection(phi, grad);
     Vec3f f(0.f, 0.f, 0.f);
     if (c.controller == Controller::Paper) {
-        const float mag =
-            c.alpha * sigmoid(fabsf(phi / c.lengthScale * (rho - c.restDensity) / c.densityUnit), c.sigmoid);
+        const float rest = c.filledProfile ? filledDensity(phi, c.h, c.restDensity) : c.restDensity;
+        const float dev = fmaxf(0.f, fabsf(rho - rest) - c.deadZone * c.restDensity);
+        const float mag = c.alpha * sigmoid(fabsf(phi / c.lengthScale) * dev / c.densityUnit, c.sigmoid);
         f = fixedDirection(gHat, n, phi, c.flip) * mag;  // Eq 16
     } else {
         // The geometric potential alone (the paper's Fig 16 comparison): no density term.

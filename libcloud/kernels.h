@@ -39,4 +39,19 @@ CLOUD_HD_INLINE float spiky(float r, float h) {
     return 15.f / (kPi * h3 * h3) * d * d * d;
 }
 
+/// The fraction of Poly6's weight on the inner side of a plane at signed depth `depth` from
+/// the kernel centre (depth > 0: the centre lies inside, the plane `depth` away): 1 for
+/// depth >= h, 1/2 at 0, 0 for depth <= -h. It is the density (over rho0) that a particle at
+/// that depth below the surface of a filled half-space sees, in the continuum limit:
+/// integral of (1 - t^2)^4 from -depth/h to 1, over 256/315.
+CLOUD_HD_INLINE float poly6HalfSpaceFraction(float depth, float h) {
+    const float u = depth / h;
+    if (u <= -1.f) return 0.f;
+    if (u >= 1.f) return 1.f;
+    const float u2 = u * u;
+    // G(u) = u - 4u^3/3 + 6u^5/5 - 4u^7/7 + u^9/9 (odd), G(1) = 128/315.
+    const float g = u * (1.f + u2 * (-4.f / 3.f + u2 * (6.f / 5.f + u2 * (-4.f / 7.f + u2 * (1.f / 9.f)))));
+    return 0.5f + g * (315.f / 256.f);
+}
+
 }  // namespace cloud

@@ -41,11 +41,12 @@ void NeighborGrid::buildNeighbors(const Vec3f* x, std::size_t n, float h) {
             uint32_t c = 0;
             uint32_t* out = index + i * stride;
             const Vec3f xi = x[i];
+            const uint32_t last = stride - 1;
             g.forCandidatesWithin(xi, h, [&](uint32_t j) {
-                if (j != i && length2(xi - x[j]) < h2) {
-                    if (c < stride) out[c] = j;
-                    ++c;
-                }
+                // Branch-free as in filterNeighbors; past the row's end the last slot is
+                // overwritten, and the pass repeats with a wider stride.
+                out[c < last ? c : last] = j;
+                c += (j != i && length2(xi - x[j]) < h2) ? 1u : 0u;
             });
             count[i] = c;
         });
@@ -70,9 +71,13 @@ void NeighborGrid::filterNeighbors(const Vec3f* x, std::size_t n, float h) {
         const uint32_t* c = cand + i * stride;
         uint32_t* o = out + i * stride;
         uint32_t k = 0;
-        for (uint32_t e = 0; e < ccount[i]; ++e) {
+        // Branch-free: write every candidate, advance only past the kept ones (a kept/dropped
+        // pattern is random in a moving cloud, and mispredicted branches cost more than the
+        // stores). The slot row has room: k <= e < count <= stride.
+        for (uint32_t e = 0, ce = ccount[i]; e < ce; ++e) {
             const uint32_t j = c[e];
-            if (length2(xi - x[j]) < h2) o[k++] = j;
+            o[k] = j;
+            k += length2(xi - x[j]) < h2 ? 1u : 0u;
         }
         ocount[i] = k;
     });

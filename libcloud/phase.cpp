@@ -47,6 +47,25 @@ std::vector<std::vector<std::vector<uint32_t>>> colourSites(const std::vector<ui
     return byColour;
 }
 
+// Per-cell caps that share `budget` transitions among the cells of one colour in proportion
+// to their sites, deterministically (largest remainders to the earliest cells).
+// `later` is the number of sites in the colours still to come, which keep their share.
+std::vector<long> cellQuotas(const std::vector<std::vector<uint32_t>>& cells, long budget, std::size_t later) {
+    std::vector<long> q(cells.size(), 0);
+    std::size_t sites = 0;
+    for (const auto& c : cells) sites += c.size();
+    if (sites == 0 || budget <= 0) return q;
+    budget = long(double(budget) * double(sites) / double(sites + later) + 0.5);
+    if (budget <= 0) budget = 1;
+    long given = 0;
+    for (std::size_t g = 0; g < cells.size(); ++g) {
+        q[g] = long(double(budget) * double(cells[g].size()) / double(sites));
+        given += q[g];
+    }
+    for (std::size_t g = 0; g < cells.size() && given < budget; ++g) ++q[g], ++given;
+    return q;
+}
+
 }  // namespace
 
 PhaseStats applyPhaseTransitions(const PhaseSettings& s, ParticleStore& P, AirParcels& air, const float* rho,
@@ -54,6 +73,19 @@ PhaseStats applyPhaseTransitions(const PhaseSettings& s, ParticleStore& P, AirPa
     PhaseStats st;
     const std::size_t n = P.size();
     const float rho0 = s.restDensity, h = s.h;
+    // The density a site is compared with: rho0, or what a filled target shows there.
+    auto restAt = [&](const Vec3f& p) {
+        return s.filledProfile && target.valid() ? filledDensity(target.sample(p).phi, h, rho0) : rho0;
+    };
+    // Evaporation compares with the profile only outside the target (cloud there is
+    // surplus); inside, only compression beyond rho0 evaporates, so that the target's own
+    // surface layer, thin by nature, is never eroded.
+    auto surplusRestAt = [&](const Vec3f& p) {
+        return s.filledProfile && target.valid() && target.sample(p).phi > 0.f ? restAt(p) : rho0;
+    };
+    const bool capped = s.budget && s.fillCount > 0;
+    long growBudget = capped ? long(s.fillCount) - long(n) : long(1) << 40;
+    long shrinkBudget = capped ? long(n) - long(s.fillCount) : long(1) << 40;
     std::vector<uint8_t> removed(n, 0);
     std::vector<uint8_t> airUsed(air.size(), 0);
     // New cloud particles and air parcels, per site cell (merged in a fixed order after).
@@ -70,9 +102,9 @@ PhaseStats applyPhaseTransitions(const PhaseSettings& s, ParticleStore& P, AirPa
     if (s.condense && air.size() > 0 && target.valid()) {
         std::vector<uint32_t> sites;
         for (std::size_t i = 0; i < n; ++i)
-            if (rho[i] < (1.f - s.eta) * rho0 && target.sample(P.p[i]).phi < 0.f) sites.push_back(uint32_t(i));
+            if (target.sample(P.p[i]).phi < 0.f && rho[i] < (1.f - s.eta) * restAt(P.p[i])) sites.push_back(uint32_t(i));
         st.condensationSites = sites.size();
-        if (!sites.empty()) {
+        if (!sites.empty() && growBudget > 0) {
             NeighborGrid airGrid;
             airGrid.build(air.x.data(), air.size(), h);
             NeighborGrid cloudGrid;
@@ -80,14 +112,18 @@ PhaseStats applyPhaseTransitions(const PhaseSettings& s, ParticleStore& P, AirPa
             const GridView ag = airGrid.grid(), cg = cloudGrid.grid();
             auto groups = colourSites(sites, P.p.data(), 3.f * h);
             std::vector<std::vector<NewCloud>> created;
+            std::size_t later = sites.size();
             for (auto& colour : groups) {
                 const std::size_t base = created.size();
                 created.resize(base + colour.size());
+                for (const auto& c : colour) later -= c.size();
+                const std::vector<long> quota = cellQuotas(colour, growBudget, later);
                 tbb::parallel_for(std::size_t(0), colour.size(), [&](std::size_t g) {
                     std::vector<NewCloud>& out = created[base + g];
                     for (uint32_t i : colour[g]) {
+                        if (long(out.size()) >= quota[g]) break;
                         const Vec3f pi = P.p[i];
-                        const float want = s.kc * (rho0 - rho[i]);  // Eq 21, scaled by Kc
+                        const float want = s.kc * (restAt(pi) - rho[i]);  // Eq 21, scaled by Kc
                         // Candidate parcels within h, nearest first (ties by index).
                         std::vector<std::pair<float, uint32_t>> cand;
                         ag.forCandidates(pi, [&](uint32_t a) {
@@ -97,7 +133,7 @@ PhaseStats applyPhaseTransitions(const PhaseSettings& s, ParticleStore& P, AirPa
                         std::sort(cand.begin(), cand.end());
                         float added = 0.f;
                         for (const auto& c : cand) {
-                            if (added >= want) break;
+                            if (added >= want || long(out.size()) >= quota[g]) break;
                             const uint32_t a = c.second;
                             const Vec3f q = air.x[a];
                             // No overlap (Figure 5), and only where the cloud is thin: the
@@ -115,7 +151,7 @@ PhaseStats applyPhaseTransitions(const PhaseSettings& s, ParticleStore& P, AirPa
                                 free = free && d2 >= md2;
                                 rq += nc.mass * poly6(d2, h);
                             }
-                            if (!free || rq > (1.f - s.eta) * rho0) continue;
+                            if (!free || rq > (1.f - s.eta) * restAt(q)) continue;
                             airUsed[a] = 1;
                             const float wr = P.water[i] + P.vapor[i] > 0 ? P.water[i] / (P.water[i] + P.vapor[i]) : 0.f;
                             const float qv = air.vapor[a];
@@ -125,6 +161,7 @@ PhaseStats applyPhaseTransitions(const PhaseSettings& s, ParticleStore& P, AirPa
                         }
                     }
                 });
+                for (std::size_t g = base; g < created.size(); ++g) growBudget -= long(created[g].size());
             }
             // Append in site-cell order.
             for (auto& group : created)
@@ -146,27 +183,34 @@ PhaseStats applyPhaseTransitions(const PhaseSettings& s, ParticleStore& P, AirPa
     if (s.evaporate) {
         std::vector<uint32_t> sites;
         for (std::size_t i = 0; i < n; ++i)
-            if (rho[i] - rho0 > s.eta * rho0) sites.push_back(uint32_t(i));
+            if (rho[i] - surplusRestAt(P.p[i]) > s.eta * rho0) sites.push_back(uint32_t(i));
         st.evaporationSites = sites.size();
-        if (!sites.empty()) {
+        if (!sites.empty() && shrinkBudget > 0) {
             auto groups = colourSites(sites, P.p.data(), 3.f * h);
             std::vector<std::vector<NewAir>> made;
+            std::size_t later = sites.size();
             for (auto& colour : groups) {
                 const std::size_t base = made.size();
                 made.resize(base + colour.size());
+                for (const auto& c : colour) later -= c.size();
+                const std::vector<long> quota = cellQuotas(colour, shrinkBudget, later);
                 tbb::parallel_for(std::size_t(0), colour.size(), [&](std::size_t g) {
                     std::vector<NewAir>& out = made[base + g];
                     for (uint32_t i : colour[g]) {
+                        if (long(out.size()) >= quota[g]) break;
                         if (removed[i]) continue;
-                        const float excess = rho[i] - rho0;
+                        const float excess = rho[i] - surplusRestAt(P.p[i]);
+                        const bool outsideSite = s.filledProfile && target.valid() && target.sample(P.p[i]).phi > 0.f;
                         const float sig = std::max(0.f, sigmoid(excess / s.densityUnit, Sigmoid::Tanh));
                         const float want = s.kv * sig * excess;  // Eq 21, scaled by Kv S()
                         float taken = 0.f;
-                        for (int attempt = 0; attempt < 16 && taken < want; ++attempt) {
+                        for (int attempt = 0; attempt < 16 && taken < want && long(out.size()) < quota[g]; ++attempt) {
                             // Draw up to 6 random live neighbours; merge their closest pair.
+                            // A site outside the target merges only surplus (outside) cloud.
                             std::vector<uint32_t> live;
                             for (uint32_t k = nb.begin(i); k < nb.end(i); ++k)
-                                if (!removed[nb.index[k]]) live.push_back(nb.index[k]);
+                                if (!removed[nb.index[k]] && (!outsideSite || target.sample(P.p[nb.index[k]]).phi > 0.f))
+                                    live.push_back(nb.index[k]);
                             if (live.size() < 2) break;
                             uint64_t r =
                                 mix(s.seed ^ mix(uint64_t(frame) * 0x100000001b3ull ^ P.id[i]) ^ uint64_t(attempt));
@@ -205,6 +249,7 @@ PhaseStats applyPhaseTransitions(const PhaseSettings& s, ParticleStore& P, AirPa
                         }
                     }
                 });
+                for (std::size_t g = base; g < made.size(); ++g) shrinkBudget -= long(made[g].size());
             }
             for (auto& g : made)
                 for (auto& a : g) newAir.push_back(a);

@@ -44,6 +44,15 @@ struct PhaseSettings {
     float densityUnit = 1e-3f;  ///< unit of rho - rho0 inside S() of Eq 20 (as Eq 15)
     float minDistance = 0.f;    ///< m; condensed particles keep this from every cloud particle
     uint64_t seed = 1;
+    /// Sites compare rho with the density a filled target shows at their depth (see
+    /// filledDensity in control.h) instead of rho0: the surface layer of a filled target is
+    /// not mistaken for a hole, and cloud outside the target counts as surplus.
+    bool filledProfile = false;
+    /// The number of cloud particles that fills the current target at spacing d (0 = not
+    /// known). With `budget`, a frame condenses at most fillCount - count particles and
+    /// evaporates at most count - fillCount.
+    std::size_t fillCount = 0;
+    bool budget = false;
 };
 
 struct PhaseStats {

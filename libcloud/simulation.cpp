@@ -81,6 +81,9 @@ SimSettings SimSettings::fromParams(const ParamSet& p) {
     c.velocityUnit = float(p.getFloat("control.velocity_unit"));
     c.distanceRamp = float(p.getFloat("control.distance_ramp"));
     c.rampStart = s.h;
+    c.filledProfile = p.getString("control.rest_profile") == "filled";
+    c.h = s.h;
+    c.deadZone = float(p.getFloat("control.dead_zone"));
     if (!(s.spacing > 0) || !std::isfinite(s.spacing))
         CLOUD_THROW(ValueError, "particles.spacing/particles.mass give a spacing of " << s.spacing << " m");
     return s;
@@ -103,11 +106,16 @@ Simulation::Simulation(const SimSettings& s, ParticleStore particles) : mS(s), m
 void Simulation::enablePhaseTransitions(const PhaseSettings& s, AirParcels air) {
     mPhaseOn = s.condense || s.evaporate;
     mPhaseSettings = s;
+    mPhaseSettings.fillCount = mFillCount;
     mAir = std::move(air);
     for (auto& id : mAir.id) id = mNextId++;
 }
 
-void Simulation::setTarget(std::shared_ptr<const SdfField> target) { mTarget = std::move(target); }
+void Simulation::setTarget(std::shared_ptr<const SdfField> target, std::size_t fillCount) {
+    mTarget = std::move(target);
+    mPhaseSettings.fillCount = fillCount;
+    mFillCount = fillCount;
+}
 
 template <typename T>
 void Simulation::gather(std::vector<T>& a, const std::vector<uint32_t>& order, std::vector<T>& tmp) {

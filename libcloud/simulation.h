@@ -76,7 +76,9 @@ public:
     const AirParcels& air() const { return mAir; }
 
     /// Replace the target (nullptr = none: no control force). Takes effect at the next step.
-    void setTarget(std::shared_ptr<const SdfField> target);
+    /// `fillCount` is the number of particles that fill it at spacing d (0 = unknown), the
+    /// phase-transition budget (PhaseSettings::budget).
+    void setTarget(std::shared_ptr<const SdfField> target, std::size_t fillCount = 0);
     const SdfField* target() const { return mTarget.get(); }
 
     /// One time step of dt (Algorithm 1).
@@ -134,6 +136,7 @@ private:
     AirParcels mAir;         // only with condensation
     PhaseStats mFramePhase;  // this frame's transitions
     uint32_t mNextId = 0;
+    std::size_t mFillCount = 0;
     long mFrame = 0;
     int mSubstep = 0;
     long mRebuilds = 0;

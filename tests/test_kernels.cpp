@@ -36,3 +36,36 @@ TEST_CASE("Poly6 integrates to one; Spiky's gradient sums to zero and matches th
     CHECK(spikyGrad(Vec3f(0, 0, 0), h).x == 0.f);
     CHECK(poly6(h * h, h) == 0.f);
 }
+
+TEST_CASE("Poly6's half-space fraction matches the kernel integrated over a half-space", "[kernels]") {
+    const float h = 0.08f;
+    CHECK(poly6HalfSpaceFraction(0.f, h) == Approx(0.5f).margin(1e-6));
+    CHECK(poly6HalfSpaceFraction(h, h) == Approx(1.f).margin(1e-6));
+    CHECK(poly6HalfSpaceFraction(-h, h) == Approx(0.f).margin(1e-6));
+    CHECK(poly6HalfSpaceFraction(2 * h, h) == 1.f);
+    CHECK(poly6HalfSpaceFraction(-3 * h, h) == 0.f);
+    // Midpoint-rule integral of Poly6 over the points less than `depth` above the centre.
+    const int m = 60;
+    const float dx = h / m;
+    for (float depth : {-0.7f * h, -0.25f * h, 0.1f * h, 0.5f * h, 0.9f * h}) {
+        double s = 0;
+        for (int k = -m; k < m; ++k) {
+            const float z = (float(k) + 0.5f) * dx;
+            if (z >= depth) continue;
+            for (int j = -m; j < m; ++j)
+                for (int i = -m; i < m; ++i) {
+                    const Vec3f r((float(i) + 0.5f) * dx, (float(j) + 0.5f) * dx, z);
+                    s += poly6(length2(r), h);
+                }
+        }
+        INFO("depth " << depth / h << " h");
+        // The plane falls between lattice layers: half a layer of error at most.
+        CHECK(std::abs(s * dx * dx * dx - poly6HalfSpaceFraction(depth, h)) < 2e-3);
+    }
+    float prev = -1.f;
+    for (int k = -20; k <= 20; ++k) {  // monotone
+        const float f = poly6HalfSpaceFraction(float(k) / 20.f * h, h);
+        CHECK(f >= prev);
+        prev = f;
+    }
+}

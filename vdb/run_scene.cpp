@@ -304,6 +304,8 @@ RunSummary runScene(const Scene& scene, const RunOptions& opt) {
     ph.densityUnit = S.control.densityUnit;
     ph.minDistance = float(P.getFloat("phase.min_distance")) * S.spacing;
     ph.seed = uint64_t(P.getInt("particles.seed"));
+    ph.filledProfile = P.getString("phase.rest_profile") == "filled";
+    ph.budget = P.getString("phase.budget") == "target";
     AirParcels air;
     if (ph.condense) {
         // Air parcels on the source lattice inside every target that needs growth (where
@@ -419,21 +421,21 @@ RunSummary runScene(const Scene& scene, const RunOptions& opt) {
         const auto t0 = clock::now();
         StageTimes before = sim.stageTimes();
         while (nextTarget < scene.targets.size() && scene.targets[nextTarget].frame <= 0)
-            sim.setTarget(fields[nextTarget++]);
+            { sim.setTarget(fields[nextTarget], nTarget[nextTarget]); ++nextTarget; }
         emit(0, t0, before);
     } else {
         // Replay the timeline up to the checkpoint's frame.
         sum.frames = resumed.reports;
         first = resumed.frame + 1;
         while (nextTarget < scene.targets.size() && scene.targets[nextTarget].frame < first)
-            sim.setTarget(fields[nextTarget++]);
+            { sim.setTarget(fields[nextTarget], nTarget[nextTarget]); ++nextTarget; }
     }
     for (int f = first; f <= frames; ++f) {
         const auto t0 = clock::now();
         StageTimes before = sim.stageTimes();
         // A target listed at frame k drives the simulation from frame k on.
         while (nextTarget < scene.targets.size() && scene.targets[nextTarget].frame < f)
-            sim.setTarget(fields[nextTarget++]);
+            { sim.setTarget(fields[nextTarget], nTarget[nextTarget]); ++nextTarget; }
         sim.advanceFrame();
         emit(f, t0, before);
         const bool stop = stopRequested() || f == opt.stopAfterFrame;
