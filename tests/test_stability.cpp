@@ -91,7 +91,9 @@ TEST_CASE("Hazard: a source 10x the target's size away, far outside any band, is
     double worst = -1e30;
     for (std::size_t i = 0; i < sim.particles().size(); ++i) worst = std::max(worst, double(sim.particles().v[i].x));
     INFO("mean x " << x0 << " -> " << meanX() << ", largest x velocity " << worst);
-    CHECK(meanX() < x0 - 0.05);
+    // Eq 17 read in dm/s caps the travel speed near 6.5 cm/s (docs/READINGS.md): in 1 s the
+    // cloud moves ~5 cm, every particle toward the target.
+    CHECK(meanX() < x0 - 0.03);
     CHECK(worst < 0);  // no particle moves away
 }
 
