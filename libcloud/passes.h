@@ -16,6 +16,7 @@ struct FluidParams {
     float restDensity = 1.f;                         ///< rho0, kg/m^3
     float relaxation = 1.f;                          ///< epsilon of the lambda denominator, 1/m^2
     bool unilateral = true;                          ///< clamp C_i at 0 (only over-density is corrected)
+    float cohesion = 0.f;                            ///< unilateral: C_i < 0 is scaled by this (0 = clamped)
     float scorrK = 0.f, scorrN = 4.f, scorrW = 1.f;  ///< s_corr: k, n, 1/W(dq)
 };
 
@@ -85,7 +86,7 @@ void lambdaPass(const Exec& ex, std::size_t n, const Vec3f* p, const float* mass
         sum2 += length2(gi);
         rho[i] = r;
         float C = r * inv - 1.f;
-        if (f.unilateral && C < 0.f) C = 0.f;
+        if (f.unilateral && C < 0.f) C *= f.cohesion;
         lambda[i] = -C / (sum2 + f.relaxation);
     });
 }

@@ -61,6 +61,7 @@ SimSettings SimSettings::fromParams(const ParamSet& p) {
     s.fluid.h = s.h;
     s.fluid.restDensity = rho0;
     s.fluid.unilateral = p.getString("fluid.constraint") == "unilateral";
+    s.fluid.cohesion = float(p.getFloat("fluid.cohesion"));
     // epsilon relative to the denominator at rest, so the softening is scale-free.
     s.fluid.relaxation = float(p.getFloat("fluid.relaxation")) * latticeGradSum(s.spacing, s.h, s.mass, rho0);
     const float dq = float(p.getFloat("fluid.scorr_dq")) * s.h;
