@@ -17,6 +17,9 @@ struct FluidParams {
     float relaxation = 1.f;                          ///< epsilon of the lambda denominator, 1/m^2
     bool unilateral = true;                          ///< clamp C_i at 0 (only over-density is corrected)
     float cohesion = 0.f;                            ///< unilateral: C_i < 0 is scaled by this (0 = clamped)
+    /// Per particle, the density under-density is measured against (nullptr: rho0): the
+    /// filled-target profile, so that cohesion does not pull in a surface lying on the target's.
+    const float* cohesionRest = nullptr;
     float scorrK = 0.f, scorrN = 4.f, scorrW = 1.f;  ///< s_corr: k, n, 1/W(dq)
 };
 
@@ -48,6 +51,14 @@ void colorNormalPass(const Exec& ex, std::size_t n, const Vec3f* x, const float*
         }
         normal[i] = -s;
     });
+}
+
+/// The density a filled target shows at each particle's predicted position (see control.h).
+template <typename Exec>
+void filledRestPass(const Exec& ex, std::size_t n, const Vec3f* p, SdfFieldView sdf, float h, float rho0,
+                    float* rest) {
+    ex.parallelFor("filled-rest", n,
+                   [=] CLOUD_HD(std::size_t i) { rest[i] = filledDensity(sdf.sample(p[i]).phi, h, rho0); });
 }
 
 /// Algorithm 1 step 2: v += dt F_con (Eqs 15-17); predict p = x + dt v.
@@ -86,7 +97,10 @@ void lambdaPass(const Exec& ex, std::size_t n, const Vec3f* p, const float* mass
         sum2 += length2(gi);
         rho[i] = r;
         float C = r * inv - 1.f;
-        if (f.unilateral && C < 0.f) C *= f.cohesion;
+        if (f.unilateral && C < 0.f) {
+            const float rest = f.cohesionRest ? f.cohesionRest[i] : f.restDensity;
+            C = r < rest ? (r / rest - 1.f) * f.cohesion : 0.f;
+        }
         lambda[i] = -C / (sum2 + f.relaxation);
     });
 }

@@ -240,10 +240,17 @@ void Simulation::step() {
     const std::size_t nAfter = mP.size();
     if (mRefPos.size() != nAfter) refreshNeighbors(true);
     // 5. PBF density constraint iterations
+    FluidParams fluid = mS.fluid;
+    if (fluid.unilateral && fluid.cohesion > 0.f && mTarget && mS.control.filledProfile) {
+        ScopedStage t(&mTimes, "filled-rest");
+        mRest.resize(nAfter);
+        filledRestPass(ex, nAfter, mP.p.data(), mTarget->view(), h, mS.fluid.restDensity, mRest.data());
+        fluid.cohesionRest = mRest.data();
+    }
     {
         ScopedStage t(&mTimes, "pbf");
         for (int it = 0; it < mS.iterations; ++it) {
-            lambdaPass(ex, nAfter, mP.p.data(), mP.mass.data(), mGrid.neighbors(), mS.fluid, mRho.data(),
+            lambdaPass(ex, nAfter, mP.p.data(), mP.mass.data(), mGrid.neighbors(), fluid, mRho.data(),
                        mLambda.data());
             if (mS.scorr)
                 deltaPass<true>(ex, nAfter, mP.p.data(), mP.mass.data(), mLambda.data(), mGrid.neighbors(), mS.fluid,
@@ -427,7 +434,7 @@ std::size_t Simulation::bytes() const {
     auto f = [](const std::vector<float>& v) { return v.capacity() * sizeof(float); };
     return v3(mP.x) + v3(mP.v) + v3(mP.p) + f(mP.mass) + f(mP.water) + f(mP.vapor) + f(mRho) + f(mLambda) + f(mTmpF) +
            v3(mRefPos) + v3(mAir.x) + f(mAir.mass) + f(mAir.vapor) + mAir.id.capacity() * 4 + mP.id.capacity() * 4 +
-           mTmpU.capacity() * 4 + v3(mNormal) + v3(mDp) + v3(mTmpV) + v3(mOmega) + v3(mVTmp) + mGrid.bytes();
+           mTmpU.capacity() * 4 + v3(mNormal) + v3(mDp) + v3(mTmpV) + v3(mOmega) + v3(mVTmp) + f(mRest) + mGrid.bytes();
 }
 
 }  // namespace cloud

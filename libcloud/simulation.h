@@ -130,6 +130,7 @@ private:
     std::vector<uint64_t> mMorton;
     std::vector<Vec3f> mNormal, mDp, mTmpV;
     std::vector<Vec3f> mOmega, mVTmp;  // only with vorticity / XSPH
+    std::vector<float> mRest;          // only with cohesion toward the filled profile
     std::vector<Vec3f> mRefPos;        // positions at the last neighbour build
     bool mPhaseOn = false;
     PhaseSettings mPhaseSettings;
