@@ -11,6 +11,7 @@
 #include <assimp/scene.h>
 
 #include "libcloud/error.h"
+#include "libcloud/file_cursor.h"
 #include "libcloud/fileutil.h"
 #include "libcloud/mesh.h"
 
@@ -73,9 +74,200 @@ void appendNode(const aiScene* scene, const aiNode* node, const aiMatrix4x4& par
     for (unsigned c = 0; c < node->mNumChildren; ++c) appendNode(scene, node->mChildren[c], m, out);
 }
 
-// Cheap checks before assimp sees the file, for what it handles badly (found by fuzzing):
-// a PLY header without end_header hangs its parser; element counts far beyond the file's size
-// make it allocate gigabytes before it fails.
+// PLY scalar types and their sizes in a binary body (0: not a type).
+int plyTypeSize(const std::string& t) {
+    if (t == "char" || t == "uchar" || t == "int8" || t == "uint8") return 1;
+    if (t == "short" || t == "ushort" || t == "int16" || t == "uint16") return 2;
+    if (t == "int" || t == "uint" || t == "int32" || t == "uint32" || t == "float" || t == "float32") return 4;
+    if (t == "double" || t == "float64") return 8;
+    return 0;
+}
+bool plyIsFloat(const std::string& t) { return t == "float" || t == "float32" || t == "double" || t == "float64"; }
+bool plyIsSigned(const std::string& t) {
+    return t == "char" || t == "int8" || t == "short" || t == "int16" || t == "int" || t == "int32";
+}
+
+struct PlyProperty {
+    std::string name, type, countType;  // countType empty: a scalar
+};
+struct PlyElement {
+    std::string name;
+    uint64_t count = 0;
+    std::vector<PlyProperty> props;
+    uint64_t minRecordBytes() const {  // binary: scalars, and list counts with empty lists
+        uint64_t n = 0;
+        for (const auto& p : props) n += uint64_t(plyTypeSize(p.countType.empty() ? p.type : p.countType));
+        return n;
+    }
+};
+
+// A binary list count as assimp converts it (to unsigned int); false if negative, not whole or too large.
+bool plyBinaryCount(const unsigned char* b, const std::string& type, bool bigEndian, uint64_t& out) {
+    const int n = plyTypeSize(type);
+    unsigned char v[8];
+    for (int i = 0; i < n; ++i) v[i] = bigEndian ? b[n - 1 - i] : b[i];
+    double d = 0;
+    if (type == "float" || type == "float32") {
+        float f;
+        std::memcpy(&f, v, 4);
+        d = f;
+    } else if (type == "double" || type == "float64") {
+        std::memcpy(&d, v, 8);
+    } else {
+        uint64_t u = 0;
+        for (int i = n - 1; i >= 0; --i) u = (u << 8) | v[i];
+        if (plyIsSigned(type) && (u >> (8 * n - 1))) return false;  // negative
+        out = u;
+        return true;
+    }
+    if (!(d >= 0 && d <= 4294967295.0) || d != std::floor(d)) return false;
+    out = uint64_t(d);
+    return true;
+}
+
+// An ASCII value token: integers (a sign only for signed types) within the type's range, or a
+// plain decimal number for float types. Stricter than assimp's parsers on purpose: each token is
+// consumed whole by them too, so both read the same values (and the same list counts).
+bool plyAsciiValue(const std::string& t, const std::string& type) {
+    if (t.empty()) return false;
+    if (plyIsFloat(type)) {
+        std::size_t i = (t[0] == '-' || t[0] == '+') ? 1 : 0;
+        std::string w = t.substr(i);
+        for (auto& c : w) c = char(std::tolower(static_cast<unsigned char>(c)));
+        if (w == "nan" || w == "inf" || w == "infinity") return true;
+        std::size_t digits = 0;
+        while (i < t.size() && std::isdigit(static_cast<unsigned char>(t[i]))) ++i, ++digits;
+        if (i < t.size() && t[i] == '.') {
+            ++i;
+            while (i < t.size() && std::isdigit(static_cast<unsigned char>(t[i]))) ++i, ++digits;
+        }
+        if (!digits) return false;
+        if (i < t.size() && (t[i] == 'e' || t[i] == 'E')) {
+            ++i;
+            if (i < t.size() && (t[i] == '-' || t[i] == '+')) ++i;
+            std::size_t e = 0;
+            while (i < t.size() && std::isdigit(static_cast<unsigned char>(t[i]))) ++i, ++e;
+            if (!e) return false;
+        }
+        return i == t.size();
+    }
+    std::size_t i = (t[0] == '-' && plyIsSigned(type)) ? 1 : 0;
+    if (i == t.size() || t.size() - i > 10 || t.find_first_not_of("0123456789", i) != std::string::npos) return false;
+    const double v = std::stod(t);
+    const int bits = 8 * plyTypeSize(type);
+    const double hi = plyIsSigned(type) ? std::ldexp(1.0, bits - 1) - 1 : std::ldexp(1.0, bits) - 1;
+    const double lo = plyIsSigned(type) ? -std::ldexp(1.0, bits - 1) : 0;
+    return v >= lo && v <= hi;
+}
+
+// The body against the header: every declared record must be there, and every list count must
+// fit in what is left of the file (binary) or of its line (ASCII). assimp sizes its buffers from
+// these counts before reading the values (a 4.7 GB allocation found by fuzzing).
+void preflightPlyBody(const std::string& path, uint64_t size, uint64_t bodyStart, const std::string& format,
+                      const std::vector<PlyElement>& elements) {
+    const std::string where = qpath(path) + ": PLY element '";
+    if (format != "ascii") {
+        const bool be = format == "binary_big_endian";
+        FileCursor r(path, bodyStart);
+        for (const auto& e : elements) {
+            const uint64_t rec = e.minRecordBytes();
+            if (double(e.count) * double(rec) > double(r.remaining()))
+                CLOUD_THROW(IoError, where << e.name << "' declares " << e.count << " records of at least " << rec
+                                           << " bytes but only " << r.remaining()
+                                           << " bytes remain in the file (truncated, or a corrupted count)");
+            bool lists = false;
+            for (const auto& p : e.props) lists = lists || !p.countType.empty();
+            if (!lists) {
+                r.skip(e.count * rec);
+                continue;
+            }
+            for (uint64_t i = 0; i < e.count; ++i)
+                for (const auto& p : e.props) {
+                    if (p.countType.empty()) {
+                        if (!r.skip(uint64_t(plyTypeSize(p.type))))
+                            CLOUD_THROW(IoError, where << e.name << "' record " << i << ": the file ends in property '"
+                                                       << p.name << "' (truncated)");
+                        continue;
+                    }
+                    unsigned char b[8];
+                    uint64_t n = 0;
+                    if (!r.read(b, std::size_t(plyTypeSize(p.countType))))
+                        CLOUD_THROW(IoError, where << e.name << "' record " << i << ": the file ends in list '" << p.name
+                                                   << "' (truncated)");
+                    if (!plyBinaryCount(b, p.countType, be, n))
+                        CLOUD_THROW(IoError, where << e.name << "' record " << i << ": list '" << p.name
+                                                   << "' has a negative, fractional or huge count");
+                    const uint64_t need = n * uint64_t(plyTypeSize(p.type));
+                    if (need > r.remaining())
+                        CLOUD_THROW(IoError, where << e.name << "' record " << i << ": list '" << p.name << "' declares "
+                                                   << n << " entries (" << need << " bytes) but only " << r.remaining()
+                                                   << " bytes remain in the file");
+                    r.skip(need);
+                }
+        }
+        return;
+    }
+    // ASCII: one record per line, as assimp reads them (a blank line would shift its records).
+    std::ifstream is(path, std::ios::binary);
+    is.seekg(std::streamoff(bodyStart));
+    std::string line;
+    uint64_t lineNo = 0;
+    for (const auto& e : elements) {
+        // Each record needs at least one character and a separator per property.
+        const uint64_t left = size - bodyStart;
+        if (double(e.count) * 2.0 * double(e.props.size()) > double(left) + 1.0)
+            CLOUD_THROW(IoError, where << e.name << "' declares " << e.count << " records but only " << left
+                                       << " bytes of data follow the header (truncated, or a corrupted count)");
+        for (uint64_t i = 0; i < e.count; ++i) {
+            ++lineNo;
+            if (!std::getline(is, line))
+                CLOUD_THROW(IoError, where << e.name << "' declares " << e.count << " records but the file ends after "
+                                           << i << " (truncated)");
+            if (!line.empty() && line.back() == '\r') line.pop_back();
+            for (char c : line)
+                if (static_cast<unsigned char>(c) < 0x20 && c != '\t')
+                    CLOUD_THROW(IoError, where << e.name << "' record " << i << " (data line " << lineNo
+                                               << "): a control character in the data");
+            std::vector<std::string> tok;
+            for (std::size_t at = 0;;) {
+                at = line.find_first_not_of(" \t", at);
+                if (at == std::string::npos) break;
+                const std::size_t to = std::min(line.find_first_of(" \t", at), line.size());
+                tok.push_back(line.substr(at, to - at));
+                at = to;
+            }
+            std::size_t k = 0;
+            auto badRecord = [&](const std::string& why) {
+                CLOUD_THROW(IoError, where << e.name << "' record " << i << " (data line " << lineNo << "): " << why);
+            };
+            for (const auto& p : e.props) {
+                if (k >= tok.size()) badRecord("too few values for property '" + p.name + "'");
+                if (p.countType.empty()) {
+                    if (!plyAsciiValue(tok[k], p.type))
+                        badRecord("'" + tok[k].substr(0, 32) + "' is not a " + p.type + " for property '" + p.name + "'");
+                    ++k;
+                    continue;
+                }
+                const std::string& c = tok[k++];
+                if (c.empty() || c.size() > 10 || c.find_first_not_of("0123456789") != std::string::npos)
+                    badRecord("list '" + p.name + "' count '" + c.substr(0, 32) + "' is not a count");
+                const uint64_t n = std::stoull(c);
+                if (n > tok.size() - k)
+                    badRecord("list '" + p.name + "' declares " + c + " entries but the line holds only " +
+                              std::to_string(tok.size() - k) + " more values");
+                for (uint64_t j = 0; j < n; ++j, ++k)
+                    if (!plyAsciiValue(tok[k], p.type))
+                        badRecord("'" + tok[k].substr(0, 32) + "' is not a " + p.type + " in list '" + p.name + "'");
+            }
+            if (k != tok.size())
+                badRecord(std::to_string(tok.size() - k) + " more values than the header declares");
+        }
+    }
+}
+
+// Checks before assimp sees the file, for what it handles badly (found by fuzzing): a PLY
+// header without end_header hangs its parser; element and list counts beyond what the file
+// holds make it allocate gigabytes before it fails.
 void preflight(const std::string& path) {
     namespace fs = std::filesystem;
     std::error_code ec;
@@ -122,7 +314,8 @@ void preflight(const std::string& path) {
                    t.find_first_not_of("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_-") ==
                        std::string::npos;
         };
-        std::string element;
+        std::string element, format;
+        std::vector<PlyElement> elements;
         while (std::getline(hs, line)) {
             ++lineNo;
             if (!line.empty() && line.back() == '\r') line.pop_back();
@@ -138,12 +331,14 @@ void preflight(const std::string& path) {
                 if (tok.size() != 3 ||
                     (tok[1] != "ascii" && tok[1] != "binary_little_endian" && tok[1] != "binary_big_endian"))
                     bad("expected: format ascii|binary_little_endian|binary_big_endian VERSION");
+                format = tok[1];
             } else if (w == "element") {
                 if (tok.size() != 3 || !isName(tok[1]) || !isInt(tok[2])) bad("expected: element NAME COUNT");
                 element = tok[1];
-                if (std::stod(tok[2]) > double(size))
+                if (std::stod(tok[2]) > double(size) || std::stod(tok[2]) > 4294967295.0)
                     CLOUD_THROW(IoError, qpath(path) << ": PLY declares " << tok[2] << " " << tok[1]
                                                      << " elements but the file has only " << size << " bytes");
+                elements.push_back({tok[1], std::stoull(tok[2]), {}});
             } else if (w == "property") {
                 const bool list =
                     tok.size() == 5 && tok[1] == "list" && isType(tok[2]) && isType(tok[3]) && isName(tok[4]);
@@ -152,10 +347,27 @@ void preflight(const std::string& path) {
                 // assimp sizes list buffers from the data; lists belong to faces only here.
                 if (list && element != "face" && element != "tristrips")
                     bad("a list property outside the face element");
+                if (elements.empty()) bad("a property before the first element");
+                if (list)
+                    elements.back().props.push_back({tok[4], tok[3], tok[2]});
+                else
+                    elements.back().props.push_back({tok[2], tok[1], ""});
             } else {
                 bad("unknown keyword");
             }
         }
+        if (format.empty()) CLOUD_THROW(IoError, qpath(path) << ": PLY header without a format line");
+        for (const auto& e : elements)
+            if (e.props.empty() && e.count > 0)
+                CLOUD_THROW(IoError, qpath(path) << ": PLY element '" << e.name << "' declares " << e.count
+                                                 << " records but no properties");
+        // The body starts after the end_header line. assimp starts a binary body right after the
+        // line's first line-end character, so a CR LF there would shift it by a byte.
+        const std::size_t nl = head.find('\n', end + 10);
+        if (nl == std::string::npos || nl > end + 11 || (nl == end + 11 && format != "ascii"))
+            CLOUD_THROW(IoError, qpath(path) << ": PLY end_header line must end in a line feed"
+                                             << (format != "ascii" ? " (LF, not CR LF, before binary data)" : ""));
+        preflightPlyBody(path, size, nl + 1, format, elements);
     }
     if (ext == ".stl" && size >= 84 && head.compare(0, 5, "solid") != 0) {
         uint32_t tris = 0;
