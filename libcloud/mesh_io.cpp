@@ -314,19 +314,37 @@ void preflight(const std::string& path) {
                    t.find_first_not_of("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_-") ==
                        std::string::npos;
         };
-        std::string element, format;
+        std::string element, format, previous;
         std::vector<PlyElement> elements;
+        // assimp's header parser reads a comment line as an element ("comment" is accepted in
+        // place of "element", the next word as its name), ends an element's property list at
+        // any line that is not a property, and takes an unknown element's count from the
+        // leading digits of its name. Either would shift its reading of the body against the
+        // header (found by fuzzing: a list count read from past the data, a 1.3 GB
+        // allocation), so what it would misread is refused here.
+        static const char* semantics[] = {"vertex", "face", "tristrips", "edge", "material", "TextureFile"};
+        auto isSemantic = [&](const std::string& t) {
+            for (const char* x : semantics)
+                if (t == x) return true;
+            return false;
+        };
         while (std::getline(hs, line)) {
             ++lineNo;
             if (!line.empty() && line.back() == '\r') line.pop_back();
             std::istringstream ls(line);
             std::vector<std::string> tok;
             for (std::string t; ls >> t;) tok.push_back(t);
-            if (tok.empty()) continue;
+            if (tok.empty()) bad("a blank line in the header");
             const std::string& w = tok[0];
+            if (w == "property" && (previous == "comment" || previous == "obj_info"))
+                bad("a property after a comment (assimp would not attach it to its element)");
+            previous = w;
             if (lineNo == 1) {
                 if (w != "ply" || tok.size() != 1) bad("expected 'ply'");
             } else if (w == "comment" || w == "obj_info") {
+                if (w == "comment" && tok.size() > 1 &&
+                    (isSemantic(tok[1]) || std::isdigit(static_cast<unsigned char>(tok[1][0]))))
+                    bad("a comment that reads as an element declaration");
             } else if (w == "format") {
                 if (tok.size() != 3 ||
                     (tok[1] != "ascii" && tok[1] != "binary_little_endian" && tok[1] != "binary_big_endian"))
@@ -334,6 +352,8 @@ void preflight(const std::string& path) {
                 format = tok[1];
             } else if (w == "element") {
                 if (tok.size() != 3 || !isName(tok[1]) || !isInt(tok[2])) bad("expected: element NAME COUNT");
+                if (!isSemantic(tok[1]) || tok[1] == "TextureFile")
+                    bad("unsupported element '" + tok[1] + "' (expected vertex, face, tristrips, edge or material)");
                 element = tok[1];
                 if (std::stod(tok[2]) > double(size) || std::stod(tok[2]) > 4294967295.0)
                     CLOUD_THROW(IoError, qpath(path) << ": PLY declares " << tok[2] << " " << tok[1]

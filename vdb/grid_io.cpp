@@ -130,8 +130,10 @@ private:
             unsigned char hdr[16];
             if (bytes < 16 || c_.pos() + bytes > end || !c_.read(hdr, 16)) fail(what + ": a malformed compressed block");
             const uint32_t nbytes = uint32_t(hdr[4]) | uint32_t(hdr[5]) << 8 | uint32_t(hdr[6]) << 16 | uint32_t(hdr[7]) << 24;
-            if (nbytes != raw) fail(what + ": a compressed block of " + std::to_string(nbytes) + " bytes for " +
-                                    std::to_string(count) + " leaves");
+            // OpenVDB pads blocks of under 128 bytes to 128 before compressing them.
+            if (nbytes != raw && !(raw < 128 && nbytes == 128))
+                fail(what + ": a compressed block of " + std::to_string(nbytes) + " bytes for " +
+                     std::to_string(count) + " leaves");
             skip(bytes - 16, what);
         };
         block(sizeof(openvdb::io::DelayedLoadMetadata::MaskType), get<uint32_t>("delayed-load metadata"));
