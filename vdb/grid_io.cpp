@@ -234,8 +234,9 @@ private:
         const int64_t gridPos = get<int64_t>("a grid descriptor"), blockPos = get<int64_t>("a grid descriptor"),
                       endPos = get<int64_t>("a grid descriptor");
         if (offsets) {
-            if (gridPos != int64_t(c_.pos()) || blockPos < gridPos || endPos < blockPos ||
-                uint64_t(endPos) > c_.size())
+            // An instance has no blocks of its own: OpenVDB leaves its block offset at 0.
+            const bool blocksOk = instanceOf.empty() ? blockPos >= gridPos && endPos >= blockPos : blockPos == 0;
+            if (gridPos != int64_t(c_.pos()) || !blocksOk || endPos < gridPos || uint64_t(endPos) > c_.size())
                 fail("grid '" + shown + "': grid offsets " + std::to_string(gridPos) + ", " + std::to_string(blockPos) +
                      ", " + std::to_string(endPos) + " do not fit the file");
         }
