@@ -7,8 +7,12 @@
 #include <fstream>
 #include <iterator>
 
+#include <openvdb/io/File.h>
+#include <openvdb/io/Stream.h>
+
 #include "fuzz/fuzz_inputs.h"
 #include "testutil.h"
+#include "vdb/grid_io.h"
 
 namespace fs = std::filesystem;
 
@@ -83,4 +87,65 @@ TEST_CASE("A scene beyond the particle memory limit is refused with the estimate
     CHECK_THAT(r.err, Catch::Contains("particles and 0 air parcels need about") &&
                           Catch::Contains("GiB, over particles.max_memory = 0.01 GiB"));
     CHECK_FALSE(fs::exists(dir / "out"));
+}
+
+TEST_CASE("Valid VDB files of every layout OpenVDB writes pass the reader's preflight", "[fuzz][vdb]") {
+    // The preflight (vdb/grid_io.cpp) walks the file's structure before OpenVDB reads it; it
+    // must follow every layout: both writers (io::File stores grid offsets and delayed-load
+    // metadata), every compression, half floats, instances, root and internal tiles, several
+    // value types and transforms.
+    openvdb::initialize();
+    testutil::TempDir dir("vdblayouts");
+    auto fill = [](auto grid, auto value, const std::string& name) {
+        auto acc = grid->getAccessor();
+        for (int i = -20; i < 20; i += 3)
+            for (int j = 0; j < 9; ++j) acc.setValue(openvdb::Coord(i * 7, j * 5, i - j), value);
+        grid->tree().addTile(1, openvdb::Coord(4096, 0, 0), value, true);   // an internal-node tile
+        grid->tree().addTile(3, openvdb::Coord(-8192, 0, 0), value, true);  // a root tile
+        grid->setName(name);
+        return grid;
+    };
+    auto f = fill(openvdb::FloatGrid::create(3.f), 1.f, "sdf");
+    f->setGridClass(openvdb::GRID_LEVEL_SET);
+    auto half = openvdb::gridPtrCast<openvdb::FloatGrid>(f->deepCopyGrid());
+    half->setName("half");
+    half->setSaveFloatAsHalf(true);
+    auto inst = f->copyGrid();  // shares the tree: written as an instance
+    inst->setName("instance");
+    auto v = fill(openvdb::Vec3SGrid::create(), openvdb::Vec3s(1, 2, 3), "v");
+    v->setSaveFloatAsHalf(true);
+    auto d = fill(openvdb::DoubleGrid::create(), 2.0, "d");
+    d->setTransform(openvdb::math::Transform::createFrustumTransform(openvdb::BBoxd(openvdb::Vec3d(0), openvdb::Vec3d(10)),
+                                                                      0.5, 2.0, 0.1));
+    auto i = fill(openvdb::Int32Grid::create(), 7, "i");
+    openvdb::math::Mat4d m = openvdb::math::Mat4d::identity();
+    m.preRotate(openvdb::math::X_AXIS, 0.3);
+    i->setTransform(openvdb::math::Transform::createLinearTransform(m));
+    const openvdb::GridPtrVec grids{f, half, inst, v, d, i};
+    openvdb::Index64 want = 0;
+    for (const auto& g : grids) want += g->activeVoxelCount();
+    openvdb::MetaMap meta;
+    meta.insertMeta("creator", openvdb::StringMetadata("test"));
+    for (uint32_t c : {uint32_t(openvdb::io::COMPRESS_NONE), uint32_t(openvdb::io::COMPRESS_ZIP | openvdb::io::COMPRESS_ACTIVE_MASK),
+                       uint32_t(openvdb::io::COMPRESS_BLOSC | openvdb::io::COMPRESS_ACTIVE_MASK)})
+        for (bool viaFile : {false, true}) {
+            const std::string p = dir / ("layout" + std::to_string(c) + (viaFile ? "file" : "stream") + ".vdb");
+            if (viaFile) {
+                openvdb::io::File out(p);
+                out.setCompression(c);
+                out.write(grids, meta);
+            } else {
+                std::ofstream os(p, std::ios::binary);
+                openvdb::io::Stream out(os);
+                out.setCompression(c);
+                out.write(grids, meta);
+            }
+            INFO(p);
+            openvdb::GridPtrVec back;
+            REQUIRE_NOTHROW(back = cloud::readGrids(p));
+            CHECK(back.size() == grids.size());
+            openvdb::Index64 got = 0;
+            for (const auto& g : back) got += g->activeVoxelCount();
+            CHECK(got == want);
+        }
 }
