@@ -1,6 +1,7 @@
 # cloud_cuda: the CUDA side of the parallel-for and the device passes. No OpenVDB here.
 add_library(cloud_cuda STATIC
     device.cu
+    cuda_simulation.cu
 )
 add_library(cloud::cuda ALIAS cloud_cuda)
 target_link_libraries(cloud_cuda PUBLIC cloud_core CUDA::cudart_static)

@@ -6,8 +6,7 @@ namespace cloud {
 
 void NeighborGrid::build(const Vec3f* x, std::size_t n, float cell) {
     mInvCell = 1.f / cell;
-    std::size_t table = 1024;
-    while (table < 2 * n) table <<= 1;
+    const std::size_t table = CellKey::tableSize(n);
     mMask = uint32_t(table - 1);
     mKey.resize(n);
     mOrder.resize(n);
@@ -15,11 +14,7 @@ void NeighborGrid::build(const Vec3f* x, std::size_t n, float cell) {
     const float inv = mInvCell;
     const uint32_t mask = mMask;
     uint32_t* key = mKey.data();
-    TbbExec{}.parallelFor("grid-keys", n, [=](std::size_t i) {
-        int c[3];
-        CellKey::cellOf(x[i], inv, c);
-        key[i] = CellKey::hash(c[0], c[1], c[2], mask);
-    });
+    TbbExec{}.parallelFor("grid-keys", n, [=](std::size_t i) { key[i] = CellKey::bucketOf(x[i], inv, mask); });
     // Counting sort: histogram, exclusive scan, stable scatter. Serial: O(n + table), about
     // a millisecond per 100K particles, and deterministic.
     for (std::size_t i = 0; i < n; ++i) ++mCellStart[key[i] + 1];
@@ -31,23 +26,13 @@ void NeighborGrid::build(const Vec3f* x, std::size_t n, float cell) {
 void NeighborGrid::buildNeighbors(const Vec3f* x, std::size_t n, float h) {
     mCount.resize(n);
     const GridView g = grid();
-    const float h2 = h * h;
     for (;;) {
         if (mIndex.size() < n * mStride) mIndex.resize(n * mStride);
         uint32_t* count = mCount.data();
         uint32_t* index = mIndex.data();
         const uint32_t stride = mStride;
         TbbExec{}.parallelFor("neighbors", n, [=](std::size_t i) {
-            uint32_t c = 0;
-            uint32_t* out = index + i * stride;
-            const Vec3f xi = x[i];
-            g.forCandidatesWithin(xi, h, [&](uint32_t j) {
-                if (j != i && length2(xi - x[j]) < h2) {
-                    if (c < stride) out[c] = j;
-                    ++c;
-                }
-            });
-            count[i] = c;
+            count[i] = NeighborBodies::gather(g, x, i, h, stride, index + i * stride);
         });
         uint32_t most = 0;
         for (std::size_t i = 0; i < n; ++i) most = std::max(most, count[i]);
@@ -66,15 +51,7 @@ void NeighborGrid::filterNeighbors(const Vec3f* x, std::size_t n, float h) {
     const uint32_t stride = mStride;
     const float h2 = h * h;
     TbbExec{}.parallelFor("neighbors-filter", n, [=](std::size_t i) {
-        const Vec3f xi = x[i];
-        const uint32_t* c = cand + i * stride;
-        uint32_t* o = out + i * stride;
-        uint32_t k = 0;
-        for (uint32_t e = 0; e < ccount[i]; ++e) {
-            const uint32_t j = c[e];
-            if (length2(xi - x[j]) < h2) o[k++] = j;
-        }
-        ocount[i] = k;
+        ocount[i] = NeighborBodies::filter(x, i, cand + i * stride, ccount[i], h2, out + i * stride);
     });
 }
 

@@ -26,6 +26,18 @@ struct CellKey {
     CLOUD_HD_INLINE static uint32_t hash(int x, int y, int z, uint32_t mask) {
         return (uint32_t(x) * 73856093u ^ uint32_t(y) * 19349663u ^ uint32_t(z) * 83492791u) & mask;
     }
+    /// The table bucket of the cell holding p.
+    CLOUD_HD_INLINE static uint32_t bucketOf(const Vec3f& p, float invCell, uint32_t mask) {
+        int c[3];
+        cellOf(p, invCell, c);
+        return hash(c[0], c[1], c[2], mask);
+    }
+    /// Table size for n particles: a power of two >= 2n, at least 1024.
+    static std::size_t tableSize(std::size_t n) {
+        std::size_t table = 1024;
+        while (table < 2 * n) table <<= 1;
+        return table;
+    }
 };
 
 /// Read-only view of the built grid: sorted particle order and the table's cell ranges.
@@ -83,8 +95,49 @@ struct NeighborView {
     uint32_t stride = 0;
     const uint32_t* count = nullptr;
     const uint32_t* index = nullptr;
-    CLOUD_HD_INLINE uint32_t begin(std::size_t i) const { return uint32_t(i) * stride; }
-    CLOUD_HD_INLINE uint32_t end(std::size_t i) const { return uint32_t(i) * stride + count[i]; }
+    // 64-bit offsets: n * stride passes 2^32 from 67M particles at stride 64.
+    CLOUD_HD_INLINE std::size_t begin(std::size_t i) const { return i * stride; }
+    CLOUD_HD_INLINE std::size_t end(std::size_t i) const { return i * stride + count[i]; }
+};
+
+/// The per-particle bodies of a neighbour build, shared by the TBB builder below and the
+/// CUDA one (cuda/cuda_simulation.cu), so that both produce the same lists in the same order.
+struct NeighborBodies {
+    /// Morton code (21 bits per axis, x lowest) of the cell of size 1/invCell holding p.
+    CLOUD_HD_INLINE static uint64_t mortonKey(const Vec3f& p, float invCell) {
+        int c[3];
+        CellKey::cellOf(p, invCell, c);
+        uint64_t k = 0;
+        for (int b = 0; b < 21; ++b)
+            for (int a = 0; a < 3; ++a) k |= uint64_t((uint32_t(c[a] + (1 << 20)) >> b) & 1u) << (3 * b + a);
+        return k;
+    }
+    /// Candidates j != i closer than sqrt(h2) into out[0, stride); returns how many there
+    /// are (more than stride means the slots overflowed and the build must repeat).
+    CLOUD_HD_INLINE static uint32_t gather(const GridView& g, const Vec3f* x, std::size_t i, float h, uint32_t stride,
+                                           uint32_t* out) {
+        uint32_t c = 0;
+        const Vec3f xi = x[i];
+        const float h2 = h * h;
+        g.forCandidatesWithin(xi, h, [&](uint32_t j) {
+            if (j != i && length2(xi - x[j]) < h2) {
+                if (c < stride) out[c] = j;
+                ++c;
+            }
+        });
+        return c;
+    }
+    /// Keep the candidates cand[0, ncand) of i closer than sqrt(h2) at positions x, in order.
+    CLOUD_HD_INLINE static uint32_t filter(const Vec3f* x, std::size_t i, const uint32_t* cand, uint32_t ncand,
+                                           float h2, uint32_t* out) {
+        const Vec3f xi = x[i];
+        uint32_t k = 0;
+        for (uint32_t e = 0; e < ncand; ++e) {
+            const uint32_t j = cand[e];
+            if (length2(xi - x[j]) < h2) out[k++] = j;
+        }
+        return k;
+    }
 };
 
 /// Host-side builder (TBB).

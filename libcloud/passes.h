@@ -26,7 +26,7 @@ void densityPass(const Exec& ex, std::size_t n, const Vec3f* x, const float* mas
     ex.parallelFor("density", n, [=] CLOUD_HD(std::size_t i) {
         const Vec3f xi = x[i];
         float r = mass[i] * poly6(0.f, h);
-        for (uint32_t k = nb.begin(i), ke = nb.end(i); k < ke; ++k) {
+        for (std::size_t k = nb.begin(i), ke = nb.end(i); k < ke; ++k) {
             const uint32_t j = nb.index[k];
             r += mass[j] * poly6(length2(xi - x[j]), h);
         }
@@ -41,7 +41,7 @@ void colorNormalPass(const Exec& ex, std::size_t n, const Vec3f* x, const float*
     ex.parallelFor("color-normal", n, [=] CLOUD_HD(std::size_t i) {
         const Vec3f xi = x[i];
         Vec3f s(0.f, 0.f, 0.f);
-        for (uint32_t k = nb.begin(i), ke = nb.end(i); k < ke; ++k) {
+        for (std::size_t k = nb.begin(i), ke = nb.end(i); k < ke; ++k) {
             const uint32_t j = nb.index[k];
             s += spikyGrad(xi - x[j], h) * (mass[j] / rho[j]);
         }
@@ -74,7 +74,7 @@ void lambdaPass(const Exec& ex, std::size_t n, const Vec3f* p, const float* mass
         Vec3f gi(0.f, 0.f, 0.f);
         float sum2 = 0.f;
         const float inv = 1.f / f.restDensity;
-        for (uint32_t k = nb.begin(i), ke = nb.end(i); k < ke; ++k) {
+        for (std::size_t k = nb.begin(i), ke = nb.end(i); k < ke; ++k) {
             const uint32_t j = nb.index[k];
             const Vec3f d = pi - p[j];
             r += mass[j] * poly6(length2(d), f.h);
@@ -99,7 +99,7 @@ void deltaPass(const Exec& ex, std::size_t n, const Vec3f* p, const float* mass,
         const Vec3f pi = p[i];
         const float li = lambda[i];
         Vec3f d(0.f, 0.f, 0.f);
-        for (uint32_t k = nb.begin(i), ke = nb.end(i); k < ke; ++k) {
+        for (std::size_t k = nb.begin(i), ke = nb.end(i); k < ke; ++k) {
             const uint32_t j = nb.index[k];
             const Vec3f r = pi - p[j];
             float s = li + lambda[j];
@@ -143,7 +143,7 @@ void xsphPass(const Exec& ex, std::size_t n, const Vec3f* p, const Vec3f* v, con
     ex.parallelFor("xsph", n, [=] CLOUD_HD(std::size_t i) {
         const Vec3f pi = p[i], vi = v[i];
         Vec3f s(0.f, 0.f, 0.f);
-        for (uint32_t k = nb.begin(i), ke = nb.end(i); k < ke; ++k) {
+        for (std::size_t k = nb.begin(i), ke = nb.end(i); k < ke; ++k) {
             const uint32_t j = nb.index[k];
             s += (v[j] - vi) * (mass[j] / rho[j] * poly6(length2(pi - p[j]), h));
         }
@@ -158,7 +158,7 @@ void vorticityPass(const Exec& ex, std::size_t n, const Vec3f* p, const Vec3f* v
     ex.parallelFor("vorticity", n, [=] CLOUD_HD(std::size_t i) {
         const Vec3f pi = p[i], vi = v[i];
         Vec3f w(0.f, 0.f, 0.f);
-        for (uint32_t k = nb.begin(i), ke = nb.end(i); k < ke; ++k) {
+        for (std::size_t k = nb.begin(i), ke = nb.end(i); k < ke; ++k) {
             const uint32_t j = nb.index[k];
             w += cross(v[j] - vi, -spikyGrad(pi - p[j], h)) * (mass[j] / rho[j]);
         }
@@ -173,7 +173,7 @@ void confinementPass(const Exec& ex, std::size_t n, const Vec3f* p, const Vec3f*
     ex.parallelFor("vorticity-confine", n, [=] CLOUD_HD(std::size_t i) {
         const Vec3f pi = p[i];
         Vec3f eta(0.f, 0.f, 0.f);
-        for (uint32_t k = nb.begin(i), ke = nb.end(i); k < ke; ++k) {
+        for (std::size_t k = nb.begin(i), ke = nb.end(i); k < ke; ++k) {
             const uint32_t j = nb.index[k];
             eta += spikyGrad(pi - p[j], h) * (mass[j] / rho[j] * length(omega[j]));
         }

@@ -165,7 +165,7 @@ PhaseStats applyPhaseTransitions(const PhaseSettings& s, ParticleStore& P, AirPa
                         for (int attempt = 0; attempt < 16 && taken < want; ++attempt) {
                             // Draw up to 6 random live neighbours; merge their closest pair.
                             std::vector<uint32_t> live;
-                            for (uint32_t k = nb.begin(i); k < nb.end(i); ++k)
+                            for (std::size_t k = nb.begin(i); k < nb.end(i); ++k)
                                 if (!removed[nb.index[k]]) live.push_back(nb.index[k]);
                             if (live.size() < 2) break;
                             uint64_t r =

@@ -86,18 +86,22 @@ SimSettings SimSettings::fromParams(const ParamSet& p) {
     return s;
 }
 
-Simulation::Simulation(const SimSettings& s, ParticleStore particles) : mS(s), mP(std::move(particles)) {
-    const std::size_t n = mP.x.size();
-    if (mP.v.size() != n) mP.v.assign(n, Vec3f(0, 0, 0));
-    if (mP.p.size() != n) mP.p = mP.x;
-    if (mP.mass.size() != n) mP.mass.assign(n, mS.mass);
-    if (mP.water.size() != n) mP.water.assign(n, mS.water);
-    if (mP.vapor.size() != n) mP.vapor.assign(n, mS.vapor);
-    if (mP.id.size() != n) {
-        mP.id.resize(n);
-        std::iota(mP.id.begin(), mP.id.end(), 0u);
+uint32_t prepareParticles(const SimSettings& s, ParticleStore& P) {
+    const std::size_t n = P.x.size();
+    if (P.v.size() != n) P.v.assign(n, Vec3f(0, 0, 0));
+    if (P.p.size() != n) P.p = P.x;
+    if (P.mass.size() != n) P.mass.assign(n, s.mass);
+    if (P.water.size() != n) P.water.assign(n, s.water);
+    if (P.vapor.size() != n) P.vapor.assign(n, s.vapor);
+    if (P.id.size() != n) {
+        P.id.resize(n);
+        std::iota(P.id.begin(), P.id.end(), 0u);
     }
-    mNextId = n ? *std::max_element(mP.id.begin(), mP.id.end()) + 1 : 0;
+    return n ? *std::max_element(P.id.begin(), P.id.end()) + 1 : 0;
+}
+
+Simulation::Simulation(const SimSettings& s, ParticleStore particles) : mS(s), mP(std::move(particles)) {
+    mNextId = prepareParticles(mS, mP);
 }
 
 void Simulation::enablePhaseTransitions(const PhaseSettings& s, AirParcels air) {
@@ -159,14 +163,8 @@ bool Simulation::refreshNeighbors(bool predicted) {
         mMorton.resize(n);
         const float inv = 1.f / radius;
         uint64_t* key = mMorton.data();
-        TbbExec{}.parallelFor("morton", n, [=](std::size_t i) {
-            int c[3];
-            CellKey::cellOf(pos[i], inv, c);
-            uint64_t k = 0;
-            for (int b = 0; b < 21; ++b)
-                for (int a = 0; a < 3; ++a) k |= uint64_t((uint32_t(c[a] + (1 << 20)) >> b) & 1u) << (3 * b + a);
-            key[i] = k;
-        });
+        TbbExec{}.parallelFor("morton", n,
+                              [=](std::size_t i) { key[i] = NeighborBodies::mortonKey(pos[i], inv); });
         mSortOrder.resize(n);
         std::iota(mSortOrder.begin(), mSortOrder.end(), 0u);
         std::stable_sort(mSortOrder.begin(), mSortOrder.end(),
@@ -285,17 +283,23 @@ void Simulation::advanceFrame() {
 }
 
 Metrics Simulation::metrics(float eta) {
-    Metrics m;
     const std::size_t n = mP.size();
-    m.count = n;
-    m.air = mAir.size();
-    if (n == 0) return m;
+    if (n == 0) return metricsOf(mP, nullptr, mAir, mFramePhase, mTarget.get(), mS.h, mS.fluid.restDensity, eta);
     refreshNeighbors(false);
     ScopedStage t(&mTimes, "metrics");
     mRho.resize(n);
     densityPass(TbbExec{}, n, mP.x.data(), mP.mass.data(), mGrid.neighbors(), mS.h, mRho.data());
-    const float rho0 = mS.fluid.restDensity;
-    const SdfFieldView sdf = mTarget ? mTarget->view() : SdfFieldView();
+    return metricsOf(mP, mRho.data(), mAir, mFramePhase, mTarget.get(), mS.h, mS.fluid.restDensity, eta);
+}
+
+Metrics metricsOf(const ParticleStore& P, const float* rho, const AirParcels& air, const PhaseStats& frame,
+                  const SdfField* target, float h, float rho0, float eta) {
+    Metrics m;
+    const std::size_t n = P.size();
+    m.count = n;
+    m.air = air.size();
+    if (n == 0) return m;
+    const SdfFieldView sdf = target ? target->view() : SdfFieldView();
     struct Acc {
         double rho = 0, err = 0, below = 0, above = 0, mom = 0, ke = 0, leak = 0;
         bool finite = true;
@@ -306,16 +310,16 @@ Metrics Simulation::metrics(float eta) {
     tbb::parallel_for(std::size_t(0), nb, [&](std::size_t bi) {
         Acc acc;
         for (std::size_t i = bi * block; i < std::min(n, (bi + 1) * block); ++i) {
-            const double q = mRho[i] / rho0;
+            const double q = rho[i] / rho0;
             acc.rho += q;
             acc.err += std::abs(q - 1.0);
             acc.below += q < 1.0 - eta;
             acc.above += q > 1.0 + eta;
-            const double sp = length(mP.v[i]);
-            acc.mom += mP.mass[i] * sp;
-            acc.ke += 0.5 * mP.mass[i] * sp * sp;
-            if (mTarget) acc.leak += sdf.sample(mP.x[i]).phi > mS.h;
-            acc.finite = acc.finite && isFinite(mP.x[i]) && isFinite(mP.v[i]);
+            const double sp = length(P.v[i]);
+            acc.mom += P.mass[i] * sp;
+            acc.ke += 0.5 * P.mass[i] * sp * sp;
+            if (target) acc.leak += sdf.sample(P.x[i]).phi > h;
+            acc.finite = acc.finite && isFinite(P.x[i]) && isFinite(P.v[i]);
         }
         parts[bi] = acc;
     });
@@ -333,10 +337,9 @@ Metrics Simulation::metrics(float eta) {
     m.kineticEnergy = a.ke;
     m.leakage = a.leak / n;
     m.finite = a.finite;
-    m.air = mAir.size();
-    m.condensed = mFramePhase.condensed;
-    m.evaporated = mFramePhase.evaporated;
-    const PhaseTotals tot = phaseTotals(mP, mAir, mS.fluid.restDensity);
+    m.condensed = frame.condensed;
+    m.evaporated = frame.evaporated;
+    const PhaseTotals tot = phaseTotals(P, air, rho0);
     m.totalMass = tot.mass;
     m.totalWater = tot.water;
     return m;
@@ -372,18 +375,18 @@ void getPod(std::istream& is, T& v) {
 }
 }  // namespace
 
-void Simulation::saveState(std::ostream& os) const {
+void writeSimState(std::ostream& os, const SimState& st, const ParticleStore& P, const AirParcels& air) {
     putPod(os, kStateMagic);
     putPod(os, kStateVersion);
-    putPod(os, int64_t(mFrame));
-    putPod(os, mNextId);
-    putVec(os, mP.x), putVec(os, mP.v), putVec(os, mP.p), putVec(os, mP.mass), putVec(os, mP.water);
-    putVec(os, mP.vapor), putVec(os, mP.id);
-    putVec(os, mRefPos);
-    putVec(os, mAir.x), putVec(os, mAir.mass), putVec(os, mAir.vapor), putVec(os, mAir.id);
+    putPod(os, int64_t(st.frame));
+    putPod(os, st.nextId);
+    putVec(os, P.x), putVec(os, P.v), putVec(os, P.p), putVec(os, P.mass), putVec(os, P.water);
+    putVec(os, P.vapor), putVec(os, P.id);
+    putVec(os, st.refPos);
+    putVec(os, air.x), putVec(os, air.mass), putVec(os, air.vapor), putVec(os, air.id);
 }
 
-void Simulation::loadState(std::istream& is) {
+void readSimState(std::istream& is, SimState& st, ParticleStore& P, AirParcels& air) {
     uint32_t magic = 0, version = 0;
     getPod(is, magic);
     getPod(is, version);
@@ -392,20 +395,37 @@ void Simulation::loadState(std::istream& is) {
         CLOUD_THROW(IoError, "checkpoint: state version " << version << ", this build reads version " << kStateVersion);
     int64_t frame = 0;
     getPod(is, frame);
-    getPod(is, mNextId);
-    getVec(is, mP.x), getVec(is, mP.v), getVec(is, mP.p), getVec(is, mP.mass), getVec(is, mP.water);
-    getVec(is, mP.vapor), getVec(is, mP.id);
-    getVec(is, mRefPos);
-    getVec(is, mAir.x), getVec(is, mAir.mass), getVec(is, mAir.vapor), getVec(is, mAir.id);
-    const std::size_t n = mP.x.size();
-    if (mP.v.size() != n || mP.p.size() != n || mP.mass.size() != n || mP.water.size() != n || mP.vapor.size() != n ||
-        mP.id.size() != n || (!mRefPos.empty() && mRefPos.size() != n) || mAir.mass.size() != mAir.x.size() ||
-        mAir.vapor.size() != mAir.x.size() || mAir.id.size() != mAir.x.size())
+    getPod(is, st.nextId);
+    getVec(is, P.x), getVec(is, P.v), getVec(is, P.p), getVec(is, P.mass), getVec(is, P.water);
+    getVec(is, P.vapor), getVec(is, P.id);
+    getVec(is, st.refPos);
+    getVec(is, air.x), getVec(is, air.mass), getVec(is, air.vapor), getVec(is, air.id);
+    const std::size_t n = P.x.size();
+    if (P.v.size() != n || P.p.size() != n || P.mass.size() != n || P.water.size() != n || P.vapor.size() != n ||
+        P.id.size() != n || (!st.refPos.empty() && st.refPos.size() != n) || air.mass.size() != air.x.size() ||
+        air.vapor.size() != air.x.size() || air.id.size() != air.x.size())
         CLOUD_THROW(IoError, "checkpoint: inconsistent array sizes");
-    mFrame = long(frame);
+    st.frame = long(frame);
+}
+
+void Simulation::saveState(std::ostream& os) const {
+    SimState st;
+    st.frame = mFrame;
+    st.nextId = mNextId;
+    st.refPos = mRefPos;
+    writeSimState(os, st, mP, mAir);
+}
+
+void Simulation::loadState(std::istream& is) {
+    SimState st;
+    readSimState(is, st, mP, mAir);
+    mFrame = st.frame;
+    mNextId = st.nextId;
+    mRefPos = std::move(st.refPos);
     mSubstep = 0;
     // The neighbour lists are a function of the positions they were built at: rebuild them
     // there (the particles are already in that build's order).
+    const std::size_t n = mP.size();
     if (!mRefPos.empty()) {
         const float radius = mS.h + mS.skin * mS.h;
         mGrid.build(mRefPos.data(), n, radius);

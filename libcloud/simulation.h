@@ -63,6 +63,26 @@ struct Metrics {
     bool finite = true;                         ///< no NaN/Inf in positions or velocities
 };
 
+/// Fill what the store leaves empty (v = 0, p = x, mass/water/vapor from `s`, ids 0..n-1);
+/// returns the next free id. Shared by the CPU and the CUDA simulation.
+uint32_t prepareParticles(const SimSettings& s, ParticleStore& P);
+
+/// The per-frame numbers of a state held in host memory: `rho` are the densities at P.x,
+/// `frame` this frame's transitions. Fixed blocks summed in block order: the same bits
+/// whatever the thread count. Shared by the CPU and the CUDA simulation.
+Metrics metricsOf(const ParticleStore& P, const float* rho, const AirParcels& air, const PhaseStats& frame,
+                  const SdfField* target, float h, float restDensity, float eta);
+
+/// The binary, versioned dynamic state (see Simulation::saveState), shared by both backends.
+struct SimState {
+    long frame = 0;
+    uint32_t nextId = 0;
+    std::vector<Vec3f> refPos;  ///< positions at the last neighbour build (empty: none)
+};
+void writeSimState(std::ostream& os, const SimState& s, const ParticleStore& P, const AirParcels& air);
+/// @throw IoError on a truncated, foreign or inconsistent stream.
+void readSimState(std::istream& is, SimState& s, ParticleStore& P, AirParcels& air);
+
 class Simulation {
 public:
     /// Takes the initial particles (positions; velocities zero unless set). Masses, w and v

@@ -8,6 +8,8 @@
 
 #include <tbb/global_control.h>
 
+#include "libcloud/cuda_simulation.h"
+#include "libcloud/device.h"
 #include "libcloud/params.h"
 #include "libcloud/simulation.h"
 #include "testutil.h"
@@ -214,4 +216,28 @@ TEST_CASE("Effects a scene does not use run no stage and allocate nothing", "[si
     CHECK(onStages.count("xsph") == 1);
     CHECK(onStages.count("vorticity") == 1);
     CHECK(onBytes > offBytes);
+}
+
+TEST_CASE("Device cuda without a device is a typed error; device auto says it picked the CPU", "[sim][device]") {
+    const CudaDeviceInfo dev = queryCudaDevices();
+    if (dev.count > 0) {
+        WARN("a CUDA device is present (" << dev.name << "): the no-device path is not checked here");
+        return;
+    }
+    ParamSet p;
+    ParticleStore P;
+    P.x.assign(10, Vec3f(0, 0, 0));
+    CHECK_THROWS_AS(CudaSimulation(SimSettings::fromParams(p), P), CudaError);
+    testutil::TempDir dir("device");
+    const std::string common =
+        R"( --source '{"sphere": {"center": [0,0,0], "radius": 0.1}}' --target '{"sphere": {"center": [0,0,0], "radius": 0.1}}' --frames 1 --spacing 0.03 --set output.vdb=false)";
+    auto r = testutil::runCli("simulate" + common + " --device cuda -o '" + (dir / "a") + "'");
+    INFO(r.err);
+    CHECK(r.exitCode != 0);
+    CHECK(r.err.find("--device cuda: no CUDA device") != std::string::npos);
+    CHECK_FALSE(std::filesystem::exists(dir / "a"));
+    auto a = testutil::runCli("simulate" + common + " --device auto -o '" + (dir / "b") + "'");
+    INFO(a.err);
+    CHECK(a.exitCode == 0);
+    CHECK(a.err.find("device auto -> cpu") != std::string::npos);
 }

@@ -12,5 +12,5 @@ add_library(cloud_vdb STATIC
 )
 add_library(cloud::vdb ALIAS cloud_vdb)
 target_link_libraries(cloud_vdb
-    PUBLIC cloud_core OpenVDB::openvdb PNG::PNG
+    PUBLIC cloud_core cloud_backend OpenVDB::openvdb PNG::PNG
     PRIVATE cloud_warnings cloud_opt)

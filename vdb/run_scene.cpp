@@ -7,6 +7,8 @@
 #include <iomanip>
 #include <sstream>
 
+#include "libcloud/cuda_simulation.h"
+#include "libcloud/device.h"
 #include "libcloud/error.h"
 #include "libcloud/fileutil.h"
 #include "vdb/grid_io.h"
@@ -94,7 +96,8 @@ std::string readString(std::istream& is, const std::string& path) {
     return s;
 }
 
-void writeCheckpoint(const std::string& outDir, const Scene& scene, const Simulation& sim, int frame,
+template <typename Sim>
+void writeCheckpoint(const std::string& outDir, const Scene& scene, Sim& sim, int frame,
                      std::size_t nSource, const std::vector<FrameReport>& reports) {
     const std::string path = checkpointPath(outDir);
     writeAtomically(path, [&](const std::string& tmp) {
@@ -229,8 +232,6 @@ void writeMetrics(const std::string& dir, const std::vector<FrameReport>& frames
 RunSummary runScene(const Scene& scene, const RunOptions& opt) {
     using clock = std::chrono::steady_clock;
     scene.validate();
-    if (opt.backend == Backend::Cuda)
-        CLOUD_THROW(CudaError, "the CUDA simulation backend is not built into this version yet; use --device cpu");
     const ParamSet& P = scene.params;
     RunSummary sum;
     sum.settings = SimSettings::fromParams(P);
@@ -339,114 +340,136 @@ RunSummary runScene(const Scene& scene, const RunOptions& opt) {
                                            << " GiB, over particles.max_memory = " << limit / double(1ull << 30)
                                            << " GiB (raise it or use a larger particles.spacing)");
     }
+    if (opt.backend == Backend::Cuda) {
+        // The device's own limit, before anything is written.
+        const CudaDeviceInfo dev = queryCudaDevices();
+        if (dev.count == 0) CLOUD_THROW(CudaError, "CUDA backend: no CUDA device (" << dev.whyNone << ")");
+        const std::size_t nCloud = std::max(nSource, ph.condense ? nMax : std::size_t(0));
+        const std::size_t fit = CudaSimulation::particlesThatFit(dev.freeMemory);
+        if (nCloud > fit)
+            CLOUD_THROW(ResourceError, (scene.file.empty() ? std::string("command line") : scene.file)
+                                           << ": " << nCloud << " particles do not fit on " << dev.name << " ("
+                                           << dev.freeMemory / double(1ull << 30) << " GiB free, "
+                                           << CudaSimulation::bytesPerParticle() << " B a particle): about " << fit
+                                           << " fit (use a larger particles.spacing or --device cpu)");
+    }
     std::error_code ec;
     std::filesystem::create_directories(outDir, ec);
     if (ec || !std::filesystem::is_directory(outDir))
         CLOUD_THROW(IoError, qpath(outDir) << ": cannot create the output directory (" << ec.message() << ")");
-    Simulation sim(S, std::move(particles));
-    if (ph.condense || ph.evaporate) sim.enablePhaseTransitions(ph, opt.resume ? AirParcels() : std::move(air));
-    if (opt.resume) sim.loadState(*resumeStream);
-    const int every = P.getInt("output.checkpoint_every");
-    sum.condensation = ph.condense;
-    sum.evaporation = ph.evaporate;
-    std::size_t nextTarget = 0;
-    const SdfField* interiorOf = nullptr;
-    std::size_t interiorVoxels = 0;
-    auto emit = [&](int frame, clock::time_point t0, const StageTimes& before) {
-        FrameReport r;
-        r.frame = frame;
-        r.time = frame / double(S.fps);
-        r.metrics = sim.metrics(eta);
-        const auto& Pp = sim.particles();
-        {
-            ScopedStage t(&sim.stageTimes(), "splat");
-            SparseVoxels vox = splatDensity(Pp.x.data(), Pp.mass.data(), Pp.size(), S.h, outVoxel, S.fluid.restDensity);
-            if (sim.target()) {
-                // |target interior| on the output lattice changes only with the target.
-                if (sim.target() != interiorOf) {
-                    interiorOf = sim.target();
-                    interiorVoxels = countInterior(interiorOf->view(), outVoxel);
-                }
-                OverlapStats o = overlap(vox, iouThr, sim.target()->view(), interiorVoxels);
-                r.metrics.iou = o.iou;
-                r.metrics.coverage = o.coverage;
-            }
-            if (writeVdb || writeNvdb || writeVol) {
-                ScopedStage tw(&sim.stageTimes(), "write");
-                auto g = densityGrid(vox);
-                g->insertMeta("frame", openvdb::Int32Metadata(frame));
-                g->insertMeta("time_s", openvdb::DoubleMetadata(r.time));
-                g->insertMeta("particles", openvdb::Int64Metadata(int64_t(Pp.size())));
-                g->insertMeta("tool_version", openvdb::StringMetadata(std::string("cloudmorph ") + CLOUD_VERSION));
-                const std::string base = framePath(outDir, name, frame);
-                const std::string stem = base.substr(0, base.size() - 4);
-                if (writeVdb) {
-                    openvdb::GridPtrVec grids{g};
-                    if (water) {
-                        auto w = densityGrid(splatQuantity(Pp.x.data(), Pp.mass.data(), Pp.water.data(), Pp.size(), S.h,
-                                                           outVoxel, S.fluid.restDensity),
-                                             "liquid");
-                        auto v = densityGrid(splatQuantity(Pp.x.data(), Pp.mass.data(), Pp.vapor.data(), Pp.size(), S.h,
-                                                           outVoxel, S.fluid.restDensity),
-                                             "vapor");
-                        w->insertMeta("units", openvdb::StringMetadata("liquid water density w, kg/m^3"));
-                        v->insertMeta("units", openvdb::StringMetadata("vapor density v, kg/m^3"));
-                        grids.push_back(w), grids.push_back(v);
+    // The same frame loop over either backend (Simulation or CudaSimulation).
+    auto run = [&](auto& sim) {
+        if (ph.condense || ph.evaporate) sim.enablePhaseTransitions(ph, opt.resume ? AirParcels() : std::move(air));
+        if (opt.resume) sim.loadState(*resumeStream);
+        const int every = P.getInt("output.checkpoint_every");
+        sum.condensation = ph.condense;
+        sum.evaporation = ph.evaporate;
+        std::size_t nextTarget = 0;
+        const SdfField* interiorOf = nullptr;
+        std::size_t interiorVoxels = 0;
+        auto emit = [&](int frame, clock::time_point t0, const StageTimes& before) {
+            FrameReport r;
+            r.frame = frame;
+            r.time = frame / double(S.fps);
+            r.metrics = sim.metrics(eta);
+            const auto& Pp = sim.particles();
+            {
+                ScopedStage t(&sim.stageTimes(), "splat");
+                SparseVoxels vox = splatDensity(Pp.x.data(), Pp.mass.data(), Pp.size(), S.h, outVoxel, S.fluid.restDensity);
+                if (sim.target()) {
+                    // |target interior| on the output lattice changes only with the target.
+                    if (sim.target() != interiorOf) {
+                        interiorOf = sim.target();
+                        interiorVoxels = countInterior(interiorOf->view(), outVoxel);
                     }
-                    writeGrids(base, grids);
+                    OverlapStats o = overlap(vox, iouThr, sim.target()->view(), interiorVoxels);
+                    r.metrics.iou = o.iou;
+                    r.metrics.coverage = o.coverage;
                 }
-                if (writeNvdb) writeNanoVdb(*g, stem + ".nvdb");
-                if (writeVol) {
-                    writeMitsubaVol(*g, stem + ".vol");
-                    const std::string volName = std::filesystem::path(stem + ".vol").filename().string();
-                    writeMitsubaScene(denseVolume(*g), volName, stem + ".xml");
+                if (writeVdb || writeNvdb || writeVol) {
+                    ScopedStage tw(&sim.stageTimes(), "write");
+                    auto g = densityGrid(vox);
+                    g->insertMeta("frame", openvdb::Int32Metadata(frame));
+                    g->insertMeta("time_s", openvdb::DoubleMetadata(r.time));
+                    g->insertMeta("particles", openvdb::Int64Metadata(int64_t(Pp.size())));
+                    g->insertMeta("tool_version", openvdb::StringMetadata(std::string("cloudmorph ") + CLOUD_VERSION));
+                    const std::string base = framePath(outDir, name, frame);
+                    const std::string stem = base.substr(0, base.size() - 4);
+                    if (writeVdb) {
+                        openvdb::GridPtrVec grids{g};
+                        if (water) {
+                            auto w = densityGrid(splatQuantity(Pp.x.data(), Pp.mass.data(), Pp.water.data(), Pp.size(), S.h,
+                                                               outVoxel, S.fluid.restDensity),
+                                                 "liquid");
+                            auto v = densityGrid(splatQuantity(Pp.x.data(), Pp.mass.data(), Pp.vapor.data(), Pp.size(), S.h,
+                                                               outVoxel, S.fluid.restDensity),
+                                                 "vapor");
+                            w->insertMeta("units", openvdb::StringMetadata("liquid water density w, kg/m^3"));
+                            v->insertMeta("units", openvdb::StringMetadata("vapor density v, kg/m^3"));
+                            grids.push_back(w), grids.push_back(v);
+                        }
+                        writeGrids(base, grids);
+                    }
+                    if (writeNvdb) writeNanoVdb(*g, stem + ".nvdb");
+                    if (writeVol) {
+                        writeMitsubaVol(*g, stem + ".vol");
+                        const std::string volName = std::filesystem::path(stem + ".vol").filename().string();
+                        writeMitsubaScene(denseVolume(*g), volName, stem + ".xml");
+                    }
                 }
             }
+            for (const auto& kv : sim.stageTimes().ms) {
+                auto it = before.ms.find(kv.first);
+                double d = kv.second - (it == before.ms.end() ? 0.0 : it->second);
+                if (d > 0) r.msStage[kv.first] = d;
+            }
+            r.msFrame = std::chrono::duration<double, std::milli>(clock::now() - t0).count();
+            sum.frames.push_back(r);
+            if (writeMetricsFiles) writeMetrics(outDir, sum.frames);
+            if (opt.onFrame) opt.onFrame(r, frames);
+        };
+        // Frame 0: the initial state, with the first target.
+        int first = 1;
+        if (!opt.resume) {
+            const auto t0 = clock::now();
+            StageTimes before = sim.stageTimes();
+            while (nextTarget < scene.targets.size() && scene.targets[nextTarget].frame <= 0)
+                sim.setTarget(fields[nextTarget++]);
+            emit(0, t0, before);
+        } else {
+            // Replay the timeline up to the checkpoint's frame.
+            sum.frames = resumed.reports;
+            first = resumed.frame + 1;
+            while (nextTarget < scene.targets.size() && scene.targets[nextTarget].frame < first)
+                sim.setTarget(fields[nextTarget++]);
         }
-        for (const auto& kv : sim.stageTimes().ms) {
-            auto it = before.ms.find(kv.first);
-            double d = kv.second - (it == before.ms.end() ? 0.0 : it->second);
-            if (d > 0) r.msStage[kv.first] = d;
+        for (int f = first; f <= frames; ++f) {
+            const auto t0 = clock::now();
+            StageTimes before = sim.stageTimes();
+            // A target listed at frame k drives the simulation from frame k on.
+            while (nextTarget < scene.targets.size() && scene.targets[nextTarget].frame < f)
+                sim.setTarget(fields[nextTarget++]);
+            sim.advanceFrame();
+            emit(f, t0, before);
+            const bool stop = stopRequested() || f == opt.stopAfterFrame;
+            if ((every > 0 && (f % every == 0 || f == frames)) || (stop && f < frames))
+                writeCheckpoint(outDir, scene, sim, f, nSource, sum.frames);
+            if (stop && f < frames)
+                CLOUD_THROW(Interrupted, "stopped after frame " << f << " of " << frames
+                                                                << "; continue with `cloudmorph "
+                                                                   "simulate --resume "
+                                                                << outDir << "`");
         }
-        r.msFrame = std::chrono::duration<double, std::milli>(clock::now() - t0).count();
-        sum.frames.push_back(r);
-        if (writeMetricsFiles) writeMetrics(outDir, sum.frames);
-        if (opt.onFrame) opt.onFrame(r, frames);
+        sum.times = sim.stageTimes();
+        sum.solverBytes = sim.bytes();
     };
-    // Frame 0: the initial state, with the first target.
-    int first = 1;
-    if (!opt.resume) {
-        const auto t0 = clock::now();
-        StageTimes before = sim.stageTimes();
-        while (nextTarget < scene.targets.size() && scene.targets[nextTarget].frame <= 0)
-            sim.setTarget(fields[nextTarget++]);
-        emit(0, t0, before);
+    if (opt.backend == Backend::Cuda) {
+        CudaSimulation sim(S, std::move(particles));
+        run(sim);
     } else {
-        // Replay the timeline up to the checkpoint's frame.
-        sum.frames = resumed.reports;
-        first = resumed.frame + 1;
-        while (nextTarget < scene.targets.size() && scene.targets[nextTarget].frame < first)
-            sim.setTarget(fields[nextTarget++]);
+        Simulation sim(S, std::move(particles));
+        run(sim);
     }
-    for (int f = first; f <= frames; ++f) {
-        const auto t0 = clock::now();
-        StageTimes before = sim.stageTimes();
-        // A target listed at frame k drives the simulation from frame k on.
-        while (nextTarget < scene.targets.size() && scene.targets[nextTarget].frame < f)
-            sim.setTarget(fields[nextTarget++]);
-        sim.advanceFrame();
-        emit(f, t0, before);
-        const bool stop = stopRequested() || f == opt.stopAfterFrame;
-        if ((every > 0 && (f % every == 0 || f == frames)) || (stop && f < frames))
-            writeCheckpoint(outDir, scene, sim, f, nSource, sum.frames);
-        if (stop && f < frames)
-            CLOUD_THROW(Interrupted, "stopped after frame " << f << " of " << frames
-                                                            << "; continue with `cloudmorph "
-                                                               "simulate --resume "
-                                                            << outDir << "`");
-    }
-    sum.times = sim.stageTimes();
-    sum.solverBytes = sim.bytes();
     return sum;
 }
 

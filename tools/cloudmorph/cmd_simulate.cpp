@@ -109,10 +109,14 @@ RunFn addSimulate(CLI::App& app) {
             if (dev.count == 0) throw cloud::CudaError("--device cuda: no CUDA device (" + dev.whyNone + ")");
             ro.backend = cloud::Backend::Cuda;
         } else if (o->device == "auto") {
-            if (!o->quiet)
-                std::cerr << "simulate: device auto -> cpu ("
-                          << (dev.count ? "the CUDA simulation backend is not in this build yet" : dev.whyNone)
-                          << ")\n";
+            ro.backend = dev.count > 0 ? cloud::Backend::Cuda : cloud::Backend::Cpu;
+            if (!o->quiet) {
+                if (dev.count > 0)
+                    std::cerr << "simulate: device auto -> cuda (" << dev.name << ", "
+                              << dev.totalMemory / double(1ull << 30) << " GiB)\n";
+                else
+                    std::cerr << "simulate: device auto -> cpu (" << dev.whyNone << ")\n";
+            }
         }
         const bool tty = o->progress || ::isatty(2);
         if (!o->quiet && tty)

@@ -1,0 +1,684 @@
+// cuda/cuda_simulation.cu - the simulation step on the device (see libcloud/cuda_simulation.h).
+// Device code only: no OpenVDB here; the target reaches the device as the dense SdfField.
+//
+// Each step is Simulation::step (libcloud/simulation.cpp) pass for pass, with the same pass
+// bodies (libcloud/passes.h) and the same neighbour bodies (NeighborBodies in
+// libcloud/neighbor_grid.h). The orders match the CPU's exactly:
+//  * the Morton re-sort is a stable LSD radix sort of the same 63-bit keys over 0..n-1
+//    (std::stable_sort on the CPU): the same permutation;
+//  * the hashed cell table is a stable radix sort of the bucket keys (the CPU's stable
+//    counting sort), cellStart[b] = the first sorted slot with key >= b;
+//  * the lists are filled by the same walk, so they hold the same j in the same order.
+// What the host reads inside a frame: a 4-byte pinned value per neighbour refresh (the
+// Verlet-skin decision) and, after a rebuild, one for slot overflow; with phase transitions,
+// the state once per frame (phase runs on the host, libcloud/phase.cpp).
+#include <cuda_runtime.h>
+
+#include <cub/device/device_radix_sort.cuh>
+
+#include <algorithm>
+#include <cstring>
+#include <istream>
+#include <map>
+#include <numeric>
+#include <ostream>
+#include <vector>
+
+#include "cuda/parallel.cuh"
+#include "libcloud/cuda_simulation.h"
+#include "libcloud/device.h"
+#include "libcloud/error.h"
+
+namespace cloud {
+
+namespace detail {
+
+/// Device memory that grows (see CudaSimImpl::ensure) and frees itself.
+template <typename T>
+struct DeviceBuffer {
+    T* ptr = nullptr;
+    std::size_t cap = 0;
+    DeviceBuffer() = default;
+    DeviceBuffer(const DeviceBuffer&) = delete;
+    DeviceBuffer& operator=(const DeviceBuffer&) = delete;
+    ~DeviceBuffer() {
+        if (ptr) cudaFree(ptr);
+    }
+    void swap(DeviceBuffer& o) { std::swap(ptr, o.ptr), std::swap(cap, o.cap); }
+    std::size_t bytes() const { return cap * sizeof(T); }
+};
+
+
+/// Public members and methods only: nvcc's extended lambdas may not live in private members.
+class CudaSimImpl {
+public:
+    SimSettings S;
+    CudaExec ex;
+    std::size_t n = 0;
+    uint32_t stride = 64;
+    // particle state and scratch
+    DeviceBuffer<Vec3f> x, v, p, refPos, normal, dp, tmpV, omega, vtmp;
+    DeviceBuffer<float> mass, water, vapor, rho, lambda, tmpF;
+    DeviceBuffer<uint32_t> id, tmpU;
+    // neighbour grid and lists
+    DeviceBuffer<uint64_t> morton, mortonAlt;
+    DeviceBuffer<uint32_t> sortVal, sortValAlt, bucket, bucketAlt, cellStart;
+    DeviceBuffer<uint32_t> candCount, candIndex, exactCount, exactIndex;
+    DeviceBuffer<uint8_t> cubTemp;
+    const uint32_t* gridOrder = nullptr;  // the sorted values of the last grid build
+    float invCell = 1.f;
+    uint32_t mask = 0;
+    bool refValid = false;
+    uint32_t* pinned = nullptr;  // host flags read back
+    uint32_t* dFlag = nullptr;   // device flags
+    // host side
+    ParticleStore host;
+    bool hostValid = false;
+    bool phaseOn = false;
+    PhaseSettings phase;
+    AirParcels air;
+    PhaseStats framePhase;
+    uint32_t nextId = 0;
+    long frame = 0, steps = 0, rebuilds = 0;
+    int substep = 0;
+    // targets, uploaded once each
+    struct DeviceSdf {
+        std::shared_ptr<const SdfField> keep;
+        DeviceBuffer<float> phi;
+        DeviceBuffer<Vec3f> grad;
+        SdfFieldView view;
+    };
+    std::map<const SdfField*, std::unique_ptr<DeviceSdf>> targets;
+    std::shared_ptr<const SdfField> target;
+    SdfFieldView targetView;
+    // stage timing with events
+    bool timing = true;
+    struct Mark {
+        const char* name;
+        cudaEvent_t a, b;
+    };
+    std::vector<Mark> marks;
+    std::size_t nMarks = 0;
+    StageTimes times;
+
+    ~CudaSimImpl() {
+        for (Mark& k : marks) cudaEventDestroy(k.a), cudaEventDestroy(k.b);
+        if (pinned) cudaFreeHost(pinned);
+        if (dFlag) cudaFree(dFlag);
+        if (ex.stream) cudaStreamDestroy(ex.stream);
+    }
+
+    // ---- memory ---------------------------------------------------------------------------
+    std::string fitMessage(std::size_t want) const {
+        size_t freeB = 0, totalB = 0;
+        cudaMemGetInfo(&freeB, &totalB);
+        std::ostringstream os;
+        os << "CUDA: " << want << " particles need about "
+           << double(want) * CudaSimulation::bytesPerParticle(stride) / double(1ull << 30) << " GiB of device memory ("
+           << CudaSimulation::bytesPerParticle(stride) << " B a particle at " << stride << " neighbour slots); "
+           << double(freeB) / double(1ull << 30) << " GiB are free of " << double(totalB) / double(1ull << 30)
+           << " GiB: about " << CudaSimulation::particlesThatFit(freeB + bytes(), stride)
+           << " particles fit (use a larger particles.spacing or --device cpu)";
+        return os.str();
+    }
+    std::size_t bytes() const {
+        std::size_t b = x.bytes() + v.bytes() + p.bytes() + refPos.bytes() + normal.bytes() + dp.bytes() +
+                        tmpV.bytes() + omega.bytes() + vtmp.bytes() + mass.bytes() + water.bytes() + vapor.bytes() +
+                        rho.bytes() + lambda.bytes() + tmpF.bytes() + id.bytes() + tmpU.bytes() + morton.bytes() +
+                        mortonAlt.bytes() + sortVal.bytes() + sortValAlt.bytes() + bucket.bytes() + bucketAlt.bytes() +
+                        cellStart.bytes() + candCount.bytes() + candIndex.bytes() + exactCount.bytes() +
+                        exactIndex.bytes() + cubTemp.bytes();
+        for (const auto& t : targets) b += t.second->phi.bytes() + t.second->grad.bytes();
+        return b;
+    }
+    /// Grow `b` to hold `count` (1.5x geometric growth: no reallocation every frame when the
+    /// cloud grows); `keep` copies the old contents.
+    template <typename T>
+    void ensure(DeviceBuffer<T>& b, std::size_t count, bool keep = false, std::size_t particles = 0) {
+        if (count <= b.cap) return;
+        const std::size_t cap = std::max(count, b.cap + b.cap / 2);
+        T* q = nullptr;
+        cudaError_t err = cudaMalloc(&q, cap * sizeof(T));
+        if (err == cudaErrorMemoryAllocation) {
+            cudaGetLastError();
+            CLOUD_THROW(ResourceError, fitMessage(particles ? particles : n));
+        }
+        CLOUD_CUDA_CHECK(err);
+        if (keep && b.ptr) CLOUD_CUDA_CHECK(cudaMemcpyAsync(q, b.ptr, b.cap * sizeof(T), cudaMemcpyDeviceToDevice, ex.stream));
+        if (b.ptr) {
+            CLOUD_CUDA_CHECK(cudaStreamSynchronize(ex.stream));
+            cudaFree(b.ptr);
+        }
+        b.ptr = q;
+        b.cap = cap;
+    }
+    /// Every per-particle buffer for m particles (state kept).
+    void ensureParticles(std::size_t m) {
+        for (auto* b : {&x, &v, &p})
+            ensure(*b, m, true, m);
+        for (auto* b : {&mass, &water, &vapor}) ensure(*b, m, true, m);
+        ensure(id, m, true, m);
+        for (auto* b : {&refPos, &normal, &dp, &tmpV}) ensure(*b, m, false, m);
+        for (auto* b : {&rho, &lambda, &tmpF}) ensure(*b, m, false, m);
+        ensure(tmpU, m, false, m);
+        if (S.vorticity > 0) ensure(omega, m, false, m);
+        if (S.xsph > 0) ensure(vtmp, m, false, m);
+        for (auto* b : {&morton, &mortonAlt}) ensure(*b, m, false, m);
+        for (auto* b : {&sortVal, &sortValAlt, &bucket, &bucketAlt, &candCount, &exactCount}) ensure(*b, m, false, m);
+        ensure(cellStart, CellKey::tableSize(m) + 1, false, m);
+        ensureLists(m);
+    }
+    void ensureLists(std::size_t m) {
+        ensure(candIndex, m * stride, false, m);
+        ensure(exactIndex, m * stride, false, m);
+    }
+
+    // ---- host <-> device ------------------------------------------------------------------
+    template <typename T>
+    void up(DeviceBuffer<T>& d, const std::vector<T>& h) {
+        if (!h.empty())
+            CLOUD_CUDA_CHECK(cudaMemcpyAsync(d.ptr, h.data(), h.size() * sizeof(T), cudaMemcpyHostToDevice, ex.stream));
+    }
+    template <typename T>
+    void down(std::vector<T>& h, const DeviceBuffer<T>& d, std::size_t count) {
+        h.resize(count);
+        if (count)
+            CLOUD_CUDA_CHECK(cudaMemcpyAsync(h.data(), d.ptr, count * sizeof(T), cudaMemcpyDeviceToHost, ex.stream));
+    }
+    void upload(const ParticleStore& P) {
+        n = P.size();
+        ensureParticles(n);
+        up(x, P.x), up(v, P.v), up(p, P.p), up(mass, P.mass), up(water, P.water), up(vapor, P.vapor), up(id, P.id);
+        CLOUD_CUDA_CHECK(cudaStreamSynchronize(ex.stream));  // the host vectors may go away
+    }
+    const ParticleStore& download() {
+        if (hostValid) return host;
+        down(host.x, x, n), down(host.v, v, n), down(host.p, p, n), down(host.mass, mass, n);
+        down(host.water, water, n), down(host.vapor, vapor, n), down(host.id, id, n);
+        CLOUD_CUDA_CHECK(cudaStreamSynchronize(ex.stream));
+        hostValid = true;
+        return host;
+    }
+    uint32_t readFlag(int which) {
+        CLOUD_CUDA_CHECK(cudaMemcpyAsync(pinned + which, dFlag + which, 4, cudaMemcpyDeviceToHost, ex.stream));
+        CLOUD_CUDA_CHECK(cudaStreamSynchronize(ex.stream));
+        return pinned[which];
+    }
+
+    // ---- stage timing ---------------------------------------------------------------------
+    std::size_t beginStage(const char* name) {
+        if (!timing) return ~std::size_t(0);
+        if (nMarks == marks.size()) {
+            Mark k{name, nullptr, nullptr};
+            CLOUD_CUDA_CHECK(cudaEventCreate(&k.a));
+            CLOUD_CUDA_CHECK(cudaEventCreate(&k.b));
+            marks.push_back(k);
+        }
+        marks[nMarks].name = name;
+        CLOUD_CUDA_CHECK(cudaEventRecord(marks[nMarks].a, ex.stream));
+        return nMarks++;
+    }
+    void endStage(std::size_t k) {
+        if (k != ~std::size_t(0)) CLOUD_CUDA_CHECK(cudaEventRecord(marks[k].b, ex.stream));
+    }
+    void resolveTimes() {
+        if (nMarks == 0) return;
+        CLOUD_CUDA_CHECK(cudaEventSynchronize(marks[nMarks - 1].b));
+        for (std::size_t k = 0; k < nMarks; ++k) {
+            float ms = 0;
+            CLOUD_CUDA_CHECK(cudaEventElapsedTime(&ms, marks[k].a, marks[k].b));
+            times.add(marks[k].name, ms);
+        }
+        nMarks = 0;
+    }
+    struct Stage {
+        CudaSimImpl* m;
+        std::size_t k;
+        Stage(CudaSimImpl* s, const char* name) : m(s), k(s->beginStage(name)) {}
+        ~Stage() {
+            if (k != ~std::size_t(0)) cudaEventRecord(m->marks[k].b, m->ex.stream);  // no throw here
+        }
+    };
+
+    // ---- neighbours -----------------------------------------------------------------------
+    NeighborView lists() const { return {stride, exactCount.ptr, exactIndex.ptr}; }
+
+    template <typename K>
+    void radixSort(cub::DoubleBuffer<K>& keys, cub::DoubleBuffer<uint32_t>& vals, int endBit) {
+        std::size_t temp = 0;
+        CLOUD_CUDA_CHECK(cub::DeviceRadixSort::SortPairs(nullptr, temp, keys, vals, int(n), 0, endBit, ex.stream));
+        ensure(cubTemp, temp);
+        CLOUD_CUDA_CHECK(
+            cub::DeviceRadixSort::SortPairs(cubTemp.ptr, temp, keys, vals, int(n), 0, endBit, ex.stream));
+    }
+
+    /// Largest |pos - refPos|^2 as float bits (non-negative floats order as unsigned; NaN
+    /// reads as huge, so NaN positions rebuild like on the CPU).
+    float worstDisplacement2(const Vec3f* pos) {
+        CLOUD_CUDA_CHECK(cudaMemsetAsync(dFlag, 0, 4, ex.stream));
+        const Vec3f* ref = refPos.ptr;
+        uint32_t* flag = dFlag;
+        ex.parallelFor("skin-check", n, [=] __device__(std::size_t i) {
+            uint32_t d = __float_as_uint(length2(pos[i] - ref[i]));
+            const unsigned act = __activemask();
+            d = __reduce_max_sync(act, d);
+            if ((threadIdx.x & 31) == unsigned(__ffs(act) - 1)) atomicMax(flag, d);
+        });
+        const uint32_t bits = readFlag(0);
+        float w;
+        std::memcpy(&w, &bits, 4);
+        return w;
+    }
+
+    void filter(const Vec3f* pos) {
+        const uint32_t* cand = candIndex.ptr;
+        const uint32_t* ccount = candCount.ptr;
+        uint32_t* out = exactIndex.ptr;
+        uint32_t* ocount = exactCount.ptr;
+        const std::size_t s = stride;
+        const float h2 = S.h * S.h;
+        ex.parallelFor("neighbors-filter", n, [=] CLOUD_HD(std::size_t i) {
+            ocount[i] = NeighborBodies::filter(pos, i, cand + i * s, ccount[i], h2, out + i * s);
+        });
+    }
+
+    /// Permute every particle array by the Morton order of their cells (as the CPU does).
+    void resortByMorton(const Vec3f* pos, float radius) {
+        const float inv = 1.f / radius;
+        uint64_t* key = morton.ptr;
+        uint32_t* val = sortVal.ptr;
+        ex.parallelFor("morton", n, [=] CLOUD_HD(std::size_t i) {
+            key[i] = NeighborBodies::mortonKey(pos[i], inv);
+            val[i] = uint32_t(i);
+        });
+        cub::DoubleBuffer<uint64_t> keys(morton.ptr, mortonAlt.ptr);
+        cub::DoubleBuffer<uint32_t> vals(sortVal.ptr, sortValAlt.ptr);
+        radixSort(keys, vals, 63);
+        const uint32_t* o = vals.Current();
+        gather3(o, x), gather3(o, p), gather3(o, v);
+        gatherF(o, mass), gatherF(o, water), gatherF(o, vapor);
+        const uint32_t* src = id.ptr;
+        uint32_t* dst = tmpU.ptr;
+        ex.parallelFor("reorder", n, [=] CLOUD_HD(std::size_t k) { dst[k] = src[o[k]]; });
+        id.swap(tmpU);
+    }
+    void gather3(const uint32_t* o, DeviceBuffer<Vec3f>& a) {
+        const Vec3f* src = a.ptr;
+        Vec3f* dst = tmpV.ptr;
+        ex.parallelFor("reorder", n, [=] CLOUD_HD(std::size_t k) { dst[k] = src[o[k]]; });
+        a.swap(tmpV);
+    }
+    void gatherF(const uint32_t* o, DeviceBuffer<float>& a) {
+        const float* src = a.ptr;
+        float* dst = tmpF.ptr;
+        ex.parallelFor("reorder", n, [=] CLOUD_HD(std::size_t k) { dst[k] = src[o[k]]; });
+        a.swap(tmpF);
+    }
+
+    /// The hashed cell table over pos (NeighborGrid::build on the device).
+    void buildGrid(const Vec3f* pos, float cell) {
+        const std::size_t table = CellKey::tableSize(n);
+        invCell = 1.f / cell;
+        mask = uint32_t(table - 1);
+        ensure(cellStart, table + 1);
+        const float inv = invCell;
+        const uint32_t msk = mask;
+        uint32_t* key = bucket.ptr;
+        uint32_t* val = sortVal.ptr;
+        ex.parallelFor("grid-keys", n, [=] CLOUD_HD(std::size_t i) {
+            key[i] = CellKey::bucketOf(pos[i], inv, msk);
+            val[i] = uint32_t(i);
+        });
+        int bits = 0;
+        while ((std::size_t(1) << bits) < table) ++bits;
+        cub::DoubleBuffer<uint32_t> keys(bucket.ptr, bucketAlt.ptr);
+        cub::DoubleBuffer<uint32_t> vals(sortVal.ptr, sortValAlt.ptr);
+        radixSort(keys, vals, bits);
+        gridOrder = vals.Current();
+        // cellStart[b] = first sorted slot with key >= b, for b in 0..table (no atomics).
+        const uint32_t* sk = keys.Current();
+        uint32_t* start = cellStart.ptr;
+        const std::size_t count = n;
+        const uint32_t tbl = uint32_t(table);
+        ex.parallelFor("grid-cells", n + 1, [=] CLOUD_HD(std::size_t k) {
+            const uint32_t lo = k == 0 ? 0u : sk[k - 1] + 1;
+            const uint32_t hi = k == count ? tbl : sk[k];
+            for (uint32_t b = lo; b <= hi; ++b) start[b] = uint32_t(k);
+        });
+    }
+
+    /// Candidate lists within `radius` (NeighborGrid::buildNeighbors); slots double on overflow.
+    void buildCandidates(const Vec3f* pos, float radius) {
+        for (;;) {
+            ensureLists(n);
+            CLOUD_CUDA_CHECK(cudaMemsetAsync(dFlag + 1, 0, 4, ex.stream));
+            const GridView g{invCell, mask, cellStart.ptr, gridOrder};
+            uint32_t* count = candCount.ptr;
+            uint32_t* index = candIndex.ptr;
+            uint32_t* most = dFlag + 1;
+            const uint32_t s = stride;
+            ex.parallelFor("neighbors", n, [=] __device__(std::size_t i) {
+                const uint32_t c = NeighborBodies::gather(g, pos, i, radius, s, index + i * std::size_t(s));
+                count[i] = c;
+                if (c > s) atomicMax(most, c);
+            });
+            const uint32_t worst = readFlag(1);
+            if (worst <= stride) return;
+            while (stride < worst) stride *= 2;
+        }
+    }
+
+    bool refreshNeighbors(bool predicted) {
+        const float skin = S.skin * S.h;
+        Vec3f* pos = predicted ? p.ptr : x.ptr;
+        bool rebuild = !refValid || skin <= 0.f;
+        if (!rebuild) {
+            const float worst = worstDisplacement2(pos);
+            rebuild = !(worst <= 0.25f * skin * skin);
+        }
+        if (!rebuild) {
+            Stage t(this, "neighbors-filter");
+            filter(pos);
+            return false;
+        }
+        Stage t(this, "neighbors");
+        const float radius = S.h + skin;
+        resortByMorton(pos, radius);
+        pos = predicted ? p.ptr : x.ptr;  // the arrays were swapped
+        buildGrid(pos, radius);
+        buildCandidates(pos, radius);
+        filter(pos);
+        CLOUD_CUDA_CHECK(cudaMemcpyAsync(refPos.ptr, pos, n * sizeof(Vec3f), cudaMemcpyDeviceToDevice, ex.stream));
+        refValid = true;
+        ++rebuilds;
+        return true;
+    }
+
+    ParticlesView view() { return {n, x.ptr, v.ptr, p.ptr, mass.ptr, water.ptr, vapor.ptr}; }
+
+    // ---- phase transitions (host, once per frame) -----------------------------------------
+    void phaseOnHost(float dt) {
+        ParticleStore& P = host;
+        hostValid = false;
+        download();
+        std::vector<float> hrho;
+        std::vector<uint32_t> hcount, hindex;
+        down(hrho, rho, n), down(hcount, exactCount, n), down(hindex, exactIndex, n * std::size_t(stride));
+        CLOUD_CUDA_CHECK(cudaStreamSynchronize(ex.stream));
+        const NeighborView nb{stride, hcount.data(), hindex.data()};
+        const SdfFieldView sdf = target ? target->view() : SdfFieldView();
+        const PhaseStats ps = applyPhaseTransitions(phase, P, air, hrho.data(), nb, sdf, dt, frame, nextId);
+        framePhase.condensed += ps.condensed;
+        framePhase.evaporated += ps.evaporated;
+        if (ps.condensed || ps.evaporated) {
+            upload(P);
+            refValid = false;  // the lists no longer match the particles
+        }
+        hostValid = true;  // the host copy is the new state
+    }
+
+    void step() {
+        const float h = S.h, dt = S.dt();
+        ++steps;
+        if (n == 0) return;
+        hostValid = false;
+        refreshNeighbors(false);
+        const bool control = target != nullptr;
+        const bool needNormal =
+            control && S.control.controller == Controller::Paper && S.control.flip != FlipRule::None;
+        {
+            Stage t(this, "density");
+            densityPass(ex, n, x.ptr, mass.ptr, lists(), h, rho.ptr);
+        }
+        if (needNormal) {
+            Stage t(this, "color-normal");
+            colorNormalPass(ex, n, x.ptr, mass.ptr, rho.ptr, lists(), h, normal.ptr);
+        }
+        {
+            Stage t(this, control ? "control" : "predict");
+            controlPredictPass(ex, view(), rho.ptr, normal.ptr, control ? targetView : SdfFieldView(), S.control, dt,
+                               control);
+        }
+        refreshNeighbors(true);
+        if (phaseOn && substep == 0) {
+            Stage t(this, "phase");
+            densityPass(ex, n, p.ptr, mass.ptr, lists(), h, rho.ptr);
+            phaseOnHost(dt);
+        }
+        if (!refValid) refreshNeighbors(true);
+        {
+            Stage t(this, "pbf");
+            for (int it = 0; it < S.iterations; ++it) {
+                lambdaPass(ex, n, p.ptr, mass.ptr, lists(), S.fluid, rho.ptr, lambda.ptr);
+                if (S.scorr)
+                    deltaPass<true>(ex, n, p.ptr, mass.ptr, lambda.ptr, lists(), S.fluid, dp.ptr);
+                else
+                    deltaPass<false>(ex, n, p.ptr, mass.ptr, lambda.ptr, lists(), S.fluid, dp.ptr);
+                applyDeltaPass(ex, n, dp.ptr, p.ptr);
+            }
+        }
+        {
+            Stage t(this, "velocity");
+            velocityPass(ex, view(), 1.f / dt, S.maxSpeed);
+        }
+        if (S.xsph > 0 || S.vorticity > 0) densityPass(ex, n, p.ptr, mass.ptr, lists(), h, rho.ptr);
+        if (S.xsph > 0) {
+            Stage t(this, "xsph");
+            xsphPass(ex, n, p.ptr, v.ptr, mass.ptr, rho.ptr, lists(), h, S.xsph, vtmp.ptr);
+            v.swap(vtmp);
+        }
+        if (S.vorticity > 0) {
+            Stage t(this, "vorticity");
+            vorticityPass(ex, n, p.ptr, v.ptr, mass.ptr, rho.ptr, lists(), h, omega.ptr);
+            confinementPass(ex, n, p.ptr, omega.ptr, mass.ptr, rho.ptr, lists(), h, S.vorticity, dt, v.ptr);
+        }
+        {
+            Stage t(this, "commit");
+            commitPositionsPass(ex, view());
+        }
+        hostValid = false;
+    }
+};
+
+}  // namespace detail
+
+using detail::CudaSimImpl;
+
+CudaSimulation::CudaSimulation(const SimSettings& s, ParticleStore particles) : m(new CudaSimImpl) {
+    const CudaDeviceInfo dev = queryCudaDevices();
+    if (dev.count == 0) CLOUD_THROW(CudaError, "CUDA backend: no CUDA device (" << dev.whyNone << ")");
+    m->S = s;
+    CLOUD_CUDA_CHECK(cudaSetDevice(0));
+    CLOUD_CUDA_CHECK(cudaStreamCreateWithFlags(&m->ex.stream, cudaStreamNonBlocking));
+    CLOUD_CUDA_CHECK(cudaMallocHost(&m->pinned, 16));
+    CLOUD_CUDA_CHECK(cudaMalloc(&m->dFlag, 16));
+    // Fit check before anything is allocated or filled: what the buffers need against what is free.
+    const std::size_t want = particles.size();
+    if (want * bytesPerParticle(m->stride) + kFixedBytes > dev.freeMemory)
+        CLOUD_THROW(ResourceError, m->fitMessage(want));
+    m->nextId = prepareParticles(s, particles);
+    m->upload(particles);
+    m->host = std::move(particles);
+    m->hostValid = true;
+}
+
+CudaSimulation::~CudaSimulation() = default;
+
+void CudaSimulation::enablePhaseTransitions(const PhaseSettings& s, AirParcels air) {
+    m->phaseOn = s.condense || s.evaporate;
+    m->phase = s;
+    m->air = std::move(air);
+    for (auto& i : m->air.id) i = m->nextId++;
+}
+bool CudaSimulation::phaseTransitionsOn() const { return m->phaseOn; }
+const AirParcels& CudaSimulation::air() const { return m->air; }
+
+void CudaSimulation::setTarget(std::shared_ptr<const SdfField> target) {
+    m->target = std::move(target);
+    m->targetView = SdfFieldView();
+    if (!m->target) return;
+    auto& slot = m->targets[m->target.get()];
+    if (!slot) {
+        slot.reset(new CudaSimImpl::DeviceSdf);
+        const SdfField& f = *m->target;
+        slot->keep = m->target;
+        m->ensure(slot->phi, f.phi.size());
+        m->up(slot->phi, f.phi);
+        if (!f.grad.empty()) {
+            m->ensure(slot->grad, f.grad.size());
+            m->up(slot->grad, f.grad);
+        }
+        slot->view = f.view();
+        slot->view.phi = slot->phi.ptr;
+        slot->view.grad = f.grad.empty() ? nullptr : slot->grad.ptr;
+        CLOUD_CUDA_CHECK(cudaStreamSynchronize(m->ex.stream));
+    }
+    m->targetView = slot->view;
+}
+const SdfField* CudaSimulation::target() const { return m->target.get(); }
+
+void CudaSimulation::step() { m->step(); }
+
+void CudaSimulation::advanceFrame() {
+    m->framePhase = PhaseStats();
+    for (int s = 0; s < m->S.substeps; ++s) {
+        m->substep = s;
+        m->step();
+    }
+    m->substep = 0;
+    ++m->frame;
+    m->resolveTimes();
+}
+
+const ParticleStore& CudaSimulation::particles() { return m->download(); }
+const SimSettings& CudaSimulation::settings() const { return m->S; }
+StageTimes& CudaSimulation::stageTimes() { return m->times; }
+void CudaSimulation::setStageTiming(bool on) { m->timing = on; }
+
+Metrics CudaSimulation::metrics(float eta) {
+    if (m->n == 0)
+        return metricsOf(m->download(), nullptr, m->air, m->framePhase, m->target.get(), m->S.h,
+                         m->S.fluid.restDensity, eta);
+    if (m->refreshNeighbors(false)) m->hostValid = false;  // a rebuild re-sorts the particles
+    std::vector<float> rho;
+    {
+        CudaSimImpl::Stage t(m.get(), "metrics");
+        densityPass(m->ex, m->n, m->x.ptr, m->mass.ptr, m->lists(), m->S.h, m->rho.ptr);
+        m->down(rho, m->rho, m->n);
+    }
+    const ParticleStore& P = m->download();
+    m->resolveTimes();
+    return metricsOf(P, rho.data(), m->air, m->framePhase, m->target.get(), m->S.h, m->S.fluid.restDensity, eta);
+}
+
+void CudaSimulation::saveState(std::ostream& os) {
+    SimState st;
+    st.frame = m->frame;
+    st.nextId = m->nextId;
+    if (m->refValid) m->down(st.refPos, m->refPos, m->n);
+    const ParticleStore& P = m->download();
+    writeSimState(os, st, P, m->air);
+}
+
+void CudaSimulation::loadState(std::istream& is) {
+    SimState st;
+    ParticleStore P;
+    readSimState(is, st, P, m->air);
+    m->frame = st.frame;
+    m->nextId = st.nextId;
+    m->substep = 0;
+    m->upload(P);
+    m->host = std::move(P);
+    m->hostValid = true;
+    m->refValid = false;
+    if (!st.refPos.empty()) {
+        // Rebuild the candidate lists at the recorded positions, particles in their order
+        // (like Simulation::loadState): the next steps then filter or rebuild as the CPU does.
+        m->up(m->refPos, st.refPos);
+        const float radius = m->S.h + m->S.skin * m->S.h;
+        m->buildGrid(m->refPos.ptr, radius);
+        m->buildCandidates(m->refPos.ptr, radius);
+        m->refValid = true;
+        CLOUD_CUDA_CHECK(cudaStreamSynchronize(m->ex.stream));
+    }
+}
+
+long CudaSimulation::frame() const { return m->frame; }
+long CudaSimulation::stepCount() const { return m->steps; }
+long CudaSimulation::neighborRebuilds() const { return m->rebuilds; }
+std::size_t CudaSimulation::bytes() const { return m->bytes(); }
+void CudaSimulation::synchronize() { m->ex.synchronize(); }
+
+std::size_t CudaSimulation::neighborCount() {
+    std::vector<uint32_t> c;
+    m->down(c, m->exactCount, m->n);
+    m->ex.synchronize();
+    return std::accumulate(c.begin(), c.end(), std::size_t(0));
+}
+
+std::vector<KernelProfile> CudaSimulation::profileKernels(int reps) {
+    CudaSimImpl& s = *m;
+    const std::size_t n = s.n;
+    const double entries = double(neighborCount());
+    cudaEvent_t a, b;
+    CLOUD_CUDA_CHECK(cudaEventCreate(&a));
+    CLOUD_CUDA_CHECK(cudaEventCreate(&b));
+    auto time = [&](const char* name, double bytes, auto&& launch) {
+        launch();  // warm
+        CLOUD_CUDA_CHECK(cudaEventRecord(a, s.ex.stream));
+        for (int r = 0; r < reps; ++r) launch();
+        CLOUD_CUDA_CHECK(cudaEventRecord(b, s.ex.stream));
+        CLOUD_CUDA_CHECK(cudaEventSynchronize(b));
+        float ms = 0;
+        CLOUD_CUDA_CHECK(cudaEventElapsedTime(&ms, a, b));
+        return KernelProfile{name, double(ms) / reps, bytes * 1e-9};
+    };
+    // Compulsory traffic: each array a pass reads or writes, once; the lists' used entries
+    // (4 B each) and the count; neighbours' data is counted once (it is the same arrays).
+    const double listB = 4.0 * entries + 4.0 * n;
+    std::vector<KernelProfile> out;
+    out.push_back(time("density", 12.0 * n + 4.0 * n + listB + 4.0 * n,
+                       [&] { densityPass(s.ex, n, s.x.ptr, s.mass.ptr, s.lists(), s.S.h, s.tmpF.ptr); }));
+    out.push_back(time("pbf-lambda", 12.0 * n + 4.0 * n + listB + 8.0 * n, [&] {
+        lambdaPass(s.ex, n, s.p.ptr, s.mass.ptr, s.lists(), s.S.fluid, s.tmpF.ptr, s.lambda.ptr);
+    }));
+    out.push_back(time("pbf-delta", 12.0 * n + 8.0 * n + listB + 12.0 * n, [&] {
+        deltaPass<false>(s.ex, n, s.p.ptr, s.mass.ptr, s.lambda.ptr, s.lists(), s.S.fluid, s.dp.ptr);
+    }));
+    std::vector<uint32_t> cc;
+    s.down(cc, s.candCount, n);
+    s.ex.synchronize();
+    const double cand = double(std::accumulate(cc.begin(), cc.end(), std::size_t(0)));
+    out.push_back(time("neighbors-filter", 12.0 * n + 4.0 * n + 4.0 * cand + 4.0 * entries + 4.0 * n,
+                       [&] { s.filter(s.p.ptr); }));
+    cudaEventDestroy(a);
+    cudaEventDestroy(b);
+    return out;
+}
+
+double measureCopyBandwidth(std::size_t bytes) {
+    const CudaDeviceInfo dev = queryCudaDevices();
+    if (dev.count == 0) CLOUD_THROW(CudaError, "no CUDA device (" << dev.whyNone << ")");
+    void *a = nullptr, *b = nullptr;
+    CLOUD_CUDA_CHECK(cudaMalloc(&a, bytes));
+    CLOUD_CUDA_CHECK(cudaMalloc(&b, bytes));
+    cudaEvent_t e0, e1;
+    CLOUD_CUDA_CHECK(cudaEventCreate(&e0));
+    CLOUD_CUDA_CHECK(cudaEventCreate(&e1));
+    CLOUD_CUDA_CHECK(cudaMemcpy(b, a, bytes, cudaMemcpyDeviceToDevice));
+    float best = 1e30f;
+    for (int r = 0; r < 10; ++r) {
+        CLOUD_CUDA_CHECK(cudaEventRecord(e0));
+        CLOUD_CUDA_CHECK(cudaMemcpyAsync(b, a, bytes, cudaMemcpyDeviceToDevice));
+        CLOUD_CUDA_CHECK(cudaEventRecord(e1));
+        CLOUD_CUDA_CHECK(cudaEventSynchronize(e1));
+        float ms = 0;
+        CLOUD_CUDA_CHECK(cudaEventElapsedTime(&ms, e0, e1));
+        best = std::min(best, ms);
+    }
+    cudaEventDestroy(e0), cudaEventDestroy(e1);
+    cudaFree(a), cudaFree(b);
+    return 2.0 * double(bytes) / (best * 1e-3) * 1e-9;
+}
+
+}  // namespace cloud

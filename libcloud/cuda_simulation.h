@@ -1,0 +1,113 @@
+// libcloud/cuda_simulation.h - the simulation step on a CUDA device (host-side interface).
+//
+// The same Algorithm 1 as Simulation (libcloud/simulation.h), with the same pass bodies
+// (libcloud/passes.h) launched through CudaExec. The particle arrays (SoA), the scratch, the
+// neighbour grid and lists and the target SDF (a dense array, the SdfFieldView the CPU reads)
+// live in device memory for the whole run; the neighbour grid is built on the device (Morton
+// re-sort with a cub radix sort, the hashed cell table from a second radix sort, the lists in
+// the same fixed-stride NeighborView). Particles, densities and lists keep exactly the CPU
+// order, so both sides sum in the same order (differences: FMA contraction and expf).
+//
+// What goes to the host inside a frame (see docs in cuda/cuda_simulation.cu):
+//  * per neighbour refresh (twice a step) one 4-byte pinned read: the largest displacement
+//    since the last build, which decides between the cheap filter and a rebuild (the same
+//    decision as the CPU's Verlet skin); after a rebuild one more 4-byte read (slot overflow);
+//  * with phase transitions on, once per frame the state and the exact lists are copied to
+//    the host, libcloud/phase.cpp runs there, and the state is copied back if it changed.
+//    Phase transitions are NOT on the device yet.
+//
+// Header without CUDA types: the tools and run_scene (compiled by the C++ compiler) use it.
+// In a build without nvcc the constructor throws CudaError (libcloud/device_none.cpp).
+#pragma once
+
+#include <iosfwd>
+#include <memory>
+#include <string>
+
+#include "libcloud/simulation.h"
+
+namespace cloud {
+
+namespace detail {
+class CudaSimImpl;
+}
+
+/// Per-launch cost of the heaviest kernels, for the benchmark (CUDA events, after warm-up).
+struct KernelProfile {
+    std::string name;
+    double ms = 0;             ///< per launch
+    double compulsoryGB = 0;   ///< bytes each launch must move at least (arrays read + written once), GB
+    double gbPerS() const { return ms > 0 ? compulsoryGB / (ms * 1e-3) : 0; }
+};
+
+class CudaSimulation {
+public:
+    /// Uploads the particles (as Simulation's constructor completes them) to device 0.
+    /// @throw CudaError when this build has no CUDA backend or there is no device;
+    /// @throw ResourceError when the particles would not fit (the message says how many fit).
+    CudaSimulation(const SimSettings& s, ParticleStore particles);
+    ~CudaSimulation();
+    CudaSimulation(const CudaSimulation&) = delete;
+    CudaSimulation& operator=(const CudaSimulation&) = delete;
+
+    void enablePhaseTransitions(const PhaseSettings& s, AirParcels air);
+    bool phaseTransitionsOn() const;
+    const AirParcels& air() const;
+
+    /// Replace the target (nullptr = none). A field is uploaded once and kept on the device
+    /// while this simulation lives, so switching back to it costs nothing.
+    void setTarget(std::shared_ptr<const SdfField> target);
+    const SdfField* target() const;
+
+    void step();
+    void advanceFrame();
+
+    /// The particles in host memory: copied from the device when they changed since the
+    /// last call (blocks until the device is done).
+    const ParticleStore& particles();
+    const SimSettings& settings() const;
+    /// Device time per stage (CUDA events), ms; resolved at the end of each frame and by
+    /// metrics(). Off with setStageTiming(false) (then only "frame" is not recorded either).
+    StageTimes& stageTimes();
+    void setStageTiming(bool on);
+
+    /// The same numbers as Simulation::metrics (densities on the device, sums on the host).
+    Metrics metrics(float eta);
+    void saveState(std::ostream& os);
+    void loadState(std::istream& is);
+    long frame() const;
+    long stepCount() const;
+    long neighborRebuilds() const;
+    /// Neighbour-list entries (exact lists) summed over the particles.
+    std::size_t neighborCount();
+    /// Device bytes held by the solver's buffers.
+    std::size_t bytes() const;
+    /// Wait for the device.
+    void synchronize();
+
+    /// Time `reps` launches each of the heaviest passes on the current state (after a step).
+    std::vector<KernelProfile> profileKernels(int reps);
+
+    /// Device bytes per particle at a neighbour slot stride (what the fit check uses):
+    /// x v p refPos normal dp tmpV (7 x 12), mass water vapor rho lambda tmpF (6 x 4), id tmpU
+    /// (2 x 4), Morton keys + alt (16), sort values + alt (8), bucket keys + alt (8), the cell
+    /// table (<= 4 entries a particle, 16), candidate + exact counts (8) and the two lists.
+    static std::size_t bytesPerParticle(unsigned stride = 64) {
+        return 7 * 12 + 6 * 4 + 2 * 4 + 16 + 8 + 8 + 16 + 8 + 2 * 4 * std::size_t(stride);
+    }
+    /// Bytes held besides the per-particle buffers (cub scratch, events, slack).
+    static constexpr std::size_t kFixedBytes = std::size_t(64) << 20;
+    /// How many particles fit in `freeBytes` of device memory.
+    static std::size_t particlesThatFit(std::size_t freeBytes, unsigned stride = 64) {
+        return freeBytes > kFixedBytes ? (freeBytes - kFixedBytes) / bytesPerParticle(stride) : 0;
+    }
+
+private:
+    std::unique_ptr<detail::CudaSimImpl> m;
+};
+
+/// Device-to-device copy bandwidth of device 0 (cudaMemcpy of `bytes`, best of several),
+/// counting read + write, GB/s. @throw CudaError without a device.
+double measureCopyBandwidth(std::size_t bytes);
+
+}  // namespace cloud

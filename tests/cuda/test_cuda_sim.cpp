@@ -1,0 +1,204 @@
+// CPU vs CUDA simulation: the first steps' positions to float rounding, per-frame metrics
+// of whole scenes (run_scene on both backends), and the phase invariants on the CUDA path.
+// Runs only where there is a device (test_cuda_main.cpp skips with exit 77 elsewhere).
+#include <catch2/catch.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <sstream>
+#include <unistd.h>
+
+#include "libcloud/cuda_simulation.h"
+#include "libcloud/device.h"
+#include "libcloud/params.h"
+#include "vdb/run_scene.h"
+#include "vdb/shapes_io.h"
+
+using namespace cloud;
+
+namespace {
+
+/// A dense analytic sphere SDF (phi = |x - c| - r, grad = unit radial) on a box around it.
+std::shared_ptr<SdfField> sphereField(Vec3f c, float r, float voxel) {
+    auto f = std::make_shared<SdfField>();
+    const float pad = r + 4 * voxel;
+    f->origin = c - Vec3f(pad, pad, pad);
+    f->voxel = voxel;
+    const int m = int(std::ceil(2 * pad / voxel)) + 1;
+    f->n[0] = f->n[1] = f->n[2] = m;
+    f->phi.resize(std::size_t(m) * m * m);
+    f->grad.resize(f->phi.size());
+    for (int k = 0; k < m; ++k)
+        for (int j = 0; j < m; ++j)
+            for (int i = 0; i < m; ++i) {
+                const Vec3f d = f->origin + Vec3f(float(i), float(j), float(k)) * voxel - c;
+                const float l = length(d);
+                const std::size_t id = f->view().index(i, j, k);
+                f->phi[id] = l - r;
+                f->grad[id] = l > 0 ? d / l : Vec3f(0, 0, 0);
+            }
+    return f;
+}
+
+/// A jittered lattice block of m^3 particles (deterministic).
+ParticleStore block(int m, float d, float jitter) {
+    ParticleStore P;
+    uint32_t s = 12345;
+    auto rnd = [&] {
+        s = s * 1664525u + 1013904223u;
+        return float(s >> 8) / float(1u << 24) - 0.5f;
+    };
+    for (int k = 0; k < m; ++k)
+        for (int j = 0; j < m; ++j)
+            for (int i = 0; i < m; ++i)
+                P.x.push_back(Vec3f(float(i) + jitter * rnd(), float(j) + jitter * rnd(), float(k) + jitter * rnd()) *
+                              d);
+    return P;
+}
+
+Scene sceneOf(std::vector<ShapeSpec> sources, ShapeSpec target, int frames, float spacing) {
+    Scene sc;
+    sc.sources = std::move(sources);
+    TargetSpec t;
+    t.shape = std::move(target);
+    sc.targets = {t};
+    sc.params.set("frames", std::to_string(frames));
+    sc.params.set("particles.spacing", std::to_string(spacing));
+    sc.params.set("sdf.resolution", "48");
+    sc.params.set("output.vdb", "false");
+    sc.params.set("output.metrics", "false");
+    return sc;
+}
+
+RunSummary runOn(const Scene& sc, Backend b) {
+    RunOptions o;
+    o.backend = b;
+    o.outDir = (std::filesystem::temp_directory_path() /
+                ("cloudmorph-cuda-test-" + std::to_string(int(b)) + "-" + std::to_string(::getpid())))
+                   .string();
+    RunSummary r = runScene(sc, o);
+    std::filesystem::remove_all(o.outDir);
+    return r;
+}
+
+double relDiff(double a, double b, double scale) { return std::abs(a - b) / std::max(scale, 1e-30); }
+
+}  // namespace
+
+TEST_CASE("CUDA: the first steps' positions agree with the CPU to float rounding", "[cuda][sim]") {
+    ParamSet p;
+    p.set("particles.spacing", "0.04");
+    p.set("fluid.skin", GENERATE("0", "0.2"));
+    const SimSettings s = SimSettings::fromParams(p);
+    // 18^3 particles compressed by 10% (the PBF has work to do), pulled toward a sphere.
+    ParticleStore P = block(18, 0.9f * s.spacing, 0.3f);
+    auto target = sphereField(Vec3f(0.3f, 0.3f, 0.3f), 0.35f, 0.02f);
+    Simulation cpu(s, P);
+    CudaSimulation gpu(s, P);
+    cpu.setTarget(target);
+    gpu.setTarget(target);
+    // Tolerance: 1e-5 h (7e-7 m here, about 10 ulps of a 0.5 m coordinate). Both sides sum
+    // the same neighbours in the same order; what differs is FMA contraction on the device
+    // (one rounding instead of two in a*b+c) and expf within 2 ulps, i.e. a relative 1e-7 of
+    // each correction (~1e-3 m): ~1e-10 m a step, far below the tolerance, which allows for
+    // the chaotic growth of these differences over the first steps.
+    const double tol = 1e-5 * s.h;
+    for (int step = 1; step <= 4; ++step) {
+        cpu.step();
+        gpu.step();
+        const ParticleStore& a = cpu.particles();
+        const ParticleStore& b = gpu.particles();
+        REQUIRE(a.size() == b.size());
+        // The device sorts particles exactly as the CPU does (same Morton order, stable).
+        REQUIRE(a.id == b.id);
+        double worstX = 0, worstV = 0;
+        for (std::size_t i = 0; i < a.size(); ++i) {
+            worstX = std::max(worstX, double(length(a.x[i] - b.x[i])));
+            worstV = std::max(worstV, double(length(a.v[i] - b.v[i])));
+        }
+        INFO("skin " << s.skin << ", step " << step << ": worst |dx| = " << worstX << " m (tolerance " << tol
+                     << "), worst |dv| = " << worstV << " m/s");
+        std::printf("first steps: skin %.1f step %d worst |dx| %.3g m, |dv| %.3g m/s\n", s.skin, step, worstX, worstV);
+        CHECK(worstX <= tol);
+        CHECK(worstV <= tol * s.fps * s.substeps);  // v = dx/dt: the same bound over dt
+    }
+    CHECK(cpu.neighborRebuilds() == gpu.neighborRebuilds());
+}
+
+TEST_CASE("CUDA: per-frame metrics agree with the CPU over 30 frames of a scene", "[cuda][sim]") {
+    Scene sc = sceneOf({ShapeSpec::sphere(Vec3f(0, 0.3f, 0), 0.3f)},
+                       ShapeSpec::box(Vec3f(-0.3f, 0.05f, -0.25f), Vec3f(0.3f, 0.55f, 0.25f)), 30, 0.03f);
+    const RunSummary a = runOn(sc, Backend::Cpu), b = runOn(sc, Backend::Cuda);
+    REQUIRE(a.frames.size() == b.frames.size());
+    // Tolerances: the per-particle differences start at float rounding (test above) and grow
+    // chaotically through the PBF iterations; the metrics are means over ~4000 particles, so
+    // they stay far closer than any particle. Measured on the device (bench/RESULTS.md):
+    // mean density within 1e-4 relative, momentum within 1e-3 of its largest value, IoU
+    // within 1 voxel in a few thousand; the tolerances leave a factor of ~10 above that.
+    double momScale = 0;
+    for (const auto& f : a.frames) momScale = std::max(momScale, f.metrics.meanMomentum);
+    double worstRho = 0, worstMom = 0, worstIou = 0;
+    for (std::size_t k = 0; k < a.frames.size(); ++k) {
+        const Metrics &x = a.frames[k].metrics, &y = b.frames[k].metrics;
+        INFO("frame " << k);
+        CHECK(x.count == y.count);
+        CHECK(y.finite);
+        worstRho = std::max(worstRho, relDiff(x.meanDensity, y.meanDensity, x.meanDensity));
+        worstMom = std::max(worstMom, relDiff(x.meanMomentum, y.meanMomentum, momScale));
+        worstIou = std::max(worstIou, std::abs(x.iou - y.iou));
+    }
+    std::printf("30 frames, %zu particles: worst mean-density rel diff %.3g, momentum %.3g (of max %.3g), IoU %.3g; "
+                "final IoU cpu %.4f gpu %.4f\n",
+                a.particles, worstRho, worstMom, momScale, worstIou, a.frames.back().metrics.iou,
+                b.frames.back().metrics.iou);
+    CHECK(worstRho < 1e-3);
+    CHECK(worstMom < 1e-2);
+    CHECK(worstIou < 1e-2);
+}
+
+TEST_CASE("CUDA: phase transitions conserve count, mass and water and track the CPU", "[cuda][phase]") {
+    // Growth: a small box source, a larger sphere target, condensation on (host phase pass).
+    Scene sc = sceneOf({ShapeSpec::box(Vec3f(-0.3f, 0, -0.3f), Vec3f(0.3f, 0.5f, 0.3f))},
+                       ShapeSpec::sphere(Vec3f(0, 0.4f, 0), 0.5f), 20, 0.04f);
+    const RunSummary a = runOn(sc, Backend::Cpu), b = runOn(sc, Backend::Cuda);
+    REQUIRE(b.condensation);
+    const Metrics& m0 = b.frames.front().metrics;
+    REQUIRE(m0.air > 0);
+    std::size_t worstCount = 0;
+    for (std::size_t k = 0; k < b.frames.size(); ++k) {
+        const Metrics& m = b.frames[k].metrics;
+        INFO("frame " << k);
+        CHECK(m.count + m.air == m0.count + m0.air);
+        CHECK(m.totalMass == Approx(m0.totalMass).epsilon(1e-6));
+        CHECK(m.totalWater == Approx(m0.totalWater).epsilon(1e-6));
+        CHECK(m.finite);
+        const std::size_t c = a.frames[k].metrics.count;
+        worstCount = std::max(worstCount, c > m.count ? c - m.count : m.count - c);
+    }
+    std::printf("phase: %zu -> %zu (cpu %zu) particles over 20 frames; worst count difference %zu\n", m0.count,
+                b.frames.back().metrics.count, a.frames.back().metrics.count, worstCount);
+    // Sites are thresholds on densities that agree to rounding: a particle at the threshold
+    // may flip, so the counts may differ by a few particles in ten thousand.
+    CHECK(double(worstCount) <= 0.01 * double(a.frames.back().metrics.count));
+}
+
+TEST_CASE("CUDA: a run that does not fit says how many particles would", "[cuda][memory]") {
+    const CudaDeviceInfo dev = queryCudaDevices();
+    const std::size_t fit = CudaSimulation::particlesThatFit(dev.freeMemory);
+    REQUIRE(fit > 1000000);
+    ParamSet p;
+    const SimSettings s = SimSettings::fromParams(p);
+    ParticleStore P;
+    P.x.assign(fit + fit / 4, Vec3f(0, 0, 0));  // host only: the check comes before any device allocation
+    try {
+        CudaSimulation sim(s, std::move(P));
+        FAIL("no ResourceError");
+    } catch (const ResourceError& e) {
+        const std::string msg = e.what();
+        INFO(msg);
+        CHECK(msg.find("particles fit") != std::string::npos);
+        std::printf("out of memory message: %s\n", msg.c_str());
+    }
+}
