@@ -19,31 +19,12 @@
 #include "libcloud/device.h"
 #include "libcloud/error.h"
 #include "libcloud/params.h"
+#include "libcloud/shapes.h"
 #include "libcloud/simulation.h"
 
 using namespace cloud;
 
 namespace {
-
-std::shared_ptr<SdfField> sphereField(Vec3f c, float r, int res) {
-    auto f = std::make_shared<SdfField>();
-    const float pad = 1.5f * r;
-    f->voxel = 2 * pad / float(res - 1);
-    f->origin = c - Vec3f(pad, pad, pad);
-    f->n[0] = f->n[1] = f->n[2] = res;
-    f->phi.resize(std::size_t(res) * res * res);
-    f->grad.resize(f->phi.size());
-    for (int k = 0; k < res; ++k)
-        for (int j = 0; j < res; ++j)
-            for (int i = 0; i < res; ++i) {
-                const Vec3f d = f->origin + Vec3f(float(i), float(j), float(k)) * f->voxel - c;
-                const float l = length(d);
-                const std::size_t id = f->view().index(i, j, k);
-                f->phi[id] = l - r;
-                f->grad[id] = l > 0 ? d / l : Vec3f(0, 0, 0);
-            }
-    return f;
-}
 
 struct Setup {
     SimSettings s;
@@ -62,7 +43,8 @@ Setup makeSetup(std::size_t count) {
             for (int i = 0; i < m; ++i) u.P.x.push_back(Vec3f(float(i), float(j), float(k)) * u.s.spacing);
     const float L = m * u.s.spacing;
     // A sphere of the cube's volume: the cloud has to flow into it.
-    u.target = sphereField(Vec3f(0.5f, 0.5f, 0.5f) * L, L * std::cbrt(3.f / (4.f * kPi)), 96);
+    const float r = L * std::cbrt(3.f / (4.f * kPi));
+    u.target = std::make_shared<SdfField>(sphereSdfField(Vec3f(0.5f, 0.5f, 0.5f) * L, r, 1.5f * r, 96));
     return u;
 }
 

@@ -72,4 +72,24 @@ float icosphereFacetError(const TriMesh& mesh, float radius, const Vec3f& centre
     return worst;
 }
 
+SdfField sphereSdfField(const Vec3f& c, float r, float halfWidth, int res) {
+    if (res < 2 || !(halfWidth > 0)) CLOUD_THROW(ValueError, "sphere field: " << res << " voxels, half-width " << halfWidth);
+    SdfField f;
+    f.voxel = 2 * halfWidth / float(res - 1);
+    f.origin = c - Vec3f(halfWidth, halfWidth, halfWidth);
+    f.n[0] = f.n[1] = f.n[2] = res;
+    f.phi.resize(std::size_t(res) * res * res);
+    f.grad.resize(f.phi.size());
+    const SdfFieldView v = f.view();
+    for (int k = 0; k < res; ++k)
+        for (int j = 0; j < res; ++j)
+            for (int i = 0; i < res; ++i) {
+                const Vec3f d = f.origin + Vec3f(float(i), float(j), float(k)) * f.voxel - c;
+                const float l = length(d);
+                f.phi[v.index(i, j, k)] = l - r;
+                f.grad[v.index(i, j, k)] = l > 0 ? d / l : Vec3f(0, 0, 0);
+            }
+    return f;
+}
+
 }  // namespace cloud

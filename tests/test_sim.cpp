@@ -12,6 +12,7 @@
 #include "libcloud/device.h"
 #include "libcloud/params.h"
 #include "libcloud/simulation.h"
+#include "scene_util.h"
 #include "testutil.h"
 #include "vdb/grid_io.h"
 #include "vdb/run_scene.h"
@@ -25,15 +26,7 @@ ShapeSpec box(Vec3f lo, Vec3f hi) { return ShapeSpec::box(lo, hi); }
 ShapeSpec sphere(Vec3f c, float r) { return ShapeSpec::sphere(c, r); }
 
 Scene makeScene(std::vector<ShapeSpec> sources, std::vector<TargetSpec> targets, int frames, float spacing) {
-    Scene sc;
-    sc.sources = std::move(sources);
-    sc.targets = std::move(targets);
-    sc.params.set("frames", std::to_string(frames));
-    sc.params.set("particles.spacing", std::to_string(spacing));
-    sc.params.set("sdf.resolution", "48");
-    sc.params.set("output.vdb", "false");
-    sc.params.set("output.metrics", "false");
-    return sc;
+    return testutil::quietScene(std::move(sources), std::move(targets), frames, spacing);
 }
 
 TargetSpec at(int frame, ShapeSpec s) { return TargetSpec::at(frame, std::move(s)); }

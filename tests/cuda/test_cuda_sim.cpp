@@ -13,34 +13,14 @@
 #include "libcloud/cuda_simulation.h"
 #include "libcloud/device.h"
 #include "libcloud/params.h"
+#include "libcloud/shapes.h"
+#include "tests/scene_util.h"
 #include "vdb/run_scene.h"
 #include "vdb/shapes_io.h"
 
 using namespace cloud;
 
 namespace {
-
-/// A dense analytic sphere SDF (phi = |x - c| - r, grad = unit radial) on a box around it.
-std::shared_ptr<SdfField> sphereField(Vec3f c, float r, float voxel) {
-    auto f = std::make_shared<SdfField>();
-    const float pad = r + 4 * voxel;
-    f->origin = c - Vec3f(pad, pad, pad);
-    f->voxel = voxel;
-    const int m = int(std::ceil(2 * pad / voxel)) + 1;
-    f->n[0] = f->n[1] = f->n[2] = m;
-    f->phi.resize(std::size_t(m) * m * m);
-    f->grad.resize(f->phi.size());
-    for (int k = 0; k < m; ++k)
-        for (int j = 0; j < m; ++j)
-            for (int i = 0; i < m; ++i) {
-                const Vec3f d = f->origin + Vec3f(float(i), float(j), float(k)) * voxel - c;
-                const float l = length(d);
-                const std::size_t id = f->view().index(i, j, k);
-                f->phi[id] = l - r;
-                f->grad[id] = l > 0 ? d / l : Vec3f(0, 0, 0);
-            }
-    return f;
-}
 
 /// A jittered lattice block of m^3 particles (deterministic).
 ParticleStore block(int m, float d, float jitter) {
@@ -59,17 +39,9 @@ ParticleStore block(int m, float d, float jitter) {
 }
 
 Scene sceneOf(std::vector<ShapeSpec> sources, ShapeSpec target, int frames, float spacing) {
-    Scene sc;
-    sc.sources = std::move(sources);
     TargetSpec t;
     t.shape = std::move(target);
-    sc.targets = {t};
-    sc.params.set("frames", std::to_string(frames));
-    sc.params.set("particles.spacing", std::to_string(spacing));
-    sc.params.set("sdf.resolution", "48");
-    sc.params.set("output.vdb", "false");
-    sc.params.set("output.metrics", "false");
-    return sc;
+    return testutil::quietScene(std::move(sources), {t}, frames, spacing);
 }
 
 RunSummary runOn(const Scene& sc, Backend b) {
@@ -94,7 +66,7 @@ TEST_CASE("CUDA: the first steps' positions agree with the CPU to float rounding
     const SimSettings s = SimSettings::fromParams(p);
     // 18^3 particles compressed by 10% (the PBF has work to do), pulled toward a sphere.
     ParticleStore P = block(18, 0.9f * s.spacing, 0.3f);
-    auto target = sphereField(Vec3f(0.3f, 0.3f, 0.3f), 0.35f, 0.02f);
+    auto target = std::make_shared<SdfField>(sphereSdfField(Vec3f(0.3f, 0.3f, 0.3f), 0.35f, 0.45f, 46));
     Simulation cpu(s, P);
     CudaSimulation gpu(s, P);
     cpu.setTarget(target);
