@@ -17,6 +17,7 @@
 #include <cub/device/device_radix_sort.cuh>
 
 #include <algorithm>
+#include <cstdlib>
 #include <cstring>
 #include <istream>
 #include <map>
@@ -490,6 +491,8 @@ CudaSimulation::CudaSimulation(const SimSettings& s, ParticleStore particles) : 
     m->S = s;
     CLOUD_CUDA_CHECK(cudaSetDevice(0));
     CLOUD_CUDA_CHECK(cudaStreamCreateWithFlags(&m->ex.stream, cudaStreamNonBlocking));
+    // CLOUD_CUDA_SYNC=1: synchronise and check after every launch (names the failing pass).
+    m->ex.debugSync = std::getenv("CLOUD_CUDA_SYNC") != nullptr;
     CLOUD_CUDA_CHECK(cudaMallocHost(&m->pinned, 16));
     CLOUD_CUDA_CHECK(cudaMalloc(&m->dFlag, 16));
     // Fit check before anything is allocated or filled: what the buffers need against what is free.
