@@ -341,11 +341,8 @@ public:
         uint32_t* start = cellStart.ptr;
         const std::size_t count = n;
         const uint32_t tbl = uint32_t(table);
-        ex.parallelFor("grid-cells", n + 1, [=] CLOUD_HD(std::size_t k) {
-            const uint32_t lo = k == 0 ? 0u : sk[k - 1] + 1;
-            const uint32_t hi = k == count ? tbl : sk[k];
-            for (uint32_t b = lo; b <= hi; ++b) start[b] = uint32_t(k);
-        });
+        ex.parallelFor("grid-cells", n + 1,
+                       [=] CLOUD_HD(std::size_t k) { NeighborBodies::cellStartAt(k, count, sk, tbl, start); });
     }
 
     /// Candidate lists within `radius` (NeighborGrid::buildNeighbors); slots double on overflow.

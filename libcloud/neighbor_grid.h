@@ -127,6 +127,16 @@ struct NeighborBodies {
         });
         return c;
     }
+    /// The cell table from bucket keys sorted stably (the device's radix sort): for slot k of
+    /// n + 1, cellStart[b] = k for every bucket b whose first key >= b sits at slot k, i.e.
+    /// cellStart[b] = the number of keys < b, as the host's counting sort gives. Each entry
+    /// of cellStart[0, table] is written once; no atomics.
+    CLOUD_HD_INLINE static void cellStartAt(std::size_t k, std::size_t n, const uint32_t* sortedKeys, uint32_t table,
+                                            uint32_t* cellStart) {
+        const uint32_t lo = k == 0 ? 0u : sortedKeys[k - 1] + 1;
+        const uint32_t hi = k == n ? table : sortedKeys[k];
+        for (uint32_t b = lo; b <= hi; ++b) cellStart[b] = uint32_t(k);
+    }
     /// Keep the candidates cand[0, ncand) of i closer than sqrt(h2) at positions x, in order.
     CLOUD_HD_INLINE static uint32_t filter(const Vec3f* x, std::size_t i, const uint32_t* cand, uint32_t ncand,
                                            float h2, uint32_t* out) {

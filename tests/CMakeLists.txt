@@ -7,6 +7,7 @@ add_executable(cloud_tests
     test_main.cpp
     test_params.cpp
     test_kernels.cpp
+    test_neighbors.cpp
     test_sdf.cpp
     test_cli_mesh2sdf.cpp
     test_sim.cpp

@@ -8,6 +8,7 @@
 
 #include "libcloud/error.h"
 #include "libcloud/simulation.h"
+#include "scene_util.h"
 #include "testutil.h"
 #include "vdb/run_scene.h"
 #include "vdb/shapes_io.h"
@@ -20,13 +21,8 @@ ShapeSpec box(Vec3f lo, Vec3f hi) { return ShapeSpec::box(lo, hi); }
 ShapeSpec sphere(Vec3f c, float r) { return ShapeSpec::sphere(c, r); }
 TargetSpec at(int f, ShapeSpec s) { return TargetSpec::at(f, std::move(s)); }
 Scene scene(std::vector<ShapeSpec> src, std::vector<TargetSpec> tgt, int frames, float spacing = 0.06f) {
-    Scene sc;
-    sc.sources = std::move(src), sc.targets = std::move(tgt);
-    sc.params.set("frames", std::to_string(frames));
-    sc.params.set("particles.spacing", std::to_string(spacing));
+    Scene sc = testutil::quietScene(std::move(src), std::move(tgt), frames, spacing);
     sc.params.set("sdf.resolution", "32");
-    sc.params.set("output.vdb", "false");
-    sc.params.set("output.metrics", "false");
     return sc;
 }
 
