@@ -208,7 +208,7 @@ PhaseStats applyPhaseTransitions(const PhaseSettings& s, ParticleStore& P, AirPa
                             // Draw up to 6 random live neighbours; merge their closest pair.
                             // A site outside the target merges only surplus (outside) cloud.
                             std::vector<uint32_t> live;
-                            for (uint32_t k = nb.begin(i); k < nb.end(i); ++k)
+                            for (std::size_t k = nb.begin(i); k < nb.end(i); ++k)
                                 if (!removed[nb.index[k]] && (!outsideSite || target.sample(P.p[nb.index[k]]).phi > 0.f))
                                     live.push_back(nb.index[k]);
                             if (live.size() < 2) break;

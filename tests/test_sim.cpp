@@ -8,8 +8,11 @@
 
 #include <tbb/global_control.h>
 
+#include "libcloud/cuda_simulation.h"
+#include "libcloud/device.h"
 #include "libcloud/params.h"
 #include "libcloud/simulation.h"
+#include "scene_util.h"
 #include "testutil.h"
 #include "vdb/grid_io.h"
 #include "vdb/run_scene.h"
@@ -23,15 +26,7 @@ ShapeSpec box(Vec3f lo, Vec3f hi) { return ShapeSpec::box(lo, hi); }
 ShapeSpec sphere(Vec3f c, float r) { return ShapeSpec::sphere(c, r); }
 
 Scene makeScene(std::vector<ShapeSpec> sources, std::vector<TargetSpec> targets, int frames, float spacing) {
-    Scene sc;
-    sc.sources = std::move(sources);
-    sc.targets = std::move(targets);
-    sc.params.set("frames", std::to_string(frames));
-    sc.params.set("particles.spacing", std::to_string(spacing));
-    sc.params.set("sdf.resolution", "48");
-    sc.params.set("output.vdb", "false");
-    sc.params.set("output.metrics", "false");
-    return sc;
+    return testutil::quietScene(std::move(sources), std::move(targets), frames, spacing);
 }
 
 TargetSpec at(int frame, ShapeSpec s) { return TargetSpec::at(frame, std::move(s)); }
@@ -269,4 +264,28 @@ TEST_CASE("On a target filled at rest, the filled-profile drive vanishes where t
     INFO("fraction driven: constant rho0 " << printed << ", filled profile " << filled);
     CHECK(printed > 0.3);   // the surface layer: 1,016 of 2,744 particles
     CHECK(filled < 0.07);   // the edges: 152
+}
+
+TEST_CASE("Device cuda without a device is a typed error; device auto says it picked the CPU", "[sim][device]") {
+    const CudaDeviceInfo dev = queryCudaDevices();
+    if (dev.count > 0) {
+        WARN("a CUDA device is present (" << dev.name << "): the no-device path is not checked here");
+        return;
+    }
+    ParamSet p;
+    ParticleStore P;
+    P.x.assign(10, Vec3f(0, 0, 0));
+    CHECK_THROWS_AS(CudaSimulation(SimSettings::fromParams(p), P), CudaError);
+    testutil::TempDir dir("device");
+    const std::string common =
+        R"( --source '{"sphere": {"center": [0,0,0], "radius": 0.1}}' --target '{"sphere": {"center": [0,0,0], "radius": 0.1}}' --frames 1 --spacing 0.03 --set output.vdb=false)";
+    auto r = testutil::runCli("simulate" + common + " --device cuda -o '" + (dir / "a") + "'");
+    INFO(r.err);
+    CHECK(r.exitCode != 0);
+    CHECK(r.err.find("--device cuda: no CUDA device") != std::string::npos);
+    CHECK_FALSE(std::filesystem::exists(dir / "a"));
+    auto a = testutil::runCli("simulate" + common + " --device auto -o '" + (dir / "b") + "'");
+    INFO(a.err);
+    CHECK(a.exitCode == 0);
+    CHECK(a.err.find("device auto -> cpu") != std::string::npos);
 }
