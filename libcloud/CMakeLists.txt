@@ -8,6 +8,8 @@ add_library(cloud_core STATIC
     shapes.cpp
     neighbor_grid.cpp
     simulation.cpp
+    simulation_controllers.cpp
+    controllers.cpp
     phase.cpp
     splat.cpp
     scene.cpp

@@ -11,7 +11,9 @@ namespace cloud {
 
 enum class Sigmoid : int { Tanh = 0, Logistic = 1 };
 enum class FlipRule : int { Inside = 0, Printed = 1, None = 2 };
-enum class Controller : int { Paper = 0, Potential = 1 };
+/// paper (Eqs 12-17), potential (Fig 16), and the two published controls of Figs 13-14
+/// (libcloud/controllers.h): control-particles (Madill & Mould), sdf-medial (Yang et al.).
+enum class Controller : int { Paper = 0, Potential = 1, ControlParticles = 2, SdfMedial = 3 };
 
 struct ControlParams {
     Controller controller = Controller::Paper;

@@ -22,4 +22,10 @@ Table readCsv(const std::string& path);
 void plotSvg(const Table& t, const std::string& x, const std::vector<std::string>& ys, const std::string& title,
              const std::string& path);
 
+/// The same with several tables overlaid, one colour and legend entry each (labels may be
+/// empty for a single table). @throw ValueError for an unknown column or a label count
+/// that does not match.
+void plotSvgSeries(const std::vector<Table>& tables, const std::vector<std::string>& labels, const std::string& x,
+                   const std::vector<std::string>& ys, const std::string& title, const std::string& path);
+
 }  // namespace cloud

@@ -69,7 +69,12 @@ SimSettings SimSettings::fromParams(const ParamSet& p) {
     s.fluid.scorrW = 1.f / poly6(dq * dq, s.h);
 
     ControlParams& c = s.control;
-    c.controller = p.getString("control.controller") == "potential" ? Controller::Potential : Controller::Paper;
+    const std::string ctl = p.getString("control.controller");
+    c.controller = ctl == "potential"           ? Controller::Potential
+                   : ctl == "control-particles" ? Controller::ControlParticles
+                   : ctl == "sdf-medial"        ? Controller::SdfMedial
+                                                : Controller::Paper;
+    s.shape = shapeControlFromParams(p);
     c.alpha = float(p.getFloat("control.alpha"));
     c.beta = float(p.getFloat("control.beta"));
     c.sigmoid = p.getString("control.sigmoid") == "logistic" ? Sigmoid::Logistic : Sigmoid::Tanh;
@@ -107,7 +112,10 @@ void Simulation::enablePhaseTransitions(const PhaseSettings& s, AirParcels air) 
     for (auto& id : mAir.id) id = mNextId++;
 }
 
-void Simulation::setTarget(std::shared_ptr<const SdfField> target) { mTarget = std::move(target); }
+void Simulation::setTarget(std::shared_ptr<const SdfField> target) {
+    mTarget = std::move(target);
+    setComparisonTarget();
+}
 
 template <typename T>
 void Simulation::gather(std::vector<T>& a, const std::vector<uint32_t>& order, std::vector<T>& tmp) {
@@ -205,8 +213,8 @@ void Simulation::step() {
         mNormal.resize(n);
         colorNormalPass(ex, n, mP.x.data(), mP.mass.data(), mRho.data(), mGrid.neighbors(), h, mNormal.data());
     }
-    // 2. F_con = F_drv + F_dam; v += dt F; predict
-    {
+    // 2. F_con = F_drv + F_dam; v += dt F; predict (or a comparison controller's force)
+    if (!(control && comparisonControlPredict(dt))) {
         ScopedStage t(&mTimes, control ? "control" : "predict");
         SdfFieldView sdf = control ? mTarget->view() : SdfFieldView();
         if (!needNormal) mNormal.resize(n);  // read by the kernel only when the flip rule needs it
@@ -418,7 +426,8 @@ std::size_t Simulation::bytes() const {
     auto f = [](const std::vector<float>& v) { return v.capacity() * sizeof(float); };
     return v3(mP.x) + v3(mP.v) + v3(mP.p) + f(mP.mass) + f(mP.water) + f(mP.vapor) + f(mRho) + f(mLambda) + f(mTmpF) +
            v3(mRefPos) + v3(mAir.x) + f(mAir.mass) + f(mAir.vapor) + mAir.id.capacity() * 4 + mP.id.capacity() * 4 +
-           mTmpU.capacity() * 4 + v3(mNormal) + v3(mDp) + v3(mTmpV) + v3(mOmega) + v3(mVTmp) + mGrid.bytes();
+           mTmpU.capacity() * 4 + v3(mNormal) + v3(mDp) + v3(mTmpV) + v3(mOmega) + v3(mVTmp) + mGrid.bytes() +
+           comparisonBytes();
 }
 
 }  // namespace cloud

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "libcloud/control.h"
+#include "libcloud/controllers.h"
 #include "libcloud/neighbor_grid.h"
 #include "libcloud/parallel.h"
 #include "libcloud/particles.h"
@@ -38,6 +39,7 @@ struct SimSettings {
     float water = 0.8f, vapor = 0.2f;  ///< initial w, v (kg/m^3)
     FluidParams fluid;
     ControlParams control;
+    ShapeControlParams shape;  ///< control-particles and sdf-medial (libcloud/controllers.h)
 
     float dt() const { return 1.f / (fps * float(substeps)); }
 
@@ -109,8 +111,18 @@ public:
     long stepCount() const { return mSteps; }
     /// How often the neighbour lists were rebuilt (a skin > 0 lets steps reuse them).
     long neighborRebuilds() const { return mRebuilds; }
+    /// The comparison controllers' data: null unless that controller is selected and a
+    /// target is set (control particles: built at the first step under a new target).
+    const ControlParticleSet* controlParticles() const { return mCp.get(); }
+    const MedialAxis* medialAxis() const { return mMedial.get(); }
 
 private:
+    /// Algorithm 1 step 2 for control-particles / sdf-medial (controllers.h); false when the
+    /// selected controller is the paper's or potential (controlPredictPass does those).
+    bool comparisonControlPredict(float dt);
+    /// The target changed: swap in its medial axis (sdf-medial), mark the control set stale.
+    void setComparisonTarget();
+    std::size_t comparisonBytes() const;
     void reorder(const std::vector<uint32_t>& order);
     /// Make the neighbour lists valid for the current x (predicted = false) or p (true):
     /// rebuilt (and particles re-sorted by cell) only when some particle moved more than
@@ -129,6 +141,11 @@ private:
     std::vector<Vec3f> mNormal, mDp, mTmpV;
     std::vector<Vec3f> mOmega, mVTmp;  // only with vorticity / XSPH
     std::vector<Vec3f> mRefPos;        // positions at the last neighbour build
+    // Only with control-particles / sdf-medial; medial axes cached per target field.
+    std::unique_ptr<ControlParticleSet> mCp;
+    bool mCpStale = false;  // the target changed: rebuild the control set at the next step
+    std::shared_ptr<const MedialAxis> mMedial;
+    std::vector<std::pair<std::shared_ptr<const SdfField>, std::shared_ptr<const MedialAxis>>> mMedialCache;
     bool mPhaseOn = false;
     PhaseSettings mPhaseSettings;
     AirParcels mAir;         // only with condensation

@@ -9,6 +9,7 @@ add_library(cloud_vdb STATIC
     render.cpp
     volumes.cpp
     study.cpp
+    coverage.cpp
 )
 add_library(cloud::vdb ALIAS cloud_vdb)
 target_link_libraries(cloud_vdb

@@ -65,4 +65,34 @@ SdfField loadSdfField(const std::string& path, double maxBytes) {
     return toDenseField(*sdf, grad.get(), maxBytes);
 }
 
+openvdb::GridPtrVec toLevelSetGrids(const SdfField& f) {
+    using namespace openvdb;
+    initialize();
+    auto sdf = FloatGrid::create(3.f * f.voxel);
+    // Voxel (i, j, k) of the field sits at origin + (i, j, k) * voxel, on or off the lattice.
+    math::Transform::Ptr xf = math::Transform::createLinearTransform(f.voxel);
+    xf->postTranslate(Vec3d(f.origin.x, f.origin.y, f.origin.z));
+    sdf->setTransform(xf);
+    sdf->setName("sdf");
+    sdf->setGridClass(GRID_LEVEL_SET);
+    auto grad = Vec3fGrid::create(openvdb::Vec3f(0.f));
+    grad->setTransform(sdf->transform().copy());
+    grad->setName("sdf_gradient");
+    const Coord o(0, 0, 0);
+    auto acc = sdf->getAccessor();
+    auto gacc = grad->getAccessor();
+    const SdfFieldView v = f.view();
+    for (int k = 0; k < f.n[2]; ++k)
+        for (int j = 0; j < f.n[1]; ++j)
+            for (int i = 0; i < f.n[0]; ++i) {
+                const std::size_t id = v.index(i, j, k);
+                acc.setValue(o + Coord(i, j, k), f.phi[id]);
+                if (!f.grad.empty())
+                    gacc.setValue(o + Coord(i, j, k), openvdb::Vec3f(f.grad[id].x, f.grad[id].y, f.grad[id].z));
+            }
+    GridPtrVec out{sdf};
+    if (!f.grad.empty()) out.push_back(grad);
+    return out;
+}
+
 }  // namespace cloud

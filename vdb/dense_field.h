@@ -19,4 +19,9 @@ SdfField toDenseField(const openvdb::FloatGrid& sdf, const openvdb::Vec3fGrid* g
 /// Load a target SDF from a VDB file (grid "sdf", gradient "sdf_gradient" if present).
 SdfField loadSdfField(const std::string& path, double maxBytes = 8.0 * (1ull << 30));
 
+/// The inverse of toDenseField: grid "sdf" (level set, every box voxel active, metres) and
+/// "sdf_gradient", voxel (0,0,0) at the field's origin, as mesh2sdf writes them (what
+/// `render --target` and `coverage --target` read).
+openvdb::GridPtrVec toLevelSetGrids(const SdfField& field);
+
 }  // namespace cloud

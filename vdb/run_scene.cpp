@@ -9,6 +9,7 @@
 
 #include "libcloud/error.h"
 #include "libcloud/fileutil.h"
+#include "vdb/dense_field.h"
 #include "vdb/grid_io.h"
 #include "vdb/shapes_io.h"
 #include "vdb/volumes.h"
@@ -243,6 +244,7 @@ RunSummary runScene(const Scene& scene, const RunOptions& opt) {
     const bool writeNvdb = P.getBool("output.nvdb"), writeVol = P.getBool("output.vol"),
                water = P.getBool("output.water");
     const std::string name = P.getString("output.name");
+    const int vdbEvery = P.getInt("output.vdb_every");
     std::string outDir = opt.outDir;
     if (outDir.empty()) {
         std::filesystem::path d(P.getString("output.dir"));
@@ -343,6 +345,10 @@ RunSummary runScene(const Scene& scene, const RunOptions& opt) {
     std::filesystem::create_directories(outDir, ec);
     if (ec || !std::filesystem::is_directory(outDir))
         CLOUD_THROW(IoError, qpath(outDir) << ": cannot create the output directory (" << ec.message() << ")");
+    if (P.getBool("output.target_sdf"))
+        for (std::size_t t = 0; t < fields.size(); ++t)
+            writeGrids((std::filesystem::path(outDir) / ("target." + std::to_string(t) + ".vdb")).string(),
+                       toLevelSetGrids(*fields[t]));
     Simulation sim(S, std::move(particles));
     if (ph.condense || ph.evaporate) sim.enablePhaseTransitions(ph, opt.resume ? AirParcels() : std::move(air));
     if (opt.resume) sim.loadState(*resumeStream);
@@ -371,7 +377,8 @@ RunSummary runScene(const Scene& scene, const RunOptions& opt) {
                 r.metrics.iou = o.iou;
                 r.metrics.coverage = o.coverage;
             }
-            if (writeVdb || writeNvdb || writeVol) {
+            const bool thisFrame = frame == frames || (vdbEvery > 0 && frame % vdbEvery == 0);
+            if (thisFrame && (writeVdb || writeNvdb || writeVol)) {
                 ScopedStage tw(&sim.stageTimes(), "write");
                 auto g = densityGrid(vox);
                 g->insertMeta("frame", openvdb::Int32Metadata(frame));

@@ -9,19 +9,25 @@ namespace cloudmorph {
 
 RunFn addPlot(CLI::App& app) {
     struct Opts {
-        std::string input, output, x = "frame";
+        std::vector<std::string> inputs, labels;
+        std::string output, title, x = "frame";
         std::vector<std::string> ys{"iou", "mean_density", "mean_momentum"};
     };
     auto o = std::make_shared<Opts>();
     auto* cmd = app.add_subcommand("plot", "plot per-frame metrics (metrics.csv) as SVG");
-    cmd->add_option("input", o->input, "metrics.csv from simulate")->required();
+    cmd->add_option("inputs", o->inputs, "metrics.csv from simulate; several are overlaid")->required();
+    cmd->add_option("--label", o->labels, "legend label per input (repeat, in input order)");
+    cmd->add_option("--title", o->title, "plot title [the input path]");
     cmd->add_option("-o,--output", o->output, "output .svg")->required();
     cmd->add_option("--x", o->x, "x column [frame]");
     cmd->add_option("--y", o->ys, "y columns, one panel each [iou mean_density mean_momentum]");
     return [o]() {
-        cloud::Table t = cloud::readCsv(o->input);
-        cloud::plotSvg(t, o->x, o->ys, o->input, o->output);
-        std::cout << "plot: " << t.rows.size() << " rows -> " << o->output << "\n";
+        std::vector<cloud::Table> tables;
+        std::size_t rows = 0;
+        for (const auto& in : o->inputs) tables.push_back(cloud::readCsv(in)), rows += tables.back().rows.size();
+        const std::string title = o->title.empty() ? o->inputs.front() : o->title;
+        cloud::plotSvgSeries(tables, o->labels, o->x, o->ys, title, o->output);
+        std::cout << "plot: " << tables.size() << " input(s), " << rows << " rows -> " << o->output << "\n";
         return 0;
     };
 }

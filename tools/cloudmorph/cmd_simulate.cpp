@@ -131,6 +131,11 @@ RunFn addSimulate(CLI::App& app) {
             std::cout << "simulate: " << sum.particles << " particles, spacing " << S.spacing << " m, h " << S.h
                       << " m, mass " << S.mass << " kg, dt " << S.dt() << " s, " << S.iterations << " iterations, "
                       << sum.frames.size() - 1 << " frames -> " << sum.outDir << "\n";
+            std::cout << "targets: lattice points inside at the spacing:";
+            for (std::size_t t : sum.targetParticles) std::cout << " " << t;
+            std::cout << "; condensation " << (sum.condensation ? "on" : "off") << ", evaporation "
+                      << (sum.evaporation ? "on" : "off") << "; controller "
+                      << scene.params.getString("control.controller") << "\n";
             const auto& last = sum.frames.back().metrics;
             std::cout << "final: IoU " << last.iou << ", coverage " << last.coverage << ", mean density "
                       << last.meanDensity << ", leakage " << last.leakage << ", mean momentum " << last.meanMomentum

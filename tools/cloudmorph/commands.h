@@ -17,6 +17,7 @@ RunFn addShape(CLI::App& app);
 RunFn addRender(CLI::App& app);
 RunFn addPlot(CLI::App& app);
 RunFn addExport(CLI::App& app);
+RunFn addCoverage(CLI::App& app);
 RunFn addStudy(CLI::App& app, const std::string& self);
 
 /// Add an option whose help text, unit and default come from the parameter table.

@@ -44,6 +44,7 @@ int main(int argc, char** argv) {
     reg(cloudmorph::addRender(app));
     reg(cloudmorph::addPlot(app));
     reg(cloudmorph::addExport(app));
+    reg(cloudmorph::addCoverage(app));
     reg(cloudmorph::addStudy(app, argv[0]));
     reg(cloudmorph::addInfo(app));
     reg(cloudmorph::addParams(app));

@@ -1,0 +1,66 @@
+#!/usr/bin/env bash
+# scripts/reproduce.sh - the paper's comparisons, reproduced: every scene of
+# bench/scenes/repro/ with every controller (paper, potential, control-particles,
+# sdf-medial), then docs/REPRODUCTION.md with tables, SVG plots and preview images.
+#
+#   bash scripts/reproduce.sh            # builds if needed; ~10-15 min on 2 cores
+#   FRAMES=20 bash scripts/reproduce.sh  # a quick smoke run (the report says so)
+#
+# Runs go to out/repro/SCENE/CONTROLLER/ (metrics.csv, the final frame's VDB, the target
+# SDF, coverage.csv, run.log); images to docs/images/repro/. Everything runs under `nice`.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+CLI="${CLOUDMORPH:-./build/tools/cloudmorph}"
+[ -x "$CLI" ] || CLOUD_JOBS="${CLOUD_JOBS:-2}" bash scripts/build.sh
+OUT="${OUT:-out/repro}"
+IMG="docs/images/repro"
+SCENES=(cloud_to_cloud dragon_to_bunny box_to_cloud two_boxes_to_cloud)
+CONTROLLERS=(paper potential control-particles sdf-medial)
+EXTRA=()
+[ -n "${FRAMES:-}" ] && EXTRA+=(--frames "$FRAMES")
+mkdir -p "$OUT" "$IMG"
+
+# Thin parts of each target, as boxes in fractions of the target's interior bounding box
+# (x, y, z; y up). The bunny (Y-up after up_axis z; its face looks toward -x): the ears are
+# the top fifth of the front 60 %, the front paws the bottom fifth of the front 40 %.
+regions() {
+    case "$1" in
+        dragon_to_bunny) echo "whole=0,0,0,1,1,1 ears=0,0.8,0,0.6,1,1 front-paws=0,0,0,0.4,0.2,1" ;;
+        *) echo "whole=0,0,0,1,1,1 top-quarter=0,0.75,0,1,1,1 base-rim=0,0,0,1,0.15,1" ;;
+    esac
+}
+
+start=$(date +%s)
+for s in "${SCENES[@]}"; do
+    csvs=()
+    for c in "${CONTROLLERS[@]}"; do
+        d="$OUT/$s/$c"
+        rm -rf "$d"
+        echo "reproduce: $s with $c" >&2
+        nice "$CLI" simulate "bench/scenes/repro/$s.json" -o "$d" --device cpu "${EXTRA[@]}" \
+            --set "control.controller=$c" --set output.vdb_every=0 --set output.target_sdf=true \
+            --set output.checkpoint_every=0 >"$d.log"
+        mv "$d.log" "$d/run.log"
+        final=$(ls "$d"/cloud.*.vdb | sort | tail -1)
+        args=()
+        for r in $(regions "$s"); do args+=(--region "$r"); done
+        nice "$CLI" coverage "$final" --target "$d/target.0.vdb" "${args[@]}" >"$d/coverage.csv"
+        nice "$CLI" render "$final" -o "$IMG/${s}_${c}.png" --target "$d/target.0.vdb" --size 192 >/dev/null
+        csvs+=("$d/metrics.csv")
+    done
+    # The source (frame 0 of the paper run would need its VDB: render the initial state once).
+    nice "$CLI" simulate "bench/scenes/repro/$s.json" -o "$OUT/$s/initial" --device cpu --frames 0 \
+        --set output.target_sdf=true --set output.checkpoint_every=0 -q
+    nice "$CLI" render "$OUT/$s/initial/cloud.0000.vdb" -o "$IMG/${s}_initial.png" \
+        --target "$OUT/$s/initial/target.0.vdb" --size 192 >/dev/null
+    labels=()
+    for c in "${CONTROLLERS[@]}"; do labels+=(--label "$c"); done
+    nice "$CLI" plot "${csvs[@]}" "${labels[@]}" -o "$IMG/${s}_metrics.svg" --title "$s" \
+        --y iou coverage leakage mean_density mean_momentum count >/dev/null
+done
+elapsed=$(( $(date +%s) - start ))
+"$CLI" params control. >"$OUT/params_control.txt"
+python3 scripts/reproduction_report.py --out "$OUT" --images "$IMG" --elapsed "$elapsed" \
+    --frames "${FRAMES:-}" --cli "$CLI" >docs/REPRODUCTION.md.tmp
+mv docs/REPRODUCTION.md.tmp docs/REPRODUCTION.md
+echo "reproduce: docs/REPRODUCTION.md written (${elapsed} s of runs)" >&2
