@@ -121,8 +121,7 @@ std::vector<std::size_t> representatives(const std::vector<Vec3f>& pts, const Ve
 
 }  // namespace
 
-std::vector<Vec3f> sampleRepresentatives(const std::vector<Vec3f>& pts, std::size_t n, uint64_t seed,
-                                         float* cellOut) {
+std::vector<Vec3f> sampleRepresentatives(const std::vector<Vec3f>& pts, std::size_t n, uint64_t seed, float* cellOut) {
     if (n == 0) return {};
     if (pts.size() < n)
         CLOUD_THROW(ValueError, "control particles: " << n << " wanted from only " << pts.size() << " points");

@@ -44,9 +44,9 @@ struct ShapeControlParams {
     float cpStiffness = 16.f;  ///< spring toward the weighted control position, 1/s^2
     float cpDrag = 8.f;        ///< drag toward the weighted control velocity, 1/s
     // sdf-medial
-    float medialThreshold = 0.8f;  ///< medial voxel: central-difference |grad phi| below this
-    float medialMinDepth = 1.5f;   ///< medial voxel: -phi at least this many voxels
-    float medialCell = 2.f;        ///< thinning: at most one point per cell of this many voxels
+    float medialThreshold = 0.8f;      ///< medial voxel: central-difference |grad phi| below this
+    float medialMinDepth = 1.5f;       ///< medial voxel: -phi at least this many voxels
+    float medialCell = 2.f;            ///< thinning: at most one point per cell of this many voxels
     float medialShapeGain = 0.16f;     ///< shape force scale, m/s^2
     float medialBoundaryGain = 0.16f;  ///< boundary force scale, m/s^2
     uint64_t seed = 1;
@@ -59,9 +59,9 @@ ShapeControlParams shapeControlFromParams(const ParamSet& p);
 // A uniform bucket grid over a point set (counting sort), device-safe, with an exact
 // nearest-point query and a radius loop.
 struct PointBucketsView {
-    Vec3f origin;          ///< world position of cell (0,0,0)'s low corner, m
-    float cell = 1.f;      ///< cell size, m
-    int n[3] = {0, 0, 0};  ///< cells per axis
+    Vec3f origin;                     ///< world position of cell (0,0,0)'s low corner, m
+    float cell = 1.f;                 ///< cell size, m
+    int n[3] = {0, 0, 0};             ///< cells per axis
     const uint32_t* start = nullptr;  ///< n0*n1*n2 + 1 offsets into `index`
     const uint32_t* index = nullptr;  ///< point indices, grouped by cell
     const Vec3f* point = nullptr;     ///< the points (in their own order)
@@ -227,8 +227,8 @@ CLOUD_HD_INLINE Vec3f controlParticleForce(const PointBucketsView& cp, const Vec
 
 /// Algorithm 1 step 2 for control-particles: v += dt a; predict p = x + dt v.
 template <typename Exec>
-void controlParticlesPredictPass(const Exec& ex, ParticlesView P, PointBucketsView cp, const Vec3f* cpVel,
-                                 float radius, float stiffness, float drag, float dt) {
+void controlParticlesPredictPass(const Exec& ex, ParticlesView P, PointBucketsView cp, const Vec3f* cpVel, float radius,
+                                 float stiffness, float drag, float dt) {
     ex.parallelFor("control-particles", P.n, [=] CLOUD_HD(std::size_t i) {
         Vec3f v = P.v[i];
         v += controlParticleForce(cp, cpVel, P.x[i], v, radius, stiffness, drag) * dt;
@@ -267,8 +267,8 @@ MedialAxis extractMedialAxis(const SdfField& sdf, float threshold, float minDept
 /// The sdf-medial acceleration at x: boundary force k_b S(phi/h) (-grad phi) outside the
 /// target, shape force k_s S(|m - x|/h) (m - x)/|m - x| toward the nearest medial point m,
 /// and Eq 17's damping.
-CLOUD_HD_INLINE Vec3f sdfMedialForce(const ControlParams& c, float kShape, float kBoundary, float h,
-                                     const SdfSample& s, const Vec3f& m, bool haveM, const Vec3f& x, const Vec3f& u) {
+CLOUD_HD_INLINE Vec3f sdfMedialForce(const ControlParams& c, float kShape, float kBoundary, float h, const SdfSample& s,
+                                     const Vec3f& m, bool haveM, const Vec3f& x, const Vec3f& u) {
     Vec3f f(0.f, 0.f, 0.f);
     if (s.phi > 0.f) f -= s.grad * (kBoundary * sigmoid(s.phi / h, Sigmoid::Tanh));
     if (haveM) {

@@ -360,7 +360,8 @@ std::vector<ParamInfo> makeTable() {
          0,
          0,
          {},
-         "also write DIR/target.K.vdb (grids sdf, sdf_gradient) for target K of the timeline (render/coverage --target)"},
+         "also write DIR/target.K.vdb (grids sdf, sdf_gradient) for target K of the timeline (render/coverage "
+         "--target)"},
         {"output.nvdb", K::Bool, "1", "false", 0, 0, {}, "also write NAME.NNNN.nvdb (NanoVDB: pbrt-v4, GPU renderers)"},
         {"output.vol",
          K::Bool,

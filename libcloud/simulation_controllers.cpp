@@ -47,8 +47,7 @@ bool Simulation::comparisonControlPredict(float dt) {
         }
         const float radius = p.cpRadius * mCp->spacing;
         mCp->update(mCp->elapsed + dt, radius);  // where the control particles are at the end of the step
-        controlParticlesPredictPass(ex, mP.view(), mCp->view(), mCp->vel.data(), radius, p.cpStiffness, p.cpDrag,
-                                    dt);
+        controlParticlesPredictPass(ex, mP.view(), mCp->view(), mCp->vel.data(), radius, p.cpStiffness, p.cpDrag, dt);
         return true;
     }
     if (c == Controller::SdfMedial) {

@@ -36,6 +36,7 @@ for s in "${SCENES[@]}"; do
     for c in "${CONTROLLERS[@]}"; do
         d="$OUT/$s/$c"
         rm -rf "$d"
+        mkdir -p "$OUT/$s"
         echo "reproduce: $s with $c" >&2
         nice "$CLI" simulate "bench/scenes/repro/$s.json" -o "$d" --device cpu "${EXTRA[@]}" \
             --set "control.controller=$c" --set output.vdb_every=0 --set output.target_sdf=true \

@@ -42,9 +42,11 @@ def read_run(out, scene, controller):
     target = int(m.group(1)) if m else None
     m = re.search(r"condensation (on|off), evaporation (on|off)", log)
     phases = (m.group(1), m.group(2)) if m else ("?", "?")
+    m = re.search(r"spacing ([0-9.e+-]+) m, h ([0-9.e+-]+) m", log)
+    spacing, h = (float(m.group(1)), float(m.group(2))) if m else (float("nan"), float("nan"))
     frames = rows[1:] if len(rows) > 1 else rows
     solver = [r["ms_frame"] - sum(r.get(k, 0.0) for k in NOT_SOLVER) for r in frames]
-    return {"rows": rows, "coverage": cov, "target": target, "phases": phases,
+    return {"rows": rows, "coverage": cov, "target": target, "phases": phases, "spacing": spacing, "h": h,
             "ms_frame": sum(r["ms_frame"] for r in frames) / len(frames),
             "ms_solver": sum(solver) / len(solver)}
 
@@ -89,11 +91,16 @@ def main():
         p()
         p("**This is a shortened run (FRAMES=%s); the verdicts below are about those frames only.**" % a.frames)
     p()
+    r0 = runs[(SCENES[0][0], "paper")]
+    sizes = [int(runs[(s, "paper")]["rows"][0]["count"]) for s, _, _, _ in SCENES]
+    sizes += [runs[(s, "paper")]["target"] for s, _, _, _ in SCENES]
     p("The scenes are `bench/scenes/repro/*.json`, scaled down from the paper's ~100K particles to "
-      "~6-15K (spacing 0.05 m, h = 0.1 m) so that the whole report runs on two cores; the meshes are read "
+      "%d-%d source/target particles (spacing %g m, h = %g m) so that the whole report runs on two cores; "
+      "the meshes are read " % (min(sizes), max(sizes), r0["spacing"], r0["h"]) +
       "from `../shared/data/meshes`. All four controllers share the PBF solver (4 iterations, 2 substeps), "
       "the sources, the phase transitions (auto mode: condensation when the target holds 5 % more lattice "
-      "points than the source, evaporation when 5 % fewer), the output and the metrics; only Algorithm 1's "
+      "points than the source, evaporation when 5 % fewer; the dragon scene turns evaporation on, as the paper "
+      "says it ran there), the output and the metrics; only Algorithm 1's "
       "step 2 (the control force) differs.")
     p()
     p("## The controllers")
@@ -187,8 +194,9 @@ def main():
     # ---------------------------------------------------------------- Table 1
     p("## Table 1: particle counts and time per frame")
     p()
-    p("The paper's numbers (Quadro M4000 GPU, ~100K particles) beside ours (the paper's controller, CPU, "
-      "~1/8 of the particles). \"Target\" is the number of source-lattice points inside the target, the count "
+    frac = 102000.0 / max(1, runs[("cloud_to_cloud", "paper")]["target"])
+    p(("The paper's numbers (Quadro M4000 GPU, ~100K particles) beside ours (the paper's controller, CPU, "
+       "about 1/%.0f of the particles). " % frac) + "\"Target\" is the number of source-lattice points inside the target, the count "
       "that fills it at rest density.")
     p()
     p("| scene | paper: initial / target / generated | paper: generated vs target | paper ms/frame | "
@@ -217,8 +225,20 @@ def main():
         r = runs[(s, "paper")]
         fin, tgt = int(r["rows"][-1]["count"]), r["target"]
         err = 100.0 * (fin - tgt) / tgt
+        counts = [x["count"] for x in r["rows"]]
+        passed = next((int(x["frame"]) for x in r["rows"] if x["count"] >= tgt), None)
+        note = ""
+        init = counts[0]
+        if init < tgt and passed is not None and fin > 1.01 * tgt:
+            note = (" The count reached the target's at frame %d and condensation kept adding particles after "
+                    "that (peak %d)." % (passed, max(counts)))
+        elif init > tgt and fin > 1.01 * tgt:
+            note = (" Evaporation (%s) took the count from %d down to %d only (lowest %d)." %
+                    (r["phases"][1], init, fin, min(counts)))
+        elif fin < 0.99 * tgt:
+            note = " The count peaked at %d (condensation %s)." % (max(counts), r["phases"][0])
         say("Table 1, %s: the final count lands within ~0.5 %% of the target's" % name, abs(err) <= 1.0,
-            "Ours: %d of %d (%+.2f %%; rule: within 1 %%)." % (fin, tgt, err))
+            "Ours: %d of %d (%+.2f %%; rule: within 1 %%).%s" % (fin, tgt, err, note))
     # Figs 13-14: a better fit of the boundary than both published methods.
     for s, _, name, _ in SCENES[:2]:
         iou = {c: runs[(s, c)]["rows"][-1]["iou"] for c in CONTROLLERS}
@@ -270,14 +290,14 @@ def main():
         (pk, pm, ps, qk, qm, qs))
     # Speed
     p("- **Table 1 timing (~71 ms/frame)** - not comparable: the paper ran ~100K particles on a GPU; these "
-      "runs use ~1/8 of the particles on the CPU backend (solver ms/frame in the table above; the CUDA "
-      "backend is not part of this report).")
+      "runs use about 1/%.0f of the particles on the CPU backend (solver ms/frame in the table above; the CUDA "
+      "backend is not part of this report)." % frac)
     p()
     p("%d of %d checked claims agree with these runs." % (sum(verdicts), len(verdicts)))
     p()
     p("## What this does not reproduce")
     p()
-    p("- Scale: ~6-15K particles instead of ~100K, so thin parts are 2-4 particles across; the feature "
+    p("- Scale: about a tenth of the paper's particles, so thin parts are 2-4 particles across; the feature "
       "coverages are coarse.")
     p("- The paper's cloud1/cloud2 were reconstructed from photographs; ours are the procedural cumulus "
       "meshes in `../shared/data/meshes` (humilis -> congestus), scaled to the paper's volume ratio.")

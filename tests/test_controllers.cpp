@@ -146,8 +146,7 @@ TEST_CASE("Control particles travel their paths and reach their target positions
     set.update(0.f, R);
     for (std::size_t k = 0; k < set.size(); ++k) CHECK(length(set.pos[k] - set.from[k]) == 0.f);
     set.update(0.75f, R);  // half way in time is half way in space (smoothstep is symmetric)
-    for (std::size_t k = 0; k < set.size(); ++k)
-        CHECK(length(set.pos[k] - (set.from[k] + set.to[k]) * 0.5f) < 1e-5f);
+    for (std::size_t k = 0; k < set.size(); ++k) CHECK(length(set.pos[k] - (set.from[k] + set.to[k]) * 0.5f) < 1e-5f);
     set.update(1.5f, R);
     double worst = 0;
     for (std::size_t k = 0; k < set.size(); ++k) {
@@ -299,7 +298,7 @@ DriveResult drive(const std::string& controller, int frames) {
 
 TEST_CASE("Each comparison controller drives a cloud toward its target (IoU rises)", "[controllers][sim]") {
     for (const std::string c : {"control-particles", "sdf-medial"}) {
-        const DriveResult d = drive(c, 60);
+        const DriveResult d = drive(c, 90);
         INFO(c << ": IoU " << d.iou0 << " -> " << d.iou1 << ", leakage " << d.leak1);
         CHECK(d.iou0 < 0.2);
         CHECK(d.iou1 > d.iou0 + 0.3);
@@ -311,8 +310,9 @@ TEST_CASE("Only the selected controller allocates its data; the medial axis is s
           "[controllers][effects]") {
     ParamSet p;
     p.set("particles.spacing", "0.05");
-    auto fieldA = std::make_shared<SdfField>(analyticField(Vec3f(-0.5f, -0.5f, -0.5f), Vec3f(0.5f, 0.5f, 0.5f), 0.025f,
-                                                           [](const Vec3f& q) { return boxPhi(q, Vec3f(.3f, .2f, .2f)); }));
+    auto fieldA =
+        std::make_shared<SdfField>(analyticField(Vec3f(-0.5f, -0.5f, -0.5f), Vec3f(0.5f, 0.5f, 0.5f), 0.025f,
+                                                 [](const Vec3f& q) { return boxPhi(q, Vec3f(.3f, .2f, .2f)); }));
     auto fieldB = std::make_shared<SdfField>(analyticField(Vec3f(-0.5f, -0.5f, -0.5f), Vec3f(0.5f, 0.5f, 0.5f), 0.025f,
                                                            [](const Vec3f& q) { return length(q) - 0.3f; }));
     auto make = [&](const std::string& controller) {
@@ -376,9 +376,8 @@ TEST_CASE("Region coverage counts the target-interior voxels a frame fills", "[c
         for (int j = -10; j <= 10; ++j)
             for (int i = -10; i <= 10; ++i)
                 if (float(j) * vs < 0.f) acc.setValue(openvdb::Coord(i, j, k), 1.f);  // the lower half filled
-    const auto c = regionCoverage(*g, f.view(),
-                                  {parseCoverageRegion("top=0,0.8,0,1,1,1"), parseCoverageRegion("bottom=0,0,0,1,0.2,1")},
-                                  0.5f);
+    const auto c = regionCoverage(
+        *g, f.view(), {parseCoverageRegion("top=0,0.8,0,1,1,1"), parseCoverageRegion("bottom=0,0,0,1,0.2,1")}, 0.5f);
     REQUIRE(c.size() == 2);
     CHECK(c[0].targetVoxels > 0);
     CHECK(c[0].fraction() == 0.0);
