@@ -6,8 +6,8 @@
 #   bash scripts/reproduce.sh            # builds if needed; ~10-15 min on 2 cores
 #   FRAMES=20 bash scripts/reproduce.sh  # a quick smoke run (the report says so)
 #
-# Runs go to out/repro/SCENE/CONTROLLER/ (metrics.csv, the final frame's VDB, the target
-# SDF, coverage.csv, run.log); images to docs/images/repro/. Everything runs under `nice`.
+# Runs go to out/repro/CASE/CONTROLLER/ (metrics.csv, the first and last frames' VDBs, the
+# target SDF, coverage.csv, run.log); images to docs/images/repro/. Everything runs under `nice`.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 CLI="${CLOUDMORPH:-./build/tools/cloudmorph}"
@@ -31,32 +31,45 @@ regions() {
 }
 
 start=$(date +%s)
-for s in "${SCENES[@]}"; do
+# Each case: NAME SCENE [--set k=v ...]. The last repeats scene 1 without phase transitions,
+# so that the control forces are compared on equal particle counts.
+CASES=(
+    "cloud_to_cloud cloud_to_cloud"
+    "dragon_to_bunny dragon_to_bunny"
+    "box_to_cloud box_to_cloud"
+    "two_boxes_to_cloud two_boxes_to_cloud"
+    "cloud_to_cloud_nophase cloud_to_cloud --set phase.condensation=off --set phase.evaporation=off"
+)
+for case in "${CASES[@]}"; do
+    read -r -a words <<<"$case"
+    name="${words[0]}"
+    s="${words[1]}"
+    sets=("${words[@]:2}")
     csvs=()
     for c in "${CONTROLLERS[@]}"; do
-        d="$OUT/$s/$c"
+        d="$OUT/$name/$c"
         rm -rf "$d"
-        mkdir -p "$OUT/$s"
-        echo "reproduce: $s with $c" >&2
-        nice "$CLI" simulate "bench/scenes/repro/$s.json" -o "$d" --device cpu "${EXTRA[@]}" \
-            --set "control.controller=$c" --set output.vdb_every=0 --set output.target_sdf=true \
+        mkdir -p "$OUT/$name"
+        echo "reproduce: $name with $c" >&2
+        # Frame files: frame 0 and the last only (vdb_every beyond the frame count).
+        nice "$CLI" simulate "bench/scenes/repro/$s.json" -o "$d" --device cpu "${EXTRA[@]}" "${sets[@]}" \
+            --set "control.controller=$c" --set output.vdb_every=100000 --set output.target_sdf=true \
             --set output.checkpoint_every=0 >"$d.log"
         mv "$d.log" "$d/run.log"
         final=$(ls "$d"/cloud.*.vdb | sort | tail -1)
         args=()
         for r in $(regions "$s"); do args+=(--region "$r"); done
         nice "$CLI" coverage "$final" --target "$d/target.0.vdb" "${args[@]}" >"$d/coverage.csv"
-        nice "$CLI" render "$final" -o "$IMG/${s}_${c}.png" --target "$d/target.0.vdb" --size 192 >/dev/null
+        nice "$CLI" render "$final" -o "$IMG/${name}_${c}.png" --target "$d/target.0.vdb" --size 192 >/dev/null
+        if [ "$c" = paper ]; then
+            nice "$CLI" render "$d/cloud.0000.vdb" -o "$IMG/${name}_initial.png" --target "$d/target.0.vdb" \
+                --size 192 >/dev/null
+        fi
         csvs+=("$d/metrics.csv")
     done
-    # The source (frame 0 of the paper run would need its VDB: render the initial state once).
-    nice "$CLI" simulate "bench/scenes/repro/$s.json" -o "$OUT/$s/initial" --device cpu --frames 0 \
-        --set output.target_sdf=true --set output.checkpoint_every=0 -q
-    nice "$CLI" render "$OUT/$s/initial/cloud.0000.vdb" -o "$IMG/${s}_initial.png" \
-        --target "$OUT/$s/initial/target.0.vdb" --size 192 >/dev/null
     labels=()
     for c in "${CONTROLLERS[@]}"; do labels+=(--label "$c"); done
-    nice "$CLI" plot "${csvs[@]}" "${labels[@]}" -o "$IMG/${s}_metrics.svg" --title "$s" \
+    nice "$CLI" plot "${csvs[@]}" "${labels[@]}" -o "$IMG/${name}_metrics.svg" --title "$name" \
         --y iou coverage leakage mean_density mean_momentum count >/dev/null
 done
 elapsed=$(( $(date +%s) - start ))

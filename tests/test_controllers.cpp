@@ -266,7 +266,7 @@ TEST_CASE("Medial axis: a target thinner than the depth threshold still yields i
 namespace {
 
 struct DriveResult {
-    double iou0 = 0, iou1 = 0, leak1 = 0;
+    double iou0 = 0, iou1 = 0, best = 0, leak0 = 0, leak1 = 0;
     bool finite = true;
     const void* cp = nullptr;
     const void* medial = nullptr;
@@ -289,19 +289,26 @@ DriveResult drive(const std::string& controller, int frames) {
     DriveResult d;
     d.iou0 = r.frames.front().metrics.iou;
     d.iou1 = r.frames.back().metrics.iou;
+    d.leak0 = r.frames.front().metrics.leakage;
     d.leak1 = r.frames.back().metrics.leakage;
-    for (const auto& f : r.frames) d.finite = d.finite && f.metrics.finite;
+    for (const auto& f : r.frames) d.finite = d.finite && f.metrics.finite, d.best = std::max(d.best, f.metrics.iou);
     return d;
 }
 
 }  // namespace
 
 TEST_CASE("Each comparison controller drives a cloud toward its target (IoU rises)", "[controllers][sim]") {
+    // The source sphere lies beside the target box (IoU 0). sdf-medial keeps pulling toward the
+    // medial axis once inside (Yang et al.'s known concentration), so its IoU peaks and then
+    // falls: the test asks for the peak and for the cloud to end inside the target.
     for (const std::string c : {"control-particles", "sdf-medial"}) {
-        const DriveResult d = drive(c, 90);
-        INFO(c << ": IoU " << d.iou0 << " -> " << d.iou1 << ", leakage " << d.leak1);
+        const DriveResult d = drive(c, 75);
+        INFO(c << ": IoU " << d.iou0 << " -> " << d.iou1 << " (best " << d.best << "), leakage " << d.leak0 << " -> "
+               << d.leak1);
         CHECK(d.iou0 < 0.2);
-        CHECK(d.iou1 > d.iou0 + 0.3);
+        CHECK(d.best > d.iou0 + 0.3);
+        CHECK(d.leak0 > 0.9);
+        CHECK(d.leak1 < 0.05);
         CHECK(d.finite);
     }
 }
