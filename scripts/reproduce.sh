@@ -3,7 +3,7 @@
 # bench/scenes/repro/ with every controller (paper, potential, control-particles,
 # sdf-medial), then docs/REPRODUCTION.md with tables, SVG plots and preview images.
 #
-#   bash scripts/reproduce.sh            # builds if needed; ~10-15 min on 2 cores
+#   bash scripts/reproduce.sh            # builds if needed; ~7 min on 2 cores (409 s measured)
 #   FRAMES=20 bash scripts/reproduce.sh  # a quick smoke run (the report says so)
 #
 # Runs go to out/repro/CASE/CONTROLLER/ (metrics.csv, the first and last frames' VDBs, the
