@@ -260,6 +260,13 @@ def main():
                     (r["phases"][1], init, fin, min(counts)))
         elif fin < 0.99 * tgt:
             note = " The count peaked at %d (condensation %s)." % (max(counts), r["phases"][0])
+        if fin == tgt:
+            # phase.budget=target (the default) caps condensation and evaporation at the
+            # target's count: an exact landing is that cap, not a measurement of Eqs 18-21.
+            p("- **Table 1, %s: the final count lands within ~0.5 %% of the target's** - holds by construction, "
+              "not counted. Ours: %d of %d exactly: `phase.budget=target` (the default) stops condensation and "
+              "evaporation at the target's count; docs/READINGS.md has the uncapped counts." % (name, fin, tgt))
+            continue
         say("Table 1, %s: the final count lands within ~0.5 %% of the target's" % name, abs(err) <= 1.0,
             "Ours: %d of %d (%+.2f %%; rule: within 1 %%).%s" % (fin, tgt, err, note))
     # Figs 13-14: a better fit of the boundary than both published methods.
