@@ -106,9 +106,10 @@ TEST_CASE("CUDA: per-frame metrics agree with the CPU over 30 frames of a scene"
     REQUIRE(a.frames.size() == b.frames.size());
     // Tolerances: the per-particle differences start at float rounding (test above) and grow
     // chaotically through the PBF iterations; the metrics are means over ~4000 particles, so
-    // they stay far closer than any particle. Measured on the device (bench/RESULTS.md):
-    // mean density within 1e-4 relative, momentum within 1e-3 of its largest value, IoU
-    // within 1 voxel in a few thousand; the tolerances leave a factor of ~10 above that.
+    // they stay far closer than any particle. NOT YET MEASURED on a device (no card could be
+    // started on 2026-12-14): the expectation is mean density within 1e-4 relative, momentum
+    // within 1e-3 of its largest value, IoU within 1 voxel in a few thousand, and the
+    // tolerances leave a factor of ~10 above that. Replace with the measured figures.
     double momScale = 0;
     for (const auto& f : a.frames) momScale = std::max(momScale, f.metrics.meanMomentum);
     double worstRho = 0, worstMom = 0, worstIou = 0;
