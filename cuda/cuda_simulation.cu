@@ -80,7 +80,6 @@ public:
     AirParcels air;
     PhaseStats framePhase;
     uint32_t nextId = 0;
-    std::size_t fillCount = 0;  // particles that fill the target (the phase budget)
     long frame = 0, steps = 0, rebuilds = 0;
     int substep = 0;
     // targets, uploaded once each
@@ -511,8 +510,9 @@ CudaSimulation::~CudaSimulation() = default;
 
 void CudaSimulation::enablePhaseTransitions(const PhaseSettings& s, AirParcels air) {
     m->phaseOn = s.condense || s.evaporate;
+    const std::size_t fillCount = m->phase.fillCount;  // set by setTarget, kept
     m->phase = s;
-    m->phase.fillCount = m->fillCount;
+    m->phase.fillCount = fillCount;
     m->air = std::move(air);
     for (auto& i : m->air.id) i = m->nextId++;
 }
@@ -520,7 +520,6 @@ bool CudaSimulation::phaseTransitionsOn() const { return m->phaseOn; }
 const AirParcels& CudaSimulation::air() const { return m->air; }
 
 void CudaSimulation::setTarget(std::shared_ptr<const SdfField> target, std::size_t fillCount) {
-    m->fillCount = fillCount;
     m->phase.fillCount = fillCount;
     m->target = std::move(target);
     m->targetView = SdfFieldView();

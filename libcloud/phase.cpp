@@ -74,15 +74,13 @@ PhaseStats applyPhaseTransitions(const PhaseSettings& s, ParticleStore& P, AirPa
     const std::size_t n = P.size();
     const float rho0 = s.restDensity, h = s.h;
     // The density a site is compared with: rho0, or what a filled target shows there.
-    auto restAt = [&](const Vec3f& p) {
-        return s.filledProfile && target.valid() ? filledDensity(target.sample(p).phi, h, rho0) : rho0;
-    };
+    const bool profile = s.filledProfile && target.valid();
+    auto phiAt = [&](const Vec3f& p) { return target.valid() ? target.sample(p).phi : 0.f; };
+    auto restFor = [&](float phi) { return profile ? filledDensity(phi, h, rho0) : rho0; };
     // Evaporation compares with the profile only outside the target (cloud there is
     // surplus); inside, only compression beyond rho0 evaporates, so that the target's own
     // surface layer, thin by nature, is never eroded.
-    auto surplusRestAt = [&](const Vec3f& p) {
-        return s.filledProfile && target.valid() && target.sample(p).phi > 0.f ? restAt(p) : rho0;
-    };
+    auto surplusRestFor = [&](float phi) { return profile && phi > 0.f ? restFor(phi) : rho0; };
     const bool capped = s.budget && s.fillCount > 0;
     long growBudget = capped ? long(s.fillCount) - long(n) : long(1) << 40;
     long shrinkBudget = capped ? long(n) - long(s.fillCount) : long(1) << 40;
@@ -102,7 +100,8 @@ PhaseStats applyPhaseTransitions(const PhaseSettings& s, ParticleStore& P, AirPa
     if (s.condense && air.size() > 0 && target.valid()) {
         std::vector<uint32_t> sites;
         for (std::size_t i = 0; i < n; ++i)
-            if (target.sample(P.p[i]).phi < 0.f && rho[i] < (1.f - s.eta) * restAt(P.p[i])) sites.push_back(uint32_t(i));
+            if (const float phi = target.sample(P.p[i]).phi; phi < 0.f && rho[i] < (1.f - s.eta) * restFor(phi))
+                sites.push_back(uint32_t(i));
         st.condensationSites = sites.size();
         if (!sites.empty() && growBudget > 0) {
             NeighborGrid airGrid;
@@ -123,7 +122,7 @@ PhaseStats applyPhaseTransitions(const PhaseSettings& s, ParticleStore& P, AirPa
                     for (uint32_t i : colour[g]) {
                         if (long(out.size()) >= quota[g]) break;
                         const Vec3f pi = P.p[i];
-                        const float want = s.kc * (restAt(pi) - rho[i]);  // Eq 21, scaled by Kc
+                        const float want = s.kc * (restFor(phiAt(pi)) - rho[i]);  // Eq 21, scaled by Kc
                         // Candidate parcels within h, nearest first (ties by index).
                         std::vector<std::pair<float, uint32_t>> cand;
                         ag.forCandidates(pi, [&](uint32_t a) {
@@ -151,7 +150,7 @@ PhaseStats applyPhaseTransitions(const PhaseSettings& s, ParticleStore& P, AirPa
                                 free = free && d2 >= md2;
                                 rq += nc.mass * poly6(d2, h);
                             }
-                            if (!free || rq > (1.f - s.eta) * restAt(q)) continue;
+                            if (!free || rq > (1.f - s.eta) * restFor(phiAt(q))) continue;
                             airUsed[a] = 1;
                             const float wr = P.water[i] + P.vapor[i] > 0 ? P.water[i] / (P.water[i] + P.vapor[i]) : 0.f;
                             const float qv = air.vapor[a];
@@ -183,7 +182,7 @@ PhaseStats applyPhaseTransitions(const PhaseSettings& s, ParticleStore& P, AirPa
     if (s.evaporate) {
         std::vector<uint32_t> sites;
         for (std::size_t i = 0; i < n; ++i)
-            if (rho[i] - surplusRestAt(P.p[i]) > s.eta * rho0) sites.push_back(uint32_t(i));
+            if (rho[i] - surplusRestFor(phiAt(P.p[i])) > s.eta * rho0) sites.push_back(uint32_t(i));
         st.evaporationSites = sites.size();
         if (!sites.empty() && shrinkBudget > 0) {
             auto groups = colourSites(sites, P.p.data(), 3.f * h);
@@ -199,8 +198,9 @@ PhaseStats applyPhaseTransitions(const PhaseSettings& s, ParticleStore& P, AirPa
                     for (uint32_t i : colour[g]) {
                         if (long(out.size()) >= quota[g]) break;
                         if (removed[i]) continue;
-                        const float excess = rho[i] - surplusRestAt(P.p[i]);
-                        const bool outsideSite = s.filledProfile && target.valid() && target.sample(P.p[i]).phi > 0.f;
+                        const float phiI = phiAt(P.p[i]);
+                        const float excess = rho[i] - surplusRestFor(phiI);
+                        const bool outsideSite = profile && phiI > 0.f;
                         const float sig = std::max(0.f, sigmoid(excess / s.densityUnit, Sigmoid::Tanh));
                         const float want = s.kv * sig * excess;  // Eq 21, scaled by Kv S()
                         float taken = 0.f;

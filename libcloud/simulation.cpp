@@ -115,8 +115,9 @@ Simulation::Simulation(const SimSettings& s, ParticleStore particles) : mS(s), m
 
 void Simulation::enablePhaseTransitions(const PhaseSettings& s, AirParcels air) {
     mPhaseOn = s.condense || s.evaporate;
+    const std::size_t fillCount = mPhaseSettings.fillCount;  // set by setTarget, kept
     mPhaseSettings = s;
-    mPhaseSettings.fillCount = mFillCount;
+    mPhaseSettings.fillCount = fillCount;
     mAir = std::move(air);
     for (auto& id : mAir.id) id = mNextId++;
 }
@@ -124,7 +125,6 @@ void Simulation::enablePhaseTransitions(const PhaseSettings& s, AirParcels air) 
 void Simulation::setTarget(std::shared_ptr<const SdfField> target, std::size_t fillCount) {
     mTarget = std::move(target);
     mPhaseSettings.fillCount = fillCount;
-    mFillCount = fillCount;
     setComparisonTarget();
 }
 

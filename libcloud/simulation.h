@@ -174,7 +174,6 @@ private:
     AirParcels mAir;         // only with condensation
     PhaseStats mFramePhase;  // this frame's transitions
     uint32_t mNextId = 0;
-    std::size_t mFillCount = 0;
     long mFrame = 0;
     int mSubstep = 0;
     long mRebuilds = 0;

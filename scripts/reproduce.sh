@@ -11,6 +11,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 CLI="${CLOUDMORPH:-./build/tools/cloudmorph}"
+bash scripts/setup.sh --with-python >/dev/null  # python3 writes the report
 [ -x "$CLI" ] || CLOUD_JOBS="${CLOUD_JOBS:-2}" bash scripts/build.sh
 OUT="${OUT:-out/repro}"
 IMG="docs/images/repro"

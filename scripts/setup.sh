@@ -3,6 +3,7 @@
 # Idempotent: run it as often as you like. Needs root (or sudo) only when something is missing.
 #   --with-mitsuba   also pip-install Mitsuba 3 (for the .vol renderer handoff tests)
 #   --with-blender   also apt-install Blender (about 0.5 GB, for the Blender script test)
+#   --with-python    also apt-install python3 (scripts/reproduce.sh writes its report with it)
 set -euo pipefail
 
 PACKAGES=(
@@ -12,14 +13,17 @@ PACKAGES=(
 )
 WITH_MITSUBA=0
 WITH_BLENDER=0
+WITH_PYTHON=0
 for arg in "$@"; do
     case "$arg" in
         --with-mitsuba) WITH_MITSUBA=1 ;;
         --with-blender) WITH_BLENDER=1 ;;
-        *) echo "setup.sh: unknown option '$arg' (expected --with-mitsuba, --with-blender)" >&2; exit 2 ;;
+        --with-python) WITH_PYTHON=1 ;;
+        *) echo "setup.sh: unknown option '$arg' (expected --with-mitsuba, --with-blender, --with-python)" >&2; exit 2 ;;
     esac
 done
 [ "$WITH_BLENDER" = 1 ] && PACKAGES+=(blender)
+[ "$WITH_PYTHON" = 1 ] && PACKAGES+=(python3)
 
 missing=()
 for p in "${PACKAGES[@]}"; do

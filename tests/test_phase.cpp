@@ -123,3 +123,20 @@ TEST_CASE("Equal volumes: no air parcels, no phase stage", "[phase][effects]") {
     CHECK(r.times.ms.count("phase") == 0);
     for (const auto& f : r.frames) CHECK(f.metrics.air == 0);
 }
+
+TEST_CASE("Shrink with the budget: evaporation stops at the target's count, never below it", "[phase]") {
+    Scene sc = growthScene(30);
+    std::swap(sc.sources[0], sc.targets[0].shape);  // the sphere shrinks into the box
+    sc.params.set("particles.spacing", "0.05");
+    sc.params.set("phase.budget", "target");
+    RunSummary r = runScene(sc, RunOptions());
+    REQUIRE(r.evaporation);
+    checkConserved(r);
+    const std::size_t fill = r.targetParticles.at(0);
+    std::size_t least = r.frames.front().metrics.count;
+    for (const auto& f : r.frames) least = std::min(least, f.metrics.count);
+    INFO("source " << r.frames.front().metrics.count << ", target " << fill << ", least " << least);
+    REQUIRE(r.frames.front().metrics.count > 2 * fill);
+    CHECK(least >= fill);
+    CHECK(least < r.frames.front().metrics.count / 2);  // it did shrink
+}

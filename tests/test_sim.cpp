@@ -68,6 +68,28 @@ TEST_CASE("PBF relaxes a block compressed to 1.5 rho0 within a few steps", "[sim
     CHECK(sim.metrics(0.1f).finite);
 }
 
+TEST_CASE("fluid.cohesion pulls an under-dense block together; the unilateral constraint leaves it", "[sim][pbf]") {
+    auto meanRho = [](const std::string& cohesion) {
+        ParamSet p;
+        p.set("particles.spacing", "0.05");
+        p.set("fluid.cohesion", cohesion);
+        SimSettings s = SimSettings::fromParams(p);
+        const float d = s.spacing / std::cbrt(0.7f);  // 0.7x the particles per volume
+        ParticleStore P;
+        for (int k = 0; k < 12; ++k)
+            for (int j = 0; j < 12; ++j)
+                for (int i = 0; i < 12; ++i) P.x.push_back(Vec3f(float(i), float(j), float(k)) * d);
+        Simulation sim(s, std::move(P));
+        for (int i = 0; i < 10; ++i) sim.step();
+        const Metrics m = sim.metrics(0.1f);
+        CHECK(m.finite);
+        return m.meanDensity;
+    };
+    const double off = meanRho("0"), on = meanRho("0.3");
+    INFO("mean rho/rho0 after 10 steps: cohesion 0 " << off << ", cohesion 0.3 " << on);
+    CHECK(on > off + 0.05);
+}
+
 TEST_CASE("Sphere to cube of equal volume: the paper's control reaches IoU 0.9 and settles, the potential does not",
           "[sim][control]") {
     const float R = 0.45f;
