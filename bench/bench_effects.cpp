@@ -68,7 +68,8 @@ int main(int argc, char** argv) {
     };
     std::printf("Spacing %s m, %d frames, VDB output on (output.vdb), the default parameters otherwise.\n\n",
                 spacing.c_str(), frames);
-    std::printf("| configuration | particles (start -> end) | air parcels | ms/frame | solver KiB | peak RSS MiB | stages |\n");
+    std::printf(
+        "| configuration | particles (start -> end) | air parcels | ms/frame | solver KiB | peak RSS MiB | stages |\n");
     std::printf("|---|---|---|---|---|---|---|\n");
     std::fflush(stdout);
     char tmpl[] = "/tmp/bench_effects.XXXXXX";
@@ -86,9 +87,8 @@ int main(int argc, char** argv) {
                 std::ostringstream stages;
                 for (const auto& kv : r.times.ms) stages << (stages.tellp() > 0 ? ", " : "") << kv.first;
                 std::printf("| %s | %zu -> %zu | %zu | %.1f | %.1f | %.1f | %s |\n", configs[k].name,
-                            r.frames.front().metrics.count, r.frames.back().metrics.count,
-                            r.frames.front().metrics.air, ms, double(r.solverBytes) / 1024,
-                            double(peakRssKiB()) / 1024, stages.str().c_str());
+                            r.frames.front().metrics.count, r.frames.back().metrics.count, r.frames.front().metrics.air,
+                            ms, double(r.solverBytes) / 1024, double(peakRssKiB()) / 1024, stages.str().c_str());
                 std::fflush(stdout);
                 _exit(0);
             } catch (const std::exception& e) {

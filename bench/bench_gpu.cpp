@@ -52,8 +52,8 @@ double wallMs(std::chrono::steady_clock::time_point t0) {
     return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
 
-const char* kStages[] = {"neighbors", "neighbors-filter", "density", "color-normal", "control", "pbf", "velocity",
-                         "commit"};
+const char* kStages[] = {"neighbors", "neighbors-filter", "density", "color-normal", "control",
+                         "pbf",       "velocity",         "commit"};
 
 }  // namespace
 
@@ -120,7 +120,8 @@ int main(int argc, char** argv) {
             }
         }
         std::printf("\nHeaviest kernels (per launch; compulsory bytes = every array read or written once):\n\n");
-        std::printf("| particles | kernel | ms | compulsory MB | GB/s | of copy bandwidth |\n|---|---|---|---|---|---|\n");
+        std::printf(
+            "| particles | kernel | ms | compulsory MB | GB/s | of copy bandwidth |\n|---|---|---|---|---|---|\n");
         for (const auto& r : kernelRows) std::printf("%s\n", r.c_str());
         if (withCpu) {
             Setup u = makeSetup(counts.front());
@@ -134,8 +135,9 @@ int main(int argc, char** argv) {
         }
         const CudaDeviceInfo now = queryCudaDevices();
         const std::size_t most = CudaSimulation::particlesThatFit(now.freeMemory);
-        std::printf("\nLargest count that fits (estimate, %zu B a particle at 64 neighbour slots, %.1f GiB free): %zu\n",
-                    CudaSimulation::bytesPerParticle(), now.freeMemory / double(1ull << 30), most);
+        std::printf(
+            "\nLargest count that fits (estimate, %zu B a particle at 64 neighbour slots, %.1f GiB free): %zu\n",
+            CudaSimulation::bytesPerParticle(), now.freeMemory / double(1ull << 30), most);
         if (fit) {
             const std::size_t tryCount = std::size_t(0.95 * double(most));
             Setup u = makeSetup(tryCount);
@@ -149,9 +151,10 @@ int main(int argc, char** argv) {
             t0 = std::chrono::steady_clock::now();
             sim.advanceFrame();
             sim.synchronize();
-            std::printf("Checked: %zu particles (95%% of it) ran; first frame %.0f ms, second %.0f ms; device buffers "
-                        "%.1f GiB\n",
-                        n, first, wallMs(t0), sim.bytes() / double(1ull << 30));
+            std::printf(
+                "Checked: %zu particles (95%% of it) ran; first frame %.0f ms, second %.0f ms; device buffers "
+                "%.1f GiB\n",
+                n, first, wallMs(t0), sim.bytes() / double(1ull << 30));
         }
         return 0;
     } catch (const std::exception& e) {

@@ -49,7 +49,6 @@ struct DeviceBuffer {
     std::size_t bytes() const { return cap * sizeof(T); }
 };
 
-
 /// Public members and methods only: nvcc's extended lambdas may not live in private members.
 class CudaSimImpl {
 public:
@@ -145,7 +144,8 @@ public:
             CLOUD_THROW(ResourceError, fitMessage(particles ? particles : n));
         }
         CLOUD_CUDA_CHECK(err);
-        if (keep && b.ptr) CLOUD_CUDA_CHECK(cudaMemcpyAsync(q, b.ptr, b.cap * sizeof(T), cudaMemcpyDeviceToDevice, ex.stream));
+        if (keep && b.ptr)
+            CLOUD_CUDA_CHECK(cudaMemcpyAsync(q, b.ptr, b.cap * sizeof(T), cudaMemcpyDeviceToDevice, ex.stream));
         if (b.ptr) {
             CLOUD_CUDA_CHECK(cudaStreamSynchronize(ex.stream));
             cudaFree(b.ptr);
@@ -155,8 +155,7 @@ public:
     }
     /// Every per-particle buffer for m particles (state kept).
     void ensureParticles(std::size_t m) {
-        for (auto* b : {&x, &v, &p})
-            ensure(*b, m, true, m);
+        for (auto* b : {&x, &v, &p}) ensure(*b, m, true, m);
         for (auto* b : {&mass, &water, &vapor}) ensure(*b, m, true, m);
         ensure(id, m, true, m);
         for (auto* b : {&refPos, &normal, &dp, &tmpV}) ensure(*b, m, false, m);
@@ -249,8 +248,7 @@ public:
         std::size_t temp = 0;
         CLOUD_CUDA_CHECK(cub::DeviceRadixSort::SortPairs(nullptr, temp, keys, vals, int(n), 0, endBit, ex.stream));
         ensure(cubTemp, temp);
-        CLOUD_CUDA_CHECK(
-            cub::DeviceRadixSort::SortPairs(cubTemp.ptr, temp, keys, vals, int(n), 0, endBit, ex.stream));
+        CLOUD_CUDA_CHECK(cub::DeviceRadixSort::SortPairs(cubTemp.ptr, temp, keys, vals, int(n), 0, endBit, ex.stream));
     }
 
     /// Largest |pos - refPos|^2 as float bits (non-negative floats order as unsigned; NaN
@@ -488,7 +486,8 @@ CudaSimulation::CudaSimulation(const SimSettings& s, ParticleStore particles) : 
     if (s.fluid.unilateral && s.fluid.cohesion > 0.f)
         CLOUD_THROW(ValueError, "fluid.cohesion > 0 is not on the CUDA backend yet: use --device cpu");
     if (s.control.controller != Controller::Paper && s.control.controller != Controller::Potential)
-        CLOUD_THROW(ValueError, "control.controller: the comparison controllers run on the CPU backend only (--device cpu)");
+        CLOUD_THROW(ValueError,
+                    "control.controller: the comparison controllers run on the CPU backend only (--device cpu)");
     m->S = s;
     CLOUD_CUDA_CHECK(cudaSetDevice(0));
     CLOUD_CUDA_CHECK(cudaStreamCreateWithFlags(&m->ex.stream, cudaStreamNonBlocking));
@@ -564,8 +563,8 @@ void CudaSimulation::setStageTiming(bool on) { m->timing = on; }
 
 Metrics CudaSimulation::metrics(float eta) {
     if (m->n == 0)
-        return metricsOf(m->download(), nullptr, m->air, m->framePhase, m->target.get(), m->S.h,
-                         m->S.fluid.restDensity, eta);
+        return metricsOf(m->download(), nullptr, m->air, m->framePhase, m->target.get(), m->S.h, m->S.fluid.restDensity,
+                         eta);
     if (m->refreshNeighbors(false)) m->hostValid = false;  // a rebuild re-sorts the particles
     std::vector<float> rho;
     {

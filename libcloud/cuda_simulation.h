@@ -35,8 +35,8 @@ class CudaSimImpl;
 /// Per-launch cost of the heaviest kernels, for the benchmark (CUDA events, after warm-up).
 struct KernelProfile {
     std::string name;
-    double ms = 0;             ///< per launch
-    double compulsoryGB = 0;   ///< bytes each launch must move at least (arrays read + written once), GB
+    double ms = 0;            ///< per launch
+    double compulsoryGB = 0;  ///< bytes each launch must move at least (arrays read + written once), GB
     double gbPerS() const { return ms > 0 ? compulsoryGB / (ms * 1e-3) : 0; }
 };
 

@@ -192,16 +192,16 @@ void preflightPlyBody(const std::string& path, uint64_t size, uint64_t bodyStart
                     unsigned char b[8];
                     uint64_t n = 0;
                     if (!r.read(b, std::size_t(plyTypeSize(p.countType))))
-                        CLOUD_THROW(IoError, where << e.name << "' record " << i << ": the file ends in list '" << p.name
-                                                   << "' (truncated)");
+                        CLOUD_THROW(IoError, where << e.name << "' record " << i << ": the file ends in list '"
+                                                   << p.name << "' (truncated)");
                     if (!plyBinaryCount(b, p.countType, be, n))
                         CLOUD_THROW(IoError, where << e.name << "' record " << i << ": list '" << p.name
                                                    << "' has a negative, fractional or huge count");
                     const uint64_t need = n * uint64_t(plyTypeSize(p.type));
                     if (need > r.remaining())
-                        CLOUD_THROW(IoError, where << e.name << "' record " << i << ": list '" << p.name << "' declares "
-                                                   << n << " entries (" << need << " bytes) but only " << r.remaining()
-                                                   << " bytes remain in the file");
+                        CLOUD_THROW(IoError, where << e.name << "' record " << i << ": list '" << p.name
+                                                   << "' declares " << n << " entries (" << need << " bytes) but only "
+                                                   << r.remaining() << " bytes remain in the file");
                     r.skip(need);
                 }
         }
@@ -244,7 +244,8 @@ void preflightPlyBody(const std::string& path, uint64_t size, uint64_t bodyStart
                 if (k >= tok.size()) badRecord("too few values for property '" + p.name + "'");
                 if (p.countType.empty()) {
                     if (!plyAsciiValue(tok[k], p.type))
-                        badRecord("'" + tok[k].substr(0, 32) + "' is not a " + p.type + " for property '" + p.name + "'");
+                        badRecord("'" + tok[k].substr(0, 32) + "' is not a " + p.type + " for property '" + p.name +
+                                  "'");
                     ++k;
                     continue;
                 }
@@ -259,8 +260,7 @@ void preflightPlyBody(const std::string& path, uint64_t size, uint64_t bodyStart
                     if (!plyAsciiValue(tok[k], p.type))
                         badRecord("'" + tok[k].substr(0, 32) + "' is not a " + p.type + " in list '" + p.name + "'");
             }
-            if (k != tok.size())
-                badRecord(std::to_string(tok.size() - k) + " more values than the header declares");
+            if (k != tok.size()) badRecord(std::to_string(tok.size() - k) + " more values than the header declares");
         }
     }
 }

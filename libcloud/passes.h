@@ -12,11 +12,11 @@
 namespace cloud {
 
 struct FluidParams {
-    float h = 0.074f;                                ///< kernel radius, m
-    float restDensity = 1.f;                         ///< rho0, kg/m^3
-    float relaxation = 1.f;                          ///< epsilon of the lambda denominator, 1/m^2
-    bool unilateral = true;                          ///< clamp C_i at 0 (only over-density is corrected)
-    float cohesion = 0.f;                            ///< unilateral: C_i < 0 is scaled by this (0 = clamped)
+    float h = 0.074f;         ///< kernel radius, m
+    float restDensity = 1.f;  ///< rho0, kg/m^3
+    float relaxation = 1.f;   ///< epsilon of the lambda denominator, 1/m^2
+    bool unilateral = true;   ///< clamp C_i at 0 (only over-density is corrected)
+    float cohesion = 0.f;     ///< unilateral: C_i < 0 is scaled by this (0 = clamped)
     /// Per particle, the density under-density is measured against (nullptr: rho0): the
     /// filled-target profile, so that cohesion does not pull in a surface lying on the target's.
     const float* cohesionRest = nullptr;
@@ -55,8 +55,7 @@ void colorNormalPass(const Exec& ex, std::size_t n, const Vec3f* x, const float*
 
 /// The density a filled target shows at each particle's predicted position (see control.h).
 template <typename Exec>
-void filledRestPass(const Exec& ex, std::size_t n, const Vec3f* p, SdfFieldView sdf, float h, float rho0,
-                    float* rest) {
+void filledRestPass(const Exec& ex, std::size_t n, const Vec3f* p, SdfFieldView sdf, float h, float rho0, float* rest) {
     ex.parallelFor("filled-rest", n,
                    [=] CLOUD_HD(std::size_t i) { rest[i] = filledDensity(sdf.sample(p[i]).phi, h, rho0); });
 }

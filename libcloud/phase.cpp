@@ -209,7 +209,8 @@ PhaseStats applyPhaseTransitions(const PhaseSettings& s, ParticleStore& P, AirPa
                             // A site outside the target merges only surplus (outside) cloud.
                             std::vector<uint32_t> live;
                             for (std::size_t k = nb.begin(i); k < nb.end(i); ++k)
-                                if (!removed[nb.index[k]] && (!outsideSite || target.sample(P.p[nb.index[k]]).phi > 0.f))
+                                if (!removed[nb.index[k]] &&
+                                    (!outsideSite || target.sample(P.p[nb.index[k]]).phi > 0.f))
                                     live.push_back(nb.index[k]);
                             if (live.size() < 2) break;
                             uint64_t r =

@@ -73,7 +73,8 @@ float icosphereFacetError(const TriMesh& mesh, float radius, const Vec3f& centre
 }
 
 SdfField sphereSdfField(const Vec3f& c, float r, float halfWidth, int res) {
-    if (res < 2 || !(halfWidth > 0)) CLOUD_THROW(ValueError, "sphere field: " << res << " voxels, half-width " << halfWidth);
+    if (res < 2 || !(halfWidth > 0))
+        CLOUD_THROW(ValueError, "sphere field: " << res << " voxels, half-width " << halfWidth);
     SdfField f;
     f.voxel = 2 * halfWidth / float(res - 1);
     f.origin = c - Vec3f(halfWidth, halfWidth, halfWidth);

@@ -178,8 +178,7 @@ bool Simulation::refreshNeighbors(bool predicted) {
         mMorton.resize(n);
         const float inv = 1.f / radius;
         uint64_t* key = mMorton.data();
-        TbbExec{}.parallelFor("morton", n,
-                              [=](std::size_t i) { key[i] = NeighborBodies::mortonKey(pos[i], inv); });
+        TbbExec{}.parallelFor("morton", n, [=](std::size_t i) { key[i] = NeighborBodies::mortonKey(pos[i], inv); });
         mSortOrder.resize(n);
         std::iota(mSortOrder.begin(), mSortOrder.end(), 0u);
         std::stable_sort(mSortOrder.begin(), mSortOrder.end(),
@@ -254,8 +253,7 @@ void Simulation::step() {
     {
         ScopedStage t(&mTimes, "pbf");
         for (int it = 0; it < mS.iterations; ++it) {
-            lambdaPass(ex, nAfter, mP.p.data(), mP.mass.data(), mGrid.neighbors(), fluid, mRho.data(),
-                       mLambda.data());
+            lambdaPass(ex, nAfter, mP.p.data(), mP.mass.data(), mGrid.neighbors(), fluid, mRho.data(), mLambda.data());
             if (mS.scorr)
                 deltaPass<true>(ex, nAfter, mP.p.data(), mP.mass.data(), mLambda.data(), mGrid.neighbors(), mS.fluid,
                                 mDp.data());
@@ -460,8 +458,8 @@ std::size_t Simulation::bytes() const {
     auto f = [](const std::vector<float>& v) { return v.capacity() * sizeof(float); };
     return v3(mP.x) + v3(mP.v) + v3(mP.p) + f(mP.mass) + f(mP.water) + f(mP.vapor) + f(mRho) + f(mLambda) + f(mTmpF) +
            v3(mRefPos) + v3(mAir.x) + f(mAir.mass) + f(mAir.vapor) + mAir.id.capacity() * 4 + mP.id.capacity() * 4 +
-           mTmpU.capacity() * 4 + v3(mNormal) + v3(mDp) + v3(mTmpV) + v3(mOmega) + v3(mVTmp) + f(mRest) + mGrid.bytes() +
-           comparisonBytes();
+           mTmpU.capacity() * 4 + v3(mNormal) + v3(mDp) + v3(mTmpV) + v3(mOmega) + v3(mVTmp) + f(mRest) +
+           mGrid.bytes() + comparisonBytes();
 }
 
 }  // namespace cloud

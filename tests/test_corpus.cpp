@@ -115,8 +115,8 @@ TEST_CASE("Valid VDB files of every layout OpenVDB writes pass the reader's pref
     auto v = fill(openvdb::Vec3SGrid::create(), openvdb::Vec3s(1, 2, 3), "v");
     v->setSaveFloatAsHalf(true);
     auto d = fill(openvdb::DoubleGrid::create(), 2.0, "d");
-    d->setTransform(openvdb::math::Transform::createFrustumTransform(openvdb::BBoxd(openvdb::Vec3d(0), openvdb::Vec3d(10)),
-                                                                      0.5, 2.0, 0.1));
+    d->setTransform(openvdb::math::Transform::createFrustumTransform(
+        openvdb::BBoxd(openvdb::Vec3d(0), openvdb::Vec3d(10)), 0.5, 2.0, 0.1));
     auto i = fill(openvdb::Int32Grid::create(), 7, "i");
     openvdb::math::Mat4d m = openvdb::math::Mat4d::identity();
     m.preRotate(openvdb::math::X_AXIS, 0.3);
@@ -126,8 +126,9 @@ TEST_CASE("Valid VDB files of every layout OpenVDB writes pass the reader's pref
     for (const auto& g : grids) want += g->activeVoxelCount();
     openvdb::MetaMap meta;
     meta.insertMeta("creator", openvdb::StringMetadata("test"));
-    for (uint32_t c : {uint32_t(openvdb::io::COMPRESS_NONE), uint32_t(openvdb::io::COMPRESS_ZIP | openvdb::io::COMPRESS_ACTIVE_MASK),
-                       uint32_t(openvdb::io::COMPRESS_BLOSC | openvdb::io::COMPRESS_ACTIVE_MASK)})
+    for (uint32_t c :
+         {uint32_t(openvdb::io::COMPRESS_NONE), uint32_t(openvdb::io::COMPRESS_ZIP | openvdb::io::COMPRESS_ACTIVE_MASK),
+          uint32_t(openvdb::io::COMPRESS_BLOSC | openvdb::io::COMPRESS_ACTIVE_MASK)})
         for (bool viaFile : {false, true}) {
             const std::string p = dir / ("layout" + std::to_string(c) + (viaFile ? "file" : "stream") + ".vdb");
             if (viaFile) {

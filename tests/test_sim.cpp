@@ -114,8 +114,8 @@ TEST_CASE("Sphere to cube of equal volume: the paper's control reaches IoU 0.9 a
     const auto& last = paper.frames.back().metrics;
     const double tpPaper = tailOverPeak(paper), tpPot = tailOverPeak(pot);
     INFO("particles " << paper.particles << ", IoU " << first.iou << " -> paper " << last.iou << ", potential "
-                      << pot.frames.back().metrics.iou << "; late momentum / peak: paper " << tpPaper
-                      << ", potential " << tpPot);
+                      << pot.frames.back().metrics.iou << "; late momentum / peak: paper " << tpPaper << ", potential "
+                      << tpPot);
     CHECK(first.iou < 0.75);
     CHECK(last.iou >= 0.9);
     CHECK(last.leakage < 0.01);
@@ -284,8 +284,8 @@ TEST_CASE("On a target filled at rest, the filled-profile drive vanishes where t
     };
     const double printed = driven("constant", 0.1f), filled = driven("filled", 0.1f);
     INFO("fraction driven: constant rho0 " << printed << ", filled profile " << filled);
-    CHECK(printed > 0.3);   // the surface layer: 1,016 of 2,744 particles
-    CHECK(filled < 0.07);   // the edges: 152
+    CHECK(printed > 0.3);  // the surface layer: 1,016 of 2,744 particles
+    CHECK(filled < 0.07);  // the edges: 152
 }
 
 TEST_CASE("Device cuda without a device is a typed error; device auto says it picked the CPU", "[sim][device]") {

@@ -37,7 +37,8 @@ public:
     explicit VdbPreflight(const std::string& path) : path_(path), c_(path) {}
 
     void run() {
-        if (get<int64_t>("the header") != int64_t(openvdb::OPENVDB_MAGIC)) fail("not a VDB file (no VDB magic number)", false);
+        if (get<int64_t>("the header") != int64_t(openvdb::OPENVDB_MAGIC))
+            fail("not a VDB file (no VDB magic number)", false);
         version_ = get<uint32_t>("the header");
         if (version_ < openvdb::OPENVDB_FILE_VERSION_NODE_MASK_COMPRESSION || version_ > openvdb::OPENVDB_FILE_VERSION)
             fail("file format version " + std::to_string(version_) + " (this build reads versions " +
@@ -74,13 +75,11 @@ private:
         return v;
     }
     void skip(uint64_t n, const std::string& what) {
-        if (!c_.skip(n))
-            fail(what + " (" + std::to_string(n) + " bytes) runs past the end of the file");
+        if (!c_.skip(n)) fail(what + " (" + std::to_string(n) + " bytes) runs past the end of the file");
     }
     std::string str(const std::string& what) {
         const uint32_t n = get<uint32_t>(what.c_str());
-        if (n > (1u << 16) || n > c_.remaining())
-            fail(what + " claims " + std::to_string(n) + " characters");
+        if (n > (1u << 16) || n > c_.remaining()) fail(what + " claims " + std::to_string(n) + " characters");
         std::string s(n, '\0');
         if (n) c_.read(&s[0], n);
         return s;
@@ -102,7 +101,8 @@ private:
                      " remain");
             if (type == openvdb::io::DelayedLoadMetadata::staticTypeName()) {
                 delayedLoad(what, n, delayedCount);
-            } else if (type == openvdb::StringMetadata::staticTypeName() || !openvdb::Metadata::isRegisteredType(type)) {
+            } else if (type == openvdb::StringMetadata::staticTypeName() ||
+                       !openvdb::Metadata::isRegisteredType(type)) {
                 skip(n, what);
             } else {
                 const openvdb::Index32 expect = openvdb::Metadata::createMetadata(type)->size();
@@ -128,8 +128,10 @@ private:
                 return;
             }
             unsigned char hdr[16];
-            if (bytes < 16 || c_.pos() + bytes > end || !c_.read(hdr, 16)) fail(what + ": a malformed compressed block");
-            const uint32_t nbytes = uint32_t(hdr[4]) | uint32_t(hdr[5]) << 8 | uint32_t(hdr[6]) << 16 | uint32_t(hdr[7]) << 24;
+            if (bytes < 16 || c_.pos() + bytes > end || !c_.read(hdr, 16))
+                fail(what + ": a malformed compressed block");
+            const uint32_t nbytes =
+                uint32_t(hdr[4]) | uint32_t(hdr[5]) << 8 | uint32_t(hdr[6]) << 16 | uint32_t(hdr[7]) << 24;
             // OpenVDB pads blocks of under 128 bytes to 128 before compressing them.
             if (nbytes != raw && !(raw < 128 && nbytes == 128))
                 fail(what + ": a compressed block of " + std::to_string(nbytes) + " bytes for " +
@@ -149,10 +151,13 @@ private:
     // math::Transform::read: a map type name, then the map's fixed-size fields.
     void map(const std::string& gridName, bool second) {
         const std::string type = str("grid '" + gridName + "': the transform type");
-        static const std::pair<const char*, uint64_t> sizes[] = {
-            {"AffineMap", 128},         {"UnitaryMap", 128},       {"ScaleMap", 120},
-            {"UniformScaleMap", 120},   {"TranslationMap", 24},    {"ScaleTranslateMap", 144},
-            {"UniformScaleTranslateMap", 144}};
+        static const std::pair<const char*, uint64_t> sizes[] = {{"AffineMap", 128},
+                                                                 {"UnitaryMap", 128},
+                                                                 {"ScaleMap", 120},
+                                                                 {"UniformScaleMap", 120},
+                                                                 {"TranslationMap", 24},
+                                                                 {"ScaleTranslateMap", 144},
+                                                                 {"UniformScaleTranslateMap", 144}};
         for (const auto& s : sizes)
             if (type == s.first) return skip(s.second, "grid '" + gridName + "': the transform");
         if (type == "NonlinearFrustumMap" && !second) {
@@ -242,7 +247,8 @@ private:
         }
         Values v;
         const std::string halfSuffix = "_HalfFloat";
-        if (type.size() > halfSuffix.size() && type.compare(type.size() - halfSuffix.size(), halfSuffix.size(), halfSuffix) == 0) {
+        if (type.size() > halfSuffix.size() &&
+            type.compare(type.size() - halfSuffix.size(), halfSuffix.size(), halfSuffix) == 0) {
             v.half = true;
             type.resize(type.size() - halfSuffix.size());
         }
@@ -265,7 +271,8 @@ private:
         metaMap("grid '" + shown + "'", &delayed);
         map(shown, false);
         if (!instanceOf.empty()) {
-            if (offsets && int64_t(c_.pos()) != endPos) fail("grid '" + shown + "': the grid does not end at its end offset");
+            if (offsets && int64_t(c_.pos()) != endPos)
+                fail("grid '" + shown + "': the grid does not end at its end offset");
             return;
         }
         // Tree::readTopology, RootNode::readTopology.
@@ -293,17 +300,19 @@ private:
             last = k;
             internal(v, 5, shown);
         }
-        if (offsets && int64_t(c_.pos()) != blockPos) fail("grid '" + shown + "': the topology does not end at its block offset");
+        if (offsets && int64_t(c_.pos()) != blockPos)
+            fail("grid '" + shown + "': the topology does not end at its block offset");
         if (delayed > leafMasks_.size())
-            fail("grid '" + shown + "': delayed-load metadata for " + std::to_string(delayed) + " leaves, the tree has " +
-                 std::to_string(leafMasks_.size()));
+            fail("grid '" + shown + "': delayed-load metadata for " + std::to_string(delayed) +
+                 " leaves, the tree has " + std::to_string(leafMasks_.size()));
         // Tree::readBuffers: each leaf's value mask again, then its values.
         for (const auto& m : leafMasks_) {
             const std::string leaf = "grid '" + shown + "': a leaf";
             if (mask(64, leaf + "'s value mask") != m) fail(leaf + "'s value mask differs from its topology");
             compressedValues(v, 512, popcount(m), 64, leaf);
         }
-        if (offsets && int64_t(c_.pos()) != endPos) fail("grid '" + shown + "': the grid does not end at its end offset");
+        if (offsets && int64_t(c_.pos()) != endPos)
+            fail("grid '" + shown + "': the grid does not end at its end offset");
     }
 
     const std::string& path_;
@@ -337,7 +346,8 @@ openvdb::GridPtrVec readGrids(const std::string& path) {
     openvdb::initialize();
     std::error_code ec;
     if (!std::filesystem::exists(path, ec)) CLOUD_THROW(IoError, qpath(path) << ": no such file");
-    if (std::filesystem::is_directory(path, ec)) CLOUD_THROW(IoError, qpath(path) << ": is a directory, expected a VDB file");
+    if (std::filesystem::is_directory(path, ec))
+        CLOUD_THROW(IoError, qpath(path) << ": is a directory, expected a VDB file");
     VdbPreflight(path).run();
     try {
         openvdb::io::File file(path);

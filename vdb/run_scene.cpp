@@ -98,8 +98,8 @@ std::string readString(std::istream& is, const std::string& path) {
 }
 
 template <typename Sim>
-void writeCheckpoint(const std::string& outDir, const Scene& scene, Sim& sim, int frame,
-                     std::size_t nSource, const std::vector<FrameReport>& reports) {
+void writeCheckpoint(const std::string& outDir, const Scene& scene, Sim& sim, int frame, std::size_t nSource,
+                     const std::vector<FrameReport>& reports) {
     const std::string path = checkpointPath(outDir);
     writeAtomically(path, [&](const std::string& tmp) {
         std::ofstream os(tmp, std::ios::binary);
@@ -383,7 +383,8 @@ RunSummary runScene(const Scene& scene, const RunOptions& opt) {
             const auto& Pp = sim.particles();
             {
                 ScopedStage t(&sim.stageTimes(), "splat");
-                SparseVoxels vox = splatDensity(Pp.x.data(), Pp.mass.data(), Pp.size(), S.h, outVoxel, S.fluid.restDensity);
+                SparseVoxels vox =
+                    splatDensity(Pp.x.data(), Pp.mass.data(), Pp.size(), S.h, outVoxel, S.fluid.restDensity);
                 if (sim.target()) {
                     // |target interior| on the output lattice changes only with the target.
                     if (sim.target() != interiorOf) {
@@ -407,11 +408,11 @@ RunSummary runScene(const Scene& scene, const RunOptions& opt) {
                     if (writeVdb) {
                         openvdb::GridPtrVec grids{g};
                         if (water) {
-                            auto w = densityGrid(splatQuantity(Pp.x.data(), Pp.mass.data(), Pp.water.data(), Pp.size(), S.h,
-                                                               outVoxel, S.fluid.restDensity),
+                            auto w = densityGrid(splatQuantity(Pp.x.data(), Pp.mass.data(), Pp.water.data(), Pp.size(),
+                                                               S.h, outVoxel, S.fluid.restDensity),
                                                  "liquid");
-                            auto v = densityGrid(splatQuantity(Pp.x.data(), Pp.mass.data(), Pp.vapor.data(), Pp.size(), S.h,
-                                                               outVoxel, S.fluid.restDensity),
+                            auto v = densityGrid(splatQuantity(Pp.x.data(), Pp.mass.data(), Pp.vapor.data(), Pp.size(),
+                                                               S.h, outVoxel, S.fluid.restDensity),
                                                  "vapor");
                             w->insertMeta("units", openvdb::StringMetadata("liquid water density w, kg/m^3"));
                             v->insertMeta("units", openvdb::StringMetadata("vapor density v, kg/m^3"));
@@ -442,22 +443,28 @@ RunSummary runScene(const Scene& scene, const RunOptions& opt) {
         if (!opt.resume) {
             const auto t0 = clock::now();
             StageTimes before = sim.stageTimes();
-            while (nextTarget < scene.targets.size() && scene.targets[nextTarget].frame <= 0)
-                { sim.setTarget(fields[nextTarget], nTarget[nextTarget]); ++nextTarget; }
+            while (nextTarget < scene.targets.size() && scene.targets[nextTarget].frame <= 0) {
+                sim.setTarget(fields[nextTarget], nTarget[nextTarget]);
+                ++nextTarget;
+            }
             emit(0, t0, before);
         } else {
             // Replay the timeline up to the checkpoint's frame.
             sum.frames = resumed.reports;
             first = resumed.frame + 1;
-            while (nextTarget < scene.targets.size() && scene.targets[nextTarget].frame < first)
-                { sim.setTarget(fields[nextTarget], nTarget[nextTarget]); ++nextTarget; }
+            while (nextTarget < scene.targets.size() && scene.targets[nextTarget].frame < first) {
+                sim.setTarget(fields[nextTarget], nTarget[nextTarget]);
+                ++nextTarget;
+            }
         }
         for (int f = first; f <= frames; ++f) {
             const auto t0 = clock::now();
             StageTimes before = sim.stageTimes();
             // A target listed at frame k drives the simulation from frame k on.
-            while (nextTarget < scene.targets.size() && scene.targets[nextTarget].frame < f)
-                { sim.setTarget(fields[nextTarget], nTarget[nextTarget]); ++nextTarget; }
+            while (nextTarget < scene.targets.size() && scene.targets[nextTarget].frame < f) {
+                sim.setTarget(fields[nextTarget], nTarget[nextTarget]);
+                ++nextTarget;
+            }
             sim.advanceFrame();
             emit(f, t0, before);
             const bool stop = stopRequested() || f == opt.stopAfterFrame;

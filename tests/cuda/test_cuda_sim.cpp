@@ -122,10 +122,10 @@ TEST_CASE("CUDA: per-frame metrics agree with the CPU over 30 frames of a scene"
         worstMom = std::max(worstMom, relDiff(x.meanMomentum, y.meanMomentum, momScale));
         worstIou = std::max(worstIou, std::abs(x.iou - y.iou));
     }
-    std::printf("30 frames, %zu particles: worst mean-density rel diff %.3g, momentum %.3g (of max %.3g), IoU %.3g; "
-                "final IoU cpu %.4f gpu %.4f\n",
-                a.particles, worstRho, worstMom, momScale, worstIou, a.frames.back().metrics.iou,
-                b.frames.back().metrics.iou);
+    std::printf(
+        "30 frames, %zu particles: worst mean-density rel diff %.3g, momentum %.3g (of max %.3g), IoU %.3g; "
+        "final IoU cpu %.4f gpu %.4f\n",
+        a.particles, worstRho, worstMom, momScale, worstIou, a.frames.back().metrics.iou, b.frames.back().metrics.iou);
     CHECK(worstRho < 1e-3);
     CHECK(worstMom < 1e-2);
     CHECK(worstIou < 1e-2);
