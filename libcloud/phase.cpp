@@ -81,9 +81,23 @@ PhaseStats applyPhaseTransitions(const PhaseSettings& s, ParticleStore& P, AirPa
     // surplus); inside, only compression beyond rho0 evaporates, so that the target's own
     // surface layer, thin by nature, is never eroded.
     auto surplusRestFor = [&](float phi) { return profile && phi > 0.f ? restFor(phi) : rho0; };
+    auto condensationSite = [&](std::size_t i) {
+        const float phi = target.sample(P.p[i]).phi;
+        return phi < 0.f && rho[i] < (1.f - s.eta) * restFor(phi);
+    };
+    auto evaporationSite = [&](std::size_t i) { return rho[i] - surplusRestFor(phiAt(P.p[i])) > s.eta * rho0; };
+    const bool doCondense = s.condense && air.size() > 0 && target.valid();
+    // The budget: a frame condenses at most what the target lacks plus an exchange allowance
+    // (the smaller of the two site counts: cloud may move from where it is surplus to where
+    // the target is thin), then evaporates at most what the count then exceeds the target's.
     const bool capped = s.budget && s.fillCount > 0;
-    long growBudget = capped ? long(s.fillCount) - long(n) : long(1) << 40;
-    long shrinkBudget = capped ? long(n) - long(s.fillCount) : long(1) << 40;
+    long exchange = 0;
+    if (capped && doCondense && s.evaporate) {
+        long cs = 0, es = 0;
+        for (std::size_t i = 0; i < n; ++i) cs += condensationSite(i), es += evaporationSite(i);
+        exchange = std::min(cs, es);
+    }
+    long growBudget = capped ? std::max(0L, long(s.fillCount) - long(n)) + exchange : long(1) << 40;
     std::vector<uint8_t> removed(n, 0);
     std::vector<uint8_t> airUsed(air.size(), 0);
     // New cloud particles and air parcels, per site cell (merged in a fixed order after).
@@ -97,11 +111,10 @@ PhaseStats applyPhaseTransitions(const PhaseSettings& s, ParticleStore& P, AirPa
     };
 
     // ---- condensation (Eqs 18-19) -----------------------------------------------------
-    if (s.condense && air.size() > 0 && target.valid()) {
+    if (doCondense) {
         std::vector<uint32_t> sites;
         for (std::size_t i = 0; i < n; ++i)
-            if (const float phi = target.sample(P.p[i]).phi; phi < 0.f && rho[i] < (1.f - s.eta) * restFor(phi))
-                sites.push_back(uint32_t(i));
+            if (condensationSite(i)) sites.push_back(uint32_t(i));
         st.condensationSites = sites.size();
         if (!sites.empty() && growBudget > 0) {
             NeighborGrid airGrid;
@@ -179,10 +192,11 @@ PhaseStats applyPhaseTransitions(const PhaseSettings& s, ParticleStore& P, AirPa
 
     // ---- evaporation (Eq 20) ----------------------------------------------------------
     std::vector<NewAir> newAir;
+    long shrinkBudget = capped ? long(n + st.condensed) - long(s.fillCount) : long(1) << 40;
     if (s.evaporate) {
         std::vector<uint32_t> sites;
         for (std::size_t i = 0; i < n; ++i)
-            if (rho[i] - surplusRestFor(phiAt(P.p[i])) > s.eta * rho0) sites.push_back(uint32_t(i));
+            if (evaporationSite(i)) sites.push_back(uint32_t(i));
         st.evaporationSites = sites.size();
         if (!sites.empty() && shrinkBudget > 0) {
             auto groups = colourSites(sites, P.p.data(), 3.f * h);

@@ -322,6 +322,7 @@ Metrics metricsOf(const ParticleStore& P, const float* rho, const AirParcels& ai
     const SdfFieldView sdf = target ? target->view() : SdfFieldView();
     struct Acc {
         double rho = 0, err = 0, below = 0, above = 0, mom = 0, ke = 0, leak = 0;
+        double deepRho = 0, deep = 0, profRho = 0, inside = 0;
         bool finite = true;
     };
     // Fixed blocks summed in block order: the same bits whatever the thread count.
@@ -338,7 +339,15 @@ Metrics metricsOf(const ParticleStore& P, const float* rho, const AirParcels& ai
             const double sp = length(P.v[i]);
             acc.mom += P.mass[i] * sp;
             acc.ke += 0.5 * P.mass[i] * sp * sp;
-            if (target) acc.leak += sdf.sample(P.x[i]).phi > h;
+            if (target) {
+                const float phi = sdf.sample(P.x[i]).phi;
+                acc.leak += phi > h;
+                if (phi < 0.f) {
+                    acc.inside += 1;
+                    acc.profRho += rho[i] / filledDensity(phi, h, rho0);
+                    if (phi < -h) acc.deep += 1, acc.deepRho += q;
+                }
+            }
             acc.finite = acc.finite && isFinite(P.x[i]) && isFinite(P.v[i]);
         }
         parts[bi] = acc;
@@ -347,6 +356,7 @@ Metrics metricsOf(const ParticleStore& P, const float* rho, const AirParcels& ai
     for (const Acc& y : parts) {
         a.rho += y.rho, a.err += y.err, a.below += y.below, a.above += y.above, a.mom += y.mom, a.ke += y.ke,
             a.leak += y.leak;
+        a.deepRho += y.deepRho, a.deep += y.deep, a.profRho += y.profRho, a.inside += y.inside;
         a.finite = a.finite && y.finite;
     }
     m.meanDensity = a.rho / n;
@@ -356,6 +366,8 @@ Metrics metricsOf(const ParticleStore& P, const float* rho, const AirParcels& ai
     m.meanMomentum = a.mom / n;
     m.kineticEnergy = a.ke;
     m.leakage = a.leak / n;
+    m.interiorDensity = a.deep > 0 ? a.deepRho / a.deep : 0.0;
+    m.profileDensity = a.inside > 0 ? a.profRho / a.inside : 0.0;
     m.finite = a.finite;
     m.condensed = frame.condensed;
     m.evaporated = frame.evaporated;

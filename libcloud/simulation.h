@@ -50,8 +50,14 @@ struct SimSettings {
 /// Per-frame numbers (see the metrics files).
 struct Metrics {
     std::size_t count = 0;
-    double meanDensity = 0;                     ///< mean rho/rho0
-    double densityError = 0;                    ///< mean |rho/rho0 - 1|
+    double meanDensity = 0;   ///< mean rho/rho0
+    double densityError = 0;  ///< mean |rho/rho0 - 1|
+    /// Mean rho/rho0 of the particles deeper than h inside the target (whose kernel support
+    /// lies inside it: what "at rest density" means for a filled target; 0 = none there).
+    double interiorDensity = 0;
+    /// Mean rho / (rho0 F(-phi/h)) over the particles inside the target: 1 for a target
+    /// filled at rest density, its surface layer included (control.h filledDensity; 0 = none).
+    double profileDensity = 0;
     double fracBelow = 0;                       ///< fraction with rho < (1 - eta) rho0
     double fracAbove = 0;                       ///< fraction with rho > (1 + eta) rho0
     double meanMomentum = 0;                    ///< mean |m v|, kg m/s

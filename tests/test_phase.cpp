@@ -140,3 +140,32 @@ TEST_CASE("Shrink with the budget: evaporation stops at the target's count, neve
     CHECK(least >= fill);
     CHECK(least < r.frames.front().metrics.count / 2);  // it did shrink
 }
+
+TEST_CASE("Relocation: with both phase controls on, the budget's exchange moves cloud into the target", "[phase]") {
+    // A sphere of 2.9x the target's count, its centre 0.45 m beside the box: evaporation alone
+    // can only remove the surplus (the budget stops it at the target's count), so most of the
+    // cloud stays outside; with condensation on too, cloud evaporated outside reappears where
+    // the target is thin, as many as there are sites on both sides.
+    auto run = [](const std::string& condense) {
+        Scene sc = growthScene(30);
+        sc.sources = {sphere(Vec3f(0.45f, 0.4f, 0), 0.5f)};
+        sc.targets[0].shape = box(Vec3f(-0.3f, 0, -0.3f), Vec3f(0.3f, 0.5f, 0.3f));
+        sc.params.set("particles.spacing", "0.05");
+        sc.params.set("phase.condensation", condense);
+        return runScene(sc, RunOptions());
+    };
+    RunSummary evap = run("auto"), both = run("on");
+    REQUIRE(evap.evaporation);
+    REQUIRE(!evap.condensation);
+    REQUIRE(both.condensation);
+    checkConserved(both);
+    const std::size_t fill = both.targetParticles.at(0);
+    const Metrics &e = evap.frames.back().metrics, &b = both.frames.back().metrics;
+    INFO("target " << fill << "; evaporation only: count " << e.count << ", IoU " << e.iou << ", leakage " << e.leakage
+                   << "; both: count " << b.count << ", IoU " << b.iou << ", leakage " << b.leakage);
+    CHECK(e.count == fill);
+    CHECK(b.iou > e.iou + 0.3);
+    CHECK(b.leakage < e.leakage / 3);
+    CHECK(b.count >= fill * 95 / 100);
+    CHECK(b.count <= fill * 125 / 100);
+}

@@ -58,6 +58,8 @@ nlohmann::json reportJson(const FrameReport& f) {
             {"total_mass", m.totalMass},
             {"total_water", m.totalWater},
             {"density_error", m.densityError},
+            {"interior_density", m.interiorDensity},
+            {"profile_density", m.profileDensity},
             {"finite", m.finite}};
 }
 
@@ -71,6 +73,7 @@ FrameReport reportFrom(const nlohmann::json& j) {
     m.leakage = j.at("leakage"), m.iou = j.at("iou"), m.coverage = j.at("coverage"), m.air = j.at("air");
     m.condensed = j.at("condensed"), m.evaporated = j.at("evaporated"), m.totalMass = j.at("total_mass");
     m.totalWater = j.at("total_water"), m.densityError = j.at("density_error"), m.finite = j.at("finite");
+    m.interiorDensity = j.value("interior_density", 0.0), m.profileDensity = j.value("profile_density", 0.0);
     return f;
 }
 
@@ -189,7 +192,8 @@ void writeMetrics(const std::string& dir, const std::vector<FrameReport>& frames
     writeAtomically((std::filesystem::path(dir) / "metrics.csv").string(), [&](const std::string& tmp) {
         std::ofstream os(tmp);
         os << "frame,time_s,count,mean_density,frac_below,frac_above,mean_momentum,kinetic_energy,iou,coverage,"
-              "leakage,air,condensed,evaporated,total_mass,total_water,density_error,ms_frame";
+              "leakage,air,condensed,evaporated,total_mass,total_water,density_error,interior_density,profile_density,"
+              "ms_frame";
         for (auto& s : stages) os << ",ms_" << s;
         os << "\n" << std::setprecision(9);
         for (const auto& f : frames) {
@@ -197,7 +201,8 @@ void writeMetrics(const std::string& dir, const std::vector<FrameReport>& frames
             os << f.frame << "," << f.time << "," << m.count << "," << m.meanDensity << "," << m.fracBelow << ","
                << m.fracAbove << "," << m.meanMomentum << "," << m.kineticEnergy << "," << m.iou << "," << m.coverage
                << "," << m.leakage << "," << m.air << "," << m.condensed << "," << m.evaporated << "," << m.totalMass
-               << "," << m.totalWater << "," << m.densityError << "," << f.msFrame;
+               << "," << m.totalWater << "," << m.densityError << "," << m.interiorDensity << "," << m.profileDensity
+               << "," << f.msFrame;
             for (auto& s : stages) {
                 auto it = f.msStage.find(s);
                 os << "," << (it == f.msStage.end() ? 0.0 : it->second);
@@ -218,6 +223,7 @@ void writeMetrics(const std::string& dir, const std::vector<FrameReport>& frames
                << ",\"leakage\":" << m.leakage << ",\"air\":" << m.air << ",\"condensed\":" << m.condensed
                << ",\"evaporated\":" << m.evaporated << ",\"total_mass\":" << m.totalMass
                << ",\"total_water\":" << m.totalWater << ",\"density_error\":" << m.densityError
+               << ",\"interior_density\":" << m.interiorDensity << ",\"profile_density\":" << m.profileDensity
                << ",\"ms_frame\":" << f.msFrame << ",\"ms_stage\":{";
             bool first = true;
             for (const auto& kv : f.msStage)
