@@ -61,6 +61,7 @@ int main(int argc, char** argv) {
         {"+ vorticity confinement", "equal", {{"fluid.vorticity", "0.5"}}},
         {"+ s_corr", "equal", {{"fluid.scorr", "true"}}},
         {"+ liquid/vapor grids", "equal", {{"output.water", "true"}}},
+        {"+ Kessler microphysics", "equal", {{"microphysics.kessler", "true"}}},
         {"growth: condensation (auto)", "grow", {}},
         {"growth, condensation off", "grow", {{"phase.condensation", "off"}}},
         {"shrink: evaporation (auto)", "shrink", {}},

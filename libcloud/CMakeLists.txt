@@ -11,6 +11,7 @@ add_library(cloud_core STATIC
     simulation_controllers.cpp
     controllers.cpp
     phase.cpp
+    microphysics.cpp
     splat.cpp
     scene.cpp
     plot.cpp

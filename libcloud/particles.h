@@ -17,6 +17,7 @@ struct ParticlesView {
     float* mass = nullptr;   ///< kg
     float* water = nullptr;  ///< liquid water density w, kg/m^3 (travels with the particle)
     float* vapor = nullptr;  ///< vapor density v, kg/m^3
+    float* theta = nullptr;  ///< potential temperature, K (null unless microphysics.kessler)
 };
 
 /// Host-owned particle arrays. `id` is a stable identity (the solver sorts particles by
@@ -24,13 +25,20 @@ struct ParticlesView {
 struct ParticleStore {
     std::vector<Vec3f> x, v, p;
     std::vector<float> mass, water, vapor;
+    /// Potential temperature, K: allocated only with microphysics.kessler (empty otherwise).
+    std::vector<float> theta;
     std::vector<uint32_t> id;
 
     std::size_t size() const { return x.size(); }
+    bool hasTheta() const { return !theta.empty(); }
     void resize(std::size_t n) {
         x.resize(n), v.resize(n), p.resize(n), mass.resize(n), water.resize(n), vapor.resize(n), id.resize(n);
+        if (hasTheta()) theta.resize(n);
     }
-    ParticlesView view() { return {size(), x.data(), v.data(), p.data(), mass.data(), water.data(), vapor.data()}; }
+    ParticlesView view() {
+        return {size(),       x.data(),     v.data(),     p.data(), mass.data(),
+                water.data(), vapor.data(), hasTheta() ? theta.data() : nullptr};
+    }
 };
 
 }  // namespace cloud

@@ -5,6 +5,7 @@
 
 #include "libcloud/control.h"
 #include "libcloud/kernels.h"
+#include "libcloud/microphysics.h"
 #include "libcloud/neighbor_grid.h"
 #include "libcloud/particles.h"
 #include "libcloud/sdf_field.h"
@@ -72,6 +73,20 @@ void controlPredictPass(const Exec& ex, ParticlesView P, const float* rho, const
         }
         P.v[i] = v;
         P.p[i] = P.x[i] + v * dt;
+    });
+}
+
+/// The Kessler scheme (Eqs 4-6, libcloud/microphysics.h) at the start positions x: vapor and
+/// liquid exchanged, latent heat into theta, and v_y += dt B (the buoyancy), before Algorithm 1
+/// step 2 predicts. Needs P.theta; each particle reads and writes only its own values.
+template <typename Exec>
+void microphysicsPass(const Exec& ex, ParticlesView P, KesslerParams k, float dt) {
+    ex.parallelFor("microphysics", P.n, [=] CLOUD_HD(std::size_t i) {
+        const KesslerResult r = kesslerApply(k, P.x[i].y, P.theta[i], P.water[i], P.vapor[i], dt);
+        P.theta[i] = r.theta;
+        P.water[i] = r.water;
+        P.vapor[i] = r.vapor;
+        P.v[i].y += r.accel * dt;
     });
 }
 

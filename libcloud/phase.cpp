@@ -81,6 +81,7 @@ PhaseStats applyPhaseTransitions(const PhaseSettings& s, ParticleStore& P, AirPa
     // surplus); inside, only compression beyond rho0 evaporates, so that the target's own
     // surface layer, thin by nature, is never eroded.
     auto surplusRestFor = [&](float phi) { return profile && phi > 0.f ? restFor(phi) : rho0; };
+    const bool withTheta = P.hasTheta();  // microphysics on: theta travels with the particles
     const bool capped = s.budget && s.fillCount > 0;
     long growBudget = capped ? long(s.fillCount) - long(n) : long(1) << 40;
     long shrinkBudget = capped ? long(n) - long(s.fillCount) : long(1) << 40;
@@ -89,7 +90,7 @@ PhaseStats applyPhaseTransitions(const PhaseSettings& s, ParticleStore& P, AirPa
     // New cloud particles and air parcels, per site cell (merged in a fixed order after).
     struct NewCloud {
         Vec3f p, v;
-        float mass, water, vapor;
+        float mass, water, vapor, theta;  // theta: the site's (microphysics on), else 0
     };
     struct NewAir {
         Vec3f x;
@@ -155,7 +156,7 @@ PhaseStats applyPhaseTransitions(const PhaseSettings& s, ParticleStore& P, AirPa
                             const float wr = P.water[i] + P.vapor[i] > 0 ? P.water[i] / (P.water[i] + P.vapor[i]) : 0.f;
                             const float qv = air.vapor[a];
                             const float w = std::min(qv, s.kc * wr * qv);  // Eq 18 (M() factors hold at a site)
-                            out.push_back({q, P.v[i], air.mass[a], w, qv - w});
+                            out.push_back({q, P.v[i], air.mass[a], w, qv - w, withTheta ? P.theta[i] : 0.f});
                             added += air.mass[a] * poly6(c.first, h);
                         }
                     }
@@ -171,6 +172,7 @@ PhaseStats applyPhaseTransitions(const PhaseSettings& s, ParticleStore& P, AirPa
                     P.mass.push_back(c.mass);
                     P.water.push_back(c.water);
                     P.vapor.push_back(c.vapor);
+                    if (withTheta) P.theta.push_back(c.theta);
                     P.id.push_back(nextId++);
                     ++st.condensed;
                 }
@@ -241,6 +243,8 @@ PhaseStats applyPhaseTransitions(const PhaseSettings& s, ParticleStore& P, AirPa
                             P.p[a] = mid;
                             P.x[a] = mid - vel * dt;
                             P.v[a] = vel;
+                            if (withTheta)
+                                P.theta[a] = (P.theta[a] * P.mass[a] + P.theta[b] * P.mass[b]) / (P.mass[a] + P.mass[b]);
                             P.mass[a] = mc;
                             P.water[a] = (liquid - e) / Vc;
                             P.vapor[a] = 0.5f * vap / Vc;
@@ -268,10 +272,12 @@ PhaseStats applyPhaseTransitions(const PhaseSettings& s, ParticleStore& P, AirPa
         if (w != r) {
             P.x[w] = P.x[r], P.p[w] = P.p[r], P.v[w] = P.v[r], P.mass[w] = P.mass[r];
             P.water[w] = P.water[r], P.vapor[w] = P.vapor[r], P.id[w] = P.id[r];
+            if (withTheta) P.theta[w] = P.theta[r];
         }
         ++w;
     }
     P.x.resize(w), P.p.resize(w), P.v.resize(w), P.mass.resize(w), P.water.resize(w), P.vapor.resize(w), P.id.resize(w);
+    if (withTheta) P.theta.resize(w);
     if (st.condensed > 0 || !newAir.empty()) {
         AirParcels next;
         for (std::size_t a = 0; a < air.size(); ++a)

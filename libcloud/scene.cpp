@@ -276,12 +276,16 @@ Scene parseScene(const std::string& text, const std::string& path) {
     flattenParams(root, "", s.params, path);
     if (!root.contains("sources") || !root["sources"].is_array() || root["sources"].empty())
         CLOUD_THROW(ValueError, path << ": key 'sources': expected a non-empty array of shapes");
-    if (!root.contains("targets") || !root["targets"].is_array() || root["targets"].empty())
-        CLOUD_THROW(ValueError, path << ": key 'targets': expected a non-empty array of shapes with a frame");
+    // Free, uncontrolled cloud behaviour (the Kessler microphysics) needs no target.
+    const bool freeCloud = s.params.getBool("microphysics.kessler");
+    const bool noTargets = !root.contains("targets") || (root["targets"].is_array() && root["targets"].empty());
+    if (!(freeCloud && noTargets) && (!root.contains("targets") || !root["targets"].is_array() || root["targets"].empty()))
+        CLOUD_THROW(ValueError, path << ": key 'targets': expected a non-empty array of shapes with a frame (or "
+                                        "none, with microphysics.kessler on)");
     for (std::size_t i = 0; i < root["sources"].size(); ++i)
         s.sources.push_back(
             parseShape(root["sources"][i], s.baseDir, path + ": sources[" + std::to_string(i) + "]", false));
-    for (std::size_t i = 0; i < root["targets"].size(); ++i) {
+    for (std::size_t i = 0; !noTargets && i < root["targets"].size(); ++i) {
         const json& t = root["targets"][i];
         const std::string where = path + ": targets[" + std::to_string(i) + "]";
         TargetSpec ts;
@@ -379,8 +383,9 @@ Scene sceneFromJson(const std::string& text, const std::string& where) {
 void Scene::validate() const {
     const std::string where = file.empty() ? std::string("command line") : file;
     const int frames = params.getInt("frames");
-    if (targets.empty()) CLOUD_THROW(ValueError, where << ": no target");
-    if (targets.front().frame != 0)
+    if (targets.empty() && !params.getBool("microphysics.kessler"))
+        CLOUD_THROW(ValueError, where << ": no target (a scene without one needs microphysics.kessler=true)");
+    if (!targets.empty() && targets.front().frame != 0)
         CLOUD_THROW(ValueError,
                     where << ": the first target must start at frame 0 (it starts at " << targets.front().frame << ")");
     for (std::size_t i = 0; i < targets.size(); ++i) {

@@ -76,6 +76,7 @@ SimSettings SimSettings::fromParams(const ParamSet& p) {
                    : ctl == "sdf-medial"        ? Controller::SdfMedial
                                                 : Controller::Paper;
     s.shape = shapeControlFromParams(p);
+    s.kessler = kesslerFromParams(p);
     c.alpha = float(p.getFloat("control.alpha"));
     c.beta = float(p.getFloat("control.beta"));
     c.sigmoid = p.getString("control.sigmoid") == "logistic" ? Sigmoid::Logistic : Sigmoid::Tanh;
@@ -102,6 +103,10 @@ uint32_t prepareParticles(const SimSettings& s, ParticleStore& P) {
     if (P.mass.size() != n) P.mass.assign(n, s.mass);
     if (P.water.size() != n) P.water.assign(n, s.water);
     if (P.vapor.size() != n) P.vapor.assign(n, s.vapor);
+    if (s.kessler.on && P.theta.size() != n) {
+        P.theta.resize(n);
+        for (std::size_t i = 0; i < n; ++i) P.theta[i] = ambientAt(s.kessler, P.x[i].y).theta + s.kessler.thetaOffset;
+    }
     if (P.id.size() != n) {
         P.id.resize(n);
         std::iota(P.id.begin(), P.id.end(), 0u);
@@ -145,6 +150,7 @@ void Simulation::reorder(const std::vector<uint32_t>& order) {
     gather(mP.mass, order, mTmpF);
     gather(mP.water, order, mTmpF);
     gather(mP.vapor, order, mTmpF);
+    if (mP.hasTheta()) gather(mP.theta, order, mTmpF);
     gather(mP.id, order, mTmpU);
 }
 
@@ -216,6 +222,11 @@ void Simulation::step() {
         ScopedStage t(&mTimes, "color-normal");
         mNormal.resize(n);
         colorNormalPass(ex, n, mP.x.data(), mP.mass.data(), mRho.data(), mGrid.neighbors(), h, mNormal.data());
+    }
+    // Natural microphysics (optional): Eqs 4-6 at x, latent heat, v += dt B (the buoyancy).
+    if (mS.kessler.on) {
+        ScopedStage t(&mTimes, "microphysics");
+        microphysicsPass(ex, mP.view(), mS.kessler, dt);
     }
     // 2. F_con = F_drv + F_dam; v += dt F; predict (or a comparison controller's force)
     if (!(control && comparisonControlPredict(dt))) {
@@ -321,7 +332,7 @@ Metrics metricsOf(const ParticleStore& P, const float* rho, const AirParcels& ai
     if (n == 0) return m;
     const SdfFieldView sdf = target ? target->view() : SdfFieldView();
     struct Acc {
-        double rho = 0, err = 0, below = 0, above = 0, mom = 0, ke = 0, leak = 0;
+        double rho = 0, err = 0, below = 0, above = 0, mom = 0, ke = 0, leak = 0, liquid = 0, vapor = 0, theta = 0;
         bool finite = true;
     };
     // Fixed blocks summed in block order: the same bits whatever the thread count.
@@ -340,13 +351,16 @@ Metrics metricsOf(const ParticleStore& P, const float* rho, const AirParcels& ai
             acc.ke += 0.5 * P.mass[i] * sp * sp;
             if (target) acc.leak += sdf.sample(P.x[i]).phi > h;
             acc.finite = acc.finite && isFinite(P.x[i]) && isFinite(P.v[i]);
+            acc.liquid += double(P.water[i]) * P.mass[i] / rho0;
+            acc.vapor += double(P.vapor[i]) * P.mass[i] / rho0;
+            if (P.hasTheta()) acc.theta += P.theta[i];
         }
         parts[bi] = acc;
     });
     Acc a;
     for (const Acc& y : parts) {
         a.rho += y.rho, a.err += y.err, a.below += y.below, a.above += y.above, a.mom += y.mom, a.ke += y.ke,
-            a.leak += y.leak;
+            a.leak += y.leak, a.liquid += y.liquid, a.vapor += y.vapor, a.theta += y.theta;
         a.finite = a.finite && y.finite;
     }
     m.meanDensity = a.rho / n;
@@ -357,6 +371,10 @@ Metrics metricsOf(const ParticleStore& P, const float* rho, const AirParcels& ai
     m.kineticEnergy = a.ke;
     m.leakage = a.leak / n;
     m.finite = a.finite;
+    m.liquid = a.liquid;
+    m.vapor = a.vapor;
+    m.hasTheta = P.hasTheta();
+    m.meanTheta = P.hasTheta() ? a.theta / n : 0.0;
     m.condensed = frame.condensed;
     m.evaporated = frame.evaporated;
     const PhaseTotals tot = phaseTotals(P, air, rho0);
@@ -367,7 +385,7 @@ Metrics metricsOf(const ParticleStore& P, const float* rho, const AirParcels& ai
 
 namespace {
 constexpr uint32_t kStateMagic = 0x4B434D43;  // "CMCK"
-constexpr uint32_t kStateVersion = 1;
+constexpr uint32_t kStateVersion = 2;  // 2: theta (empty unless microphysics.kessler)
 
 template <typename T>
 void putVec(std::ostream& os, const std::vector<T>& v) {
@@ -401,7 +419,7 @@ void writeSimState(std::ostream& os, const SimState& st, const ParticleStore& P,
     putPod(os, int64_t(st.frame));
     putPod(os, st.nextId);
     putVec(os, P.x), putVec(os, P.v), putVec(os, P.p), putVec(os, P.mass), putVec(os, P.water);
-    putVec(os, P.vapor), putVec(os, P.id);
+    putVec(os, P.vapor), putVec(os, P.id), putVec(os, P.theta);
     putVec(os, st.refPos);
     putVec(os, air.x), putVec(os, air.mass), putVec(os, air.vapor), putVec(os, air.id);
 }
@@ -417,12 +435,12 @@ void readSimState(std::istream& is, SimState& st, ParticleStore& P, AirParcels& 
     getPod(is, frame);
     getPod(is, st.nextId);
     getVec(is, P.x), getVec(is, P.v), getVec(is, P.p), getVec(is, P.mass), getVec(is, P.water);
-    getVec(is, P.vapor), getVec(is, P.id);
+    getVec(is, P.vapor), getVec(is, P.id), getVec(is, P.theta);
     getVec(is, st.refPos);
     getVec(is, air.x), getVec(is, air.mass), getVec(is, air.vapor), getVec(is, air.id);
     const std::size_t n = P.x.size();
     if (P.v.size() != n || P.p.size() != n || P.mass.size() != n || P.water.size() != n || P.vapor.size() != n ||
-        P.id.size() != n || (!st.refPos.empty() && st.refPos.size() != n) || air.mass.size() != air.x.size() ||
+        P.id.size() != n || (P.hasTheta() && P.theta.size() != n) || (!st.refPos.empty() && st.refPos.size() != n) || air.mass.size() != air.x.size() ||
         air.vapor.size() != air.x.size() || air.id.size() != air.x.size())
         CLOUD_THROW(IoError, "checkpoint: inconsistent array sizes");
     st.frame = long(frame);
@@ -456,7 +474,7 @@ void Simulation::loadState(std::istream& is) {
 std::size_t Simulation::bytes() const {
     auto v3 = [](const std::vector<Vec3f>& v) { return v.capacity() * sizeof(Vec3f); };
     auto f = [](const std::vector<float>& v) { return v.capacity() * sizeof(float); };
-    return v3(mP.x) + v3(mP.v) + v3(mP.p) + f(mP.mass) + f(mP.water) + f(mP.vapor) + f(mRho) + f(mLambda) + f(mTmpF) +
+    return v3(mP.x) + v3(mP.v) + v3(mP.p) + f(mP.mass) + f(mP.water) + f(mP.vapor) + f(mP.theta) + f(mRho) + f(mLambda) + f(mTmpF) +
            v3(mRefPos) + v3(mAir.x) + f(mAir.mass) + f(mAir.vapor) + mAir.id.capacity() * 4 + mP.id.capacity() * 4 +
            mTmpU.capacity() * 4 + v3(mNormal) + v3(mDp) + v3(mTmpV) + v3(mOmega) + v3(mVTmp) + f(mRest) +
            mGrid.bytes() + comparisonBytes();

@@ -10,6 +10,7 @@
 
 #include "libcloud/control.h"
 #include "libcloud/controllers.h"
+#include "libcloud/microphysics.h"
 #include "libcloud/neighbor_grid.h"
 #include "libcloud/parallel.h"
 #include "libcloud/particles.h"
@@ -40,6 +41,7 @@ struct SimSettings {
     FluidParams fluid;
     ControlParams control;
     ShapeControlParams shape;  ///< control-particles and sdf-medial (libcloud/controllers.h)
+    KesslerParams kessler;     ///< natural microphysics (libcloud/microphysics.h), off by default
 
     float dt() const { return 1.f / (fps * float(substeps)); }
 
@@ -62,11 +64,14 @@ struct Metrics {
     std::size_t condensed = 0, evaporated = 0;  ///< this frame
     double totalMass = 0;                       ///< kg, cloud + air
     double totalWater = 0;                      ///< kg, w and v of the cloud + q_v of the air
+    double liquid = 0, vapor = 0;               ///< kg, w and v of the cloud particles (air excluded)
+    bool hasTheta = false;                      ///< microphysics on: meanTheta is meaningful
+    double meanTheta = 0;                       ///< K, mean potential temperature of the cloud
     bool finite = true;                         ///< no NaN/Inf in positions or velocities
 };
 
-/// Fill what the store leaves empty (v = 0, p = x, mass/water/vapor from `s`, ids 0..n-1);
-/// returns the next free id. Shared by the CPU and the CUDA simulation.
+/// Fill what the store leaves empty (v = 0, p = x, mass/water/vapor from `s`, ids 0..n-1,
+/// theta = theta_a(y) + offset when microphysics is on); returns the next free id. Shared by the CPU and the CUDA simulation.
 uint32_t prepareParticles(const SimSettings& s, ParticleStore& P);
 
 /// The per-frame numbers of a state held in host memory: `rho` are the densities at P.x,
@@ -130,6 +135,7 @@ public:
     /// Whether the optional buffers exist (they are allocated only when their effect is on).
     bool hasVorticityBuffers() const { return !mOmega.empty(); }
     bool hasXsphBuffers() const { return !mVTmp.empty(); }
+    bool hasThetaBuffer() const { return mP.hasTheta(); }
     long stepCount() const { return mSteps; }
     /// How often the neighbour lists were rebuilt (a skin > 0 lets steps reuse them).
     long neighborRebuilds() const { return mRebuilds; }

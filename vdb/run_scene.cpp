@@ -58,6 +58,10 @@ nlohmann::json reportJson(const FrameReport& f) {
             {"total_mass", m.totalMass},
             {"total_water", m.totalWater},
             {"density_error", m.densityError},
+            {"liquid", m.liquid},
+            {"vapor", m.vapor},
+            {"mean_theta", m.meanTheta},
+            {"has_theta", m.hasTheta},
             {"finite", m.finite}};
 }
 
@@ -71,6 +75,7 @@ FrameReport reportFrom(const nlohmann::json& j) {
     m.leakage = j.at("leakage"), m.iou = j.at("iou"), m.coverage = j.at("coverage"), m.air = j.at("air");
     m.condensed = j.at("condensed"), m.evaporated = j.at("evaporated"), m.totalMass = j.at("total_mass");
     m.totalWater = j.at("total_water"), m.densityError = j.at("density_error"), m.finite = j.at("finite");
+    m.liquid = j.at("liquid"), m.vapor = j.at("vapor"), m.meanTheta = j.at("mean_theta"), m.hasTheta = j.at("has_theta");
     return f;
 }
 
@@ -186,10 +191,14 @@ void writeMetrics(const std::string& dir, const std::vector<FrameReport>& frames
         for (const auto& kv : f.msStage)
             if (std::find(stages.begin(), stages.end(), kv.first) == stages.end()) stages.push_back(kv.first);
     std::sort(stages.begin(), stages.end());
+    // mean_theta only when the microphysics ran (it has no meaning otherwise).
+    const bool theta = !frames.empty() && frames.front().metrics.hasTheta;
     writeAtomically((std::filesystem::path(dir) / "metrics.csv").string(), [&](const std::string& tmp) {
         std::ofstream os(tmp);
         os << "frame,time_s,count,mean_density,frac_below,frac_above,mean_momentum,kinetic_energy,iou,coverage,"
-              "leakage,air,condensed,evaporated,total_mass,total_water,density_error,ms_frame";
+              "leakage,air,condensed,evaporated,total_mass,total_water,liquid,vapor,density_error";
+        if (theta) os << ",mean_theta";
+        os << ",ms_frame";
         for (auto& s : stages) os << ",ms_" << s;
         os << "\n" << std::setprecision(9);
         for (const auto& f : frames) {
@@ -197,7 +206,9 @@ void writeMetrics(const std::string& dir, const std::vector<FrameReport>& frames
             os << f.frame << "," << f.time << "," << m.count << "," << m.meanDensity << "," << m.fracBelow << ","
                << m.fracAbove << "," << m.meanMomentum << "," << m.kineticEnergy << "," << m.iou << "," << m.coverage
                << "," << m.leakage << "," << m.air << "," << m.condensed << "," << m.evaporated << "," << m.totalMass
-               << "," << m.totalWater << "," << m.densityError << "," << f.msFrame;
+               << "," << m.totalWater << "," << m.liquid << "," << m.vapor << "," << m.densityError;
+            if (theta) os << "," << m.meanTheta;
+            os << "," << f.msFrame;
             for (auto& s : stages) {
                 auto it = f.msStage.find(s);
                 os << "," << (it == f.msStage.end() ? 0.0 : it->second);
@@ -217,8 +228,10 @@ void writeMetrics(const std::string& dir, const std::vector<FrameReport>& frames
                << ",\"kinetic_energy\":" << m.kineticEnergy << ",\"iou\":" << m.iou << ",\"coverage\":" << m.coverage
                << ",\"leakage\":" << m.leakage << ",\"air\":" << m.air << ",\"condensed\":" << m.condensed
                << ",\"evaporated\":" << m.evaporated << ",\"total_mass\":" << m.totalMass
-               << ",\"total_water\":" << m.totalWater << ",\"density_error\":" << m.densityError
-               << ",\"ms_frame\":" << f.msFrame << ",\"ms_stage\":{";
+               << ",\"total_water\":" << m.totalWater << ",\"liquid\":" << m.liquid << ",\"vapor\":" << m.vapor
+               << ",\"density_error\":" << m.densityError;
+            if (theta) os << ",\"mean_theta\":" << m.meanTheta;
+            os << ",\"ms_frame\":" << f.msFrame << ",\"ms_stage\":{";
             bool first = true;
             for (const auto& kv : f.msStage)
                 os << (first ? "" : ",") << "\"" << kv.first << "\":" << kv.second, first = false;
@@ -344,6 +357,8 @@ RunSummary runScene(const Scene& scene, const RunOptions& opt) {
                                            << " GiB, over particles.max_memory = " << limit / double(1ull << 30)
                                            << " GiB (raise it or use a larger particles.spacing)");
     }
+    if (opt.backend == Backend::Cuda && S.kessler.on)
+        CLOUD_THROW(ValueError, "microphysics.kessler is not on the CUDA backend yet: use --device cpu");
     if (opt.backend == Backend::Cuda) {
         // The device's own limit, before anything is written.
         const CudaDeviceInfo dev = queryCudaDevices();

@@ -75,7 +75,8 @@ RunFn addSimulate(CLI::App& app) {
                 throw cloud::ValueError("give a scene file or --source/--target, not both");
             scene = cloud::loadScene(o->scene);
         } else {
-            if (o->sources.empty() || o->targets.empty())
+            // No --target is left to Scene::validate: allowed with --set microphysics.kessler=true.
+            if (o->sources.empty())
                 throw cloud::ValueError("without a scene file, give at least one --source and one --target");
             for (std::size_t i = 0; i < o->sources.size(); ++i)
                 scene.sources.push_back(shapeFromArg(o->sources[i], "--source " + o->sources[i]));
@@ -109,9 +110,13 @@ RunFn addSimulate(CLI::App& app) {
             if (dev.count == 0) throw cloud::CudaError("--device cuda: no CUDA device (" + dev.whyNone + ")");
             ro.backend = cloud::Backend::Cuda;
         } else if (o->device == "auto") {
-            ro.backend = dev.count > 0 ? cloud::Backend::Cuda : cloud::Backend::Cpu;
+            // The Kessler microphysics runs on the CPU backend only.
+            const bool cpuOnly = scene.params.getBool("microphysics.kessler");
+            ro.backend = dev.count > 0 && !cpuOnly ? cloud::Backend::Cuda : cloud::Backend::Cpu;
             if (!o->quiet) {
-                if (dev.count > 0)
+                if (dev.count > 0 && cpuOnly)
+                    std::cerr << "simulate: device auto -> cpu (microphysics.kessler runs on the CPU only)\n";
+                else if (dev.count > 0)
                     std::cerr << "simulate: device auto -> cuda (" << dev.name << ", "
                               << dev.totalMemory / double(1ull << 30) << " GiB)\n";
                 else
@@ -144,6 +149,12 @@ RunFn addSimulate(CLI::App& app) {
             std::cout << "final: IoU " << last.iou << ", coverage " << last.coverage << ", mean density "
                       << last.meanDensity << ", leakage " << last.leakage << ", mean momentum " << last.meanMomentum
                       << "\n";
+            if (last.hasTheta) {
+                const auto& first = sum.frames.front().metrics;
+                std::cout << "microphysics: mean theta " << first.meanTheta << " -> " << last.meanTheta
+                          << " K, liquid " << first.liquid << " -> " << last.liquid << ", vapor " << first.vapor
+                          << " -> " << last.vapor << " (w, v as kg at microphysics.water_unit = 1 kg/m^3)\n";
+            }
             std::cout << std::left << std::setw(18) << "stage" << std::right << std::setw(12) << "total ms"
                       << std::setw(10) << "calls" << std::setw(14) << "ms/step\n";
             for (const auto& kv : sum.times.ms)
