@@ -485,8 +485,7 @@ CudaSimulation::CudaSimulation(const SimSettings& s, ParticleStore particles) : 
     if (dev.count == 0) CLOUD_THROW(CudaError, "CUDA backend: no CUDA device (" << dev.whyNone << ")");
     if (s.fluid.unilateral && s.fluid.cohesion > 0.f)
         CLOUD_THROW(ValueError, "fluid.cohesion > 0 is not on the CUDA backend yet: use --device cpu");
-    if (s.kessler.on)
-        CLOUD_THROW(ValueError, "microphysics.kessler is not on the CUDA backend yet: use --device cpu");
+    if (s.kessler.on) CLOUD_THROW(ValueError, "microphysics.kessler is not on the CUDA backend yet: use --device cpu");
     if (s.control.controller != Controller::Paper && s.control.controller != Controller::Potential)
         CLOUD_THROW(ValueError,
                     "control.controller: the comparison controllers run on the CPU backend only (--device cpu)");

@@ -41,14 +41,14 @@ class ParamSet;
 
 /// Constants of dry air and water (SI).
 namespace atmos {
-constexpr float kGravity = 9.81f;           ///< m/s^2
-constexpr float kRd = 287.05f;              ///< gas constant of dry air, J/(kg K)
-constexpr float kCp = 1004.6f;              ///< specific heat of dry air at constant pressure, J/(kg K)
-constexpr float kVirtual = 0.61f;           ///< R_v/R_d - 1 (virtual temperature)
-constexpr float kEq5A = 17.25f;             ///< Eq 5 exponent scale
+constexpr float kGravity = 9.81f;               ///< m/s^2
+constexpr float kRd = 287.05f;                  ///< gas constant of dry air, J/(kg K)
+constexpr float kCp = 1004.6f;                  ///< specific heat of dry air at constant pressure, J/(kg K)
+constexpr float kVirtual = 0.61f;               ///< R_v/R_d - 1 (virtual temperature)
+constexpr float kEq5A = 17.25f;                 ///< Eq 5 exponent scale
 constexpr float kEq5T1 = 273.f, kEq5T2 = 36.f;  ///< Eq 5 temperatures, K
-constexpr float kEq5P = 380.16f;            ///< Eq 5 numerator, Pa (gives kg/kg)
-constexpr float kMinT = 100.f;              ///< floor of temperatures fed to Eq 5, K
+constexpr float kEq5P = 380.16f;                ///< Eq 5 numerator, Pa (gives kg/kg)
+constexpr float kMinT = 100.f;                  ///< floor of temperatures fed to Eq 5, K
 }  // namespace atmos
 
 /// Settings of the Kessler effect (every field from the parameter table, microphysics.*).
@@ -57,7 +57,7 @@ struct KesslerParams {
     float surfacePressure = 101325.f;    ///< p0, Pa (also the Exner reference pressure)
     float surfaceTemperature = 288.15f;  ///< T0 at z = 0, K
     float lapseRate = 0.0065f;           ///< Gamma, K/m
-    float altitude = 0.f;                ///< altitude of scene y = 0, m
+    float altitude = 1000.f;             ///< altitude of scene y = 0, m
     float heightScale = 1.f;             ///< atmosphere metres per scene metre (profile only)
     float latentHeat = 2.5e6f;           ///< L, J/kg
     float evaporationRate = 1.f;         ///< K_e of Eq 6, 1/s
@@ -116,14 +116,17 @@ struct KesslerResult {
     float accel;                ///< buoyancy, m/s^2 along +y
 };
 
+/// Mixing ratio (kg/kg) per unit of w or v: waterUnit / rho_r.
+CLOUD_HD_INLINE float mixingRatioPerUnit(const KesslerParams& k) { return k.waterUnit / referenceAirDensity(k); }
+
 /// Eqs 4-6 and the buoyancy for a particle at height y (m) with potential temperature theta
-/// (K), liquid w and vapor v (waterUnit) over a step of dt (s). Water is moved, never made:
-/// w + v is conserved to rounding.
-CLOUD_HD_INLINE KesslerResult kesslerApply(const KesslerParams& k, float y, float theta, float w, float v, float dt) {
+/// (K), liquid w and vapor v (waterUnit) over a step of dt (s); `toMix` is
+/// mixingRatioPerUnit(k). Water is moved, never made: w + v is conserved to rounding.
+CLOUD_HD_INLINE KesslerResult kesslerApply(const KesslerParams& k, float toMix, float y, float theta, float w, float v,
+                                           float dt) {
     using namespace atmos;
     const AmbientState a = ambientAt(k, y);
     const float T = fmaxf(a.exner * theta, kMinT);
-    const float toMix = k.waterUnit / referenceAirDensity(k);  // (kg/kg) per waterUnit
     const float qv = v * toMix, qw = w * toMix;
     const float qs = saturationMixingRatio(T, a.p);
     const float f = saturationFactor(T, k.latentHeat);

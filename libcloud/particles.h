@@ -36,8 +36,8 @@ struct ParticleStore {
         if (hasTheta()) theta.resize(n);
     }
     ParticlesView view() {
-        return {size(),       x.data(),     v.data(),     p.data(), mass.data(),
-                water.data(), vapor.data(), hasTheta() ? theta.data() : nullptr};
+        return {size(),      x.data(),     v.data(),     p.data(),
+                mass.data(), water.data(), vapor.data(), hasTheta() ? theta.data() : nullptr};
     }
 };
 

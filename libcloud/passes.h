@@ -81,8 +81,9 @@ void controlPredictPass(const Exec& ex, ParticlesView P, const float* rho, const
 /// step 2 predicts. Needs P.theta; each particle reads and writes only its own values.
 template <typename Exec>
 void microphysicsPass(const Exec& ex, ParticlesView P, KesslerParams k, float dt) {
+    const float toMix = mixingRatioPerUnit(k);
     ex.parallelFor("microphysics", P.n, [=] CLOUD_HD(std::size_t i) {
-        const KesslerResult r = kesslerApply(k, P.x[i].y, P.theta[i], P.water[i], P.vapor[i], dt);
+        const KesslerResult r = kesslerApply(k, toMix, P.x[i].y, P.theta[i], P.water[i], P.vapor[i], dt);
         P.theta[i] = r.theta;
         P.water[i] = r.water;
         P.vapor[i] = r.vapor;

@@ -244,7 +244,8 @@ PhaseStats applyPhaseTransitions(const PhaseSettings& s, ParticleStore& P, AirPa
                             P.x[a] = mid - vel * dt;
                             P.v[a] = vel;
                             if (withTheta)
-                                P.theta[a] = (P.theta[a] * P.mass[a] + P.theta[b] * P.mass[b]) / (P.mass[a] + P.mass[b]);
+                                P.theta[a] =
+                                    (P.theta[a] * P.mass[a] + P.theta[b] * P.mass[b]) / (P.mass[a] + P.mass[b]);
                             P.mass[a] = mc;
                             P.water[a] = (liquid - e) / Vc;
                             P.vapor[a] = 0.5f * vap / Vc;

@@ -279,7 +279,8 @@ Scene parseScene(const std::string& text, const std::string& path) {
     // Free, uncontrolled cloud behaviour (the Kessler microphysics) needs no target.
     const bool freeCloud = s.params.getBool("microphysics.kessler");
     const bool noTargets = !root.contains("targets") || (root["targets"].is_array() && root["targets"].empty());
-    if (!(freeCloud && noTargets) && (!root.contains("targets") || !root["targets"].is_array() || root["targets"].empty()))
+    if (!(freeCloud && noTargets) &&
+        (!root.contains("targets") || !root["targets"].is_array() || root["targets"].empty()))
         CLOUD_THROW(ValueError, path << ": key 'targets': expected a non-empty array of shapes with a frame (or "
                                         "none, with microphysics.kessler on)");
     for (std::size_t i = 0; i < root["sources"].size(); ++i)

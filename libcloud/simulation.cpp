@@ -332,7 +332,8 @@ Metrics metricsOf(const ParticleStore& P, const float* rho, const AirParcels& ai
     if (n == 0) return m;
     const SdfFieldView sdf = target ? target->view() : SdfFieldView();
     struct Acc {
-        double rho = 0, err = 0, below = 0, above = 0, mom = 0, ke = 0, leak = 0, liquid = 0, vapor = 0, theta = 0;
+        double rho = 0, err = 0, below = 0, above = 0, mom = 0, ke = 0, leak = 0, liquid = 0, vapor = 0, theta = 0,
+               y = 0;
         bool finite = true;
     };
     // Fixed blocks summed in block order: the same bits whatever the thread count.
@@ -353,14 +354,14 @@ Metrics metricsOf(const ParticleStore& P, const float* rho, const AirParcels& ai
             acc.finite = acc.finite && isFinite(P.x[i]) && isFinite(P.v[i]);
             acc.liquid += double(P.water[i]) * P.mass[i] / rho0;
             acc.vapor += double(P.vapor[i]) * P.mass[i] / rho0;
-            if (P.hasTheta()) acc.theta += P.theta[i];
+            if (P.hasTheta()) acc.theta += P.theta[i], acc.y += P.x[i].y;
         }
         parts[bi] = acc;
     });
     Acc a;
     for (const Acc& y : parts) {
         a.rho += y.rho, a.err += y.err, a.below += y.below, a.above += y.above, a.mom += y.mom, a.ke += y.ke,
-            a.leak += y.leak, a.liquid += y.liquid, a.vapor += y.vapor, a.theta += y.theta;
+            a.leak += y.leak, a.liquid += y.liquid, a.vapor += y.vapor, a.theta += y.theta, a.y += y.y;
         a.finite = a.finite && y.finite;
     }
     m.meanDensity = a.rho / n;
@@ -375,6 +376,7 @@ Metrics metricsOf(const ParticleStore& P, const float* rho, const AirParcels& ai
     m.vapor = a.vapor;
     m.hasTheta = P.hasTheta();
     m.meanTheta = P.hasTheta() ? a.theta / n : 0.0;
+    m.meanHeight = P.hasTheta() ? a.y / n : 0.0;
     m.condensed = frame.condensed;
     m.evaporated = frame.evaporated;
     const PhaseTotals tot = phaseTotals(P, air, rho0);
@@ -385,7 +387,7 @@ Metrics metricsOf(const ParticleStore& P, const float* rho, const AirParcels& ai
 
 namespace {
 constexpr uint32_t kStateMagic = 0x4B434D43;  // "CMCK"
-constexpr uint32_t kStateVersion = 2;  // 2: theta (empty unless microphysics.kessler)
+constexpr uint32_t kStateVersion = 2;         // 2: theta (empty unless microphysics.kessler)
 
 template <typename T>
 void putVec(std::ostream& os, const std::vector<T>& v) {
@@ -440,8 +442,8 @@ void readSimState(std::istream& is, SimState& st, ParticleStore& P, AirParcels& 
     getVec(is, air.x), getVec(is, air.mass), getVec(is, air.vapor), getVec(is, air.id);
     const std::size_t n = P.x.size();
     if (P.v.size() != n || P.p.size() != n || P.mass.size() != n || P.water.size() != n || P.vapor.size() != n ||
-        P.id.size() != n || (P.hasTheta() && P.theta.size() != n) || (!st.refPos.empty() && st.refPos.size() != n) || air.mass.size() != air.x.size() ||
-        air.vapor.size() != air.x.size() || air.id.size() != air.x.size())
+        P.id.size() != n || (P.hasTheta() && P.theta.size() != n) || (!st.refPos.empty() && st.refPos.size() != n) ||
+        air.mass.size() != air.x.size() || air.vapor.size() != air.x.size() || air.id.size() != air.x.size())
         CLOUD_THROW(IoError, "checkpoint: inconsistent array sizes");
     st.frame = long(frame);
 }
@@ -474,10 +476,10 @@ void Simulation::loadState(std::istream& is) {
 std::size_t Simulation::bytes() const {
     auto v3 = [](const std::vector<Vec3f>& v) { return v.capacity() * sizeof(Vec3f); };
     auto f = [](const std::vector<float>& v) { return v.capacity() * sizeof(float); };
-    return v3(mP.x) + v3(mP.v) + v3(mP.p) + f(mP.mass) + f(mP.water) + f(mP.vapor) + f(mP.theta) + f(mRho) + f(mLambda) + f(mTmpF) +
-           v3(mRefPos) + v3(mAir.x) + f(mAir.mass) + f(mAir.vapor) + mAir.id.capacity() * 4 + mP.id.capacity() * 4 +
-           mTmpU.capacity() * 4 + v3(mNormal) + v3(mDp) + v3(mTmpV) + v3(mOmega) + v3(mVTmp) + f(mRest) +
-           mGrid.bytes() + comparisonBytes();
+    return v3(mP.x) + v3(mP.v) + v3(mP.p) + f(mP.mass) + f(mP.water) + f(mP.vapor) + f(mP.theta) + f(mRho) +
+           f(mLambda) + f(mTmpF) + v3(mRefPos) + v3(mAir.x) + f(mAir.mass) + f(mAir.vapor) + mAir.id.capacity() * 4 +
+           mP.id.capacity() * 4 + mTmpU.capacity() * 4 + v3(mNormal) + v3(mDp) + v3(mTmpV) + v3(mOmega) + v3(mVTmp) +
+           f(mRest) + mGrid.bytes() + comparisonBytes();
 }
 
 }  // namespace cloud

@@ -67,11 +67,13 @@ struct Metrics {
     double liquid = 0, vapor = 0;               ///< kg, w and v of the cloud particles (air excluded)
     bool hasTheta = false;                      ///< microphysics on: meanTheta is meaningful
     double meanTheta = 0;                       ///< K, mean potential temperature of the cloud
+    double meanHeight = 0;                      ///< m, mean y of the cloud (with microphysics)
     bool finite = true;                         ///< no NaN/Inf in positions or velocities
 };
 
 /// Fill what the store leaves empty (v = 0, p = x, mass/water/vapor from `s`, ids 0..n-1,
-/// theta = theta_a(y) + offset when microphysics is on); returns the next free id. Shared by the CPU and the CUDA simulation.
+/// theta = theta_a(y) + offset when microphysics is on); returns the next free id. Shared by the CPU and the CUDA
+/// simulation.
 uint32_t prepareParticles(const SimSettings& s, ParticleStore& P);
 
 /// The per-frame numbers of a state held in host memory: `rho` are the densities at P.x,

@@ -75,13 +75,13 @@ TEST_CASE("Eq 4: a supersaturated parcel condenses to saturation, warmed by L C 
     k.on = true;
     const float y = 0.3f;
     const AmbientState a = ambientAt(k, y);
-    const float toMix = k.waterUnit / referenceAirDensity(k);
+    const float toMix = mixingRatioPerUnit(k);
     for (const float super : {1.02f, 1.1f, 1.3f}) {
         const float theta = a.theta + 1.f;
         const float T0 = a.exner * theta;
         const float qs0 = saturationMixingRatio(T0, a.p);
         const float v = super * qs0 / toMix, w = 0.5f;
-        const KesslerResult r = kesslerApply(k, y, theta, w, v, 1.f / 60.f);
+        const KesslerResult r = kesslerApply(k, toMix, y, theta, w, v, 1.f / 60.f);
         const double C = double(v - r.vapor) * toMix;  // condensed, kg/kg
         const double T1 = double(a.exner) * r.theta, dT = T1 - T0;
         const double qv1 = double(r.vapor) * toMix, qs1 = saturationMixingRatio(float(T1), a.p);
@@ -101,11 +101,11 @@ TEST_CASE("Eq 4: a supersaturated parcel condenses to saturation, warmed by L C 
     // Subsaturated: Eq 6 evaporates at most the liquid there, never past saturation.
     const float theta = a.theta, qs = saturationMixingRatio(a.exner * theta, a.p);
     const float v = 0.5f * qs / toMix, w = 0.1f;
-    const KesslerResult dry = kesslerApply(k, y, theta, w, v, 1e3f);  // a huge step: all of the liquid goes
+    const KesslerResult dry = kesslerApply(k, toMix, y, theta, w, v, 1e3f);  // a huge step: all of the liquid goes
     CHECK(dry.water == Approx(0.f).margin(1e-6));
     CHECK(dry.water + dry.vapor == Approx(w + v).epsilon(1e-6));
     CHECK(dry.theta < theta);  // evaporation cools
-    const KesslerResult slow = kesslerApply(k, y, theta, w, v, 1.f / 60.f);
+    const KesslerResult slow = kesslerApply(k, toMix, y, theta, w, v, 1.f / 60.f);
     CHECK(slow.water > 0.98f * w);  // K_e = 1/s: about 1/120 of the liquid in one step at 50% RH
     CHECK(slow.water < w);
 }
@@ -146,11 +146,14 @@ TEST_CASE("Buoyancy: a warm bubble rises, a cold one sinks", "[microphysics]") {
         return meanY(sim.particles()) - y0;
     };
     const double warm = rise("2"), cold = rise("-2"), neutral = rise("0");
-    // B = g 2 K / 285 K = 0.069 m/s^2: 3.4 cm in 1 s from rest.
-    INFO("mean height change over 1 s: +2 K " << warm << " m, -2 K " << cold << " m, 0 K " << neutral << " m");
-    CHECK(warm > 0.025);
-    CHECK(warm < 0.045);
-    CHECK(cold < -0.025);
+    // B = g 2 K / theta_a = 0.067 m/s^2 at 1 km; after N = 60 steps of dt from rest, explicit
+    // Euler gives 1/2 B t^2 (1 + 1/N) = 3.4 cm.
+    KesslerParams k;
+    const double B = atmos::kGravity * 2.0 / ambientAt(k, 0.f).theta, expected = 0.5 * B * (1.0 + 1.0 / 60);
+    INFO("mean height change over 1 s: +2 K " << warm << " m, -2 K " << cold << " m, 0 K " << neutral
+                                              << " m; expected +-" << expected << " m");
+    CHECK(warm == Approx(expected).epsilon(0.02));
+    CHECK(cold == Approx(-expected).epsilon(0.02));
     CHECK(std::abs(neutral) < 0.002);
 }
 
@@ -163,8 +166,8 @@ TEST_CASE("Microphysics off: no theta buffer, no stage; on: both", "[microphysic
         Simulation sim(s, sampleSources({ShapeSpec::sphere(Vec3f(0, 0, 0), 0.25f)}, s.spacing, 0.1f, 1));
         sim.step();
         const Metrics m = sim.metrics(0.1f);
-        return std::make_tuple(sim.stageTimes().ms, sim.hasThetaBuffer(), sim.particles().theta.capacity(),
-                               m.hasTheta, sim.bytes());
+        return std::make_tuple(sim.stageTimes().ms, sim.hasThetaBuffer(), sim.particles().theta.capacity(), m.hasTheta,
+                               sim.bytes());
     };
     auto [offStages, offTheta, offCap, offMetric, offBytes] = run(false);
     auto [onStages, onTheta, onCap, onMetric, onBytes] = run(true);
@@ -235,7 +238,7 @@ TEST_CASE("A scene without a target runs with microphysics on and is refused wit
     REQUIRE(r.frames.size() == 4);
     CHECK(r.frames.back().metrics.meanTheta > r.frames.front().metrics.meanTheta - 1.0);
     const std::string csv = testutil::slurp(dir / "out/metrics.csv");
-    CHECK(csv.find(",mean_theta,") != std::string::npos);
+    CHECK(csv.find(",mean_theta,mean_height,") != std::string::npos);
     CHECK(csv.find(",liquid,vapor,") != std::string::npos);
     // Without the microphysics a target is required.
     Scene off = sc;
@@ -259,4 +262,36 @@ TEST_CASE("The warm-bubble scene runs through the CLI", "[microphysics][cli]") {
     CHECK(r.exitCode == 0);
     CHECK(r.out.find("microphysics") != std::string::npos);  // the stage table lists it
     CHECK(std::filesystem::exists(dir / "out/metrics.csv"));
+}
+
+TEST_CASE("A stopped Kessler run resumes to the same bits (theta in the checkpoint)", "[microphysics][checkpoint]") {
+    testutil::TempDir dir("kessler-ckpt");
+    auto scene = [] {
+        Scene sc = testutil::quietScene({ShapeSpec::sphere(Vec3f(0, 0, 0), 0.2f)}, {}, 6, 0.05f);
+        sc.params.set("microphysics.kessler", "true");
+        sc.params.set("microphysics.theta_offset", "2");
+        sc.params.set("microphysics.height_scale", "200");
+        sc.params.set("particles.vapor", "9.6");
+        return sc;
+    };
+    RunOptions whole;
+    whole.outDir = dir / "whole";
+    RunSummary ref = runScene(scene(), whole);
+    RunOptions part;
+    part.outDir = dir / "part";
+    part.stopAfterFrame = 3;
+    CHECK_THROWS_AS(runScene(scene(), part), Interrupted);
+    RunOptions again;
+    again.outDir = dir / "part";
+    again.resume = true;
+    RunSummary res = runScene(scene(), again);
+    REQUIRE(res.frames.size() == ref.frames.size());
+    for (std::size_t f = 0; f < ref.frames.size(); ++f) {
+        INFO("frame " << f);
+        CHECK(res.frames[f].metrics.meanTheta == ref.frames[f].metrics.meanTheta);
+        CHECK(res.frames[f].metrics.meanHeight == ref.frames[f].metrics.meanHeight);
+        CHECK(res.frames[f].metrics.liquid == ref.frames[f].metrics.liquid);
+        CHECK(res.frames[f].metrics.meanMomentum == ref.frames[f].metrics.meanMomentum);
+    }
+    CHECK(ref.frames.back().metrics.meanHeight > ref.frames.front().metrics.meanHeight);  // the warm bubble rose
 }

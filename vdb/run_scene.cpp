@@ -61,6 +61,7 @@ nlohmann::json reportJson(const FrameReport& f) {
             {"liquid", m.liquid},
             {"vapor", m.vapor},
             {"mean_theta", m.meanTheta},
+            {"mean_height", m.meanHeight},
             {"has_theta", m.hasTheta},
             {"finite", m.finite}};
 }
@@ -75,7 +76,8 @@ FrameReport reportFrom(const nlohmann::json& j) {
     m.leakage = j.at("leakage"), m.iou = j.at("iou"), m.coverage = j.at("coverage"), m.air = j.at("air");
     m.condensed = j.at("condensed"), m.evaporated = j.at("evaporated"), m.totalMass = j.at("total_mass");
     m.totalWater = j.at("total_water"), m.densityError = j.at("density_error"), m.finite = j.at("finite");
-    m.liquid = j.at("liquid"), m.vapor = j.at("vapor"), m.meanTheta = j.at("mean_theta"), m.hasTheta = j.at("has_theta");
+    m.liquid = j.at("liquid"), m.vapor = j.at("vapor"), m.meanTheta = j.at("mean_theta"),
+    m.meanHeight = j.at("mean_height"), m.hasTheta = j.at("has_theta");
     return f;
 }
 
@@ -197,7 +199,7 @@ void writeMetrics(const std::string& dir, const std::vector<FrameReport>& frames
         std::ofstream os(tmp);
         os << "frame,time_s,count,mean_density,frac_below,frac_above,mean_momentum,kinetic_energy,iou,coverage,"
               "leakage,air,condensed,evaporated,total_mass,total_water,liquid,vapor,density_error";
-        if (theta) os << ",mean_theta";
+        if (theta) os << ",mean_theta,mean_height";
         os << ",ms_frame";
         for (auto& s : stages) os << ",ms_" << s;
         os << "\n" << std::setprecision(9);
@@ -207,7 +209,7 @@ void writeMetrics(const std::string& dir, const std::vector<FrameReport>& frames
                << m.fracAbove << "," << m.meanMomentum << "," << m.kineticEnergy << "," << m.iou << "," << m.coverage
                << "," << m.leakage << "," << m.air << "," << m.condensed << "," << m.evaporated << "," << m.totalMass
                << "," << m.totalWater << "," << m.liquid << "," << m.vapor << "," << m.densityError;
-            if (theta) os << "," << m.meanTheta;
+            if (theta) os << "," << m.meanTheta << "," << m.meanHeight;
             os << "," << f.msFrame;
             for (auto& s : stages) {
                 auto it = f.msStage.find(s);
@@ -230,7 +232,7 @@ void writeMetrics(const std::string& dir, const std::vector<FrameReport>& frames
                << ",\"evaporated\":" << m.evaporated << ",\"total_mass\":" << m.totalMass
                << ",\"total_water\":" << m.totalWater << ",\"liquid\":" << m.liquid << ",\"vapor\":" << m.vapor
                << ",\"density_error\":" << m.densityError;
-            if (theta) os << ",\"mean_theta\":" << m.meanTheta;
+            if (theta) os << ",\"mean_theta\":" << m.meanTheta << ",\"mean_height\":" << m.meanHeight;
             os << ",\"ms_frame\":" << f.msFrame << ",\"ms_stage\":{";
             bool first = true;
             for (const auto& kv : f.msStage)

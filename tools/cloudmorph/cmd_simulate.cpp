@@ -151,9 +151,9 @@ RunFn addSimulate(CLI::App& app) {
                       << "\n";
             if (last.hasTheta) {
                 const auto& first = sum.frames.front().metrics;
-                std::cout << "microphysics: mean theta " << first.meanTheta << " -> " << last.meanTheta
-                          << " K, liquid " << first.liquid << " -> " << last.liquid << ", vapor " << first.vapor
-                          << " -> " << last.vapor << " (w, v as kg at microphysics.water_unit = 1 kg/m^3)\n";
+                std::cout << "microphysics: mean theta " << first.meanTheta << " -> " << last.meanTheta << " K, liquid "
+                          << first.liquid << " -> " << last.liquid << ", vapor " << first.vapor << " -> " << last.vapor
+                          << " (w, v as kg at microphysics.water_unit = 1 kg/m^3)\n";
             }
             std::cout << std::left << std::setw(18) << "stage" << std::right << std::setw(12) << "total ms"
                       << std::setw(10) << "calls" << std::setw(14) << "ms/step\n";
