@@ -60,6 +60,7 @@ public:
     DeviceBuffer<Vec3f> x, v, p, refPos, normal, dp, tmpV, omega, vtmp;
     DeviceBuffer<float> mass, water, vapor, rho, lambda, tmpF;
     DeviceBuffer<uint32_t> id, tmpU;
+    DeviceBuffer<float> theta;  // only with microphysics.kessler
     // neighbour grid and lists
     DeviceBuffer<uint64_t> morton, mortonAlt;
     DeviceBuffer<uint32_t> sortVal, sortValAlt, bucket, bucketAlt, cellStart;
@@ -127,7 +128,7 @@ public:
                         rho.bytes() + lambda.bytes() + tmpF.bytes() + id.bytes() + tmpU.bytes() + morton.bytes() +
                         mortonAlt.bytes() + sortVal.bytes() + sortValAlt.bytes() + bucket.bytes() + bucketAlt.bytes() +
                         cellStart.bytes() + candCount.bytes() + candIndex.bytes() + exactCount.bytes() +
-                        exactIndex.bytes() + cubTemp.bytes();
+                        exactIndex.bytes() + cubTemp.bytes() + theta.bytes();
         for (const auto& t : targets) b += t.second->phi.bytes() + t.second->grad.bytes();
         return b;
     }
@@ -158,6 +159,7 @@ public:
         for (auto* b : {&x, &v, &p}) ensure(*b, m, true, m);
         for (auto* b : {&mass, &water, &vapor}) ensure(*b, m, true, m);
         ensure(id, m, true, m);
+        if (S.kessler.on) ensure(theta, m, true, m);
         for (auto* b : {&refPos, &normal, &dp, &tmpV}) ensure(*b, m, false, m);
         for (auto* b : {&rho, &lambda, &tmpF}) ensure(*b, m, false, m);
         ensure(tmpU, m, false, m);
@@ -189,12 +191,14 @@ public:
         n = P.size();
         ensureParticles(n);
         up(x, P.x), up(v, P.v), up(p, P.p), up(mass, P.mass), up(water, P.water), up(vapor, P.vapor), up(id, P.id);
+        if (S.kessler.on) up(theta, P.theta);
         CLOUD_CUDA_CHECK(cudaStreamSynchronize(ex.stream));  // the host vectors may go away
     }
     const ParticleStore& download() {
         if (hostValid) return host;
         down(host.x, x, n), down(host.v, v, n), down(host.p, p, n), down(host.mass, mass, n);
         down(host.water, water, n), down(host.vapor, vapor, n), down(host.id, id, n);
+        if (S.kessler.on) down(host.theta, theta, n);
         CLOUD_CUDA_CHECK(cudaStreamSynchronize(ex.stream));
         hostValid = true;
         return host;
@@ -296,6 +300,7 @@ public:
         const uint32_t* o = vals.Current();
         gather3(o, x), gather3(o, p), gather3(o, v);
         gatherF(o, mass), gatherF(o, water), gatherF(o, vapor);
+        if (S.kessler.on) gatherF(o, theta);
         const uint32_t* src = id.ptr;
         uint32_t* dst = tmpU.ptr;
         ex.parallelFor("reorder", n, [=] CLOUD_HD(std::size_t k) { dst[k] = src[o[k]]; });
@@ -390,7 +395,9 @@ public:
         return true;
     }
 
-    ParticlesView view() { return {n, x.ptr, v.ptr, p.ptr, mass.ptr, water.ptr, vapor.ptr}; }
+    ParticlesView view() {
+        return {n, x.ptr, v.ptr, p.ptr, mass.ptr, water.ptr, vapor.ptr, S.kessler.on ? theta.ptr : nullptr};
+    }
 
     // ---- phase transitions (host, once per frame) -----------------------------------------
     void phaseOnHost(float dt) {
@@ -429,6 +436,10 @@ public:
         if (needNormal) {
             Stage t(this, "color-normal");
             colorNormalPass(ex, n, x.ptr, mass.ptr, rho.ptr, lists(), h, normal.ptr);
+        }
+        if (S.kessler.on) {
+            Stage t(this, "microphysics");
+            microphysicsPass(ex, view(), S.kessler, dt);
         }
         {
             Stage t(this, control ? "control" : "predict");
@@ -485,7 +496,6 @@ CudaSimulation::CudaSimulation(const SimSettings& s, ParticleStore particles) : 
     if (dev.count == 0) CLOUD_THROW(CudaError, "CUDA backend: no CUDA device (" << dev.whyNone << ")");
     if (s.fluid.unilateral && s.fluid.cohesion > 0.f)
         CLOUD_THROW(ValueError, "fluid.cohesion > 0 is not on the CUDA backend yet: use --device cpu");
-    if (s.kessler.on) CLOUD_THROW(ValueError, "microphysics.kessler is not on the CUDA backend yet: use --device cpu");
     if (s.control.controller != Controller::Paper && s.control.controller != Controller::Potential)
         CLOUD_THROW(ValueError,
                     "control.controller: the comparison controllers run on the CPU backend only (--device cpu)");

@@ -92,6 +92,7 @@ public:
     /// x v p refPos normal dp tmpV (7 x 12), mass water vapor rho lambda tmpF (6 x 4), id tmpU
     /// (2 x 4), Morton keys + alt (16), sort values + alt (8), bucket keys + alt (8), the cell
     /// table (<= 4 entries a particle, 16), candidate + exact counts (8) and the two lists.
+    /// microphysics.kessler adds theta, 4 B a particle, not counted here (0.6% of the total).
     static std::size_t bytesPerParticle(unsigned stride = 64) {
         return 7 * 12 + 6 * 4 + 2 * 4 + 16 + 8 + 8 + 16 + 8 + 2 * 4 * std::size_t(stride);
     }

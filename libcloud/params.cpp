@@ -393,7 +393,7 @@ std::vector<ParamInfo> makeTable() {
          0,
          {},
          "the Kessler scheme (condensation Eq 4, evaporation Eq 6, latent heat, buoyancy) for free, uncontrolled "
-         "cloud behaviour; a scene may then have no target (CPU backend only)"},
+         "cloud behaviour; a scene may then have no target"},
         {"microphysics.surface_pressure",
          K::Float,
          "Pa",

@@ -1,6 +1,7 @@
 // The natural warm-cloud microphysics (Kessler scheme, Eqs 4-6; libcloud/microphysics.h):
 // the formulas against hand-computed values, the saturation adjustment, water conservation,
-// buoyancy, nothing when off, determinism, scenes without targets, and the CUDA refusal.
+// buoyancy, nothing when off, determinism, scenes without targets, checkpoints (the CPU/CUDA
+// comparison is in tests/cuda/test_cuda_sim.cpp).
 #include <catch2/catch.hpp>
 
 #include <cmath>
@@ -246,12 +247,6 @@ TEST_CASE("A scene without a target runs with microphysics on and is refused wit
     CHECK_THROWS_AS(off.validate(), ValueError);
     testutil::writeText(dir / "bad.json", R"({"sources": [{"sphere": {"center": [0, 0, 0], "radius": 0.2}}]})");
     CHECK_THROWS_WITH(loadScene(dir / "bad.json"), Catch::Contains("targets"));
-    // The CUDA backend refuses it, before anything is written.
-    RunOptions cuda;
-    cuda.outDir = dir / "cuda";
-    cuda.backend = Backend::Cuda;
-    CHECK_THROWS_WITH(runScene(sc, cuda), Catch::Contains("microphysics.kessler is not on the CUDA backend"));
-    CHECK_FALSE(std::filesystem::exists(dir / "cuda"));
 }
 
 TEST_CASE("The warm-bubble scene runs through the CLI", "[microphysics][cli]") {

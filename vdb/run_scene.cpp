@@ -359,8 +359,6 @@ RunSummary runScene(const Scene& scene, const RunOptions& opt) {
                                            << " GiB, over particles.max_memory = " << limit / double(1ull << 30)
                                            << " GiB (raise it or use a larger particles.spacing)");
     }
-    if (opt.backend == Backend::Cuda && S.kessler.on)
-        CLOUD_THROW(ValueError, "microphysics.kessler is not on the CUDA backend yet: use --device cpu");
     if (opt.backend == Backend::Cuda) {
         // The device's own limit, before anything is written.
         const CudaDeviceInfo dev = queryCudaDevices();

@@ -157,6 +157,44 @@ TEST_CASE("CUDA: phase transitions conserve count, mass and water and track the 
     CHECK(double(worstCount) <= 0.01 * double(a.frames.back().metrics.count));
 }
 
+TEST_CASE("CUDA: the Kessler microphysics conserves water and tracks the CPU", "[cuda][microphysics]") {
+    // A warm, near-saturated bubble without a target (libcloud/microphysics.h): it rises and
+    // condenses on both backends with the same pass body.
+    Scene sc = testutil::quietScene({ShapeSpec::sphere(Vec3f(0, 0, 0), 0.3f)}, {}, 20, 0.04f);
+    sc.params.set("microphysics.kessler", "true");
+    sc.params.set("microphysics.theta_offset", "2");
+    sc.params.set("microphysics.height_scale", "200");
+    sc.params.set("particles.vapor", "9.6");
+    sc.params.set("particles.jitter", "0.1");
+    const RunSummary a = runOn(sc, Backend::Cpu), b = runOn(sc, Backend::Cuda);
+    REQUIRE(a.frames.size() == b.frames.size());
+    const Metrics& m0 = b.frames.front().metrics;
+    REQUIRE(m0.hasTheta);
+    double worstTheta = 0, worstLiquid = 0, worstHeight = 0;
+    for (std::size_t k = 0; k < b.frames.size(); ++k) {
+        const Metrics &x = a.frames[k].metrics, &y = b.frames[k].metrics;
+        INFO("frame " << k);
+        CHECK(y.hasTheta);
+        CHECK(y.finite);
+        CHECK(y.count == x.count);
+        CHECK(y.totalWater == Approx(m0.totalWater).epsilon(1e-6));
+        worstTheta = std::max(worstTheta, std::abs(x.meanTheta - y.meanTheta));
+        worstLiquid = std::max(worstLiquid, relDiff(x.liquid, y.liquid, x.liquid));
+        worstHeight = std::max(worstHeight, std::abs(x.meanHeight - y.meanHeight));
+    }
+    const Metrics &x = a.frames.back().metrics, &y = b.frames.back().metrics;
+    std::printf(
+        "kessler: %zu particles, 20 frames: mean height %.5f -> cpu %.5f gpu %.5f m; worst |d theta| %.3g K, "
+        "liquid rel %.3g, height %.3g m\n",
+        a.particles, m0.meanHeight, x.meanHeight, y.meanHeight, worstTheta, worstLiquid, worstHeight);
+    CHECK(y.meanHeight > m0.meanHeight + 0.005);  // it rose on the device too
+    CHECK(y.liquid > m0.liquid);                  // and condensed
+    // expf/powf within 2 ulps and FMA on the device: means over ~1,800 particles.
+    CHECK(worstTheta < 1e-3);
+    CHECK(worstLiquid < 1e-3);
+    CHECK(worstHeight < 1e-4);
+}
+
 TEST_CASE("CUDA: a run that does not fit says how many particles would", "[cuda][memory]") {
     const CudaDeviceInfo dev = queryCudaDevices();
     const std::size_t fit = CudaSimulation::particlesThatFit(dev.freeMemory);

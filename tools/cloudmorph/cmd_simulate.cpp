@@ -110,13 +110,9 @@ RunFn addSimulate(CLI::App& app) {
             if (dev.count == 0) throw cloud::CudaError("--device cuda: no CUDA device (" + dev.whyNone + ")");
             ro.backend = cloud::Backend::Cuda;
         } else if (o->device == "auto") {
-            // The Kessler microphysics runs on the CPU backend only.
-            const bool cpuOnly = scene.params.getBool("microphysics.kessler");
-            ro.backend = dev.count > 0 && !cpuOnly ? cloud::Backend::Cuda : cloud::Backend::Cpu;
+            ro.backend = dev.count > 0 ? cloud::Backend::Cuda : cloud::Backend::Cpu;
             if (!o->quiet) {
-                if (dev.count > 0 && cpuOnly)
-                    std::cerr << "simulate: device auto -> cpu (microphysics.kessler runs on the CPU only)\n";
-                else if (dev.count > 0)
+                if (dev.count > 0)
                     std::cerr << "simulate: device auto -> cuda (" << dev.name << ", "
                               << dev.totalMemory / double(1ull << 30) << " GiB)\n";
                 else
