@@ -90,6 +90,7 @@ PhaseStats applyPhaseTransitions(const PhaseSettings& s, ParticleStore& P, AirPa
     // The budget: a frame condenses at most what the target lacks plus an exchange allowance
     // (the smaller of the two site counts: cloud may move from where it is surplus to where
     // the target is thin), then evaporates at most what the count then exceeds the target's.
+    const bool withTheta = P.hasTheta();  // microphysics on: theta travels with the particles
     const bool capped = s.budget && s.fillCount > 0;
     long exchange = 0;
     if (capped && doCondense && s.evaporate) {
@@ -103,7 +104,7 @@ PhaseStats applyPhaseTransitions(const PhaseSettings& s, ParticleStore& P, AirPa
     // New cloud particles and air parcels, per site cell (merged in a fixed order after).
     struct NewCloud {
         Vec3f p, v;
-        float mass, water, vapor;
+        float mass, water, vapor, theta;  // theta: the site's (microphysics on), else 0
     };
     struct NewAir {
         Vec3f x;
@@ -168,7 +169,7 @@ PhaseStats applyPhaseTransitions(const PhaseSettings& s, ParticleStore& P, AirPa
                             const float wr = P.water[i] + P.vapor[i] > 0 ? P.water[i] / (P.water[i] + P.vapor[i]) : 0.f;
                             const float qv = air.vapor[a];
                             const float w = std::min(qv, s.kc * wr * qv);  // Eq 18 (M() factors hold at a site)
-                            out.push_back({q, P.v[i], air.mass[a], w, qv - w});
+                            out.push_back({q, P.v[i], air.mass[a], w, qv - w, withTheta ? P.theta[i] : 0.f});
                             added += air.mass[a] * poly6(c.first, h);
                         }
                     }
@@ -184,6 +185,7 @@ PhaseStats applyPhaseTransitions(const PhaseSettings& s, ParticleStore& P, AirPa
                     P.mass.push_back(c.mass);
                     P.water.push_back(c.water);
                     P.vapor.push_back(c.vapor);
+                    if (withTheta) P.theta.push_back(c.theta);
                     P.id.push_back(nextId++);
                     ++st.condensed;
                 }
@@ -255,6 +257,9 @@ PhaseStats applyPhaseTransitions(const PhaseSettings& s, ParticleStore& P, AirPa
                             P.p[a] = mid;
                             P.x[a] = mid - vel * dt;
                             P.v[a] = vel;
+                            if (withTheta)
+                                P.theta[a] =
+                                    (P.theta[a] * P.mass[a] + P.theta[b] * P.mass[b]) / (P.mass[a] + P.mass[b]);
                             P.mass[a] = mc;
                             P.water[a] = (liquid - e) / Vc;
                             P.vapor[a] = 0.5f * vap / Vc;
@@ -282,10 +287,12 @@ PhaseStats applyPhaseTransitions(const PhaseSettings& s, ParticleStore& P, AirPa
         if (w != r) {
             P.x[w] = P.x[r], P.p[w] = P.p[r], P.v[w] = P.v[r], P.mass[w] = P.mass[r];
             P.water[w] = P.water[r], P.vapor[w] = P.vapor[r], P.id[w] = P.id[r];
+            if (withTheta) P.theta[w] = P.theta[r];
         }
         ++w;
     }
     P.x.resize(w), P.p.resize(w), P.v.resize(w), P.mass.resize(w), P.water.resize(w), P.vapor.resize(w), P.id.resize(w);
+    if (withTheta) P.theta.resize(w);
     if (st.condensed > 0 || !newAir.empty()) {
         AirParcels next;
         for (std::size_t a = 0; a < air.size(); ++a)

@@ -60,6 +60,11 @@ nlohmann::json reportJson(const FrameReport& f) {
             {"density_error", m.densityError},
             {"interior_density", m.interiorDensity},
             {"profile_density", m.profileDensity},
+            {"liquid", m.liquid},
+            {"vapor", m.vapor},
+            {"mean_theta", m.meanTheta},
+            {"mean_height", m.meanHeight},
+            {"has_theta", m.hasTheta},
             {"finite", m.finite}};
 }
 
@@ -74,6 +79,8 @@ FrameReport reportFrom(const nlohmann::json& j) {
     m.condensed = j.at("condensed"), m.evaporated = j.at("evaporated"), m.totalMass = j.at("total_mass");
     m.totalWater = j.at("total_water"), m.densityError = j.at("density_error"), m.finite = j.at("finite");
     m.interiorDensity = j.value("interior_density", 0.0), m.profileDensity = j.value("profile_density", 0.0);
+    m.liquid = j.at("liquid"), m.vapor = j.at("vapor"), m.meanTheta = j.at("mean_theta"),
+    m.meanHeight = j.at("mean_height"), m.hasTheta = j.at("has_theta");
     return f;
 }
 
@@ -189,11 +196,15 @@ void writeMetrics(const std::string& dir, const std::vector<FrameReport>& frames
         for (const auto& kv : f.msStage)
             if (std::find(stages.begin(), stages.end(), kv.first) == stages.end()) stages.push_back(kv.first);
     std::sort(stages.begin(), stages.end());
+    // mean_theta only when the microphysics ran (it has no meaning otherwise).
+    const bool theta = !frames.empty() && frames.front().metrics.hasTheta;
     writeAtomically((std::filesystem::path(dir) / "metrics.csv").string(), [&](const std::string& tmp) {
         std::ofstream os(tmp);
         os << "frame,time_s,count,mean_density,frac_below,frac_above,mean_momentum,kinetic_energy,iou,coverage,"
-              "leakage,air,condensed,evaporated,total_mass,total_water,density_error,interior_density,profile_density,"
-              "ms_frame";
+              "leakage,air,condensed,evaporated,total_mass,total_water,liquid,vapor,density_error,interior_density,"
+              "profile_density";
+        if (theta) os << ",mean_theta,mean_height";
+        os << ",ms_frame";
         for (auto& s : stages) os << ",ms_" << s;
         os << "\n" << std::setprecision(9);
         for (const auto& f : frames) {
@@ -201,8 +212,10 @@ void writeMetrics(const std::string& dir, const std::vector<FrameReport>& frames
             os << f.frame << "," << f.time << "," << m.count << "," << m.meanDensity << "," << m.fracBelow << ","
                << m.fracAbove << "," << m.meanMomentum << "," << m.kineticEnergy << "," << m.iou << "," << m.coverage
                << "," << m.leakage << "," << m.air << "," << m.condensed << "," << m.evaporated << "," << m.totalMass
-               << "," << m.totalWater << "," << m.densityError << "," << m.interiorDensity << "," << m.profileDensity
-               << "," << f.msFrame;
+               << "," << m.totalWater << "," << m.liquid << "," << m.vapor << "," << m.densityError << ","
+               << m.interiorDensity << "," << m.profileDensity;
+            if (theta) os << "," << m.meanTheta << "," << m.meanHeight;
+            os << "," << f.msFrame;
             for (auto& s : stages) {
                 auto it = f.msStage.find(s);
                 os << "," << (it == f.msStage.end() ? 0.0 : it->second);
@@ -222,9 +235,11 @@ void writeMetrics(const std::string& dir, const std::vector<FrameReport>& frames
                << ",\"kinetic_energy\":" << m.kineticEnergy << ",\"iou\":" << m.iou << ",\"coverage\":" << m.coverage
                << ",\"leakage\":" << m.leakage << ",\"air\":" << m.air << ",\"condensed\":" << m.condensed
                << ",\"evaporated\":" << m.evaporated << ",\"total_mass\":" << m.totalMass
-               << ",\"total_water\":" << m.totalWater << ",\"density_error\":" << m.densityError
-               << ",\"interior_density\":" << m.interiorDensity << ",\"profile_density\":" << m.profileDensity
-               << ",\"ms_frame\":" << f.msFrame << ",\"ms_stage\":{";
+               << ",\"total_water\":" << m.totalWater << ",\"liquid\":" << m.liquid << ",\"vapor\":" << m.vapor
+               << ",\"density_error\":" << m.densityError << ",\"interior_density\":" << m.interiorDensity
+               << ",\"profile_density\":" << m.profileDensity;
+            if (theta) os << ",\"mean_theta\":" << m.meanTheta << ",\"mean_height\":" << m.meanHeight;
+            os << ",\"ms_frame\":" << f.msFrame << ",\"ms_stage\":{";
             bool first = true;
             for (const auto& kv : f.msStage)
                 os << (first ? "" : ",") << "\"" << kv.first << "\":" << kv.second, first = false;
