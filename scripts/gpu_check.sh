@@ -7,23 +7,23 @@ export LD_LIBRARY_PATH=$PWD/lib
 OUT=${OUT:-/tmp/gpu-out}
 mkdir -p "$OUT"
 nvidia-smi --query-gpu=name,memory.total,driver_version,clocks.max.mem --format=csv | tee "$OUT/gpu.txt"
-timeout 200 ./cloud_cuda_tests -d yes >"$OUT/tests.txt" 2>&1
+timeout 150 ./cloud_cuda_tests -d yes >"$OUT/tests.txt" 2>&1
 rc=$?
 tail -40 "$OUT/tests.txt"
 if [ $rc -ne 0 ]; then
     # Name the failing launch, and look for memory errors in the smallest test.
-    CLOUD_CUDA_SYNC=1 timeout 60 ./cloud_cuda_tests "CUDA: the first steps*" >"$OUT/sync.txt" 2>&1
+    CLOUD_CUDA_SYNC=1 timeout 40 ./cloud_cuda_tests "CUDA: the first steps*" >"$OUT/sync.txt" 2>&1
     tail -15 "$OUT/sync.txt"
     S=$(ls /usr/local/cuda*/bin/compute-sanitizer 2>/dev/null | head -1)
     if [ -n "$S" ]; then
-        timeout 100 "$S" --print-limit 3 ./cloud_cuda_tests "CUDA: the first steps*" >"$OUT/san.txt" 2>&1
+        timeout 60 "$S" --print-limit 3 ./cloud_cuda_tests "CUDA: the first steps*" >"$OUT/san.txt" 2>&1
         tail -25 "$OUT/san.txt"
     fi
 fi
-timeout 240 ./bench_gpu --cpu --fit >"$OUT/bench.txt" 2>&1
+timeout 200 ./bench_gpu --cpu --fit >"$OUT/bench.txt" 2>&1
 cat "$OUT/bench.txt"
 D=$(mktemp -d)
-timeout 60 ./cloudmorph simulate --source '{"sphere": {"center": [0,0,0], "radius": 0.3}}' \
+timeout 40 ./cloudmorph simulate --source '{"sphere": {"center": [0,0,0], "radius": 0.3}}' \
     --target '{"box": {"min": [-0.3,-0.3,-0.3], "max": [0.3,0.3,0.3]}}' --frames 10 --spacing 0.02 \
     --set output.vdb=false -o "$D/a" >"$OUT/cli.txt" 2>&1
 tail -22 "$OUT/cli.txt"
