@@ -1,12 +1,23 @@
 // bench/bench_sim.cpp - ms per step and per stage of the CPU simulator.
-//   bench_sim [particles...]      (default 25000 85000 100000)
+//   bench_sim [--threads N] [--skin S] [--steps K] [--reps R] [--cpu-stages] [particles...]
+//   (default: all threads, skins 0 and 0.2, 10 steps, 1 repeat, 25000 85000 100000)
 // A cube of particles at the paper's spacing (m = 0.0512 g -> d = 3.71 cm), h = 2d, 4 PBF
 // iterations, a target box 10% larger (so the control force is active), 3 warm-up steps,
-// then 10 timed steps. Prints a Markdown table.
+// then K timed steps, R times over (the fastest repeat is printed: the machine is shared).
+// Prints a Markdown table; "cpu ms/step" is the process's CPU time (all threads), which
+// other load on the machine inflates less than the wall time; --cpu-stages prints the stages'
+// CPU time too (with --threads 1, each stage's work, the best measure on a loaded machine).
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
+#include <ctime>
+#include <memory>
+#include <string>
 #include <vector>
+
+#include <tbb/global_control.h>
 
 #include "libcloud/params.h"
 #include "libcloud/simulation.h"
@@ -18,14 +29,34 @@ using namespace cloud;
 
 int main(int argc, char** argv) {
     std::vector<int> counts;
-    for (int i = 1; i < argc; ++i) counts.push_back(std::atoi(argv[i]));
+    std::vector<std::string> skins = {"0", "0.2"};
+    int threads = 0, steps = 10, reps = 1;
+    bool cpuStages = false;
+    for (int i = 1; i < argc; ++i) {
+        const bool more = i + 1 < argc;
+        if (!std::strcmp(argv[i], "--threads") && more)
+            threads = std::atoi(argv[++i]);
+        else if (!std::strcmp(argv[i], "--skin") && more)
+            skins = {argv[++i]};
+        else if (!std::strcmp(argv[i], "--steps") && more)
+            steps = std::max(1, std::atoi(argv[++i]));
+        else if (!std::strcmp(argv[i], "--reps") && more)
+            reps = std::max(1, std::atoi(argv[++i]));
+        else if (!std::strcmp(argv[i], "--cpu-stages"))
+            cpuStages = true;
+        else
+            counts.push_back(std::atoi(argv[i]));
+    }
     if (counts.empty()) counts = {25000, 85000, 100000};
+    std::unique_ptr<tbb::global_control> limit;
+    if (threads > 0)
+        limit = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, threads);
     std::printf(
-        "| particles | skin (h) | list entries/particle | rebuilds/step | ms/step | neighbors | density | color-normal "
-        "| control | pbf (4 it) | velocity+commit |\n");
-    std::printf("|---|---|---|---|---|---|---|---|---|---|---|\n");
+        "| particles | skin (h) | list entries/particle | rebuilds/step | ms/step | cpu ms/step | neighbors | density "
+        "| color-normal | control | pbf (4 it) | velocity+commit |\n");
+    std::printf("|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     for (int count : counts)
-        for (const char* skin : {"0", "0.2"}) {
+        for (const std::string& skin : skins) {
             ParamSet p;
             p.set("fluid.skin", skin);
             SimSettings s = SimSettings::fromParams(p);
@@ -42,20 +73,31 @@ int main(int argc, char** argv) {
             Simulation sim(s, std::move(P));
             sim.setTarget(field);
             for (int i = 0; i < 3; ++i) sim.step();
-            sim.stageTimes().clear();
-            const long rebuilds0 = sim.neighborRebuilds();
-            const int steps = 10;
-            const auto t0 = std::chrono::steady_clock::now();
-            for (int i = 0; i < steps; ++i) sim.step();
-            const double ms =
-                std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count() / steps;
+            double ms = 1e30, cpu = 1e30;
+            long rebuilds = 0;
+            StageTimes best;
+            for (int rep = 0; rep < reps; ++rep) {
+                sim.stageTimes().clear();
+                const long rebuilds0 = sim.neighborRebuilds();
+                const double c0 = StageTimes::processCpuMs();
+                const auto t0 = std::chrono::steady_clock::now();
+                for (int i = 0; i < steps; ++i) sim.step();
+                const double t =
+                    std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count() / steps;
+                const double c = (StageTimes::processCpuMs() - c0) / steps;
+                if (cpuStages ? c < cpu : t < ms) {
+                    ms = t, cpu = c, best = sim.stageTimes();
+                    rebuilds = sim.neighborRebuilds() - rebuilds0;
+                }
+            }
             auto st = [&](const char* n) {
-                auto it = sim.stageTimes().ms.find(n);
-                return it == sim.stageTimes().ms.end() ? 0.0 : it->second / steps;
+                const auto& m = cpuStages ? best.cpuMs : best.ms;
+                auto it = m.find(n);
+                return it == m.end() ? 0.0 : it->second / steps;
             };
-            std::printf("| %zu | %s | %.1f | %.2f | %.1f | %.1f | %.1f | %.1f | %.1f | %.1f | %.1f |\n",
-                        sim.particles().size(), skin, double(sim.grid().neighborCount()) / sim.particles().size(),
-                        double(sim.neighborRebuilds() - rebuilds0) / steps, ms,
+            std::printf("| %zu | %s | %.1f | %.2f | %.1f | %.1f | %.1f | %.1f | %.1f | %.1f | %.1f | %.1f |\n",
+                        sim.particles().size(), skin.c_str(),
+                        double(sim.grid().neighborCount()) / sim.particles().size(), double(rebuilds) / steps, ms, cpu,
                         st("neighbors") + st("neighbors-filter"), st("density"), st("color-normal"), st("control"),
                         st("pbf"), st("velocity") + st("commit"));
             std::fflush(stdout);

@@ -4,6 +4,7 @@
 // gradients, as in Position Based Fluids (Macklin & Müller 2013).
 #pragma once
 
+#include "libcloud/lanes.h"
 #include "libcloud/platform.h"
 #include "libcloud/vec.h"
 
@@ -11,25 +12,38 @@ namespace cloud {
 
 constexpr float kPi = 3.14159265358979323846f;
 
+/// Poly6 and Spiky-gradient constants for one support radius h (m), computed once per pass
+/// rather than once per pair.
+struct SphKernel {
+    float h, h2;
+    float poly6;      ///< 315 / (64 pi h^9), 1/m^9
+    float spikyGrad;  ///< -45 / (pi h^6), 1/m^6
+    CLOUD_HD_INLINE explicit SphKernel(float radius) : h(radius), h2(radius * radius) {
+        const float h3 = h2 * h;
+        poly6 = 315.f / (64.f * kPi * h3 * h3 * h3);
+        spikyGrad = -45.f / (kPi * h3 * h3);
+    }
+};
+
 /// Poly6: W(r, h) = 315 / (64 pi h^9) (h^2 - r^2)^3 for r < h; units 1/m^3. Takes r^2.
-CLOUD_HD_INLINE float poly6(float r2, float h) {
-    const float h2 = h * h;
-    if (r2 >= h2) return 0.f;
-    const float d = h2 - r2;
-    const float h3 = h2 * h;
-    return 315.f / (64.f * kPi * h3 * h3 * h3) * d * d * d;
+/// Branch-free over any lane type (float or a SIMD block, see lanes.h).
+template <typename F>
+CLOUD_HD_INLINE F poly6(F r2, const SphKernel& k) {
+    const F d = laneMax(k.h2 - r2, F(0.f));
+    return k.poly6 * d * d * d;
 }
+CLOUD_HD_INLINE float poly6(float r2, float h) { return poly6(r2, SphKernel(h)); }
 
 /// Gradient of Spiky, W = 15 / (pi h^6) (h - r)^3: grad W = -45 / (pi h^6) (h - r)^2 r/|r|.
-/// `r` is x_i - x_j; units 1/m^4. Zero at r = 0 and beyond h.
-CLOUD_HD_INLINE Vec3f spikyGrad(const Vec3f& r, float h) {
-    const float r2 = length2(r);
-    if (r2 >= h * h || r2 <= 0.f) return Vec3f(0.f, 0.f, 0.f);
-    const float rl = sqrtf(r2);
-    const float d = h - rl;
-    const float h3 = h * h * h;
-    return r * (-45.f / (kPi * h3 * h3) * d * d / rl);
+/// This is the factor s of grad W = s r (r = x_i - x_j), from r^2; 0 at r = 0 and beyond h.
+template <typename F>
+CLOUD_HD_INLINE F spikyGradFactor(F r2, const SphKernel& k) {
+    const F rl = laneSqrt(r2);
+    const F d = laneMax(k.h - rl, F(0.f));
+    return lanePositiveOr0(r2, k.spikyGrad * d * d / rl);
 }
+/// `r` is x_i - x_j; units 1/m^4. Zero at r = 0 and beyond h.
+CLOUD_HD_INLINE Vec3f spikyGrad(const Vec3f& r, float h) { return r * spikyGradFactor(length2(r), SphKernel(h)); }
 
 /// Spiky value (for tests of the gradient): 15 / (pi h^6) (h - r)^3.
 CLOUD_HD_INLINE float spiky(float r, float h) {

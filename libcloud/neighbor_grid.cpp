@@ -2,7 +2,56 @@
 
 #include <algorithm>
 
+#include "libcloud/lanes.h"
+
 namespace cloud {
+
+namespace {
+
+#if defined(CLOUD_HAVE_AVX2_LANES)
+/// For each 8-bit keep mask, the permutation that moves the kept lanes to the front, in order.
+struct CompressTable {
+    alignas(32) uint32_t perm[256][8];
+    CompressTable() {
+        for (int m = 0; m < 256; ++m) {
+            int k = 0;
+            for (int l = 0; l < 8; ++l)
+                if (m >> l & 1) perm[m][k++] = uint32_t(l);
+            for (; k < 8; ++k) perm[m][k] = 0;
+        }
+    }
+};
+const CompressTable kCompress;
+#endif
+
+/// NeighborBodies::filter, eight candidates at a time on an AVX2 host: the same lists in the
+/// same order (a keep mask per block, kept entries packed to the front through a table).
+uint32_t filterRow(const Vec3f* x, std::size_t i, const uint32_t* cand, uint32_t ncand, float h2, uint32_t* out) {
+#if defined(CLOUD_HAVE_AVX2_LANES)
+    using L = Avx2Lanes;
+    const LaneVec<F8> xi(x[i]);
+    const __m256i lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+    uint32_t k = 0;
+    for (uint32_t e = 0; e < ncand; e += 8) {
+        const L::Block b = L::block(cand, e, ncand, i);
+        const F8 d2 = length2(xi - L::gather(x, b));
+        const __m256 near =
+            _mm256_and_ps(_mm256_cmp_ps(d2.v, _mm256_set1_ps(h2), _CMP_LT_OQ), _mm256_castsi256_ps(b.live));
+        const int m = _mm256_movemask_ps(near);
+        const int kept = __builtin_popcount(unsigned(m));
+        const __m256i perm = _mm256_load_si256(reinterpret_cast<const __m256i*>(kCompress.perm[m]));
+        // A masked store of the kept entries only: nothing past them is touched.
+        _mm256_maskstore_epi32(reinterpret_cast<int*>(out + k), _mm256_cmpgt_epi32(_mm256_set1_epi32(kept), lane),
+                               _mm256_permutevar8x32_epi32(b.j, perm));
+        k += uint32_t(kept);
+    }
+    return k;
+#else
+    return NeighborBodies::filter(x, i, cand, ncand, h2, out);
+#endif
+}
+
+}  // namespace
 
 void NeighborGrid::build(const Vec3f* x, std::size_t n, float cell) {
     mInvCell = 1.f / cell;
@@ -51,7 +100,7 @@ void NeighborGrid::filterNeighbors(const Vec3f* x, std::size_t n, float h) {
     const uint32_t stride = mStride;
     const float h2 = h * h;
     TbbExec{}.parallelFor("neighbors-filter", n, [=](std::size_t i) {
-        ocount[i] = NeighborBodies::filter(x, i, cand + i * stride, ccount[i], h2, out + i * stride);
+        ocount[i] = filterRow(x, i, cand + i * stride, ccount[i], h2, out + i * stride);
     });
 }
 

@@ -9,6 +9,7 @@
 #pragma once
 
 #include <chrono>
+#include <ctime>
 #include <map>
 #include <string>
 
@@ -21,29 +22,38 @@ namespace cloud {
 
 enum class Backend { Cpu, Cuda };
 
-/// Accumulated wall time per named stage, in milliseconds.
+/// Accumulated time per named stage, in milliseconds: wall clock (`ms`) and the process's
+/// CPU time, all threads (`cpuMs`; with one thread, the stage's work even on a loaded machine).
 struct StageTimes {
-    std::map<std::string, double> ms;
+    std::map<std::string, double> ms, cpuMs;
     std::map<std::string, long> calls;
-    void add(const std::string& name, double t) { ms[name] += t, calls[name] += 1; }
-    void clear() { ms.clear(), calls.clear(); }
+    void add(const std::string& name, double t, double cpu = 0) { ms[name] += t, cpuMs[name] += cpu, calls[name] += 1; }
+    void clear() { ms.clear(), cpuMs.clear(), calls.clear(); }
+    /// The process's CPU time so far, ms.
+    static double processCpuMs() {
+        timespec t;
+        clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
+        return double(t.tv_sec) * 1e3 + double(t.tv_nsec) * 1e-6;
+    }
 };
 
-/// Times a scope into a StageTimes (host wall clock).
+/// Times a scope into a StageTimes (host wall clock and process CPU time).
 class ScopedStage {
 public:
     ScopedStage(StageTimes* times, const char* name)
-        : mTimes(times), mName(name), mT0(std::chrono::steady_clock::now()) {}
+        : mTimes(times), mName(name), mT0(std::chrono::steady_clock::now()), mCpu0(StageTimes::processCpuMs()) {}
     ~ScopedStage() {
         if (mTimes)
             mTimes->add(mName,
-                        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - mT0).count());
+                        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - mT0).count(),
+                        StageTimes::processCpuMs() - mCpu0);
     }
 
 private:
     StageTimes* mTimes;
     const char* mName;
     std::chrono::steady_clock::time_point mT0;
+    double mCpu0;
 };
 
 /// The host side: TBB over [0, n). Deterministic as long as each index writes only its own

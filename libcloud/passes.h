@@ -3,6 +3,8 @@
 // Equation numbers refer to the paper (METHOD.md) or to Macklin & Müller 2013 [MM13].
 #pragma once
 
+#include <type_traits>
+
 #include "libcloud/control.h"
 #include "libcloud/kernels.h"
 #include "libcloud/neighbor_grid.h"
@@ -23,33 +25,57 @@ struct FluidParams {
     float scorrK = 0.f, scorrN = 4.f, scorrW = 1.f;  ///< s_corr: k, n, 1/W(dq)
 };
 
+/// The lanes a neighbour loop of this executor runs on (lanes.h): eight neighbours a step
+/// on an AVX2 host, one on the device.
+template <typename Exec>
+using LanesFor = std::conditional_t<Exec::backend == Backend::Cpu, HostLanes, ScalarLanes>;
+
 /// Eq 9: rho_i = sum_j m_j W(x_i - x_j, h), the particle itself included.
+template <typename L>
+CLOUD_HD_INLINE float densityAt(std::size_t i, const Vec3f* x, const float* mass, NeighborView nb,
+                                const SphKernel& kn) {
+    using F = typename L::F;
+    const LaneVec<F> xi(x[i]);
+    F r = L::first(mass[i] * poly6(0.f, kn));
+    for (std::size_t k = nb.begin(i), ke = nb.end(i); k < ke; k += L::width) {
+        const auto b = L::block(nb.index, k, ke, i);
+        r += L::gather(mass, b) * poly6(length2(xi - L::gather(x, b)), kn);
+    }
+    return L::sum(r);
+}
+
 template <typename Exec>
 void densityPass(const Exec& ex, std::size_t n, const Vec3f* x, const float* mass, NeighborView nb, float h,
                  float* rho) {
-    ex.parallelFor("density", n, [=] CLOUD_HD(std::size_t i) {
-        const Vec3f xi = x[i];
-        float r = mass[i] * poly6(0.f, h);
-        for (std::size_t k = nb.begin(i), ke = nb.end(i); k < ke; ++k) {
-            const uint32_t j = nb.index[k];
-            r += mass[j] * poly6(length2(xi - x[j]), h);
-        }
-        rho[i] = r;
-    });
+    const SphKernel kn(h);
+    ex.parallelFor("density", n,
+                   [=] CLOUD_HD(std::size_t i) { rho[i] = densityAt<LanesFor<Exec>>(i, x, mass, nb, kn); });
+}
+
+/// sum_j w_j grad W(x_i - x_j, h), with w_j = weight(block) for a lane block of neighbours.
+template <typename L, typename Weight>
+CLOUD_HD_INLINE Vec3f weightedGradSum(std::size_t i, const Vec3f* x, NeighborView nb, const SphKernel& kn,
+                                      const Weight& weight) {
+    using F = typename L::F;
+    const LaneVec<F> xi(x[i]);
+    LaneVec<F> s;
+    for (std::size_t k = nb.begin(i), ke = nb.end(i); k < ke; k += L::width) {
+        const auto b = L::block(nb.index, k, ke, i);
+        const LaneVec<F> r = xi - L::gather(x, b);
+        s += r * (spikyGradFactor(length2(r), kn) * weight(b));
+    }
+    return L::sum(s);
 }
 
 /// Eq 13: N_i = -sum_j m_j / rho_j grad W(x_i - x_j, h), the cloud's outward normal.
 template <typename Exec>
 void colorNormalPass(const Exec& ex, std::size_t n, const Vec3f* x, const float* mass, const float* rho,
                      NeighborView nb, float h, Vec3f* normal) {
+    using L = LanesFor<Exec>;
+    const SphKernel kn(h);
     ex.parallelFor("color-normal", n, [=] CLOUD_HD(std::size_t i) {
-        const Vec3f xi = x[i];
-        Vec3f s(0.f, 0.f, 0.f);
-        for (std::size_t k = nb.begin(i), ke = nb.end(i); k < ke; ++k) {
-            const uint32_t j = nb.index[k];
-            s += spikyGrad(xi - x[j], h) * (mass[j] / rho[j]);
-        }
-        normal[i] = -s;
+        normal[i] = -weightedGradSum<L>(
+            i, x, nb, kn, [&](const typename L::Block& b) { return L::gather(mass, b) / L::gatherOwn(rho, b); });
     });
 }
 
@@ -79,21 +105,28 @@ void controlPredictPass(const Exec& ex, ParticlesView P, const float* rho, const
 template <typename Exec>
 void lambdaPass(const Exec& ex, std::size_t n, const Vec3f* p, const float* mass, NeighborView nb, FluidParams f,
                 float* rho, float* lambda) {
+    using L = LanesFor<Exec>;
+    const SphKernel kn(f.h);
     ex.parallelFor("pbf-lambda", n, [=] CLOUD_HD(std::size_t i) {
-        const Vec3f pi = p[i];
-        float r = mass[i] * poly6(0.f, f.h);
-        Vec3f gi(0.f, 0.f, 0.f);
-        float sum2 = 0.f;
+        using F = typename L::F;
+        const LaneVec<F> pi(p[i]);
         const float inv = 1.f / f.restDensity;
-        for (std::size_t k = nb.begin(i), ke = nb.end(i); k < ke; ++k) {
-            const uint32_t j = nb.index[k];
-            const Vec3f d = pi - p[j];
-            r += mass[j] * poly6(length2(d), f.h);
-            const Vec3f gj = spikyGrad(d, f.h) * (mass[j] * inv);  // -grad_{p_j} C_i
-            gi += gj;
-            sum2 += length2(gj);
+        F rl = L::first(mass[i] * poly6(0.f, kn));
+        LaneVec<F> gl;
+        F sl(0.f);
+        for (std::size_t k = nb.begin(i), ke = nb.end(i); k < ke; k += L::width) {
+            const auto b = L::block(nb.index, k, ke, i);
+            const LaneVec<F> d = pi - L::gather(p, b);
+            const F mj = L::gather(mass, b);
+            const F d2 = length2(d);
+            rl += mj * poly6(d2, kn);
+            const LaneVec<F> gj = d * (spikyGradFactor(d2, kn) * (mj * inv));  // -grad_{p_j} C_i
+            gl += gj;
+            sl += length2(gj);
         }
-        sum2 += length2(gi);
+        const Vec3f gi = L::sum(gl);
+        const float sum2 = L::sum(sl) + length2(gi);
+        const float r = L::sum(rl);
         rho[i] = r;
         float C = r * inv - 1.f;
         if (f.unilateral && C < 0.f) {
@@ -105,25 +138,33 @@ void lambdaPass(const Exec& ex, std::size_t n, const Vec3f* p, const float* mass
 }
 
 /// [MM13] Eqs 12-14: dp_i = 1/rho0 sum_j m_j (lambda_i + lambda_j [+ s_corr]) grad W.
-/// SCorr is a template flag so that the artificial pressure costs nothing when off.
+/// SCorr is a template flag so that the artificial pressure costs nothing when off; its
+/// exponent n is a whole number (fluid.scorr_n), taken by repeated multiplication.
 template <bool SCorr, typename Exec>
 void deltaPass(const Exec& ex, std::size_t n, const Vec3f* p, const float* mass, const float* lambda, NeighborView nb,
                FluidParams f, Vec3f* dp) {
+    using L = LanesFor<Exec>;
+    const SphKernel kn(f.h);
+    const int scorrN = int(f.scorrN);
     ex.parallelFor(SCorr ? "pbf-delta-scorr" : "pbf-delta", n, [=] CLOUD_HD(std::size_t i) {
-        const Vec3f pi = p[i];
+        using F = typename L::F;
+        const LaneVec<F> pi(p[i]);
         const float li = lambda[i];
-        Vec3f d(0.f, 0.f, 0.f);
-        for (std::size_t k = nb.begin(i), ke = nb.end(i); k < ke; ++k) {
-            const uint32_t j = nb.index[k];
-            const Vec3f r = pi - p[j];
-            float s = li + lambda[j];
+        LaneVec<F> d;
+        for (std::size_t k = nb.begin(i), ke = nb.end(i); k < ke; k += L::width) {
+            const auto b = L::block(nb.index, k, ke, i);
+            const LaneVec<F> r = pi - L::gather(p, b);
+            const F r2 = length2(r);
+            F s = li + L::gather(lambda, b);
             if (SCorr) {
-                const float w = poly6(length2(r), f.h) * f.scorrW;
-                s -= f.scorrK * powf(w, f.scorrN);
+                const F w = poly6(r2, kn) * f.scorrW;
+                F wn = w;
+                for (int e = 1; e < scorrN; ++e) wn = wn * w;
+                s -= f.scorrK * wn;
             }
-            d += spikyGrad(r, f.h) * (mass[j] * s);
+            d += r * (spikyGradFactor(r2, kn) * (L::gather(mass, b) * s));
         }
-        dp[i] = d * (1.f / f.restDensity);
+        dp[i] = L::sum(d) * (1.f / f.restDensity);
     });
 }
 
@@ -154,14 +195,18 @@ void commitPositionsPass(const Exec& ex, ParticlesView P) {
 template <typename Exec>
 void xsphPass(const Exec& ex, std::size_t n, const Vec3f* p, const Vec3f* v, const float* mass, const float* rho,
               NeighborView nb, float h, float c, Vec3f* vOut) {
+    using L = LanesFor<Exec>;
+    const SphKernel kn(h);
     ex.parallelFor("xsph", n, [=] CLOUD_HD(std::size_t i) {
-        const Vec3f pi = p[i], vi = v[i];
-        Vec3f s(0.f, 0.f, 0.f);
-        for (std::size_t k = nb.begin(i), ke = nb.end(i); k < ke; ++k) {
-            const uint32_t j = nb.index[k];
-            s += (v[j] - vi) * (mass[j] / rho[j] * poly6(length2(pi - p[j]), h));
+        using F = typename L::F;
+        const LaneVec<F> pi(p[i]), vi(v[i]);
+        LaneVec<F> s;
+        for (std::size_t k = nb.begin(i), ke = nb.end(i); k < ke; k += L::width) {
+            const auto b = L::block(nb.index, k, ke, i);
+            const F w = L::gather(mass, b) / L::gatherOwn(rho, b) * poly6(length2(pi - L::gather(p, b)), kn);
+            s += (L::gather(v, b) - vi) * w;
         }
-        vOut[i] = vi + s * c;
+        vOut[i] = v[i] + L::sum(s) * c;
     });
 }
 
@@ -169,14 +214,19 @@ void xsphPass(const Exec& ex, std::size_t n, const Vec3f* p, const Vec3f* v, con
 template <typename Exec>
 void vorticityPass(const Exec& ex, std::size_t n, const Vec3f* p, const Vec3f* v, const float* mass, const float* rho,
                    NeighborView nb, float h, Vec3f* omega) {
+    using L = LanesFor<Exec>;
+    const SphKernel kn(h);
     ex.parallelFor("vorticity", n, [=] CLOUD_HD(std::size_t i) {
-        const Vec3f pi = p[i], vi = v[i];
-        Vec3f w(0.f, 0.f, 0.f);
-        for (std::size_t k = nb.begin(i), ke = nb.end(i); k < ke; ++k) {
-            const uint32_t j = nb.index[k];
-            w += cross(v[j] - vi, -spikyGrad(pi - p[j], h)) * (mass[j] / rho[j]);
+        using F = typename L::F;
+        const LaneVec<F> pi(p[i]), vi(v[i]);
+        LaneVec<F> w;
+        for (std::size_t k = nb.begin(i), ke = nb.end(i); k < ke; k += L::width) {
+            const auto b = L::block(nb.index, k, ke, i);
+            const LaneVec<F> r = pi - L::gather(p, b);
+            const LaneVec<F> gradJ = r * -spikyGradFactor(length2(r), kn);  // grad_j W_ij
+            w += cross(L::gather(v, b) - vi, gradJ) * (L::gather(mass, b) / L::gatherOwn(rho, b));
         }
-        omega[i] = w;
+        omega[i] = L::sum(w);
     });
 }
 
@@ -184,13 +234,12 @@ void vorticityPass(const Exec& ex, std::size_t n, const Vec3f* p, const Vec3f* v
 template <typename Exec>
 void confinementPass(const Exec& ex, std::size_t n, const Vec3f* p, const Vec3f* omega, const float* mass,
                      const float* rho, NeighborView nb, float h, float eps, float dt, Vec3f* v) {
+    using L = LanesFor<Exec>;
+    const SphKernel kn(h);
     ex.parallelFor("vorticity-confine", n, [=] CLOUD_HD(std::size_t i) {
-        const Vec3f pi = p[i];
-        Vec3f eta(0.f, 0.f, 0.f);
-        for (std::size_t k = nb.begin(i), ke = nb.end(i); k < ke; ++k) {
-            const uint32_t j = nb.index[k];
-            eta += spikyGrad(pi - p[j], h) * (mass[j] / rho[j] * length(omega[j]));
-        }
+        const Vec3f eta = weightedGradSum<L>(i, p, nb, kn, [&](const typename L::Block& b) {
+            return L::gather(mass, b) / L::gatherOwn(rho, b) * laneSqrt(length2(L::gather(omega, b)));
+        });
         const float l = length(eta);
         if (l > 1e-12f) v[i] += cross(eta / l, omega[i]) * (eps * dt);
     });

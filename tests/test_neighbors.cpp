@@ -1,15 +1,18 @@
 // The neighbour grid: the lists hold exactly the pairs closer than h, and the device's way of
 // building the cell table (a stable sort of bucket keys, then NeighborBodies::cellStartAt)
-// gives the host's counting-sort table and order bit for bit - the ordering that lets the CPU
-// and the CUDA simulation sum neighbours in the same order.
+// gives the host's counting-sort table and order bit for bit - the same lists in the same order
+// on both sides (the CPU sums them eight at a time, libcloud/lanes.h); and those eight-lane
+// passes give the one-lane (device) bodies' results to float rounding.
 #include <catch2/catch.hpp>
 
 #include <algorithm>
+#include <cmath>
 #include <numeric>
 #include <random>
 #include <vector>
 
 #include "libcloud/neighbor_grid.h"
+#include "libcloud/passes.h"
 
 using namespace cloud;
 
@@ -68,4 +71,81 @@ TEST_CASE("The device's sort-based cell table equals the host's counting sort", 
         CHECK(std::equal(start.begin(), start.end(), v.cellStart));
         CHECK(std::equal(order.begin(), order.end(), v.order));
     }
+}
+
+namespace {
+/// The device's lanes (one neighbour a step) run serially on the host: LanesFor picks the
+/// lanes by the executor's backend, so this executor says Cuda.
+struct OneLaneExec {
+    static constexpr Backend backend = Backend::Cuda;
+    template <typename F>
+    void parallelFor(const char*, std::size_t n, const F& f) const {
+        for (std::size_t i = 0; i < n; ++i) f(i);
+    }
+};
+}  // namespace
+
+TEST_CASE("The host's lane blocks give the one-lane results, lists in the same order", "[neighbors][lanes]") {
+    // Clusters of coincident particles (zero distances) and lists of every length mod 8.
+    std::vector<Vec3f> x = cloudOf(4000, 11);
+    for (std::size_t i = 0; i < 40; ++i) x[i + 40] = x[i];
+    const std::size_t n = x.size();
+    const float h = 0.06f, skin = 0.2f * h;
+    NeighborGrid g;
+    g.build(x.data(), n, h + skin);
+    g.buildNeighbors(x.data(), n, h + skin);
+    g.filterNeighbors(x.data(), n, h);
+    const NeighborView nb = g.neighbors();
+    // The lists: what NeighborBodies::filter keeps, in its order. The candidates are rebuilt
+    // here (radius h + skin) to filter them row by row.
+    NeighborGrid c;
+    c.build(x.data(), n, h + skin);
+    c.buildNeighbors(x.data(), n, h + skin);
+    c.filterNeighbors(x.data(), n, h + skin);
+    const NeighborView cand = c.neighbors();
+    std::vector<uint32_t> row(cand.stride);
+    bool lengths[8] = {};
+    for (std::size_t i = 0; i < n; ++i) {
+        const uint32_t k =
+            NeighborBodies::filter(x.data(), i, cand.index + cand.begin(i), cand.count[i], h * h, row.data());
+        REQUIRE(k == nb.count[i]);
+        REQUIRE(std::equal(row.begin(), row.begin() + k, nb.index + nb.begin(i)));
+        lengths[k % 8] = true;
+    }
+    for (bool seen : lengths) CHECK(seen);
+
+    std::vector<float> mass(n), rho8(n), rho1(n), lam8(n), lam1(n);
+    for (std::size_t i = 0; i < n; ++i) mass[i] = 1e-4f * (1.f + 0.1f * float(i % 7));
+    FluidParams f;
+    f.h = h;
+    f.relaxation = 1e-3f;
+    f.unilateral = false;
+    f.scorrK = 0.001f;
+    f.scorrW = 1.f / poly6(0.04f * h * h, h);
+    densityPass(TbbExec{}, n, x.data(), mass.data(), nb, h, rho8.data());
+    densityPass(OneLaneExec{}, n, x.data(), mass.data(), nb, h, rho1.data());
+    lambdaPass(TbbExec{}, n, x.data(), mass.data(), nb, f, rho8.data(), lam8.data());
+    lambdaPass(OneLaneExec{}, n, x.data(), mass.data(), nb, f, rho1.data(), lam1.data());
+    std::vector<Vec3f> n8(n), n1(n), d8(n), d1(n);
+    colorNormalPass(TbbExec{}, n, x.data(), mass.data(), rho1.data(), nb, h, n8.data());
+    colorNormalPass(OneLaneExec{}, n, x.data(), mass.data(), rho1.data(), nb, h, n1.data());
+    deltaPass<true>(TbbExec{}, n, x.data(), mass.data(), lam1.data(), nb, f, d8.data());
+    deltaPass<true>(OneLaneExec{}, n, x.data(), mass.data(), lam1.data(), nb, f, d1.data());
+    double worstRho = 0, worstLam = 0, worstN = 0, worstD = 0, scaleN = 0, scaleD = 0, scaleLam = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+        REQUIRE(std::isfinite(lam8[i]));
+        REQUIRE(isFinite(d8[i]));
+        worstRho = std::max(worstRho, double(std::abs(rho8[i] - rho1[i]) / rho1[i]));
+        worstLam = std::max(worstLam, double(std::abs(lam8[i] - lam1[i])));
+        worstN = std::max(worstN, double(length(n8[i] - n1[i])));
+        worstD = std::max(worstD, double(length(d8[i] - d1[i])));
+        scaleLam = std::max(scaleLam, double(std::abs(lam1[i])));
+        scaleN = std::max(scaleN, double(length(n1[i])));
+        scaleD = std::max(scaleD, double(length(d1[i])));
+    }
+    // Only the order of the sums differs: float rounding, relative to each field's scale.
+    CHECK(worstRho < 1e-5);
+    CHECK(worstLam < 1e-5 * scaleLam);
+    CHECK(worstN < 1e-5 * scaleN);
+    CHECK(worstD < 1e-5 * scaleD);
 }
