@@ -6,7 +6,8 @@
 // live in device memory for the whole run; the neighbour grid is built on the device (Morton
 // re-sort with a cub radix sort, the hashed cell table from a second radix sort, the lists in
 // the same fixed-stride NeighborView). Particles, densities and lists keep exactly the CPU
-// order, so both sides sum in the same order (differences: FMA contraction and expf).
+// order; the device sums a list one neighbour at a time, an AVX2 host eight at a time
+// (libcloud/lanes.h), so the sums differ in rounding (and by FMA contraction and expf).
 //
 // What goes to the host inside a frame (see docs in cuda/cuda_simulation.cu):
 //  * per neighbour refresh (twice a step) one 4-byte pinned read: the largest displacement
