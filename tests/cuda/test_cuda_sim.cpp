@@ -71,12 +71,15 @@ TEST_CASE("CUDA: the first steps' positions agree with the CPU to float rounding
     CudaSimulation gpu(s, P);
     cpu.setTarget(target);
     gpu.setTarget(target);
-    // Tolerance: 1e-5 h (7e-7 m here, about 10 ulps of a 0.5 m coordinate). Both sides sum
-    // the same neighbours in the same order; what differs is FMA contraction on the device
-    // (one rounding instead of two in a*b+c) and expf within 2 ulps, i.e. a relative 1e-7 of
-    // each correction (~1e-3 m): ~1e-10 m a step, far below the tolerance, which allows for
-    // the chaotic growth of these differences over the first steps.
-    const double tol = 1e-5 * s.h;
+    // Tolerance: 1e-4 h (8e-6 m here). Both sides sum the same neighbours; what differs is
+    // rounding: the order of the sums (the AVX2 host sums eight lanes at a time, the device one
+    // neighbour at a time, libcloud/lanes.h), FMA contraction on the device and expf within 2
+    // ulps. Measured on the host for this block (PBF only, 4 steps): the 8-lane and the 1-lane
+    // passes drift apart by up to 9.6e-7 m, and the 1-lane passes with every list reversed by
+    // up to 1.4e-6 m (the corrections are ~5 cm a step here; the old 1e-5 h did not cover a
+    // mere change of order). 1e-4 h leaves a factor ~6 above that; a missed neighbour or a
+    // wrong term moves particles by millimetres.
+    const double tol = 1e-4 * s.h;
     for (int step = 1; step <= 4; ++step) {
         cpu.step();
         gpu.step();
