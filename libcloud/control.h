@@ -35,6 +35,8 @@ struct ControlParams {
     float h = 0.074f;  ///< kernel radius, m (for the filled profile)
     /// Density deviations up to this fraction of rho0 count as rest in Eq 15 (0 = as printed).
     float deadZone = 0.f;
+    /// Eq 17 reads S(|u|/unit) instead of S(|u|^2/unit^2): linear drag at low speed.
+    bool linearDamping = false;
 };
 
 /// The density a target filled at rest density shows at signed distance phi (kg/m^3).
@@ -80,7 +82,11 @@ CLOUD_HD_INLINE Vec3f controlForce(const ControlParams& c, float phi, const Vec3
         f += gHat * (c.distanceRamp * sigmoid((phi - c.rampStart) / c.lengthScale, Sigmoid::Tanh));
     // Eq 17: damping, zero at rest (never divides by zero).
     const float s2 = length2(u);
-    if (s2 > 0.f) f -= u * (c.beta * sigmoid(s2 / (c.velocityUnit * c.velocityUnit), c.sigmoid) / sqrtf(s2));
+    if (s2 > 0.f) {
+        const float sp = sqrtf(s2);
+        const float arg = c.linearDamping ? sp / c.velocityUnit : s2 / (c.velocityUnit * c.velocityUnit);
+        f -= u * (c.beta * sigmoid(arg, c.sigmoid) / sp);
+    }
     return f;
 }
 

@@ -229,6 +229,15 @@ std::vector<ParamInfo> makeTable() {
          {},
          "density deviations up to this fraction of rho0 count as rest in Eq 15 (default: the paper's eta; 0 = as "
          "printed)"},
+        {"control.damping_speed",
+         K::Choice,
+         "1",
+         "squared",
+         0,
+         0,
+         {"squared", "linear"},
+         "Eq 17's argument: squared = S(|u|^2) as printed (quadratic drag at low speed); linear = S(|u|) "
+         "(drag proportional to speed at low speed, so slow residual motion decays)"},
         {"control.distance_ramp",
          K::Float,
          "m/s^2",

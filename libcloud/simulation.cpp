@@ -91,6 +91,7 @@ SimSettings SimSettings::fromParams(const ParamSet& p) {
     c.filledProfile = p.getString("control.rest_profile") == "filled";
     c.h = s.h;
     c.deadZone = float(p.getFloat("control.dead_zone"));
+    c.linearDamping = p.getString("control.damping_speed") == "linear";
     if (!(s.spacing > 0) || !std::isfinite(s.spacing))
         CLOUD_THROW(ValueError, "particles.spacing/particles.mass give a spacing of " << s.spacing << " m");
     return s;

@@ -311,3 +311,21 @@ TEST_CASE("Device cuda without a device is a typed error; device auto says it pi
     CHECK(a.exitCode == 0);
     CHECK(a.err.find("device auto -> cpu") != std::string::npos);
 }
+
+TEST_CASE("Eq 17's damping: zero at rest, quadratic at low speed as printed, linear with damping_speed=linear",
+          "[control]") {
+    ControlParams c;
+    c.velocityUnit = 0.1f;
+    const Vec3f g(1, 0, 0), n(0, 0, 0);
+    // Far from any drive: phi = 0 gives zero drive, so only the damping acts.
+    auto damp = [&](float speed) { return -controlForce(c, 0.f, g, 1.f, n, Vec3f(speed, 0, 0)).x; };
+    CHECK(damp(0.f) == 0.f);
+    // Printed: S(|u|^2/unit^2) ~ |u|^2/(2 unit^2) for small u, so halving u quarters the force.
+    CHECK(damp(0.01f) / damp(0.005f) == Approx(4.0).epsilon(2e-3));
+    c.linearDamping = true;
+    CHECK(damp(0.01f) / damp(0.005f) == Approx(2.0).epsilon(2e-3));
+    // Both saturate at beta.
+    CHECK(damp(100.f) == Approx(c.beta).epsilon(1e-4));
+    c.linearDamping = false;
+    CHECK(damp(100.f) == Approx(c.beta).epsilon(1e-4));
+}
