@@ -81,23 +81,21 @@ PhaseStats applyPhaseTransitions(const PhaseSettings& s, ParticleStore& P, AirPa
     // surplus); inside, only compression beyond rho0 evaporates, so that the target's own
     // surface layer, thin by nature, is never eroded.
     auto surplusRestFor = [&](float phi) { return profile && phi > 0.f ? restFor(phi) : rho0; };
-    auto condensationSite = [&](std::size_t i) {
-        const float phi = target.sample(P.p[i]).phi;
-        return phi < 0.f && rho[i] < (1.f - s.eta) * restFor(phi);
-    };
-    auto evaporationSite = [&](std::size_t i) { return rho[i] - surplusRestFor(phiAt(P.p[i])) > s.eta * rho0; };
     const bool doCondense = s.condense && air.size() > 0 && target.valid();
+    const bool withTheta = P.hasTheta();  // microphysics on: theta travels with the particles
+    // Sites of both kinds, from the densities at the predicted positions (Eqs 18, 20).
+    std::vector<uint32_t> condenseSites, evaporateSites;
+    for (std::size_t i = 0; i < n && (doCondense || s.evaporate); ++i) {
+        const float phi = phiAt(P.p[i]);
+        if (doCondense && phi < 0.f && rho[i] < (1.f - s.eta) * restFor(phi)) condenseSites.push_back(uint32_t(i));
+        if (s.evaporate && rho[i] - surplusRestFor(phi) > s.eta * rho0) evaporateSites.push_back(uint32_t(i));
+    }
     // The budget: a frame condenses at most what the target lacks plus an exchange allowance
     // (the smaller of the two site counts: cloud may move from where it is surplus to where
     // the target is thin), then evaporates at most what the count then exceeds the target's.
-    const bool withTheta = P.hasTheta();  // microphysics on: theta travels with the particles
     const bool capped = s.budget && s.fillCount > 0;
-    long exchange = 0;
-    if (capped && doCondense && s.evaporate) {
-        long cs = 0, es = 0;
-        for (std::size_t i = 0; i < n; ++i) cs += condensationSite(i), es += evaporationSite(i);
-        exchange = std::min(cs, es);
-    }
+    const long exchange =
+        capped && doCondense && s.evaporate ? long(std::min(condenseSites.size(), evaporateSites.size())) : 0;
     long growBudget = capped ? std::max(0L, long(s.fillCount) - long(n)) + exchange : long(1) << 40;
     std::vector<uint8_t> removed(n, 0);
     std::vector<uint8_t> airUsed(air.size(), 0);
@@ -113,9 +111,7 @@ PhaseStats applyPhaseTransitions(const PhaseSettings& s, ParticleStore& P, AirPa
 
     // ---- condensation (Eqs 18-19) -----------------------------------------------------
     if (doCondense) {
-        std::vector<uint32_t> sites;
-        for (std::size_t i = 0; i < n; ++i)
-            if (condensationSite(i)) sites.push_back(uint32_t(i));
+        const std::vector<uint32_t>& sites = condenseSites;
         st.condensationSites = sites.size();
         if (!sites.empty() && growBudget > 0) {
             NeighborGrid airGrid;
@@ -196,9 +192,7 @@ PhaseStats applyPhaseTransitions(const PhaseSettings& s, ParticleStore& P, AirPa
     std::vector<NewAir> newAir;
     long shrinkBudget = capped ? long(n + st.condensed) - long(s.fillCount) : long(1) << 40;
     if (s.evaporate) {
-        std::vector<uint32_t> sites;
-        for (std::size_t i = 0; i < n; ++i)
-            if (evaporationSite(i)) sites.push_back(uint32_t(i));
+        const std::vector<uint32_t>& sites = evaporateSites;
         st.evaporationSites = sites.size();
         if (!sites.empty() && shrinkBudget > 0) {
             auto groups = colourSites(sites, P.p.data(), 3.f * h);
