@@ -11,10 +11,12 @@
 //  * the lists are filled by the same walk, so they hold the same j in the same order.
 // What the host reads inside a frame: a 4-byte pinned value per neighbour refresh (the
 // Verlet-skin decision) and, after a rebuild, one for slot overflow; with phase transitions,
-// the state once per frame (phase runs on the host, libcloud/phase.cpp).
+// a few counters once per frame (the round itself runs here: DevicePhaseOps).
 #include <cuda_runtime.h>
 
 #include <cub/device/device_radix_sort.cuh>
+#include <cub/device/device_scan.cuh>
+#include <cub/device/device_select.cuh>
 
 #include <algorithm>
 #include <cstdlib>
@@ -29,6 +31,7 @@
 #include "libcloud/cuda_simulation.h"
 #include "libcloud/device.h"
 #include "libcloud/error.h"
+#include "libcloud/phase_step.h"
 
 namespace cloud {
 
@@ -77,7 +80,22 @@ public:
     bool hostValid = false;
     bool phaseOn = false;
     PhaseSettings phase;
+    // Phase transitions on the device (libcloud/phase_step.h through DevicePhaseOps): the
+    // air parcels live here, `air` is a host copy refreshed when read (airHostValid).
     AirParcels air;
+    bool airHostValid = true;
+    std::size_t airCount = 0;
+    DeviceBuffer<Vec3f> airX, nextAirX;
+    DeviceBuffer<float> airMass, airVapor, nextAirMass, nextAirVapor;
+    DeviceBuffer<uint32_t> airId, nextAirId;
+    // the next cloud (written by a round's compaction, swapped in at its commit)
+    DeviceBuffer<Vec3f> nx, nv, np;
+    DeviceBuffer<float> nmass, nwater, nvapor, ntheta;
+    DeviceBuffer<uint32_t> nid;
+    std::vector<std::unique_ptr<DeviceBuffer<uint64_t>>> phaseScratch;
+    struct PhaseGrid {
+        DeviceBuffer<uint32_t> key, keyAlt, val, valAlt, cellStart;
+    } phaseGrids[2];
     PhaseStats framePhase;
     uint32_t nextId = 0;
     long frame = 0, steps = 0, rebuilds = 0;
@@ -130,6 +148,13 @@ public:
                         cellStart.bytes() + candCount.bytes() + candIndex.bytes() + exactCount.bytes() +
                         exactIndex.bytes() + cubTemp.bytes() + theta.bytes();
         for (const auto& t : targets) b += t.second->phi.bytes() + t.second->grad.bytes();
+        b += airX.bytes() + nextAirX.bytes() + airMass.bytes() + airVapor.bytes() + nextAirMass.bytes() +
+             nextAirVapor.bytes() + airId.bytes() + nextAirId.bytes() + nx.bytes() + nv.bytes() + np.bytes() +
+             nmass.bytes() + nwater.bytes() + nvapor.bytes() + ntheta.bytes() + nid.bytes();
+        for (const auto& k : phaseScratch)
+            if (k) b += k->bytes();
+        for (const PhaseGrid& g : phaseGrids)
+            b += g.key.bytes() + g.keyAlt.bytes() + g.val.bytes() + g.valAlt.bytes() + g.cellStart.bytes();
         return b;
     }
     /// Grow `b` to hold `count` (1.5x geometric growth: no reallocation every frame when the
@@ -399,25 +424,21 @@ public:
         return {n, x.ptr, v.ptr, p.ptr, mass.ptr, water.ptr, vapor.ptr, S.kessler.on ? theta.ptr : nullptr};
     }
 
-    // ---- phase transitions (host, once per frame) -----------------------------------------
-    void phaseOnHost(float dt) {
-        ParticleStore& P = host;
-        hostValid = false;
-        download();
-        std::vector<float> hrho;
-        std::vector<uint32_t> hcount, hindex;
-        down(hrho, rho, n), down(hcount, exactCount, n), down(hindex, exactIndex, n * std::size_t(stride));
+    // ---- phase transitions (on the device, once per frame; DevicePhaseOps below) ----------
+    void phaseOnDevice(float dt);
+    void uploadAir(const AirParcels& a) {
+        airCount = a.size();
+        ensure(airX, airCount), ensure(airMass, airCount), ensure(airVapor, airCount), ensure(airId, airCount);
+        up(airX, a.x), up(airMass, a.mass), up(airVapor, a.vapor), up(airId, a.id);
         CLOUD_CUDA_CHECK(cudaStreamSynchronize(ex.stream));
-        const NeighborView nb{stride, hcount.data(), hindex.data()};
-        const SdfFieldView sdf = target ? target->view() : SdfFieldView();
-        const PhaseStats ps = applyPhaseTransitions(phase, P, air, hrho.data(), nb, sdf, dt, frame, nextId);
-        framePhase.condensed += ps.condensed;
-        framePhase.evaporated += ps.evaporated;
-        if (ps.condensed || ps.evaporated) {
-            upload(P);
-            refValid = false;  // the lists no longer match the particles
-        }
-        hostValid = true;  // the host copy is the new state
+    }
+    const AirParcels& downloadAir() {
+        if (airHostValid) return air;
+        down(air.x, airX, airCount), down(air.mass, airMass, airCount), down(air.vapor, airVapor, airCount);
+        down(air.id, airId, airCount);
+        CLOUD_CUDA_CHECK(cudaStreamSynchronize(ex.stream));
+        airHostValid = true;
+        return air;
     }
 
     void step() {
@@ -450,7 +471,7 @@ public:
         if (phaseOn && substep == 0) {
             Stage t(this, "phase");
             densityPass(ex, n, p.ptr, mass.ptr, lists(), h, rho.ptr);
-            phaseOnHost(dt);
+            phaseOnDevice(dt);
         }
         if (!refValid) refreshNeighbors(true);
         {
@@ -486,6 +507,135 @@ public:
         hostValid = false;
     }
 };
+
+/// The device side of phaseRound (libcloud/phase_step.h): cub for selection, sort and scan.
+struct DevicePhaseOps {
+    CudaSimImpl& m;
+    const CudaExec& ex;
+    explicit DevicePhaseOps(CudaSimImpl& s) : m(s), ex(s.ex) {}
+
+    template <typename T>
+    T* scratch(int slot, std::size_t count) {
+        auto& v = m.phaseScratch;
+        if (v.size() <= std::size_t(slot)) v.resize(slot + 1);
+        if (!v[slot]) v[slot].reset(new DeviceBuffer<uint64_t>);
+        m.ensure(*v[slot], (std::max<std::size_t>(count, 1) * sizeof(T) + 7) / 8);
+        return reinterpret_cast<T*>(v[slot]->ptr);
+    }
+    std::size_t select(const uint8_t* flags, std::size_t n, uint32_t* out) {
+        if (n == 0) return 0;
+        uint32_t* iota = scratch<uint32_t>(40, n);
+        uint32_t* count = scratch<uint32_t>(41, 1);
+        ex.parallelFor("phase-iota", n, [=] __device__(std::size_t i) { iota[i] = uint32_t(i); });
+        std::size_t temp = 0;
+        CLOUD_CUDA_CHECK(cub::DeviceSelect::Flagged(nullptr, temp, iota, flags, out, count, int(n), ex.stream));
+        m.ensure(m.cubTemp, temp);
+        CLOUD_CUDA_CHECK(cub::DeviceSelect::Flagged(m.cubTemp.ptr, temp, iota, flags, out, count, int(n), ex.stream));
+        uint32_t c = 0;
+        read(&c, count, 1);
+        return c;
+    }
+    void sortPairs(uint64_t* keys, uint64_t* keysAlt, uint32_t* vals, uint32_t* valsAlt, std::size_t n,
+                   bool& swapped) {
+        cub::DoubleBuffer<uint64_t> k(keys, keysAlt);
+        cub::DoubleBuffer<uint32_t> v(vals, valsAlt);
+        std::size_t temp = 0;
+        CLOUD_CUDA_CHECK(cub::DeviceRadixSort::SortPairs(nullptr, temp, k, v, int(n), 0, 63, ex.stream));
+        m.ensure(m.cubTemp, temp);
+        CLOUD_CUDA_CHECK(cub::DeviceRadixSort::SortPairs(m.cubTemp.ptr, temp, k, v, int(n), 0, 63, ex.stream));
+        swapped = k.Current() != keys;
+        if ((v.Current() != vals) != swapped) {  // cub moves keys and values together; keep them paired
+            CLOUD_CUDA_CHECK(cudaMemcpyAsync(swapped ? valsAlt : vals, v.Current(), n * 4, cudaMemcpyDeviceToDevice,
+                                             ex.stream));
+        }
+    }
+    void scan(const uint32_t* in, uint32_t* out, std::size_t n) {
+        if (n > 0) {
+            std::size_t temp = 0;
+            CLOUD_CUDA_CHECK(cub::DeviceScan::ExclusiveSum(nullptr, temp, in, out, int(n), ex.stream));
+            m.ensure(m.cubTemp, temp);
+            CLOUD_CUDA_CHECK(cub::DeviceScan::ExclusiveSum(m.cubTemp.ptr, temp, in, out, int(n), ex.stream));
+        }
+        ex.parallelFor("phase-scan-total", 1,
+                       [=] __device__(std::size_t) { out[n] = n > 0 ? out[n - 1] + in[n - 1] : 0u; });
+    }
+    /// NeighborGrid::build on the device: the same stable order (radix sort of the bucket keys).
+    GridView grid(int slot, const Vec3f* pos, std::size_t n, float cell) {
+        CudaSimImpl::PhaseGrid& g = m.phaseGrids[slot];
+        const std::size_t table = CellKey::tableSize(n);
+        const float inv = 1.f / cell;
+        const uint32_t mask = uint32_t(table - 1);
+        for (auto* b : {&g.key, &g.keyAlt, &g.val, &g.valAlt}) m.ensure(*b, std::max<std::size_t>(n, 1));
+        m.ensure(g.cellStart, table + 1);
+        uint32_t* key = g.key.ptr;
+        uint32_t* val = g.val.ptr;
+        ex.parallelFor("phase-grid", n, [=] __device__(std::size_t i) {
+            key[i] = CellKey::bucketOf(pos[i], inv, mask);
+            val[i] = uint32_t(i);
+        });
+        int bits = 0;
+        while ((std::size_t(1) << bits) < table) ++bits;
+        cub::DoubleBuffer<uint32_t> k(g.key.ptr, g.keyAlt.ptr), v(g.val.ptr, g.valAlt.ptr);
+        if (n > 0) {
+            std::size_t temp = 0;
+            CLOUD_CUDA_CHECK(cub::DeviceRadixSort::SortPairs(nullptr, temp, k, v, int(n), 0, bits, ex.stream));
+            m.ensure(m.cubTemp, temp);
+            CLOUD_CUDA_CHECK(cub::DeviceRadixSort::SortPairs(m.cubTemp.ptr, temp, k, v, int(n), 0, bits, ex.stream));
+        }
+        const uint32_t* sk = k.Current();
+        uint32_t* start = g.cellStart.ptr;
+        const uint32_t tbl = uint32_t(table);
+        ex.parallelFor("phase-grid", n + 1,
+                       [=] __device__(std::size_t e) { NeighborBodies::cellStartAt(e, n, sk, tbl, start); });
+        return GridView{inv, mask, g.cellStart.ptr, v.Current()};
+    }
+    template <typename T>
+    void read(T* dst, const T* src, std::size_t count) {
+        CLOUD_CUDA_CHECK(cudaMemcpyAsync(dst, src, count * sizeof(T), cudaMemcpyDeviceToHost, ex.stream));
+        CLOUD_CUDA_CHECK(cudaStreamSynchronize(ex.stream));
+    }
+    ParticlesView cloudOut(std::size_t c, uint32_t*& id) {
+        for (auto* b : {&m.nx, &m.nv, &m.np}) m.ensure(*b, c, false, c);
+        for (auto* b : {&m.nmass, &m.nwater, &m.nvapor}) m.ensure(*b, c, false, c);
+        m.ensure(m.nid, c, false, c);
+        if (m.S.kessler.on) m.ensure(m.ntheta, c, false, c);
+        id = m.nid.ptr;
+        return {c, m.nx.ptr, m.nv.ptr, m.np.ptr, m.nmass.ptr, m.nwater.ptr, m.nvapor.ptr,
+                m.S.kessler.on ? m.ntheta.ptr : nullptr};
+    }
+    void airOut(std::size_t a, Vec3f*& x, float*& mass, float*& vapor, uint32_t*& id) {
+        m.ensure(m.nextAirX, a), m.ensure(m.nextAirMass, a), m.ensure(m.nextAirVapor, a), m.ensure(m.nextAirId, a);
+        x = m.nextAirX.ptr, mass = m.nextAirMass.ptr, vapor = m.nextAirVapor.ptr, id = m.nextAirId.ptr;
+    }
+    void commit(std::size_t cloud, std::size_t airN) {
+        m.x.swap(m.nx), m.v.swap(m.nv), m.p.swap(m.np);
+        m.mass.swap(m.nmass), m.water.swap(m.nwater), m.vapor.swap(m.nvapor), m.id.swap(m.nid);
+        if (m.S.kessler.on) m.theta.swap(m.ntheta);
+        m.airX.swap(m.nextAirX), m.airMass.swap(m.nextAirMass), m.airVapor.swap(m.nextAirVapor);
+        m.airId.swap(m.nextAirId);
+        m.n = cloud;
+        m.airCount = airN;
+        m.ensureParticles(cloud);  // the scratch and lists follow the new count (state kept)
+    }
+};
+
+void CudaSimImpl::phaseOnDevice(float dt) {
+    DevicePhaseOps ops(*this);
+    PhaseState st;
+    st.P = view();
+    st.id = id.ptr;
+    st.airCount = airCount;
+    st.airX = airX.ptr, st.airMass = airMass.ptr, st.airVapor = airVapor.ptr, st.airId = airId.ptr;
+    const SdfFieldView sdf = target ? targetView : SdfFieldView();
+    const PhaseStats ps = phaseRound(ops, phase, st, rho.ptr, lists(), sdf, dt, frame, nextId);
+    framePhase.condensed += ps.condensed;
+    framePhase.evaporated += ps.evaporated;
+    if (ps.condensed || ps.evaporated) {
+        refValid = false;  // the lists no longer match the particles
+        hostValid = false;
+        airHostValid = false;
+    }
+}
 
 }  // namespace detail
 
@@ -525,9 +675,11 @@ void CudaSimulation::enablePhaseTransitions(const PhaseSettings& s, AirParcels a
     m->phase.fillCount = fillCount;
     m->air = std::move(air);
     for (auto& i : m->air.id) i = m->nextId++;
+    m->uploadAir(m->air);
+    m->airHostValid = true;
 }
 bool CudaSimulation::phaseTransitionsOn() const { return m->phaseOn; }
-const AirParcels& CudaSimulation::air() const { return m->air; }
+const AirParcels& CudaSimulation::air() const { return m->downloadAir(); }
 
 void CudaSimulation::setTarget(std::shared_ptr<const SdfField> target, std::size_t fillCount) {
     m->phase.fillCount = fillCount;
@@ -574,7 +726,7 @@ void CudaSimulation::setStageTiming(bool on) { m->timing = on; }
 
 Metrics CudaSimulation::metrics(float eta) {
     if (m->n == 0)
-        return metricsOf(m->download(), nullptr, m->air, m->framePhase, m->target.get(), m->S.h, m->S.fluid.restDensity,
+        return metricsOf(m->download(), nullptr, m->downloadAir(), m->framePhase, m->target.get(), m->S.h, m->S.fluid.restDensity,
                          eta);
     if (m->refreshNeighbors(false)) m->hostValid = false;  // a rebuild re-sorts the particles
     std::vector<float> rho;
@@ -585,7 +737,7 @@ Metrics CudaSimulation::metrics(float eta) {
     }
     const ParticleStore& P = m->download();
     m->resolveTimes();
-    return metricsOf(P, rho.data(), m->air, m->framePhase, m->target.get(), m->S.h, m->S.fluid.restDensity, eta);
+    return metricsOf(P, rho.data(), m->downloadAir(), m->framePhase, m->target.get(), m->S.h, m->S.fluid.restDensity, eta);
 }
 
 void CudaSimulation::saveState(std::ostream& os) {
@@ -594,13 +746,15 @@ void CudaSimulation::saveState(std::ostream& os) {
     st.nextId = m->nextId;
     if (m->refValid) m->down(st.refPos, m->refPos, m->n);
     const ParticleStore& P = m->download();
-    writeSimState(os, st, P, m->air);
+    writeSimState(os, st, P, m->downloadAir());
 }
 
 void CudaSimulation::loadState(std::istream& is) {
     SimState st;
     ParticleStore P;
     readSimState(is, st, P, m->air);
+    m->uploadAir(m->air);
+    m->airHostValid = true;
     m->frame = st.frame;
     m->nextId = st.nextId;
     m->substep = 0;

@@ -31,7 +31,7 @@ struct CudaExec {
     bool debugSync = false;  ///< synchronise and check after every launch
 
     template <typename F>
-    void parallelFor(const char* name, std::size_t n, const F& f) const {
+    void parallelFor(const char* name, std::size_t n, const F& f, std::size_t /*grain: host only*/ = 0) const {
         if (n == 0) return;
         // Block size from the occupancy API, cached once per functor type.
         static int blockSize = 0;

@@ -13,9 +13,11 @@
 //  * per neighbour refresh (twice a step) one 4-byte pinned read: the largest displacement
 //    since the last build, which decides between the cheap filter and a rebuild (the same
 //    decision as the CPU's Verlet skin); after a rebuild one more 4-byte read (slot overflow);
-//  * with phase transitions on, once per frame the state and the exact lists are copied to
-//    the host, libcloud/phase.cpp runs there, and the state is copied back if it changed.
-//    Phase transitions are NOT on the device yet.
+//  * with phase transitions on, once per frame the round of libcloud/phase_step.h runs on
+//    the device (the same bodies as the CPU's, cub for selection, sort and scan); it reads
+//    back a few counters (site and cell counts, what was condensed and kept: 4-8 bytes
+//    each, to size its launches) and the new particle count. The air parcels live on the
+//    device; air() and metrics() copy them to the host when they changed.
 //
 // Header without CUDA types: the tools and run_scene (compiled by the C++ compiler) use it.
 // In a build without nvcc the constructor throws CudaError (libcloud/device_none.cpp).

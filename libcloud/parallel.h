@@ -60,10 +60,12 @@ private:
 /// outputs (every kernel here does).
 struct TbbExec {
     static constexpr Backend backend = Backend::Cpu;
+    /// `grain`: indices a task takes at least (256 suits the per-particle passes; a pass
+    /// whose items are heavy, like a cell of phase sites, asks for 1).
     template <typename F>
-    void parallelFor(const char* /*name*/, std::size_t n, const F& f) const {
+    void parallelFor(const char* /*name*/, std::size_t n, const F& f, std::size_t grain = 256) const {
         if (n == 0) return;
-        tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 256), [&](const tbb::blocked_range<std::size_t>& r) {
+        tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, grain), [&](const tbb::blocked_range<std::size_t>& r) {
             for (std::size_t i = r.begin(); i != r.end(); ++i) f(i);
         });
     }

@@ -2,12 +2,14 @@
 # scripts/gpu_check.sh - runs ON THE DEVICE from the unpacked bundle (scripts/gpu_bundle.sh):
 # the GPU tests, bench_gpu at 100K/1M/10M with the fit check, and `simulate --device auto`.
 # Each part has its own time limit and runs even when an earlier one failed.
+REPO=$PWD  # the device tool starts in the repository's root
 cd "$(dirname "$0")"
+BIN=$PWD
 export LD_LIBRARY_PATH=$PWD/lib
 OUT=${OUT:-/tmp/gpu-out}
 mkdir -p "$OUT"
 nvidia-smi --query-gpu=name,memory.total,driver_version,clocks.max.mem --format=csv | tee "$OUT/gpu.txt"
-timeout 150 ./cloud_cuda_tests -d yes >"$OUT/tests.txt" 2>&1
+timeout 170 ./cloud_cuda_tests -d yes >"$OUT/tests.txt" 2>&1
 rc=$?
 tail -40 "$OUT/tests.txt"
 if [ $rc -ne 0 ]; then
@@ -20,10 +22,18 @@ if [ $rc -ne 0 ]; then
         tail -25 "$OUT/san.txt"
     fi
 fi
-timeout 200 ./bench_gpu --cpu --fit >"$OUT/bench.txt" 2>&1
+timeout 180 ./bench_gpu --cpu --fit >"$OUT/bench.txt" 2>&1
 cat "$OUT/bench.txt"
 D=$(mktemp -d)
 timeout 40 ./cloudmorph simulate --source '{"sphere": {"center": [0,0,0], "radius": 0.3}}' \
     --target '{"box": {"min": [-0.3,-0.3,-0.3], "max": [0.3,0.3,0.3]}}' --frames 10 --spacing 0.02 \
     --set output.vdb=false -o "$D/a" >"$OUT/cli.txt" 2>&1
 tail -22 "$OUT/cli.txt"
+# Phase transitions on the device: growth to ~100K particles (bench/scenes/growth_100k.json),
+# CUDA then CPU on the same machine, 12 frames each, stage tables.
+for dev in cuda cpu; do
+    (cd "$REPO" && timeout 60 "$BIN/cloudmorph" simulate bench/scenes/growth_100k.json --device $dev --frames 12 \
+        --set output.vdb=false -o "$D/g-$dev") >"$OUT/phase-$dev.txt" 2>&1
+    tail -30 "$OUT/phase-$dev.txt"
+    cp "$D/g-$dev/metrics.csv" "$OUT/phase-$dev-metrics.csv" 2>/dev/null
+done

@@ -127,6 +127,42 @@ TEST_CASE("Sphere to cube of equal volume: the paper's control reaches IoU 0.9 a
     for (const auto& f : paper.frames) CHECK(f.metrics.finite);
 }
 
+TEST_CASE("Sphere to cube with XSPH 0.2 and alpha 0.24: IoU 0.9, then the momentum stays below 2% of its peak",
+          "[sim][control][slow]") {
+    // The issue's Fig 16 criterion on bench/scenes/sphere_to_cube_rest.json (600 frames,
+    // 5,904 particles). With the defaults the cloud keeps ~29% of its peak momentum (the
+    // standing compression of docs/READINGS.md); the XSPH filter removes that relative
+    // motion, and a 1.5x drive keeps the fill above IoU 0.9 despite it. Measured on
+    // 2026-12-15: IoU 0.9 at frame 127 (best 0.904), below 2% from frame 505 to 1200.
+    Scene sc = loadScene(std::string(CLOUD_SOURCE_DIR) + "/bench/scenes/sphere_to_cube_rest.json");
+    sc.params.set("output.vdb", "false");
+    sc.params.set("output.metrics", "false");
+    testutil::TempDir dir("rest");
+    RunOptions o;
+    o.outDir = dir / "out";
+    const RunSummary r = runScene(sc, o);
+    REQUIRE(r.frames.size() == 601);
+    double peak = 0;
+    for (const auto& f : r.frames) peak = std::max(peak, f.metrics.meanMomentum);
+    std::size_t reached = r.frames.size(), settled = 0;
+    double best = 0;
+    for (std::size_t k = 0; k < r.frames.size(); ++k) {
+        const Metrics& m = r.frames[k].metrics;
+        REQUIRE(m.finite);
+        best = std::max(best, m.iou);
+        if (reached == r.frames.size() && m.iou >= 0.9) reached = k;
+        if (m.meanMomentum >= 0.02 * peak) settled = k + 1;  // the last frame at or above 2%, + 1
+    }
+    INFO("IoU 0.9 at frame " << reached << " (best " << best << "), momentum below 2% of its peak from frame "
+                             << settled << " on; final IoU " << r.frames.back().metrics.iou);
+    CHECK(reached < 200);
+    // Below 2% of the peak after the fill, and staying there for the last 50 frames at least.
+    CHECK(settled > reached);
+    CHECK(settled <= 550);
+    CHECK(r.frames.back().metrics.iou > 0.88);
+    CHECK(r.frames.back().metrics.leakage < 0.01);
+}
+
 TEST_CASE("Two sources merge into one target", "[sim][control]") {
     Scene sc = makeScene({sphere(Vec3f(-0.25f, 0, 0), 0.2f), sphere(Vec3f(0.25f, 0, 0), 0.2f)},
                          {at(0, sphere(Vec3f(0, 0, 0), 0.252f))}, 300, 0.04f);

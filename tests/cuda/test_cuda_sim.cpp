@@ -55,6 +55,19 @@ RunSummary runOn(const Scene& sc, Backend b) {
     return r;
 }
 
+/// The phase invariants on every frame of a run: cloud + air count, total mass and total water.
+void checkPhaseInvariants(const RunSummary& r) {
+    const Metrics& m0 = r.frames.front().metrics;
+    for (std::size_t k = 0; k < r.frames.size(); ++k) {
+        const Metrics& m = r.frames[k].metrics;
+        INFO("frame " << k);
+        CHECK(m.count + m.air == m0.count + m0.air);
+        CHECK(m.totalMass == Approx(m0.totalMass).epsilon(1e-6));
+        CHECK(m.totalWater == Approx(m0.totalWater).epsilon(1e-6));
+        CHECK(m.finite);
+    }
+}
+
 double relDiff(double a, double b, double scale) { return std::abs(a - b) / std::max(scale, 1e-30); }
 
 }  // namespace
@@ -135,21 +148,17 @@ TEST_CASE("CUDA: per-frame metrics agree with the CPU over 30 frames of a scene"
 }
 
 TEST_CASE("CUDA: phase transitions conserve count, mass and water and track the CPU", "[cuda][phase]") {
-    // Growth: a small box source, a larger sphere target, condensation on (host phase pass).
+    // Growth: a small box source, a larger sphere target, condensation on (the device round).
     Scene sc = sceneOf({ShapeSpec::box(Vec3f(-0.3f, 0, -0.3f), Vec3f(0.3f, 0.5f, 0.3f))},
                        ShapeSpec::sphere(Vec3f(0, 0.4f, 0), 0.5f), 20, 0.04f);
     const RunSummary a = runOn(sc, Backend::Cpu), b = runOn(sc, Backend::Cuda);
     REQUIRE(b.condensation);
     const Metrics& m0 = b.frames.front().metrics;
     REQUIRE(m0.air > 0);
+    checkPhaseInvariants(b);
     std::size_t worstCount = 0;
     for (std::size_t k = 0; k < b.frames.size(); ++k) {
         const Metrics& m = b.frames[k].metrics;
-        INFO("frame " << k);
-        CHECK(m.count + m.air == m0.count + m0.air);
-        CHECK(m.totalMass == Approx(m0.totalMass).epsilon(1e-6));
-        CHECK(m.totalWater == Approx(m0.totalWater).epsilon(1e-6));
-        CHECK(m.finite);
         const std::size_t c = a.frames[k].metrics.count;
         worstCount = std::max(worstCount, c > m.count ? c - m.count : m.count - c);
     }
@@ -158,6 +167,37 @@ TEST_CASE("CUDA: phase transitions conserve count, mass and water and track the 
     // Sites are thresholds on densities that agree to rounding: a particle at the threshold
     // may flip, so the counts may differ by a few particles in ten thousand.
     CHECK(double(worstCount) <= 0.01 * double(a.frames.back().metrics.count));
+}
+
+TEST_CASE("CUDA: evaporation and the exchange on the device: invariants, same result twice, tracks the CPU",
+          "[cuda][phase]") {
+    // Shrink with both controls on (libcloud/phase_step.h on the device): merges, air parcels
+    // made from merged pairs and condensed again elsewhere, the budget's exchange.
+    Scene sc = sceneOf({ShapeSpec::sphere(Vec3f(0, 0.4f, 0), 0.5f)},
+                       ShapeSpec::box(Vec3f(-0.3f, 0, -0.3f), Vec3f(0.3f, 0.5f, 0.3f)), 20, 0.04f);
+    sc.params.set("phase.condensation", "on");
+    const RunSummary a = runOn(sc, Backend::Cpu), b = runOn(sc, Backend::Cuda), c = runOn(sc, Backend::Cuda);
+    REQUIRE(b.evaporation);
+    REQUIRE(b.condensation);
+    const Metrics& m0 = b.frames.front().metrics;
+    checkPhaseInvariants(b);
+    std::size_t evaporated = 0, worstCount = 0;
+    for (std::size_t k = 0; k < b.frames.size(); ++k) {
+        const Metrics& m = b.frames[k].metrics;
+        INFO("frame " << k);
+        // No float atomics and a fixed order everywhere: two device runs agree exactly.
+        CHECK(m.count == c.frames[k].metrics.count);
+        CHECK(m.meanDensity == c.frames[k].metrics.meanDensity);
+        CHECK(m.iou == c.frames[k].metrics.iou);
+        evaporated += m.evaporated;
+        const std::size_t cc = a.frames[k].metrics.count;
+        worstCount = std::max(worstCount, cc > m.count ? cc - m.count : m.count - cc);
+    }
+    std::printf("shrink, both controls: %zu -> %zu (cpu %zu), %zu evaporated on the device; worst count diff %zu\n",
+                m0.count, b.frames.back().metrics.count, a.frames.back().metrics.count, evaporated, worstCount);
+    CHECK(evaporated > 0);
+    CHECK(double(worstCount) <= 0.02 * double(a.frames.back().metrics.count));
+    CHECK(std::abs(b.frames.back().metrics.iou - a.frames.back().metrics.iou) < 0.03);
 }
 
 TEST_CASE("CUDA: the Kessler microphysics conserves water and tracks the CPU", "[cuda][microphysics]") {

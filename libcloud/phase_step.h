@@ -1,0 +1,485 @@
+// libcloud/phase_step.h - one round of phase transitions (libcloud/phase.h), written once
+// for both backends: every pass is a CLOUD_HD body launched through the executor's
+// parallel-for, and the few whole-array operations (stable selection, stable key sort,
+// exclusive scan, grid build, reading back a few counters) come from an `Ops` type:
+// HostPhaseOps (libcloud/phase.cpp, TBB and std algorithms) or the device's (cuda/, cub).
+// Both see the same sites in the same order, the same cells and quotas, and make the same
+// choices; they differ only in float rounding (FMA contraction on the device).
+//
+// Layout of a round (sites from the densities at the predicted positions):
+//  1. flag pass: condensation and evaporation sites (Eqs 18, 20), and each site's key: the
+//     parity colour of its 3h cell (top 3 bits) above the cell's coordinates;
+//  2. per kind: stable selection of the sites (index order), stable sort by key (colour,
+//     then cell, then index), cell heads selected: the cells of one colour are contiguous;
+//  3. per colour, in order: one serial pass shares the remaining budget among the colour's
+//     cells (largest remainders to the earliest cells), then one thread per cell processes
+//     its sites in index order. Same-colour cells are 3h apart, so their candidates never
+//     meet. A site makes at most kMaxPerSite transitions a frame; a condensation site looks
+//     at its kMaxCandidates nearest air parcels, an evaporation site draws from its first
+//     kMaxLive live neighbours (never binding at h = 2d: ~8 and ~30 are typical);
+//  4. compaction: cloud particles kept (stable), then the condensed ones in cell order; air
+//     parcels kept, then the evaporated ones. Ids continue from nextId in that order.
+// Outputs live in per-site slots (kMaxPerSite each), so no pass allocates or races.
+#pragma once
+
+#include <cstdint>
+
+#include "libcloud/control.h"
+#include "libcloud/kernels.h"
+#include "libcloud/neighbor_grid.h"
+#include "libcloud/phase.h"
+
+namespace cloud {
+
+namespace phase_detail {
+
+constexpr int kMaxPerSite = 16;     ///< transitions one site makes in a frame (either kind)
+constexpr int kMaxCandidates = 64;  ///< nearest air parcels a condensation site considers
+constexpr int kMaxLive = 128;       ///< live neighbours an evaporation site draws from
+constexpr long long kUnbounded = 1ll << 40;
+
+CLOUD_HD_INLINE uint64_t mix(uint64_t x) {
+    x += 0x9E3779B97F4A7C15ull;
+    x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
+    x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
+    return x ^ (x >> 31);
+}
+
+/// Colour (parity of the 3h cell, 3 bits) above the cell's coordinates (20 bits each):
+/// sorting by it orders the sites by colour, then by cell (x, then y, then z).
+CLOUD_HD_INLINE uint64_t siteKey(const Vec3f& p, float invCell) {
+    int c[3];
+    CellKey::cellOf(p, invCell, c);
+    const uint64_t colour = uint64_t((c[0] & 1) | ((c[1] & 1) << 1) | ((c[2] & 1) << 2));
+    const int off = 1 << 19;
+    auto f = [&](int a) { return uint64_t(uint32_t(c[a] + off) & 0xFFFFFu); };
+    return (colour << 60) | (f(0) << 40) | (f(1) << 20) | f(2);
+}
+CLOUD_HD_INLINE int keyColour(uint64_t k) { return int(k >> 60); }
+
+struct NewCloud {
+    Vec3f p, v;
+    float mass, water, vapor, theta;  // theta: the site's (microphysics on), else 0
+};
+struct NewAir {
+    Vec3f x;
+    float mass, vapor;
+};
+
+/// What a filled target shows at depth phi (or rho0), as phase.cpp always compared.
+struct RestRule {
+    bool profile;
+    float h, rho0;
+    CLOUD_HD_INLINE float rest(float phi) const { return profile ? filledDensity(phi, h, rho0) : rho0; }
+    /// Evaporation compares with the profile only outside the target (cloud there is
+    /// surplus); inside only compression beyond rho0 evaporates (the surface layer stays).
+    CLOUD_HD_INLINE float surplusRest(float phi) const { return profile && phi > 0.f ? rest(phi) : rho0; }
+};
+
+/// Shares `budget[0]` among the cells of `colour` (cellQuotas of the host code before):
+/// first takes from the budget what the previous colour made (counts of its cells), then
+/// writes quota[g] for the cells of this colour. Serial (one thread): a few thousand cells.
+CLOUD_HD_INLINE void shareBudget(int colour, uint32_t cells, const uint64_t* cellKey, const uint32_t* cellFirst,
+                                 const uint32_t* made, long long* budget, long long* quota) {
+    if (colour > 0)
+        for (uint32_t g = 0; g < cells; ++g)
+            if (keyColour(cellKey[g]) == colour - 1) budget[0] -= made[g];
+    if (colour > 7) return;
+    long long sites = 0, later = 0;
+    for (uint32_t g = 0; g < cells; ++g) {
+        const int c = keyColour(cellKey[g]);
+        const long long sz = cellFirst[g + 1] - cellFirst[g];
+        if (c == colour) sites += sz;
+        if (c > colour) later += sz;
+    }
+    long long b = budget[0];
+    for (uint32_t g = 0; g < cells; ++g)
+        if (keyColour(cellKey[g]) == colour) quota[g] = 0;
+    if (sites == 0 || b <= 0) return;
+    b = (long long)(double(b) * double(sites) / double(sites + later) + 0.5);
+    if (b <= 0) b = 1;
+    long long given = 0;
+    for (uint32_t g = 0; g < cells; ++g)
+        if (keyColour(cellKey[g]) == colour) {
+            quota[g] = (long long)(double(b) * double(cellFirst[g + 1] - cellFirst[g]) / double(sites));
+            given += quota[g];
+        }
+    for (uint32_t g = 0; g < cells && given < b; ++g)
+        if (keyColour(cellKey[g]) == colour) ++quota[g], ++given;
+}
+
+/// The sites of one kind grouped into cells: `site` sorted by key, cell g holds
+/// site[first[g] .. first[g + 1]) and has key[g].
+struct Cells {
+    const uint32_t* site = nullptr;
+    const uint32_t* first = nullptr;
+    const uint64_t* key = nullptr;
+    uint32_t count = 0;
+};
+
+/// Sort the `ns` sites by their keys and find the cells; scratch slots slot .. slot + 6.
+template <class Ops>
+Cells cellsOf(Ops& ops, const uint64_t* key, const uint32_t* sites, std::size_t ns, int slot) {
+    const auto& ex = ops.ex;
+    Cells c;
+    uint64_t* k = ops.template scratch<uint64_t>(slot, ns);
+    uint64_t* kAlt = ops.template scratch<uint64_t>(slot + 1, ns);
+    uint32_t* v = ops.template scratch<uint32_t>(slot + 2, ns);
+    uint32_t* vAlt = ops.template scratch<uint32_t>(slot + 3, ns);
+    ex.parallelFor("phase-keys", ns, [=] CLOUD_HD(std::size_t e) {
+        k[e] = key[sites[e]];
+        v[e] = sites[e];
+    });
+    bool swapped = false;
+    ops.sortPairs(k, kAlt, v, vAlt, ns, swapped);
+    const uint64_t* sk = swapped ? kAlt : k;
+    const uint32_t* sv = swapped ? vAlt : v;
+    uint8_t* head = ops.template scratch<uint8_t>(slot + 4, ns);
+    ex.parallelFor("phase-heads", ns, [=] CLOUD_HD(std::size_t e) { head[e] = e == 0 || sk[e] != sk[e - 1] ? 1 : 0; });
+    uint32_t* first = ops.template scratch<uint32_t>(slot + 5, ns + 1);
+    c.count = uint32_t(ops.select(head, ns, first));
+    uint64_t* ck = ops.template scratch<uint64_t>(slot + 6, c.count);
+    const uint32_t cells = c.count;
+    ex.parallelFor("phase-cells", std::size_t(cells) + 1, [=] CLOUD_HD(std::size_t g) {
+        if (g == cells)
+            first[g] = uint32_t(ns);
+        else
+            ck[g] = sk[first[g]];
+    });
+    c.site = sv, c.first = first, c.key = ck;
+    return c;
+}
+
+/// Each colour in turn: share the budget among its cells (one serial pass), then run
+/// made[g] = body(g, quota[g]) on its cells, one thread a cell.
+template <class Ops, class Body>
+void byColour(Ops& ops, const Cells& c, uint32_t* made, long long* budget, long long* quota, const char* name,
+              const Body& body) {
+    const auto& ex = ops.ex;
+    for (int colour = 0; colour <= 8; ++colour) {
+        ex.parallelFor("phase-quota", 1, [=] CLOUD_HD(std::size_t) {
+            shareBudget(colour, c.count, c.key, c.first, made, budget, quota);
+        });
+        if (colour == 8) break;
+        ex.parallelFor(
+            name, c.count,
+            [=] CLOUD_HD(std::size_t g) {
+                if (keyColour(c.key[g]) == colour) made[g] = body(g, quota[g]);
+            },
+            1);
+    }
+}
+
+}  // namespace phase_detail
+
+/// The particle state a round reads and rewrites (host or device memory alike).
+struct PhaseState {
+    ParticlesView P;  ///< n = cloud count; theta null unless microphysics
+    uint32_t* id = nullptr;
+    std::size_t airCount = 0;
+    const Vec3f* airX = nullptr;
+    const float* airMass = nullptr;
+    const float* airVapor = nullptr;
+    const uint32_t* airId = nullptr;
+};
+
+/// One round (see the header comment). `rho`: densities at P.p; `nb`: exact lists at P.p.
+/// Ops provides (see HostPhaseOps in phase.cpp for the reference):
+///   ex                                  the executor (parallelFor)
+///   T* scratch<T>(slot, count)          scratch memory, contents not kept between calls
+///   size_t select(flags, n, out)        out = indices with flags[i] != 0, in order; count
+///   void sortPairs(keys, keysAlt, vals, valsAlt, n, swapped)  stable by key; `swapped` set
+///                                       when the result is in the Alt arrays
+///   void scan(in, out, n)               out[k] = sum in[0..k), out[n] = total
+///   GridView grid(slot, pos, n, cell)   the hashed cell grid of NeighborGrid::build
+///   void read(dst, src, count)          copy counters to the host (waits)
+///   ParticlesView cloudOut(m, uint32_t*& id)  storage for the next cloud (m particles)
+///   void airOut(m, Vec3f*&, float*&, float*&, uint32_t*&)  storage for the next air
+///   void commit(cloudCount, airCount)   the out storage becomes the state
+template <class Ops>
+PhaseStats phaseRound(Ops& ops, const PhaseSettings& s, const PhaseState& st, const float* rho, NeighborView nb,
+                      const SdfFieldView& target, float dt, long frame, uint32_t& nextId) {
+    using namespace phase_detail;
+    PhaseStats stats;
+    const auto& ex = ops.ex;
+    const std::size_t n = st.P.n, A = st.airCount;
+    const float h = s.h, rho0 = s.restDensity, eta = s.eta;
+    const RestRule rule{s.filledProfile && target.valid(), h, rho0};
+    const bool doCondense = s.condense && A > 0 && target.valid();
+    const bool doEvaporate = s.evaporate;
+    if (n == 0 || !(doCondense || doEvaporate)) return stats;
+    const ParticlesView P = st.P;
+
+    // 1. sites of both kinds and their keys
+    uint8_t* flagC = ops.template scratch<uint8_t>(0, n);
+    uint8_t* flagE = ops.template scratch<uint8_t>(1, n);
+    uint64_t* key = ops.template scratch<uint64_t>(2, n);
+    const float inv3h = 1.f / (3.f * h);
+    ex.parallelFor("phase-sites", n, [=] CLOUD_HD(std::size_t i) {
+        const float phi = target.valid() ? target.sample(P.p[i]).phi : 0.f;
+        flagC[i] = doCondense && phi < 0.f && rho[i] < (1.f - eta) * rule.rest(phi) ? 1 : 0;
+        flagE[i] = doEvaporate && rho[i] - rule.surplusRest(phi) > eta * rho0 ? 1 : 0;
+        key[i] = siteKey(P.p[i], inv3h);
+    });
+    uint32_t* sitesC = ops.template scratch<uint32_t>(3, n);
+    uint32_t* sitesE = ops.template scratch<uint32_t>(4, n);
+    const std::size_t nC = doCondense ? ops.select(flagC, n, sitesC) : 0;
+    const std::size_t nE = doEvaporate ? ops.select(flagE, n, sitesE) : 0;
+    stats.condensationSites = nC;
+    stats.evaporationSites = nE;
+
+    // The budget (as before): condense at most what the target lacks plus the exchange
+    // allowance (the smaller site count), then evaporate what the count then exceeds.
+    const bool capped = s.budget && s.fillCount > 0;
+    const long long exchange = capped && doCondense && doEvaporate ? (long long)(nC < nE ? nC : nE) : 0;
+    const long long fill = (long long)s.fillCount;
+    long long* budget = ops.template scratch<long long>(5, 1);  // what the current kind may still do
+    uint8_t* removed = ops.template scratch<uint8_t>(6, n);
+    uint8_t* airUsed = ops.template scratch<uint8_t>(7, A > 0 ? A : 1);
+    ex.parallelFor("phase-clear", n, [=] CLOUD_HD(std::size_t i) { removed[i] = 0; });
+    ex.parallelFor("phase-clear", A, [=] CLOUD_HD(std::size_t a) { airUsed[a] = 0; });
+    const long long grow = capped ? (fill - (long long)n > 0 ? fill - (long long)n : 0) + exchange : kUnbounded;
+
+    // ---- condensation (Eqs 18-19) -----------------------------------------------------
+    uint32_t condensedTotal = 0;
+    const NewCloud* grown = nullptr;
+    const uint32_t* grownOffset = nullptr;  // per condensation cell: first of its particles
+    Cells cc;
+    if (nC > 0 && grow > 0) {
+        ex.parallelFor("phase-budget", 1, [=] CLOUD_HD(std::size_t) { budget[0] = grow; });
+        cc = cellsOf(ops, key, sitesC, nC, 8);
+        const GridView ag = ops.grid(0, st.airX, A, h);
+        const GridView cg = ops.grid(1, P.p, n, h);
+        NewCloud* rec = ops.template scratch<NewCloud>(15, nC * kMaxPerSite);
+        uint32_t* made = ops.template scratch<uint32_t>(16, cc.count + 1);
+        long long* quota = ops.template scratch<long long>(17, cc.count);
+        const Cells c = cc;
+        const Vec3f* ax = st.airX;
+        const float* am = st.airMass;
+        const float* aq = st.airVapor;
+        const float kc = s.kc, md2 = s.minDistance * s.minDistance;
+        const bool withTheta = P.theta != nullptr;
+        byColour(ops, c, made, budget, quota, "phase-condense", [=] CLOUD_HD(std::size_t g, long long q) -> uint32_t {
+            NewCloud* out = rec + std::size_t(c.first[g]) * kMaxPerSite;
+            uint32_t m = 0;
+            for (uint32_t k = c.first[g]; k < c.first[g + 1] && m < q; ++k) {
+                const uint32_t i = c.site[k];
+                const Vec3f pi = P.p[i];
+                const float want = kc * (rule.rest(target.sample(pi).phi) - rho[i]);  // Eq 21 with Kc
+                // The nearest free parcels within h, by (distance, index).
+                float cd[kMaxCandidates] = {};
+                uint32_t ca[kMaxCandidates] = {};
+                int nc = 0;
+                ag.forCandidates(pi, [&](uint32_t a) {
+                    const float d2 = length2(ax[a] - pi);
+                    if (airUsed[a] || !(d2 < h * h)) return;
+                    if (nc == kMaxCandidates && !(d2 < cd[nc - 1] || (d2 == cd[nc - 1] && a < ca[nc - 1]))) return;
+                    int t = nc < kMaxCandidates ? nc++ : nc - 1;
+                    while (t > 0 && (d2 < cd[t - 1] || (d2 == cd[t - 1] && a < ca[t - 1]))) {
+                        cd[t] = cd[t - 1], ca[t] = ca[t - 1];
+                        --t;
+                    }
+                    cd[t] = d2, ca[t] = a;
+                });
+                float added = 0.f;
+                int here = 0;
+                for (int t = 0; t < nc; ++t) {
+                    if (added >= want || m >= q || here >= kMaxPerSite) break;
+                    const uint32_t a = ca[t];
+                    const Vec3f qa = ax[a];
+                    // No overlap (Figure 5), and only where the cloud is thin: the
+                    // density the new particle would sit in is below (1 - eta) rho0.
+                    bool free = true;
+                    float rq = am[a] * poly6(0.f, h);
+                    cg.forCandidates(qa, [&](uint32_t j) {
+                        const float d2 = length2(P.p[j] - qa);
+                        free = free && d2 >= md2;
+                        rq += P.mass[j] * poly6(d2, h);
+                    });
+                    for (uint32_t r = 0; r < m; ++r) {
+                        const float d2 = length2(out[r].p - qa);
+                        free = free && d2 >= md2;
+                        rq += out[r].mass * poly6(d2, h);
+                    }
+                    if (!free || rq > (1.f - eta) * rule.rest(target.sample(qa).phi)) continue;
+                    airUsed[a] = 1;
+                    const float wv = P.water[i] + P.vapor[i];
+                    const float wr = wv > 0.f ? P.water[i] / wv : 0.f;
+                    const float qv = aq[a];
+                    const float w = fminf(qv, kc * wr * qv);  // Eq 18 (M() factors hold at a site)
+                    out[m++] = {qa, P.v[i], am[a], w, qv - w, withTheta ? P.theta[i] : 0.f};
+                    ++here;
+                    added += am[a] * poly6(cd[t], h);
+                }
+            }
+            return m;
+        });
+        uint32_t* off = ops.template scratch<uint32_t>(18, cc.count + 1);
+        ops.scan(made, off, cc.count);
+        ops.read(&condensedTotal, off + cc.count, 1);
+        grown = rec, grownOffset = off;
+    }
+
+    // ---- evaporation (Eq 20) ----------------------------------------------------------
+    uint32_t evaporatedTotal = 0;
+    const NewAir* freed = nullptr;
+    const uint32_t* freedOffset = nullptr;
+    Cells ce;
+    const long long shrink = capped ? (long long)n + (long long)condensedTotal - fill : kUnbounded;
+    if (nE > 0 && shrink > 0) {
+        ex.parallelFor("phase-budget", 1, [=] CLOUD_HD(std::size_t) { budget[0] = shrink; });
+        ce = cellsOf(ops, key, sitesE, nE, 19);
+        NewAir* rec = ops.template scratch<NewAir>(26, nE * kMaxPerSite);
+        uint32_t* made = ops.template scratch<uint32_t>(27, ce.count + 1);
+        long long* quota = ops.template scratch<long long>(28, ce.count);
+        const Cells c = ce;
+        const float kv = s.kv, unit = s.densityUnit;
+        const uint64_t seed = s.seed;
+        const bool withTheta = P.theta != nullptr;
+        const bool profile = rule.profile;
+        const uint32_t* sid = st.id;
+        byColour(ops, c, made, budget, quota, "phase-evaporate", [=] CLOUD_HD(std::size_t g, long long q) -> uint32_t {
+            NewAir* out = rec + std::size_t(c.first[g]) * kMaxPerSite;
+            uint32_t m = 0;
+            for (uint32_t k = c.first[g]; k < c.first[g + 1] && m < q; ++k) {
+                const uint32_t i = c.site[k];
+                if (removed[i]) continue;
+                const float phiI = target.valid() ? target.sample(P.p[i]).phi : 0.f;
+                const float excess = rho[i] - rule.surplusRest(phiI);
+                const bool outsideSite = profile && phiI > 0.f;
+                const float sg = fmaxf(0.f, sigmoid(excess / unit, Sigmoid::Tanh));
+                const float want = kv * sg * excess;  // Eq 21, scaled by Kv S()
+                float taken = 0.f;
+                uint32_t live[kMaxLive];
+                for (int attempt = 0; attempt < kMaxPerSite && taken < want && m < q; ++attempt) {
+                    // Draw up to 6 random live neighbours; merge their closest pair.
+                    // A site outside the target merges only surplus (outside) cloud.
+                    int nl = 0;
+                    for (std::size_t e = nb.begin(i); e < nb.end(i) && nl < kMaxLive; ++e) {
+                        const uint32_t j = nb.index[e];
+                        if (!removed[j] && (!outsideSite || target.sample(P.p[j]).phi > 0.f)) live[nl++] = j;
+                    }
+                    if (nl < 2) break;
+                    uint64_t r = mix(seed ^ mix(uint64_t(frame) * 0x100000001b3ull ^ sid[i]) ^ uint64_t(attempt));
+                    for (int e = 0; e + 1 < nl && e < 6; ++e) {
+                        r = mix(r);
+                        const int o = e + int(r % uint64_t(nl - e));
+                        const uint32_t tmp = live[e];
+                        live[e] = live[o], live[o] = tmp;
+                    }
+                    const int mm = nl < 6 ? nl : 6;
+                    float best = 1e30f;
+                    uint32_t a = 0, b = 0;
+                    for (int u = 0; u < mm; ++u)
+                        for (int w = u + 1; w < mm; ++w) {
+                            const float d2 = length2(P.p[live[u]] - P.p[live[w]]);
+                            if (d2 < best) best = d2, a = live[u], b = live[w];
+                        }
+                    if (a > b) {  // keep the lower index as the merged particle
+                        const uint32_t t = a;
+                        a = b, b = t;
+                    }
+                    const float before =
+                        P.mass[a] * poly6(length2(P.p[a] - P.p[i]), h) + P.mass[b] * poly6(length2(P.p[b] - P.p[i]), h);
+                    const float Va = P.mass[a] / rho0, Vb = P.mass[b] / rho0, Vc = 0.5f * (Va + Vb);
+                    const float liquid = P.water[a] * Va + P.water[b] * Vb;
+                    const float vap = P.vapor[a] * Va + P.vapor[b] * Vb;
+                    const float e = fminf(liquid, kv * sg * P.water[i] * Vc);  // Eq 20, as mass
+                    const Vec3f mid = (P.p[a] + P.p[b]) * 0.5f;
+                    const Vec3f vel = (P.v[a] * P.mass[a] + P.v[b] * P.mass[b]) / (P.mass[a] + P.mass[b]);
+                    const float mc = 0.5f * (P.mass[a] + P.mass[b]);
+                    out[m++] = {P.p[b], mc, (0.5f * vap + e) / Vc};
+                    P.p[a] = mid;
+                    P.x[a] = mid - vel * dt;
+                    P.v[a] = vel;
+                    if (withTheta)
+                        P.theta[a] = (P.theta[a] * P.mass[a] + P.theta[b] * P.mass[b]) / (P.mass[a] + P.mass[b]);
+                    P.mass[a] = mc;
+                    P.water[a] = (liquid - e) / Vc;
+                    P.vapor[a] = 0.5f * vap / Vc;
+                    removed[b] = 1;
+                    taken += before - mc * poly6(length2(mid - P.p[i]), h);
+                    if (b == i) break;  // the site itself was merged away
+                }
+            }
+            return m;
+        });
+        uint32_t* off = ops.template scratch<uint32_t>(29, ce.count + 1);
+        ops.scan(made, off, ce.count);
+        ops.read(&evaporatedTotal, off + ce.count, 1);
+        freed = rec, freedOffset = off;
+    }
+    stats.condensed = condensedTotal;
+    stats.evaporated = evaporatedTotal;
+    if (condensedTotal == 0 && evaporatedTotal == 0) return stats;
+
+    // ---- compaction (stable) and air bookkeeping --------------------------------------
+    uint32_t* keep = ops.template scratch<uint32_t>(30, n);
+    uint32_t* keepAt = ops.template scratch<uint32_t>(31, n + 1);
+    ex.parallelFor("phase-keep", n, [=] CLOUD_HD(std::size_t i) { keep[i] = removed[i] ? 0u : 1u; });
+    ops.scan(keep, keepAt, n);
+    uint32_t* airKeep = ops.template scratch<uint32_t>(32, A > 0 ? A : 1);
+    uint32_t* airKeepAt = ops.template scratch<uint32_t>(33, A + 1);
+    ex.parallelFor("phase-keep", A, [=] CLOUD_HD(std::size_t a) { airKeep[a] = airUsed[a] ? 0u : 1u; });
+    ops.scan(airKeep, airKeepAt, A);
+    uint32_t kept[2];
+    ops.read(&kept[0], keepAt + n, 1);
+    ops.read(&kept[1], airKeepAt + A, 1);
+    const std::size_t nNext = kept[0] + condensedTotal, aNext = kept[1] + evaporatedTotal;
+    uint32_t* nid = nullptr;
+    const ParticlesView Q = ops.cloudOut(nNext, nid);
+    Vec3f* qax = nullptr;
+    float *qam = nullptr, *qav = nullptr;
+    uint32_t* qaid = nullptr;
+    ops.airOut(aNext, qax, qam, qav, qaid);
+    const uint32_t* oid = st.id;
+    ex.parallelFor("phase-compact", n, [=] CLOUD_HD(std::size_t i) {
+        if (removed[i]) return;
+        const uint32_t w = keepAt[i];
+        Q.x[w] = P.x[i], Q.p[w] = P.p[i], Q.v[w] = P.v[i], Q.mass[w] = P.mass[i];
+        Q.water[w] = P.water[i], Q.vapor[w] = P.vapor[i], nid[w] = oid[i];
+        if (Q.theta) Q.theta[w] = P.theta[i];
+    });
+    const uint32_t id0 = nextId, nKept = kept[0], aKept = kept[1], grownN = condensedTotal;
+    if (grown) {
+        const NewCloud* rec = grown;
+        const uint32_t* off = grownOffset;
+        const Cells c = cc;
+        ex.parallelFor("phase-append", c.count, [=] CLOUD_HD(std::size_t g) {
+            const NewCloud* in = rec + std::size_t(c.first[g]) * kMaxPerSite;
+            for (uint32_t r = 0; r < off[g + 1] - off[g]; ++r) {
+                const uint32_t w = nKept + off[g] + r;
+                Q.x[w] = in[r].p - in[r].v * dt, Q.p[w] = in[r].p, Q.v[w] = in[r].v;
+                Q.mass[w] = in[r].mass, Q.water[w] = in[r].water, Q.vapor[w] = in[r].vapor;
+                if (Q.theta) Q.theta[w] = in[r].theta;
+                nid[w] = id0 + off[g] + r;
+            }
+        });
+    }
+    const Vec3f* ax = st.airX;
+    const float *am = st.airMass, *aq = st.airVapor;
+    const uint32_t* aid = st.airId;
+    ex.parallelFor("phase-compact", A, [=] CLOUD_HD(std::size_t a) {
+        if (airUsed[a]) return;
+        const uint32_t w = airKeepAt[a];
+        qax[w] = ax[a], qam[w] = am[a], qav[w] = aq[a], qaid[w] = aid[a];
+    });
+    if (freed) {
+        const NewAir* rec = freed;
+        const uint32_t* off = freedOffset;
+        const Cells c = ce;
+        ex.parallelFor("phase-append", c.count, [=] CLOUD_HD(std::size_t g) {
+            const NewAir* in = rec + std::size_t(c.first[g]) * kMaxPerSite;
+            for (uint32_t r = 0; r < off[g + 1] - off[g]; ++r) {
+                const uint32_t w = aKept + off[g] + r;
+                qax[w] = in[r].x, qam[w] = in[r].mass, qav[w] = in[r].vapor;
+                qaid[w] = id0 + grownN + off[g] + r;
+            }
+        });
+    }
+    nextId += condensedTotal + evaporatedTotal;
+    ops.commit(nNext, aNext);
+    return stats;
+}
+
+}  // namespace cloud
