@@ -15,8 +15,6 @@
 #include <cuda_runtime.h>
 
 #include <cub/device/device_radix_sort.cuh>
-#include <cub/device/device_scan.cuh>
-#include <cub/device/device_select.cuh>
 
 #include <algorithm>
 #include <cstdlib>
@@ -27,29 +25,27 @@
 #include <ostream>
 #include <vector>
 
+#include "cuda/device_ops.cuh"
 #include "cuda/parallel.cuh"
 #include "libcloud/cuda_simulation.h"
 #include "libcloud/device.h"
 #include "libcloud/error.h"
 #include "libcloud/phase_step.h"
+#include "libcloud/splat_step.h"
 
 namespace cloud {
 
 namespace detail {
 
-/// Device memory that grows (see CudaSimImpl::ensure) and frees itself.
-template <typename T>
-struct DeviceBuffer {
-    T* ptr = nullptr;
-    std::size_t cap = 0;
-    DeviceBuffer() = default;
-    DeviceBuffer(const DeviceBuffer&) = delete;
-    DeviceBuffer& operator=(const DeviceBuffer&) = delete;
-    ~DeviceBuffer() {
-        if (ptr) cudaFree(ptr);
-    }
-    void swap(DeviceBuffer& o) { std::swap(ptr, o.ptr), std::swap(cap, o.cap); }
-    std::size_t bytes() const { return cap * sizeof(T); }
+class CudaSimImpl;
+
+/// The Ops of a phase round (libcloud/phase_step.h) on the device: DeviceOps, and the next
+/// state in the simulation's spare buffers (defined after CudaSimImpl).
+struct DevicePhaseOps : DeviceOps {
+    CudaSimImpl* m = nullptr;
+    ParticlesView cloudOut(std::size_t c, uint32_t*& id);
+    void airOut(std::size_t a, Vec3f*& x, float*& mass, float*& vapor, uint32_t*& id);
+    void commit(std::size_t cloud, std::size_t airN);
 };
 
 /// Public members and methods only: nvcc's extended lambdas may not live in private members.
@@ -92,10 +88,7 @@ public:
     DeviceBuffer<Vec3f> nx, nv, np;
     DeviceBuffer<float> nmass, nwater, nvapor, ntheta;
     DeviceBuffer<uint32_t> nid;
-    std::vector<std::unique_ptr<DeviceBuffer<uint64_t>>> phaseScratch;
-    struct PhaseGrid {
-        DeviceBuffer<uint32_t> key, keyAlt, val, valAlt, cellStart;
-    } phaseGrids[2];
+    DevicePhaseOps ops;  // scratch of the phase round and the splat, kept between frames
     PhaseStats framePhase;
     uint32_t nextId = 0;
     long frame = 0, steps = 0, rebuilds = 0;
@@ -151,33 +144,18 @@ public:
         b += airX.bytes() + nextAirX.bytes() + airMass.bytes() + airVapor.bytes() + nextAirMass.bytes() +
              nextAirVapor.bytes() + airId.bytes() + nextAirId.bytes() + nx.bytes() + nv.bytes() + np.bytes() +
              nmass.bytes() + nwater.bytes() + nvapor.bytes() + ntheta.bytes() + nid.bytes();
-        for (const auto& k : phaseScratch)
-            if (k) b += k->bytes();
-        for (const PhaseGrid& g : phaseGrids)
-            b += g.key.bytes() + g.keyAlt.bytes() + g.val.bytes() + g.valAlt.bytes() + g.cellStart.bytes();
+        b += ops.bytes();
         return b;
     }
     /// Grow `b` to hold `count` (1.5x geometric growth: no reallocation every frame when the
     /// cloud grows); `keep` copies the old contents.
     template <typename T>
     void ensure(DeviceBuffer<T>& b, std::size_t count, bool keep = false, std::size_t particles = 0) {
-        if (count <= b.cap) return;
-        const std::size_t cap = std::max(count, b.cap + b.cap / 2);
-        T* q = nullptr;
-        cudaError_t err = cudaMalloc(&q, cap * sizeof(T));
-        if (err == cudaErrorMemoryAllocation) {
-            cudaGetLastError();
-            CLOUD_THROW(ResourceError, fitMessage(particles ? particles : n));
+        try {
+            growBuffer(b, count, keep, ex.stream, "the particles");
+        } catch (const ResourceError&) {
+            CLOUD_THROW(ResourceError, fitMessage(particles ? particles : n));  // say how many would fit
         }
-        CLOUD_CUDA_CHECK(err);
-        if (keep && b.ptr)
-            CLOUD_CUDA_CHECK(cudaMemcpyAsync(q, b.ptr, b.cap * sizeof(T), cudaMemcpyDeviceToDevice, ex.stream));
-        if (b.ptr) {
-            CLOUD_CUDA_CHECK(cudaStreamSynchronize(ex.stream));
-            cudaFree(b.ptr);
-        }
-        b.ptr = q;
-        b.cap = cap;
     }
     /// Every per-particle buffer for m particles (state kept).
     void ensureParticles(std::size_t m) {
@@ -508,119 +486,37 @@ public:
     }
 };
 
-/// The device side of phaseRound (libcloud/phase_step.h): cub for selection, sort and scan.
-struct DevicePhaseOps {
-    CudaSimImpl& m;
-    const CudaExec& ex;
-    explicit DevicePhaseOps(CudaSimImpl& s) : m(s), ex(s.ex) {}
-
-    template <typename T>
-    T* scratch(int slot, std::size_t count) {
-        auto& v = m.phaseScratch;
-        if (v.size() <= std::size_t(slot)) v.resize(slot + 1);
-        if (!v[slot]) v[slot].reset(new DeviceBuffer<uint64_t>);
-        m.ensure(*v[slot], (std::max<std::size_t>(count, 1) * sizeof(T) + 7) / 8);
-        return reinterpret_cast<T*>(v[slot]->ptr);
-    }
-    std::size_t select(const uint8_t* flags, std::size_t n, uint32_t* out) {
-        if (n == 0) return 0;
-        uint32_t* iota = scratch<uint32_t>(40, n);
-        uint32_t* count = scratch<uint32_t>(41, 1);
-        ex.parallelFor("phase-iota", n, [=] __device__(std::size_t i) { iota[i] = uint32_t(i); });
-        std::size_t temp = 0;
-        CLOUD_CUDA_CHECK(cub::DeviceSelect::Flagged(nullptr, temp, iota, flags, out, count, int(n), ex.stream));
-        m.ensure(m.cubTemp, temp);
-        CLOUD_CUDA_CHECK(cub::DeviceSelect::Flagged(m.cubTemp.ptr, temp, iota, flags, out, count, int(n), ex.stream));
-        uint32_t c = 0;
-        read(&c, count, 1);
-        return c;
-    }
-    void sortPairs(uint64_t* keys, uint64_t* keysAlt, uint32_t* vals, uint32_t* valsAlt, std::size_t n,
-                   bool& swapped) {
-        cub::DoubleBuffer<uint64_t> k(keys, keysAlt);
-        cub::DoubleBuffer<uint32_t> v(vals, valsAlt);
-        std::size_t temp = 0;
-        CLOUD_CUDA_CHECK(cub::DeviceRadixSort::SortPairs(nullptr, temp, k, v, int(n), 0, 63, ex.stream));
-        m.ensure(m.cubTemp, temp);
-        CLOUD_CUDA_CHECK(cub::DeviceRadixSort::SortPairs(m.cubTemp.ptr, temp, k, v, int(n), 0, 63, ex.stream));
-        swapped = k.Current() != keys;
-        if ((v.Current() != vals) != swapped) {  // cub moves keys and values together; keep them paired
-            CLOUD_CUDA_CHECK(cudaMemcpyAsync(swapped ? valsAlt : vals, v.Current(), n * 4, cudaMemcpyDeviceToDevice,
-                                             ex.stream));
-        }
-    }
-    void scan(const uint32_t* in, uint32_t* out, std::size_t n) {
-        if (n > 0) {
-            std::size_t temp = 0;
-            CLOUD_CUDA_CHECK(cub::DeviceScan::ExclusiveSum(nullptr, temp, in, out, int(n), ex.stream));
-            m.ensure(m.cubTemp, temp);
-            CLOUD_CUDA_CHECK(cub::DeviceScan::ExclusiveSum(m.cubTemp.ptr, temp, in, out, int(n), ex.stream));
-        }
-        ex.parallelFor("phase-scan-total", 1,
-                       [=] __device__(std::size_t) { out[n] = n > 0 ? out[n - 1] + in[n - 1] : 0u; });
-    }
-    /// NeighborGrid::build on the device: the same stable order (radix sort of the bucket keys).
-    GridView grid(int slot, const Vec3f* pos, std::size_t n, float cell) {
-        CudaSimImpl::PhaseGrid& g = m.phaseGrids[slot];
-        const std::size_t table = CellKey::tableSize(n);
-        const float inv = 1.f / cell;
-        const uint32_t mask = uint32_t(table - 1);
-        for (auto* b : {&g.key, &g.keyAlt, &g.val, &g.valAlt}) m.ensure(*b, std::max<std::size_t>(n, 1));
-        m.ensure(g.cellStart, table + 1);
-        uint32_t* key = g.key.ptr;
-        uint32_t* val = g.val.ptr;
-        ex.parallelFor("phase-grid", n, [=] __device__(std::size_t i) {
-            key[i] = CellKey::bucketOf(pos[i], inv, mask);
-            val[i] = uint32_t(i);
-        });
-        int bits = 0;
-        while ((std::size_t(1) << bits) < table) ++bits;
-        cub::DoubleBuffer<uint32_t> k(g.key.ptr, g.keyAlt.ptr), v(g.val.ptr, g.valAlt.ptr);
-        if (n > 0) {
-            std::size_t temp = 0;
-            CLOUD_CUDA_CHECK(cub::DeviceRadixSort::SortPairs(nullptr, temp, k, v, int(n), 0, bits, ex.stream));
-            m.ensure(m.cubTemp, temp);
-            CLOUD_CUDA_CHECK(cub::DeviceRadixSort::SortPairs(m.cubTemp.ptr, temp, k, v, int(n), 0, bits, ex.stream));
-        }
-        const uint32_t* sk = k.Current();
-        uint32_t* start = g.cellStart.ptr;
-        const uint32_t tbl = uint32_t(table);
-        ex.parallelFor("phase-grid", n + 1,
-                       [=] __device__(std::size_t e) { NeighborBodies::cellStartAt(e, n, sk, tbl, start); });
-        return GridView{inv, mask, g.cellStart.ptr, v.Current()};
-    }
-    template <typename T>
-    void read(T* dst, const T* src, std::size_t count) {
-        CLOUD_CUDA_CHECK(cudaMemcpyAsync(dst, src, count * sizeof(T), cudaMemcpyDeviceToHost, ex.stream));
-        CLOUD_CUDA_CHECK(cudaStreamSynchronize(ex.stream));
-    }
-    ParticlesView cloudOut(std::size_t c, uint32_t*& id) {
-        for (auto* b : {&m.nx, &m.nv, &m.np}) m.ensure(*b, c, false, c);
-        for (auto* b : {&m.nmass, &m.nwater, &m.nvapor}) m.ensure(*b, c, false, c);
-        m.ensure(m.nid, c, false, c);
-        if (m.S.kessler.on) m.ensure(m.ntheta, c, false, c);
-        id = m.nid.ptr;
-        return {c, m.nx.ptr, m.nv.ptr, m.np.ptr, m.nmass.ptr, m.nwater.ptr, m.nvapor.ptr,
-                m.S.kessler.on ? m.ntheta.ptr : nullptr};
-    }
-    void airOut(std::size_t a, Vec3f*& x, float*& mass, float*& vapor, uint32_t*& id) {
-        m.ensure(m.nextAirX, a), m.ensure(m.nextAirMass, a), m.ensure(m.nextAirVapor, a), m.ensure(m.nextAirId, a);
-        x = m.nextAirX.ptr, mass = m.nextAirMass.ptr, vapor = m.nextAirVapor.ptr, id = m.nextAirId.ptr;
-    }
-    void commit(std::size_t cloud, std::size_t airN) {
-        m.x.swap(m.nx), m.v.swap(m.nv), m.p.swap(m.np);
-        m.mass.swap(m.nmass), m.water.swap(m.nwater), m.vapor.swap(m.nvapor), m.id.swap(m.nid);
-        if (m.S.kessler.on) m.theta.swap(m.ntheta);
-        m.airX.swap(m.nextAirX), m.airMass.swap(m.nextAirMass), m.airVapor.swap(m.nextAirVapor);
-        m.airId.swap(m.nextAirId);
-        m.n = cloud;
-        m.airCount = airN;
-        m.ensureParticles(cloud);  // the scratch and lists follow the new count (state kept)
-    }
-};
+ParticlesView DevicePhaseOps::cloudOut(std::size_t c, uint32_t*& id) {
+    for (auto* b : {&m->nx, &m->nv, &m->np}) m->ensure(*b, c, false, c);
+    for (auto* b : {&m->nmass, &m->nwater, &m->nvapor}) m->ensure(*b, c, false, c);
+    m->ensure(m->nid, c, false, c);
+    if (m->S.kessler.on) m->ensure(m->ntheta, c, false, c);
+    id = m->nid.ptr;
+    return {c,
+            m->nx.ptr,
+            m->nv.ptr,
+            m->np.ptr,
+            m->nmass.ptr,
+            m->nwater.ptr,
+            m->nvapor.ptr,
+            m->S.kessler.on ? m->ntheta.ptr : nullptr};
+}
+void DevicePhaseOps::airOut(std::size_t a, Vec3f*& x, float*& mass, float*& vapor, uint32_t*& id) {
+    m->ensure(m->nextAirX, a), m->ensure(m->nextAirMass, a), m->ensure(m->nextAirVapor, a), m->ensure(m->nextAirId, a);
+    x = m->nextAirX.ptr, mass = m->nextAirMass.ptr, vapor = m->nextAirVapor.ptr, id = m->nextAirId.ptr;
+}
+void DevicePhaseOps::commit(std::size_t cloud, std::size_t airN) {
+    m->x.swap(m->nx), m->v.swap(m->nv), m->p.swap(m->np);
+    m->mass.swap(m->nmass), m->water.swap(m->nwater), m->vapor.swap(m->nvapor), m->id.swap(m->nid);
+    if (m->S.kessler.on) m->theta.swap(m->ntheta);
+    m->airX.swap(m->nextAirX), m->airMass.swap(m->nextAirMass), m->airVapor.swap(m->nextAirVapor);
+    m->airId.swap(m->nextAirId);
+    m->n = cloud;
+    m->airCount = airN;
+    m->ensureParticles(cloud);  // the scratch and lists follow the new count (state kept)
+}
 
 void CudaSimImpl::phaseOnDevice(float dt) {
-    DevicePhaseOps ops(*this);
     PhaseState st;
     st.P = view();
     st.id = id.ptr;
@@ -654,6 +550,8 @@ CudaSimulation::CudaSimulation(const SimSettings& s, ParticleStore particles) : 
     CLOUD_CUDA_CHECK(cudaStreamCreateWithFlags(&m->ex.stream, cudaStreamNonBlocking));
     // CLOUD_CUDA_SYNC=1: synchronise and check after every launch (names the failing pass).
     m->ex.debugSync = std::getenv("CLOUD_CUDA_SYNC") != nullptr;
+    m->ops.ex = m->ex;
+    m->ops.m = m.get();
     CLOUD_CUDA_CHECK(cudaMallocHost(&m->pinned, 16));
     CLOUD_CUDA_CHECK(cudaMalloc(&m->dFlag, 16));
     // Fit check before anything is allocated or filled: what the buffers need against what is free.
@@ -726,8 +624,8 @@ void CudaSimulation::setStageTiming(bool on) { m->timing = on; }
 
 Metrics CudaSimulation::metrics(float eta) {
     if (m->n == 0)
-        return metricsOf(m->download(), nullptr, m->downloadAir(), m->framePhase, m->target.get(), m->S.h, m->S.fluid.restDensity,
-                         eta);
+        return metricsOf(m->download(), nullptr, m->downloadAir(), m->framePhase, m->target.get(), m->S.h,
+                         m->S.fluid.restDensity, eta);
     if (m->refreshNeighbors(false)) m->hostValid = false;  // a rebuild re-sorts the particles
     std::vector<float> rho;
     {
@@ -737,7 +635,16 @@ Metrics CudaSimulation::metrics(float eta) {
     }
     const ParticleStore& P = m->download();
     m->resolveTimes();
-    return metricsOf(P, rho.data(), m->downloadAir(), m->framePhase, m->target.get(), m->S.h, m->S.fluid.restDensity, eta);
+    return metricsOf(P, rho.data(), m->downloadAir(), m->framePhase, m->target.get(), m->S.h, m->S.fluid.restDensity,
+                     eta);
+}
+
+SparseVoxels CudaSimulation::splat(SplatField field, float voxelSize) {
+    CudaSimImpl& s = *m;
+    SparseVoxels out;
+    const float* q = field == SplatField::Density ? nullptr : field == SplatField::Liquid ? s.water.ptr : s.vapor.ptr;
+    splatRound(s.ops, s.x.ptr, s.mass.ptr, q, s.n, s.S.h, voxelSize, s.S.fluid.restDensity, out);
+    return out;
 }
 
 void CudaSimulation::saveState(std::ostream& os) {

@@ -76,6 +76,9 @@ public:
 
     /// The same numbers as Simulation::metrics (densities on the device, sums on the host).
     Metrics metrics(float eta);
+    /// Simulation::splat on the device (libcloud/splat_step.h, the same voxels and bits up to
+    /// FMA rounding); only the compacted voxels are copied to the host.
+    SparseVoxels splat(SplatField field, float voxelSize);
     void saveState(std::ostream& os);
     void loadState(std::istream& is);
     long frame() const;

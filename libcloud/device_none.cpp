@@ -36,6 +36,7 @@ const SimSettings& CudaSimulation::settings() const { noCuda(); }
 StageTimes& CudaSimulation::stageTimes() { noCuda(); }
 void CudaSimulation::setStageTiming(bool) { noCuda(); }
 Metrics CudaSimulation::metrics(float) { noCuda(); }
+SparseVoxels CudaSimulation::splat(SplatField, float) { noCuda(); }
 void CudaSimulation::saveState(std::ostream&) { noCuda(); }
 void CudaSimulation::loadState(std::istream&) { noCuda(); }
 long CudaSimulation::frame() const { noCuda(); }

@@ -3,59 +3,23 @@
 #include <algorithm>
 #include <cmath>
 
+#include "libcloud/host_ops.h"
 #include "libcloud/phase_step.h"
 
 namespace cloud {
 
 namespace {
 
-/// The host side of phaseRound (libcloud/phase_step.h): TBB passes, std algorithms, and the
-/// next state in spare vectors swapped in at commit (no allocation once they have grown).
-struct HostPhaseOps {
-    TbbExec ex;
+/// The host side of phaseRound (libcloud/phase_step.h): HostOps, and the next state in
+/// spare vectors swapped in at commit.
+struct HostPhaseOps : HostOps {
     ParticleStore& P;
     AirParcels& air;
     ParticleStore next;
     AirParcels nextAir;
-    std::vector<std::vector<uint64_t>> slots;  // 8-byte aligned scratch
-    NeighborGrid grids[2];
 
     HostPhaseOps(ParticleStore& p, AirParcels& a) : P(p), air(a) {}
 
-    template <typename T>
-    T* scratch(int slot, std::size_t count) {
-        if (slots.size() <= std::size_t(slot)) slots.resize(slot + 1);
-        std::vector<uint64_t>& b = slots[slot];
-        const std::size_t words = (count * sizeof(T) + 7) / 8;
-        if (b.size() < words) b.resize(words);
-        return reinterpret_cast<T*>(b.data());
-    }
-    std::size_t select(const uint8_t* flags, std::size_t n, uint32_t* out) {
-        std::size_t k = 0;
-        for (std::size_t i = 0; i < n; ++i)
-            if (flags[i]) out[k++] = uint32_t(i);
-        return k;
-    }
-    void sortPairs(uint64_t* keys, uint64_t* keysAlt, uint32_t* vals, uint32_t* valsAlt, std::size_t n, bool& swapped) {
-        std::vector<uint32_t> order(n);
-        for (std::size_t k = 0; k < n; ++k) order[k] = uint32_t(k);
-        std::stable_sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) { return keys[a] < keys[b]; });
-        for (std::size_t k = 0; k < n; ++k) keysAlt[k] = keys[order[k]], valsAlt[k] = vals[order[k]];
-        swapped = true;
-    }
-    void scan(const uint32_t* in, uint32_t* out, std::size_t n) {
-        uint32_t sum = 0;
-        for (std::size_t k = 0; k < n; ++k) out[k] = sum, sum += in[k];
-        out[n] = sum;
-    }
-    GridView grid(int slot, const Vec3f* pos, std::size_t n, float cell) {
-        grids[slot].build(pos, n, cell);
-        return grids[slot].grid();
-    }
-    template <typename T>
-    void read(T* dst, const T* src, std::size_t count) {
-        std::copy(src, src + count, dst);
-    }
     ParticlesView cloudOut(std::size_t m, uint32_t*& id) {
         if (P.hasTheta()) next.theta.resize(m);
         next.resize(m);

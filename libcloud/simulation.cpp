@@ -314,6 +314,14 @@ void Simulation::advanceFrame() {
     ++mFrame;
 }
 
+SparseVoxels Simulation::splat(SplatField field, float voxelSize) const {
+    const ParticleStore& P = mP;
+    const float rho0 = mS.fluid.restDensity;
+    if (field == SplatField::Density) return splatDensity(P.x.data(), P.mass.data(), P.size(), mS.h, voxelSize, rho0);
+    const float* q = field == SplatField::Liquid ? P.water.data() : P.vapor.data();
+    return splatQuantity(P.x.data(), P.mass.data(), q, P.size(), mS.h, voxelSize, rho0);
+}
+
 Metrics Simulation::metrics(float eta) {
     const std::size_t n = mP.size();
     if (n == 0) return metricsOf(mP, nullptr, mAir, mFramePhase, mTarget.get(), mS.h, mS.fluid.restDensity, eta);

@@ -16,6 +16,7 @@
 #include "libcloud/particles.h"
 #include "libcloud/passes.h"
 #include "libcloud/phase.h"
+#include "libcloud/splat.h"
 #include "libcloud/sdf_field.h"
 
 namespace cloud {
@@ -129,6 +130,9 @@ public:
 
     /// Metrics of the current state (computes densities at the current positions).
     Metrics metrics(float eta);
+    /// The particles splatted with Poly6 onto voxels of `voxelSize` (m): density / rho0, or
+    /// the liquid (w) or vapor (v) field (libcloud/splat.h).
+    SparseVoxels splat(SplatField field, float voxelSize) const;
     /// Densities (kg/m^3) from the last metrics() call, in particle order.
     const std::vector<float>& densities() const { return mRho; }
     /// The full dynamic state (particles in their current order, air parcels, the positions

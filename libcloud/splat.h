@@ -16,6 +16,9 @@
 
 namespace cloud {
 
+/// Which per-particle field a splat sums.
+enum class SplatField { Density, Liquid, Vapor };
+
 struct SparseVoxels {
     float voxelSize = 0.f;                    ///< m
     std::vector<std::array<int32_t, 3>> ijk;  ///< voxel coordinates, sorted by cell

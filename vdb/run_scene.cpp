@@ -2,10 +2,13 @@
 
 #include <chrono>
 #include <cstdio>
+#include <exception>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <iomanip>
 #include <sstream>
+#include <thread>
 
 #include "libcloud/cuda_simulation.h"
 #include "libcloud/device.h"
@@ -251,6 +254,52 @@ void writeMetrics(const std::string& dir, const std::vector<FrameReport>& frames
 
 }  // namespace
 
+namespace {
+
+/// Writes one frame's files on a thread of its own while the next frame is simulated, one
+/// frame in flight at most. An error of the write (a full disk, a bad path) comes out of
+/// the next wait(), with its message naming the file as before; the time it took is added
+/// to the stage "write" then (so a frame's stage table shows the previous frame's write).
+class FrameWriter {
+public:
+    FrameWriter() = default;
+    FrameWriter(const FrameWriter&) = delete;
+    FrameWriter& operator=(const FrameWriter&) = delete;
+    ~FrameWriter() {
+        if (mThread.joinable()) mThread.join();  // an error here is lost only while another propagates
+    }
+    void start(std::function<void()> job) {
+        mThread = std::thread([this, job = std::move(job)] {
+            const auto t0 = std::chrono::steady_clock::now();
+            const double cpu0 = StageTimes::processCpuMs();
+            try {
+                job();
+            } catch (...) {
+                mError = std::current_exception();
+            }
+            mMs = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+            mCpuMs = StageTimes::processCpuMs() - cpu0;
+        });
+    }
+    void wait(StageTimes& times) {
+        if (!mThread.joinable()) return;
+        mThread.join();
+        times.add("write", mMs, mCpuMs);
+        if (mError) {
+            std::exception_ptr e = mError;
+            mError = nullptr;
+            std::rethrow_exception(e);
+        }
+    }
+
+private:
+    std::thread mThread;
+    std::exception_ptr mError;
+    double mMs = 0, mCpuMs = 0;
+};
+
+}  // namespace
+
 RunSummary runScene(const Scene& scene, const RunOptions& opt) {
     using clock = std::chrono::steady_clock;
     scene.validate();
@@ -267,6 +316,7 @@ RunSummary runScene(const Scene& scene, const RunOptions& opt) {
                water = P.getBool("output.water");
     const std::string name = P.getString("output.name");
     const int vdbEvery = P.getInt("output.vdb_every");
+    const bool overlapWrite = P.getBool("output.overlap_write");
     std::string outDir = opt.outDir;
     if (outDir.empty()) {
         std::filesystem::path d(P.getString("output.dir"));
@@ -396,16 +446,15 @@ RunSummary runScene(const Scene& scene, const RunOptions& opt) {
         std::size_t nextTarget = 0;
         const SdfField* interiorOf = nullptr;
         std::size_t interiorVoxels = 0;
+        FrameWriter writer;
         auto emit = [&](int frame, clock::time_point t0, const StageTimes& before) {
             FrameReport r;
             r.frame = frame;
             r.time = frame / double(S.fps);
             r.metrics = sim.metrics(eta);
-            const auto& Pp = sim.particles();
             {
                 ScopedStage t(&sim.stageTimes(), "splat");
-                SparseVoxels vox =
-                    splatDensity(Pp.x.data(), Pp.mass.data(), Pp.size(), S.h, outVoxel, S.fluid.restDensity);
+                SparseVoxels vox = sim.splat(SplatField::Density, outVoxel);  // on the simulation's device
                 if (sim.target()) {
                     // |target interior| on the output lattice changes only with the target.
                     if (sim.target() != interiorOf) {
@@ -418,35 +467,45 @@ RunSummary runScene(const Scene& scene, const RunOptions& opt) {
                 }
                 const bool thisFrame = frame == frames || (vdbEvery > 0 && frame % vdbEvery == 0);
                 if (thisFrame && (writeVdb || writeNvdb || writeVol)) {
-                    ScopedStage tw(&sim.stageTimes(), "write");
-                    auto g = densityGrid(vox);
-                    g->insertMeta("frame", openvdb::Int32Metadata(frame));
-                    g->insertMeta("time_s", openvdb::DoubleMetadata(r.time));
-                    g->insertMeta("particles", openvdb::Int64Metadata(int64_t(Pp.size())));
-                    g->insertMeta("tool_version", openvdb::StringMetadata(std::string("cloudmorph ") + CLOUD_VERSION));
-                    const std::string base = framePath(outDir, name, frame);
-                    const std::string stem = base.substr(0, base.size() - 4);
-                    if (writeVdb) {
-                        openvdb::GridPtrVec grids{g};
-                        if (water) {
-                            auto w = densityGrid(splatQuantity(Pp.x.data(), Pp.mass.data(), Pp.water.data(), Pp.size(),
-                                                               S.h, outVoxel, S.fluid.restDensity),
-                                                 "liquid");
-                            auto v = densityGrid(splatQuantity(Pp.x.data(), Pp.mass.data(), Pp.vapor.data(), Pp.size(),
-                                                               S.h, outVoxel, S.fluid.restDensity),
-                                                 "vapor");
-                            w->insertMeta("units", openvdb::StringMetadata("liquid water density w, kg/m^3"));
-                            v->insertMeta("units", openvdb::StringMetadata("vapor density v, kg/m^3"));
-                            grids.push_back(w), grids.push_back(v);
+                    // The splats read the simulation, so they run here; building the grids and
+                    // writing the files reads only them and may overlap the next frame.
+                    std::shared_ptr<SparseVoxels> wv, vv;
+                    if (writeVdb && water) {
+                        wv = std::make_shared<SparseVoxels>(sim.splat(SplatField::Liquid, outVoxel));
+                        vv = std::make_shared<SparseVoxels>(sim.splat(SplatField::Vapor, outVoxel));
+                    }
+                    auto density = std::make_shared<SparseVoxels>(std::move(vox));
+                    const double time = r.time;
+                    const int64_t count = int64_t(r.metrics.count);
+                    writer.wait(sim.stageTimes());  // one frame in flight at most
+                    writer.start([=] {
+                        auto g = densityGrid(*density);
+                        g->insertMeta("frame", openvdb::Int32Metadata(frame));
+                        g->insertMeta("time_s", openvdb::DoubleMetadata(time));
+                        g->insertMeta("particles", openvdb::Int64Metadata(count));
+                        g->insertMeta("tool_version",
+                                      openvdb::StringMetadata(std::string("cloudmorph ") + CLOUD_VERSION));
+                        const std::string base = framePath(outDir, name, frame);
+                        const std::string stem = base.substr(0, base.size() - 4);
+                        if (writeVdb) {
+                            openvdb::GridPtrVec grids{g};
+                            if (wv) {
+                                auto w = densityGrid(*wv, "liquid");
+                                auto v = densityGrid(*vv, "vapor");
+                                w->insertMeta("units", openvdb::StringMetadata("liquid water density w, kg/m^3"));
+                                v->insertMeta("units", openvdb::StringMetadata("vapor density v, kg/m^3"));
+                                grids.push_back(w), grids.push_back(v);
+                            }
+                            writeGrids(base, grids);
                         }
-                        writeGrids(base, grids);
-                    }
-                    if (writeNvdb) writeNanoVdb(*g, stem + ".nvdb");
-                    if (writeVol) {
-                        writeMitsubaVol(*g, stem + ".vol");
-                        const std::string volName = std::filesystem::path(stem + ".vol").filename().string();
-                        writeMitsubaScene(denseVolume(*g), volName, stem + ".xml");
-                    }
+                        if (writeNvdb) writeNanoVdb(*g, stem + ".nvdb");
+                        if (writeVol) {
+                            writeMitsubaVol(*g, stem + ".vol");
+                            const std::string volName = std::filesystem::path(stem + ".vol").filename().string();
+                            writeMitsubaScene(denseVolume(*g), volName, stem + ".xml");
+                        }
+                    });
+                    if (!overlapWrite) writer.wait(sim.stageTimes());
                 }
             }
             for (const auto& kv : sim.stageTimes().ms) {
@@ -489,14 +548,17 @@ RunSummary runScene(const Scene& scene, const RunOptions& opt) {
             sim.advanceFrame();
             emit(f, t0, before);
             const bool stop = stopRequested() || f == opt.stopAfterFrame;
-            if ((every > 0 && (f % every == 0 || f == frames)) || (stop && f < frames))
+            if ((every > 0 && (f % every == 0 || f == frames)) || (stop && f < frames)) {
+                writer.wait(sim.stageTimes());  // the frames a checkpoint counts are on disk
                 writeCheckpoint(outDir, scene, sim, f, nSource, sum.frames);
+            }
             if (stop && f < frames)
                 CLOUD_THROW(Interrupted, "stopped after frame " << f << " of " << frames
                                                                 << "; continue with `cloudmorph "
                                                                    "simulate --resume "
                                                                 << outDir << "`");
         }
+        writer.wait(sim.stageTimes());
         sum.times = sim.stageTimes();
         sum.solverBytes = sim.bytes();
     };

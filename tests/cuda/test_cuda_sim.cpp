@@ -115,6 +115,37 @@ TEST_CASE("CUDA: the first steps' positions agree with the CPU to float rounding
     CHECK(cpu.neighborRebuilds() == gpu.neighborRebuilds());
 }
 
+TEST_CASE("CUDA: the device splat gives the CPU's voxels, the same bits twice", "[cuda][splat]") {
+    ParamSet p;
+    p.set("particles.spacing", "0.04");
+    const SimSettings s = SimSettings::fromParams(p);
+    // The same particles on both sides (no step: positions identical), voxels of h/2 and h/3.
+    const ParticleStore P = block(20, s.spacing, 0.4f);
+    Simulation cpu(s, P);
+    CudaSimulation gpu(s, P);
+    for (const float vs : {0.5f * s.h, s.h / 3.f}) {
+        const SparseVoxels a = cpu.splat(SplatField::Density, vs), b = gpu.splat(SplatField::Density, vs),
+                           c = gpu.splat(SplatField::Density, vs);
+        INFO("voxel " << vs << " m: " << a.value.size() << " voxels on the CPU, " << b.value.size() << " on the GPU");
+        // Same bricks in the same order; a voxel whose sum is a few ulps above zero could
+        // drop out on one side only, so the lists must agree exactly and the values to rounding.
+        REQUIRE(a.ijk == b.ijk);
+        double worst = 0, total = 0;
+        for (std::size_t k = 0; k < a.value.size(); ++k) {
+            worst = std::max(worst, double(std::abs(a.value[k] - b.value[k])));
+            total += b.value[k];
+        }
+        std::printf("splat %.4f m: %zu voxels, worst |cpu - gpu| %.3g (values up to ~1)\n", vs, a.value.size(), worst);
+        CHECK(worst < 1e-5);
+        CHECK(total > 0);
+        // Deterministic: a gather in the grid's fixed order, no atomics.
+        CHECK(b.value == c.value);
+    }
+    const SparseVoxels wa = cpu.splat(SplatField::Liquid, 0.5f * s.h), wb = gpu.splat(SplatField::Liquid, 0.5f * s.h);
+    REQUIRE(wa.ijk == wb.ijk);
+    for (std::size_t k = 0; k < wa.value.size(); ++k) CHECK(wa.value[k] == Approx(wb.value[k]).margin(1e-5));
+}
+
 TEST_CASE("CUDA: per-frame metrics agree with the CPU over 30 frames of a scene", "[cuda][sim]") {
     Scene sc = sceneOf({ShapeSpec::sphere(Vec3f(0, 0.3f, 0), 0.3f)},
                        ShapeSpec::box(Vec3f(-0.3f, 0.05f, -0.25f), Vec3f(0.3f, 0.55f, 0.25f)), 30, 0.03f);

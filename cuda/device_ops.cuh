@@ -1,0 +1,165 @@
+// cuda/device_ops.cuh - the device side of the whole-array operations that the two-backend
+// passes (libcloud/phase_step.h, libcloud/splat_step.h) take from an `Ops` type; the host
+// side is libcloud/host_ops.h. cub for selection, sort and scan; the grid is
+// NeighborGrid::build's (the same stable order). Device code only: no OpenVDB here.
+#pragma once
+
+#include <cuda_runtime.h>
+
+#include <cub/device/device_radix_sort.cuh>
+#include <cub/device/device_scan.cuh>
+#include <cub/device/device_select.cuh>
+
+#include <algorithm>
+#include <memory>
+#include <vector>
+
+#include "cuda/parallel.cuh"
+#include "libcloud/error.h"
+#include "libcloud/neighbor_grid.h"
+
+namespace cloud {
+namespace detail {
+
+/// Device memory that grows (1.5x: no reallocation every frame when a count creeps up) and
+/// frees itself.
+template <typename T>
+struct DeviceBuffer {
+    T* ptr = nullptr;
+    std::size_t cap = 0;
+    DeviceBuffer() = default;
+    DeviceBuffer(const DeviceBuffer&) = delete;
+    DeviceBuffer& operator=(const DeviceBuffer&) = delete;
+    ~DeviceBuffer() {
+        if (ptr) cudaFree(ptr);
+    }
+    void swap(DeviceBuffer& o) { std::swap(ptr, o.ptr), std::swap(cap, o.cap); }
+    std::size_t bytes() const { return cap * sizeof(T); }
+};
+
+/// Grow `b` to hold `count` on `stream`; `keep` copies the old contents. Out of memory
+/// throws ResourceError with `what` and the sizes.
+template <typename T>
+void growBuffer(DeviceBuffer<T>& b, std::size_t count, bool keep, cudaStream_t stream, const char* what) {
+    if (count <= b.cap) return;
+    const std::size_t cap = std::max(count, b.cap + b.cap / 2);
+    T* q = nullptr;
+    cudaError_t err = cudaMalloc(&q, cap * sizeof(T));
+    if (err == cudaErrorMemoryAllocation) {
+        cudaGetLastError();
+        size_t freeB = 0, totalB = 0;
+        cudaMemGetInfo(&freeB, &totalB);
+        CLOUD_THROW(ResourceError, "CUDA: out of device memory for " << what << " (" << cap * sizeof(T) << " bytes; "
+                                                                     << freeB << " of " << totalB << " free)");
+    }
+    CLOUD_CUDA_CHECK(err);
+    if (keep && b.ptr) CLOUD_CUDA_CHECK(cudaMemcpyAsync(q, b.ptr, b.cap * sizeof(T), cudaMemcpyDeviceToDevice, stream));
+    if (b.ptr) {
+        CLOUD_CUDA_CHECK(cudaStreamSynchronize(stream));
+        cudaFree(b.ptr);
+    }
+    b.ptr = q;
+    b.cap = cap;
+}
+
+/// The Ops of libcloud/host_ops.h on the device. Scratch persists between calls (it only grows).
+struct DeviceOps {
+    CudaExec ex;
+    std::vector<std::unique_ptr<DeviceBuffer<uint64_t>>> slots;
+    DeviceBuffer<uint8_t> cubTemp;
+    struct Grid {
+        DeviceBuffer<uint32_t> key, keyAlt, val, valAlt, cellStart;
+    } grids[3];
+
+    template <typename T>
+    T* scratch(int slot, std::size_t count) {
+        if (slots.size() <= std::size_t(slot)) slots.resize(slot + 1);
+        if (!slots[slot]) slots[slot].reset(new DeviceBuffer<uint64_t>);
+        growBuffer(*slots[slot], (std::max<std::size_t>(count, 1) * sizeof(T) + 7) / 8, false, ex.stream, "scratch");
+        return reinterpret_cast<T*>(slots[slot]->ptr);
+    }
+    std::size_t bytes() const {
+        std::size_t b = cubTemp.bytes();
+        for (const auto& k : slots)
+            if (k) b += k->bytes();
+        for (const Grid& g : grids)
+            b += g.key.bytes() + g.keyAlt.bytes() + g.val.bytes() + g.valAlt.bytes() + g.cellStart.bytes();
+        return b;
+    }
+    std::size_t select(const uint8_t* flags, std::size_t n, uint32_t* out) {
+        if (n == 0) return 0;
+        uint32_t* iota = scratch<uint32_t>(62, n);
+        uint32_t* count = scratch<uint32_t>(63, 1);
+        ex.parallelFor("ops-iota", n, [=] __device__(std::size_t i) { iota[i] = uint32_t(i); });
+        std::size_t temp = 0;
+        CLOUD_CUDA_CHECK(cub::DeviceSelect::Flagged(nullptr, temp, iota, flags, out, count, int(n), ex.stream));
+        growBuffer(cubTemp, temp, false, ex.stream, "cub scratch");
+        CLOUD_CUDA_CHECK(cub::DeviceSelect::Flagged(cubTemp.ptr, temp, iota, flags, out, count, int(n), ex.stream));
+        uint32_t c = 0;
+        read(&c, count, 1);
+        return c;
+    }
+    /// Stable radix sort of 63-bit keys; `swapped` when the result is in the Alt arrays
+    /// (cub moves keys and values together).
+    void sortPairs(uint64_t* keys, uint64_t* keysAlt, uint32_t* vals, uint32_t* valsAlt, std::size_t n, bool& swapped) {
+        swapped = false;
+        if (n == 0) return;
+        cub::DoubleBuffer<uint64_t> k(keys, keysAlt);
+        cub::DoubleBuffer<uint32_t> v(vals, valsAlt);
+        std::size_t temp = 0;
+        CLOUD_CUDA_CHECK(cub::DeviceRadixSort::SortPairs(nullptr, temp, k, v, int(n), 0, 63, ex.stream));
+        growBuffer(cubTemp, temp, false, ex.stream, "cub scratch");
+        CLOUD_CUDA_CHECK(cub::DeviceRadixSort::SortPairs(cubTemp.ptr, temp, k, v, int(n), 0, 63, ex.stream));
+        swapped = k.Current() != keys;
+    }
+    void scan(const uint32_t* in, uint32_t* out, std::size_t n) {
+        if (n > 0) {
+            std::size_t temp = 0;
+            CLOUD_CUDA_CHECK(cub::DeviceScan::ExclusiveSum(nullptr, temp, in, out, int(n), ex.stream));
+            growBuffer(cubTemp, temp, false, ex.stream, "cub scratch");
+            CLOUD_CUDA_CHECK(cub::DeviceScan::ExclusiveSum(cubTemp.ptr, temp, in, out, int(n), ex.stream));
+        }
+        ex.parallelFor("ops-scan-total", 1,
+                       [=] __device__(std::size_t) { out[n] = n > 0 ? out[n - 1] + in[n - 1] : 0u; });
+    }
+    /// NeighborGrid::build on the device: the same order (stable radix sort of the bucket keys).
+    GridView grid(int slot, const Vec3f* pos, std::size_t n, float cell) {
+        Grid& g = grids[slot];
+        const std::size_t table = CellKey::tableSize(n);
+        const float inv = 1.f / cell;
+        const uint32_t mask = uint32_t(table - 1);
+        for (auto* b : {&g.key, &g.keyAlt, &g.val, &g.valAlt})
+            growBuffer(*b, std::max<std::size_t>(n, 1), false, ex.stream, "a grid");
+        growBuffer(g.cellStart, table + 1, false, ex.stream, "a grid");
+        uint32_t* key = g.key.ptr;
+        uint32_t* val = g.val.ptr;
+        ex.parallelFor("ops-grid", n, [=] __device__(std::size_t i) {
+            key[i] = CellKey::bucketOf(pos[i], inv, mask);
+            val[i] = uint32_t(i);
+        });
+        int bits = 0;
+        while ((std::size_t(1) << bits) < table) ++bits;
+        cub::DoubleBuffer<uint32_t> k(g.key.ptr, g.keyAlt.ptr), v(g.val.ptr, g.valAlt.ptr);
+        if (n > 0) {
+            std::size_t temp = 0;
+            CLOUD_CUDA_CHECK(cub::DeviceRadixSort::SortPairs(nullptr, temp, k, v, int(n), 0, bits, ex.stream));
+            growBuffer(cubTemp, temp, false, ex.stream, "cub scratch");
+            CLOUD_CUDA_CHECK(cub::DeviceRadixSort::SortPairs(cubTemp.ptr, temp, k, v, int(n), 0, bits, ex.stream));
+        }
+        const uint32_t* sk = k.Current();
+        uint32_t* start = g.cellStart.ptr;
+        const uint32_t tbl = uint32_t(table);
+        ex.parallelFor("ops-grid", n + 1,
+                       [=] __device__(std::size_t e) { NeighborBodies::cellStartAt(e, n, sk, tbl, start); });
+        return GridView{inv, mask, g.cellStart.ptr, v.Current()};
+    }
+    template <typename T>
+    void read(T* dst, const T* src, std::size_t count) {
+        if (count == 0) return;
+        CLOUD_CUDA_CHECK(cudaMemcpyAsync(dst, src, count * sizeof(T), cudaMemcpyDeviceToHost, ex.stream));
+        CLOUD_CUDA_CHECK(cudaStreamSynchronize(ex.stream));
+    }
+};
+
+}  // namespace detail
+}  // namespace cloud
