@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # scripts/gpu_check.sh - runs ON THE DEVICE from the unpacked bundle (scripts/gpu_bundle.sh):
 # the GPU tests, bench_gpu at 100K/1M/10M with the fit check, and `simulate --device auto`.
+# Shorter runs: TESTS_S, BENCH_S (time limits, s), BENCH_ARGS (bench_gpu's arguments),
+# PHASE_DEVICES ("cuda cpu" by default).
 # Each part has its own time limit and runs even when an earlier one failed.
 REPO=$PWD  # the device tool starts in the repository's root
 cd "$(dirname "$0")"
@@ -9,7 +11,7 @@ export LD_LIBRARY_PATH=$PWD/lib
 OUT=${OUT:-/tmp/gpu-out}
 mkdir -p "$OUT"
 nvidia-smi --query-gpu=name,memory.total,driver_version,clocks.max.mem --format=csv | tee "$OUT/gpu.txt"
-timeout 170 ./cloud_cuda_tests -d yes >"$OUT/tests.txt" 2>&1
+timeout ${TESTS_S:-170} ./cloud_cuda_tests -d yes >"$OUT/tests.txt" 2>&1
 rc=$?
 tail -40 "$OUT/tests.txt"
 if [ $rc -ne 0 ]; then
@@ -22,7 +24,7 @@ if [ $rc -ne 0 ]; then
         tail -25 "$OUT/san.txt"
     fi
 fi
-timeout 180 ./bench_gpu --cpu --fit >"$OUT/bench.txt" 2>&1
+timeout ${BENCH_S:-180} ./bench_gpu ${BENCH_ARGS:---cpu --fit} >"$OUT/bench.txt" 2>&1
 cat "$OUT/bench.txt"
 D=$(mktemp -d)
 timeout 40 ./cloudmorph simulate --source '{"sphere": {"center": [0,0,0], "radius": 0.3}}' \
@@ -31,7 +33,7 @@ timeout 40 ./cloudmorph simulate --source '{"sphere": {"center": [0,0,0], "radiu
 tail -22 "$OUT/cli.txt"
 # Phase transitions on the device: growth to ~100K particles (bench/scenes/growth_100k.json),
 # CUDA then CPU on the same machine, 12 frames each, stage tables.
-for dev in cuda cpu; do
+for dev in ${PHASE_DEVICES:-cuda cpu}; do
     (cd "$REPO" && timeout 60 "$BIN/cloudmorph" simulate bench/scenes/growth_100k.json --device $dev --frames 12 \
         --set output.vdb=false -o "$D/g-$dev") >"$OUT/phase-$dev.txt" 2>&1
     tail -30 "$OUT/phase-$dev.txt"

@@ -217,43 +217,47 @@ TEST_CASE("A target switch continues without a jump in positions", "[sim][contro
 
 TEST_CASE("Same seed, same frames: every voxel bit for bit, whatever the thread count", "[sim][determinism]") {
     testutil::TempDir dir("det");
-    auto runOnce = [&](const std::string& out, int threads) {
+    auto runOnce = [&](const std::string& out, int threads, bool overlapWrite = true) {
         tbb::global_control gc(tbb::global_control::max_allowed_parallelism, threads);
         Scene sc = makeScene({sphere(Vec3f(0, 0, 0), 0.3f)},
                              {at(0, box(Vec3f(-0.3f, -0.3f, -0.3f), Vec3f(0.3f, 0.3f, 0.3f)))}, 4, 0.05f);
         sc.params.set("particles.jitter", "0.2");
         sc.params.set("particles.seed", "7");
         sc.params.set("output.vdb", "true");
+        sc.params.set("output.overlap_write", overlapWrite ? "true" : "false");
         RunOptions o;
         o.outDir = out;
         runScene(sc, o);
     };
     runOnce(dir / "a", 2);
     runOnce(dir / "b", 1);
-    for (int f = 0; f <= 4; ++f) {
-        auto ga = readGrids(framePath(dir / "a", "cloud", f));
-        auto gb = readGrids(framePath(dir / "b", "cloud", f));
-        REQUIRE(ga.size() == 1);
-        REQUIRE(gb.size() == 1);
-        auto a = openvdb::gridPtrCast<openvdb::FloatGrid>(ga[0]);
-        auto b = openvdb::gridPtrCast<openvdb::FloatGrid>(gb[0]);
-        REQUIRE(a);
-        REQUIRE(b);
-        CHECK(a->getName() == "density");
-        CHECK(a->getGridClass() == openvdb::GRID_FOG_VOLUME);
-        CHECK(a->transform() == b->transform());
-        CHECK(a->activeVoxelCount() == b->activeVoxelCount());
-        for (auto m = a->beginMeta(); m != a->endMeta(); ++m) {
-            INFO("metadata " << m->first);
-            REQUIRE((*b)[m->first]);
-            CHECK((*b)[m->first]->str() == m->second->str());
+    runOnce(dir / "c", 2, false);  // the frame files written in line instead of beside the next frame
+    for (int f = 0; f <= 4; ++f)
+        for (const char* other : {"b", "c"}) {
+            INFO("frame " << f << ", run " << other);
+            auto ga = readGrids(framePath(dir / "a", "cloud", f));
+            auto gb = readGrids(framePath(dir / other, "cloud", f));
+            REQUIRE(ga.size() == 1);
+            REQUIRE(gb.size() == 1);
+            auto a = openvdb::gridPtrCast<openvdb::FloatGrid>(ga[0]);
+            auto b = openvdb::gridPtrCast<openvdb::FloatGrid>(gb[0]);
+            REQUIRE(a);
+            REQUIRE(b);
+            CHECK(a->getName() == "density");
+            CHECK(a->getGridClass() == openvdb::GRID_FOG_VOLUME);
+            CHECK(a->transform() == b->transform());
+            CHECK(a->activeVoxelCount() == b->activeVoxelCount());
+            for (auto m = a->beginMeta(); m != a->endMeta(); ++m) {
+                INFO("metadata " << m->first);
+                REQUIRE((*b)[m->first]);
+                CHECK((*b)[m->first]->str() == m->second->str());
+            }
+            std::size_t differ = 0;
+            auto acc = b->getConstAccessor();
+            for (auto it = a->cbeginValueOn(); it; ++it)
+                differ += !acc.isValueOn(it.getCoord()) || acc.getValue(it.getCoord()) != *it;
+            CHECK(differ == 0);
         }
-        std::size_t differ = 0;
-        auto acc = b->getConstAccessor();
-        for (auto it = a->cbeginValueOn(); it; ++it)
-            differ += !acc.isValueOn(it.getCoord()) || acc.getValue(it.getCoord()) != *it;
-        CHECK(differ == 0);
-    }
 }
 
 TEST_CASE("Effects a scene does not use run no stage and allocate nothing", "[sim][effects]") {
