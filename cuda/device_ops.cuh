@@ -64,6 +64,8 @@ void growBuffer(DeviceBuffer<T>& b, std::size_t count, bool keep, cudaStream_t s
 
 /// The Ops of libcloud/host_ops.h on the device. Scratch persists between calls (it only grows).
 struct DeviceOps {
+    /// Slots the operations use themselves; callers' slots stay below (phase 0-33, splat 50-69).
+    static constexpr int kIotaSlot = 120, kCountSlot = 121;
     CudaExec ex;
     std::vector<std::unique_ptr<DeviceBuffer<uint64_t>>> slots;
     DeviceBuffer<uint8_t> cubTemp;
@@ -88,8 +90,8 @@ struct DeviceOps {
     }
     std::size_t select(const uint8_t* flags, std::size_t n, uint32_t* out) {
         if (n == 0) return 0;
-        uint32_t* iota = scratch<uint32_t>(62, n);
-        uint32_t* count = scratch<uint32_t>(63, 1);
+        uint32_t* iota = scratch<uint32_t>(kIotaSlot, n);
+        uint32_t* count = scratch<uint32_t>(kCountSlot, 1);
         ex.parallelFor("ops-iota", n, [=] __device__(std::size_t i) { iota[i] = uint32_t(i); });
         std::size_t temp = 0;
         CLOUD_CUDA_CHECK(cub::DeviceSelect::Flagged(nullptr, temp, iota, flags, out, count, int(n), ex.stream));

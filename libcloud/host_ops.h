@@ -18,7 +18,8 @@ struct HostOps {
     std::vector<std::vector<uint64_t>> slots;  // 8-byte aligned scratch
     NeighborGrid grids[3];
 
-    /// Scratch memory for `count` T in slot `slot` (contents not kept between calls).
+    /// Scratch memory for `count` T in slot `slot` (contents not kept between calls). The
+    /// callers' slots: phase_step.h 0-33, splat_step.h 50-69; the device's own select uses 120-121.
     template <typename T>
     T* scratch(int slot, std::size_t count) {
         if (slots.size() <= std::size_t(slot)) slots.resize(slot + 1);
