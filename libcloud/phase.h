@@ -18,6 +18,11 @@
 //    cell in index order. Candidates within h of sites 3h apart never meet.
 //  * Random choices (which neighbours an evaporation site draws) hash the scene seed, the
 //    frame and the particles' stable ids: results do not depend on threads or timing.
+//  * A site makes at most 16 transitions a frame, a condensation site considers its 64
+//    nearest air parcels and an evaporation site its first 128 live neighbours (bounds the
+//    device needs for fixed-size slots; the growth, shrink and relocation scenes give the
+//    same bits as the host code that had none).
+//  * The round is libcloud/phase_step.h, the same code on the CPU (TBB) and the device (cub).
 #pragma once
 
 #include <cstdint>
