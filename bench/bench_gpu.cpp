@@ -1,6 +1,7 @@
 // bench/bench_gpu.cpp - the CUDA simulation: ms per frame and per stage, the bandwidth of the
 // heaviest kernels against the card's copy bandwidth, and the largest particle count that fits.
-//   bench_gpu [--cpu] [--fit] [particles...]      (default 100000 1000000 10000000)
+//   bench_gpu [--cpu] [--fit] [--graphs] [particles...]   (default 100000 1000000 10000000)
+// --graphs adds a row per count with cuda.graphs on (the PBF iterations replayed as one graph).
 // The scene is bench_sim's: a cube lattice at the paper's spacing (m = 0.0512 g -> d = 3.71 cm),
 // h = 2d, 4 PBF iterations, 2 substeps a frame, Verlet skin 0.2 h, pulled toward a sphere
 // (analytic dense SDF, 96^3) so that the control force acts and the cloud moves. 3 warm-up
@@ -59,13 +60,15 @@ const char* kStages[] = {"neighbors", "neighbors-filter", "density", "color-norm
 
 int main(int argc, char** argv) {
     try {
-        bool withCpu = false, fit = false;
+        bool withCpu = false, fit = false, graphs = false;
         std::vector<std::size_t> counts;
         for (int i = 1; i < argc; ++i) {
             if (!std::strcmp(argv[i], "--cpu"))
                 withCpu = true;
             else if (!std::strcmp(argv[i], "--fit"))
                 fit = true;
+            else if (!std::strcmp(argv[i], "--graphs"))
+                graphs = true;
             else
                 counts.push_back(std::size_t(std::atof(argv[i])));
         }
@@ -77,14 +80,21 @@ int main(int argc, char** argv) {
                     dev.name.c_str(), dev.totalMemory / double(1ull << 30), dev.freeMemory / double(1ull << 30),
                     copyGBs);
         const int warm = 3, frames = 10;
-        std::printf("| particles | ms/frame (wall) | ms/frame (stages) | rebuilds/step | entries/particle |");
+        std::printf("| particles | graphs | ms/frame (wall) | ms/frame (stages) | rebuilds/step | entries/particle |");
         for (const char* s : kStages) std::printf(" %s |", s);
-        std::printf("\n|---|---|---|---|---|");
+        std::printf("\n|---|---|---|---|---|---|");
         for (std::size_t k = 0; k < sizeof kStages / sizeof *kStages; ++k) std::printf("---|");
         std::printf("\n");
         std::vector<std::string> kernelRows;
+        std::vector<std::pair<std::size_t, bool>> runs;
         for (std::size_t count : counts) {
+            runs.push_back({count, false});
+            if (graphs) runs.push_back({count, true});
+        }
+        for (const auto& run : runs) {
+            const std::size_t count = run.first;
             Setup u = makeSetup(count);
+            u.s.cudaGraphs = run.second;
             CudaSimulation sim(u.s, std::move(u.P));
             sim.setTarget(u.target);
             for (int f = 0; f < warm; ++f) sim.advanceFrame();
@@ -104,14 +114,15 @@ int main(int argc, char** argv) {
             double total = 0;
             for (const auto& kv : sim.stageTimes().ms) total += kv.second;
             const std::size_t n = sim.particles().size();
-            std::printf("| %zu | %.3f | %.3f | %.2f | %.1f |", n, msFrame, total / frames, rebuilds,
-                        double(sim.neighborCount()) / n);
+            std::printf("| %zu | %s | %.3f | %.3f | %.2f | %.1f |", n, run.second ? "on" : "off", msFrame,
+                        total / frames, rebuilds, double(sim.neighborCount()) / n);
             for (const char* s : kStages) {
                 auto it = sim.stageTimes().ms.find(s);
                 std::printf(" %.3f |", it == sim.stageTimes().ms.end() ? 0.0 : it->second / frames);
             }
             std::printf("\n");
             std::fflush(stdout);
+            if (run.second) continue;  // the kernels are the same with graphs
             for (const KernelProfile& k : sim.profileKernels(20)) {
                 char buf[256];
                 std::snprintf(buf, sizeof buf, "| %zu | %s | %.4f | %.3f | %.0f | %.0f%% |", n, k.name.c_str(), k.ms,

@@ -89,6 +89,11 @@ public:
     DeviceBuffer<float> nmass, nwater, nvapor, ntheta;
     DeviceBuffer<uint32_t> nid;
     DevicePhaseOps ops;  // scratch of the phase round and the splat, kept between frames
+    // cuda.graphs: the PBF iterations' executable graph and the buffers it was captured with
+    cudaGraphExec_t pbfExec = nullptr;
+    const void* pbfKey[8] = {};
+    bool pbfLaunched = false;  // the first step launches (block sizes are chosen outside a capture)
+    long graphCaptures = 0;
     PhaseStats framePhase;
     uint32_t nextId = 0;
     long frame = 0, steps = 0, rebuilds = 0;
@@ -114,6 +119,7 @@ public:
     StageTimes times;
 
     ~CudaSimImpl() {
+        if (pbfExec) cudaGraphExecDestroy(pbfExec);
         for (Mark& k : marks) cudaEventDestroy(k.a), cudaEventDestroy(k.b);
         if (pinned) cudaFreeHost(pinned);
         if (dFlag) cudaFree(dFlag);
@@ -419,6 +425,50 @@ public:
         return air;
     }
 
+    // ---- the PBF iterations, launched or replayed as a CUDA graph (cuda.graphs) ----------
+    void pbfIterations() {
+        for (int it = 0; it < S.iterations; ++it) {
+            lambdaPass(ex, n, p.ptr, mass.ptr, lists(), S.fluid, rho.ptr, lambda.ptr);
+            if (S.scorr)
+                deltaPass<true>(ex, n, p.ptr, mass.ptr, lambda.ptr, lists(), S.fluid, dp.ptr);
+            else
+                deltaPass<false>(ex, n, p.ptr, mass.ptr, lambda.ptr, lists(), S.fluid, dp.ptr);
+            applyDeltaPass(ex, n, dp.ptr, p.ptr);
+        }
+    }
+    /// The graph reads the buffers it was captured with: it is captured again (and the
+    /// executable updated in place where CUDA allows) when any of them moved or n changed,
+    /// i.e. after a neighbour rebuild's re-sort or a phase round; otherwise replayed.
+    void pbfGraph() {
+        const void* key[8] = {p.ptr,   mass.ptr,   exactCount.ptr, exactIndex.ptr,
+                              rho.ptr, lambda.ptr, dp.ptr,         reinterpret_cast<const void*>(n * 1024 + stride)};
+        if (!pbfExec || !std::equal(key, key + 8, pbfKey)) {
+            cudaGraph_t g = nullptr;
+            CLOUD_CUDA_CHECK(cudaStreamBeginCapture(ex.stream, cudaStreamCaptureModeThreadLocal));
+            try {
+                pbfIterations();
+            } catch (...) {
+                cudaStreamEndCapture(ex.stream, &g);
+                if (g) cudaGraphDestroy(g);
+                throw;
+            }
+            CLOUD_CUDA_CHECK(cudaStreamEndCapture(ex.stream, &g));
+            if (pbfExec) {
+                cudaGraphExecUpdateResultInfo info;
+                if (cudaGraphExecUpdate(pbfExec, g, &info) != cudaSuccess) {
+                    cudaGetLastError();
+                    cudaGraphExecDestroy(pbfExec);
+                    pbfExec = nullptr;
+                }
+            }
+            if (!pbfExec) CLOUD_CUDA_CHECK(cudaGraphInstantiate(&pbfExec, g, 0));
+            cudaGraphDestroy(g);
+            std::copy(key, key + 8, pbfKey);
+            ++graphCaptures;
+        }
+        CLOUD_CUDA_CHECK(cudaGraphLaunch(pbfExec, ex.stream));
+    }
+
     void step() {
         const float h = S.h, dt = S.dt();
         ++steps;
@@ -454,14 +504,11 @@ public:
         if (!refValid) refreshNeighbors(true);
         {
             Stage t(this, "pbf");
-            for (int it = 0; it < S.iterations; ++it) {
-                lambdaPass(ex, n, p.ptr, mass.ptr, lists(), S.fluid, rho.ptr, lambda.ptr);
-                if (S.scorr)
-                    deltaPass<true>(ex, n, p.ptr, mass.ptr, lambda.ptr, lists(), S.fluid, dp.ptr);
-                else
-                    deltaPass<false>(ex, n, p.ptr, mass.ptr, lambda.ptr, lists(), S.fluid, dp.ptr);
-                applyDeltaPass(ex, n, dp.ptr, p.ptr);
-            }
+            if (S.cudaGraphs && !ex.debugSync && pbfLaunched)
+                pbfGraph();
+            else
+                pbfIterations();
+            pbfLaunched = true;
         }
         {
             Stage t(this, "velocity");
@@ -684,6 +731,7 @@ void CudaSimulation::loadState(std::istream& is) {
 long CudaSimulation::frame() const { return m->frame; }
 long CudaSimulation::stepCount() const { return m->steps; }
 long CudaSimulation::neighborRebuilds() const { return m->rebuilds; }
+long CudaSimulation::graphCaptures() const { return m->graphCaptures; }
 std::size_t CudaSimulation::bytes() const { return m->bytes(); }
 void CudaSimulation::synchronize() { m->ex.synchronize(); }
 

@@ -84,6 +84,8 @@ public:
     long frame() const;
     long stepCount() const;
     long neighborRebuilds() const;
+    /// How often the PBF graph was captured (cuda.graphs; 0 when off).
+    long graphCaptures() const;
     /// Neighbour-list entries (exact lists) summed over the particles.
     std::size_t neighborCount();
     /// Device bytes held by the solver's buffers.

@@ -42,6 +42,7 @@ void CudaSimulation::loadState(std::istream&) { noCuda(); }
 long CudaSimulation::frame() const { noCuda(); }
 long CudaSimulation::stepCount() const { noCuda(); }
 long CudaSimulation::neighborRebuilds() const { noCuda(); }
+long CudaSimulation::graphCaptures() const { noCuda(); }
 std::size_t CudaSimulation::neighborCount() { noCuda(); }
 std::size_t CudaSimulation::bytes() const { noCuda(); }
 void CudaSimulation::synchronize() { noCuda(); }

@@ -55,6 +55,7 @@ SimSettings SimSettings::fromParams(const ParamSet& p) {
     s.xsph = float(p.getFloat("fluid.xsph"));
     s.vorticity = float(p.getFloat("fluid.vorticity"));
     s.scorr = p.getBool("fluid.scorr");
+    s.cudaGraphs = p.getBool("cuda.graphs");
     s.water = float(p.getFloat("particles.water"));
     s.vapor = float(p.getFloat("particles.vapor"));
 

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <sstream>
 #include <unistd.h>
@@ -144,6 +145,34 @@ TEST_CASE("CUDA: the device splat gives the CPU's voxels, the same bits twice", 
     const SparseVoxels wa = cpu.splat(SplatField::Liquid, 0.5f * s.h), wb = gpu.splat(SplatField::Liquid, 0.5f * s.h);
     REQUIRE(wa.ijk == wb.ijk);
     for (std::size_t k = 0; k < wa.value.size(); ++k) CHECK(wa.value[k] == Approx(wb.value[k]).margin(1e-5));
+}
+
+TEST_CASE("CUDA: the PBF iterations replayed as a CUDA graph give the launches' bits", "[cuda][graphs]") {
+    ParamSet p;
+    p.set("particles.spacing", "0.04");
+    SimSettings s = SimSettings::fromParams(p);
+    const ParticleStore P = block(18, 0.9f * s.spacing, 0.3f);
+    auto target = std::make_shared<SdfField>(sphereSdfField(Vec3f(0.3f, 0.3f, 0.3f), 0.35f, 0.45f, 46));
+    CudaSimulation launched(s, P);
+    s.cudaGraphs = true;
+    CudaSimulation replayed(s, P);
+    launched.setTarget(target);
+    replayed.setTarget(target);
+    const int steps = 12;
+    for (int k = 0; k < steps; ++k) launched.step(), replayed.step();
+    const ParticleStore &a = launched.particles(), &b = replayed.particles();
+    REQUIRE(a.size() == b.size());
+    CHECK(a.id == b.id);
+    std::size_t differ = 0;
+    for (std::size_t i = 0; i < a.size(); ++i)
+        differ +=
+            std::memcmp(&a.x[i], &b.x[i], sizeof(Vec3f)) != 0 || std::memcmp(&a.v[i], &b.v[i], sizeof(Vec3f)) != 0;
+    std::printf("graphs: %d steps, %ld captures, %ld rebuilds; %zu particles differ\n", steps, replayed.graphCaptures(),
+                replayed.neighborRebuilds(), differ);
+    CHECK(differ == 0);  // the same kernels in the same order: the same bits
+    CHECK(replayed.graphCaptures() >= 1);
+    CHECK(replayed.graphCaptures() < steps - 1);  // replayed between rebuilds, not captured every step
+    CHECK(launched.graphCaptures() == 0);
 }
 
 TEST_CASE("CUDA: per-frame metrics agree with the CPU over 30 frames of a scene", "[cuda][sim]") {
