@@ -65,9 +65,7 @@ public:
     DeviceBuffer<uint32_t> sortVal, sortValAlt, bucket, bucketAlt, cellStart;
     DeviceBuffer<uint32_t> candCount, candIndex, exactCount, exactIndex;
     DeviceBuffer<uint8_t> cubTemp;
-    const uint32_t* gridOrder = nullptr;  // the sorted values of the last grid build
-    float invCell = 1.f;
-    uint32_t mask = 0;
+    GridView cellGrid;  // the last grid build (its order is in sortVal or sortValAlt)
     bool refValid = false;
     uint32_t* pinned = nullptr;  // host flags read back
     uint32_t* dFlag = nullptr;   // device flags
@@ -328,33 +326,10 @@ public:
         a.swap(tmpF);
     }
 
-    /// The hashed cell table over pos (NeighborGrid::build on the device).
+    /// The hashed cell table over pos (NeighborGrid::build on the device, cuda/device_ops.cuh).
     void buildGrid(const Vec3f* pos, float cell) {
-        const std::size_t table = CellKey::tableSize(n);
-        invCell = 1.f / cell;
-        mask = uint32_t(table - 1);
-        ensure(cellStart, table + 1);
-        const float inv = invCell;
-        const uint32_t msk = mask;
-        uint32_t* key = bucket.ptr;
-        uint32_t* val = sortVal.ptr;
-        ex.parallelFor("grid-keys", n, [=] CLOUD_HD(std::size_t i) {
-            key[i] = CellKey::bucketOf(pos[i], inv, msk);
-            val[i] = uint32_t(i);
-        });
-        int bits = 0;
-        while ((std::size_t(1) << bits) < table) ++bits;
-        cub::DoubleBuffer<uint32_t> keys(bucket.ptr, bucketAlt.ptr);
-        cub::DoubleBuffer<uint32_t> vals(sortVal.ptr, sortValAlt.ptr);
-        radixSort(keys, vals, bits);
-        gridOrder = vals.Current();
-        // cellStart[b] = first sorted slot with key >= b, for b in 0..table (no atomics).
-        const uint32_t* sk = keys.Current();
-        uint32_t* start = cellStart.ptr;
-        const std::size_t count = n;
-        const uint32_t tbl = uint32_t(table);
-        ex.parallelFor("grid-cells", n + 1,
-                       [=] CLOUD_HD(std::size_t k) { NeighborBodies::cellStartAt(k, count, sk, tbl, start); });
+        ensure(cellStart, CellKey::tableSize(n) + 1);
+        cellGrid = buildCellGrid(ex, pos, n, cell, bucket, bucketAlt, sortVal, sortValAlt, cellStart, cubTemp);
     }
 
     /// Candidate lists within `radius` (NeighborGrid::buildNeighbors); slots double on overflow.
@@ -362,7 +337,7 @@ public:
         for (;;) {
             ensureLists(n);
             CLOUD_CUDA_CHECK(cudaMemsetAsync(dFlag + 1, 0, 4, ex.stream));
-            const GridView g{invCell, mask, cellStart.ptr, gridOrder};
+            const GridView g = cellGrid;
             uint32_t* count = candCount.ptr;
             uint32_t* index = candIndex.ptr;
             uint32_t* most = dFlag + 1;

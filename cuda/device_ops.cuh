@@ -62,9 +62,42 @@ void growBuffer(DeviceBuffer<T>& b, std::size_t count, bool keep, cudaStream_t s
     b.cap = cap;
 }
 
+/// NeighborGrid::build on the device: bucket keys, a stable radix sort (the order of the CPU's
+/// stable counting sort), cellStart[b] = the first sorted slot with key >= b (no atomics). The
+/// buffers already hold n entries (cellStart tableSize(n) + 1); cub's scratch grows here.
+inline GridView buildCellGrid(const CudaExec& ex, const Vec3f* pos, std::size_t n, float cell,
+                              DeviceBuffer<uint32_t>& key, DeviceBuffer<uint32_t>& keyAlt, DeviceBuffer<uint32_t>& val,
+                              DeviceBuffer<uint32_t>& valAlt, DeviceBuffer<uint32_t>& cellStart,
+                              DeviceBuffer<uint8_t>& cubTemp) {
+    const std::size_t table = CellKey::tableSize(n);
+    const float inv = 1.f / cell;
+    const uint32_t mask = uint32_t(table - 1);
+    uint32_t* kp = key.ptr;
+    uint32_t* vp = val.ptr;
+    ex.parallelFor("grid-keys", n, [=] __device__(std::size_t i) {
+        kp[i] = CellKey::bucketOf(pos[i], inv, mask);
+        vp[i] = uint32_t(i);
+    });
+    int bits = 0;
+    while ((std::size_t(1) << bits) < table) ++bits;
+    cub::DoubleBuffer<uint32_t> k(key.ptr, keyAlt.ptr), v(val.ptr, valAlt.ptr);
+    if (n > 0) {
+        std::size_t temp = 0;
+        CLOUD_CUDA_CHECK(cub::DeviceRadixSort::SortPairs(nullptr, temp, k, v, int(n), 0, bits, ex.stream));
+        growBuffer(cubTemp, temp, false, ex.stream, "cub scratch");
+        CLOUD_CUDA_CHECK(cub::DeviceRadixSort::SortPairs(cubTemp.ptr, temp, k, v, int(n), 0, bits, ex.stream));
+    }
+    const uint32_t* sk = k.Current();
+    uint32_t* start = cellStart.ptr;
+    const uint32_t tbl = uint32_t(table);
+    ex.parallelFor("grid-cells", n + 1,
+                   [=] __device__(std::size_t e) { NeighborBodies::cellStartAt(e, n, sk, tbl, start); });
+    return GridView{inv, mask, cellStart.ptr, v.Current()};
+}
+
 /// The Ops of libcloud/host_ops.h on the device. Scratch persists between calls (it only grows).
 struct DeviceOps {
-    /// Slots the operations use themselves; callers' slots stay below (phase 0-33, splat 50-69).
+    /// Slots the operations use themselves; callers' slots stay below (phase 0-34, splat 50-69).
     static constexpr int kIotaSlot = 120, kCountSlot = 121;
     CudaExec ex;
     std::vector<std::unique_ptr<DeviceBuffer<uint64_t>>> slots;
@@ -124,36 +157,13 @@ struct DeviceOps {
         ex.parallelFor("ops-scan-total", 1,
                        [=] __device__(std::size_t) { out[n] = n > 0 ? out[n - 1] + in[n - 1] : 0u; });
     }
-    /// NeighborGrid::build on the device: the same order (stable radix sort of the bucket keys).
+    /// NeighborGrid::build on the device over pos (slot 0..2), into this object's buffers.
     GridView grid(int slot, const Vec3f* pos, std::size_t n, float cell) {
         Grid& g = grids[slot];
-        const std::size_t table = CellKey::tableSize(n);
-        const float inv = 1.f / cell;
-        const uint32_t mask = uint32_t(table - 1);
         for (auto* b : {&g.key, &g.keyAlt, &g.val, &g.valAlt})
             growBuffer(*b, std::max<std::size_t>(n, 1), false, ex.stream, "a grid");
-        growBuffer(g.cellStart, table + 1, false, ex.stream, "a grid");
-        uint32_t* key = g.key.ptr;
-        uint32_t* val = g.val.ptr;
-        ex.parallelFor("ops-grid", n, [=] __device__(std::size_t i) {
-            key[i] = CellKey::bucketOf(pos[i], inv, mask);
-            val[i] = uint32_t(i);
-        });
-        int bits = 0;
-        while ((std::size_t(1) << bits) < table) ++bits;
-        cub::DoubleBuffer<uint32_t> k(g.key.ptr, g.keyAlt.ptr), v(g.val.ptr, g.valAlt.ptr);
-        if (n > 0) {
-            std::size_t temp = 0;
-            CLOUD_CUDA_CHECK(cub::DeviceRadixSort::SortPairs(nullptr, temp, k, v, int(n), 0, bits, ex.stream));
-            growBuffer(cubTemp, temp, false, ex.stream, "cub scratch");
-            CLOUD_CUDA_CHECK(cub::DeviceRadixSort::SortPairs(cubTemp.ptr, temp, k, v, int(n), 0, bits, ex.stream));
-        }
-        const uint32_t* sk = k.Current();
-        uint32_t* start = g.cellStart.ptr;
-        const uint32_t tbl = uint32_t(table);
-        ex.parallelFor("ops-grid", n + 1,
-                       [=] __device__(std::size_t e) { NeighborBodies::cellStartAt(e, n, sk, tbl, start); });
-        return GridView{inv, mask, g.cellStart.ptr, v.Current()};
+        growBuffer(g.cellStart, CellKey::tableSize(n) + 1, false, ex.stream, "a grid");
+        return buildCellGrid(ex, pos, n, cell, g.key, g.keyAlt, g.val, g.valAlt, g.cellStart, cubTemp);
     }
     template <typename T>
     void read(T* dst, const T* src, std::size_t count) {

@@ -19,7 +19,7 @@ struct HostOps {
     NeighborGrid grids[3];
 
     /// Scratch memory for `count` T in slot `slot` (contents not kept between calls). The
-    /// callers' slots: phase_step.h 0-33, splat_step.h 50-69; the device's own select uses 120-121.
+    /// callers' slots: phase_step.h 0-34, splat_step.h 50-69; the device's own select uses 120-121.
     template <typename T>
     T* scratch(int slot, std::size_t count) {
         if (slots.size() <= std::size_t(slot)) slots.resize(slot + 1);

@@ -422,9 +422,10 @@ PhaseStats phaseRound(Ops& ops, const PhaseSettings& s, const PhaseState& st, co
     uint32_t* airKeepAt = ops.template scratch<uint32_t>(33, A + 1);
     ex.parallelFor("phase-keep", A, [=] CLOUD_HD(std::size_t a) { airKeep[a] = airUsed[a] ? 0u : 1u; });
     ops.scan(airKeep, airKeepAt, A);
+    uint32_t* totals = ops.template scratch<uint32_t>(34, 2);  // both counts in one read-back
+    ex.parallelFor("phase-totals", 1, [=] CLOUD_HD(std::size_t) { totals[0] = keepAt[n], totals[1] = airKeepAt[A]; });
     uint32_t kept[2];
-    ops.read(&kept[0], keepAt + n, 1);
-    ops.read(&kept[1], airKeepAt + A, 1);
+    ops.read(kept, totals, 2);
     const std::size_t nNext = kept[0] + condensedTotal, aNext = kept[1] + evaporatedTotal;
     uint32_t* nid = nullptr;
     const ParticlesView Q = ops.cloudOut(nNext, nid);

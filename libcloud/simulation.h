@@ -38,7 +38,7 @@ struct SimSettings {
     float xsph = 0.f;       ///< XSPH c, 0 = off
     float vorticity = 0.f;  ///< confinement epsilon, 0 = off
     bool scorr = false;
-    bool cudaGraphs = false;  ///< CUDA backend: the PBF iterations as one graph (cuda.graphs)
+    bool cudaGraphs = false;           ///< CUDA backend: the PBF iterations as one graph (cuda.graphs)
     float water = 0.8f, vapor = 0.2f;  ///< initial w, v (kg/m^3)
     FluidParams fluid;
     ControlParams control;
