@@ -1,7 +1,10 @@
 // bench/bench_gpu.cpp - the CUDA simulation: ms per frame and per stage, the bandwidth of the
 // heaviest kernels against the card's copy bandwidth, and the largest particle count that fits.
-//   bench_gpu [--cpu] [--fit] [--graphs] [particles...]   (default 100000 1000000 10000000)
+//   bench_gpu [--cpu] [--fit] [--graphs] [--sdf] [particles...]   (default 100000 1000000 10000000)
 // --graphs adds a row per count with cuda.graphs on (the PBF iterations replayed as one graph).
+// --sdf times the target read as a dense array and as NanoVDB trees (cuda/sdf_layouts.h) at
+// each count's particle positions after the warm-up, with the bench's 96^3 field and a 256^3
+// one of the same sphere.
 // The scene is bench_sim's: a cube lattice at the paper's spacing (m = 0.0512 g -> d = 3.71 cm),
 // h = 2d, 4 PBF iterations, 2 substeps a frame, Verlet skin 0.2 h, pulled toward a sphere
 // (analytic dense SDF, 96^3) so that the control force acts and the cloud moves. 3 warm-up
@@ -22,6 +25,8 @@
 #include "libcloud/params.h"
 #include "libcloud/shapes.h"
 #include "libcloud/simulation.h"
+#include "cuda/sdf_layouts.h"
+#include "vdb/nano_field.h"
 
 using namespace cloud;
 
@@ -56,11 +61,32 @@ double wallMs(std::chrono::steady_clock::time_point t0) {
 const char* kStages[] = {"neighbors", "neighbors-filter", "density", "color-normal", "control",
                          "pbf",       "velocity",         "commit"};
 
+/// The two layouts at one count's positions, for the bench's 96^3 field and a 256^3 one.
+std::string sdfLayoutRows(const Setup& u, const std::vector<Vec3f>& x) {
+    std::string rows;
+    for (int res : {96, 256}) {
+        std::shared_ptr<const SdfField> f = u.target;
+        if (res != u.target->n[0]) {
+            const SdfFieldView t = u.target->view();
+            const float r = 0.5f * (t.boxMax().x - t.boxMin().x) / 1.5f;  // makeSetup's: half-width 1.5 r
+            f = std::make_shared<SdfField>(sphereSdfField((t.boxMin() + t.boxMax()) * 0.5f, r, 1.5f * r, res));
+        }
+        const NanoSdfBytes nano = toNanoSdf(*f);
+        const SdfLayoutTiming t = timeSdfLayouts(*f, nano, x, u.s.control, u.s.fluid.restDensity, u.s.dt(), 20);
+        char buf[512];
+        std::snprintf(buf, sizeof buf, "| %zu | %d^3 | %.1f | %.1f | %.4f | %.4f | %.4f | %.4f | %.2f | %zu |\n",
+                      x.size(), res, t.denseBytes / 1e6, t.nanoBytes / 1e6, t.denseSampleMs, t.nanoSampleMs,
+                      t.denseControlMs, t.nanoControlMs, t.nanoControlMs / t.denseControlMs, t.mismatches);
+        rows += buf;
+    }
+    return rows;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
     try {
-        bool withCpu = false, fit = false, graphs = false;
+        bool withCpu = false, fit = false, graphs = false, sdf = false;
         std::vector<std::size_t> counts;
         for (int i = 1; i < argc; ++i) {
             if (!std::strcmp(argv[i], "--cpu"))
@@ -69,6 +95,8 @@ int main(int argc, char** argv) {
                 fit = true;
             else if (!std::strcmp(argv[i], "--graphs"))
                 graphs = true;
+            else if (!std::strcmp(argv[i], "--sdf"))
+                sdf = true;
             else
                 counts.push_back(std::size_t(std::atof(argv[i])));
         }
@@ -85,7 +113,7 @@ int main(int argc, char** argv) {
         std::printf("\n|---|---|---|---|---|---|");
         for (std::size_t k = 0; k < sizeof kStages / sizeof *kStages; ++k) std::printf("---|");
         std::printf("\n");
-        std::vector<std::string> kernelRows;
+        std::vector<std::string> kernelRows, sdfRows;
         std::vector<std::pair<std::size_t, bool>> runs;
         for (std::size_t count : counts) {
             runs.push_back({count, false});
@@ -123,6 +151,7 @@ int main(int argc, char** argv) {
             std::printf("\n");
             std::fflush(stdout);
             if (run.second) continue;  // the kernels are the same with graphs
+            if (sdf) sdfRows.push_back(sdfLayoutRows(u, sim.particles().x));
             for (const KernelProfile& k : sim.profileKernels(20)) {
                 char buf[256];
                 std::snprintf(buf, sizeof buf, "| %zu | %s | %.4f | %.3f | %.0f | %.0f%% |", n, k.name.c_str(), k.ms,
@@ -134,6 +163,15 @@ int main(int argc, char** argv) {
         std::printf(
             "| particles | kernel | ms | compulsory MB | GB/s | of copy bandwidth |\n|---|---|---|---|---|---|\n");
         for (const auto& r : kernelRows) std::printf("%s\n", r.c_str());
+        if (sdf) {
+            std::printf(
+                "\nThe target on the device: dense arrays vs NanoVDB trees (same voxels, same sampler; ms per "
+                "launch at the particles' positions after the warm-up; 'same bits' = particles whose control "
+                "output differs in any bit):\n\n| particles | field | dense MB | NanoVDB MB | sample dense | "
+                "sample NanoVDB | control dense | control NanoVDB | NanoVDB / dense (control) | differing |\n"
+                "|---|---|---|---|---|---|---|---|---|---|\n");
+            for (const auto& r : sdfRows) std::printf("%s", r.c_str());
+        }
         if (withCpu) {
             Setup u = makeSetup(counts.front());
             Simulation sim(u.s, std::move(u.P));

@@ -2,6 +2,7 @@
 add_library(cloud_cuda STATIC
     device.cu
     cuda_simulation.cu
+    sdf_layouts.cu
 )
 add_library(cloud::cuda ALIAS cloud_cuda)
 target_link_libraries(cloud_cuda PUBLIC cloud_core CUDA::cudart_static)

@@ -30,6 +30,7 @@
 #include "libcloud/cuda_simulation.h"
 #include "libcloud/device.h"
 #include "libcloud/error.h"
+#include "libcloud/metrics_step.h"
 #include "libcloud/phase_step.h"
 #include "libcloud/splat_step.h"
 
@@ -59,7 +60,9 @@ public:
     DeviceBuffer<Vec3f> x, v, p, refPos, normal, dp, tmpV, omega, vtmp;
     DeviceBuffer<float> mass, water, vapor, rho, lambda, tmpF;
     DeviceBuffer<uint32_t> id, tmpU;
-    DeviceBuffer<float> theta;  // only with microphysics.kessler
+    DeviceBuffer<float> theta;             // only with microphysics.kessler
+    DeviceBuffer<float> rest;              // only with fluid.cohesion toward the filled profile
+    DeviceBuffer<MetricsSums> metricSums;  // metrics(): block sums of the cloud, then the air
     // neighbour grid and lists
     DeviceBuffer<uint64_t> morton, mortonAlt;
     DeviceBuffer<uint32_t> sortVal, sortValAlt, bucket, bucketAlt, cellStart;
@@ -89,7 +92,7 @@ public:
     DevicePhaseOps ops;  // scratch of the phase round and the splat, kept between frames
     // cuda.graphs: the PBF iterations' executable graph and the buffers it was captured with
     cudaGraphExec_t pbfExec = nullptr;
-    const void* pbfKey[8] = {};
+    const void* pbfKey[9] = {};
     bool pbfLaunched = false;  // the first step launches (block sizes are chosen outside a capture)
     long graphCaptures = 0;
     PhaseStats framePhase;
@@ -172,6 +175,7 @@ public:
         ensure(tmpU, m, false, m);
         if (S.vorticity > 0) ensure(omega, m, false, m);
         if (S.xsph > 0) ensure(vtmp, m, false, m);
+        if (cohesionProfile()) ensure(rest, m, false, m);
         for (auto* b : {&morton, &mortonAlt}) ensure(*b, m, false, m);
         for (auto* b : {&sortVal, &sortValAlt, &bucket, &bucketAlt, &candCount, &exactCount}) ensure(*b, m, false, m);
         ensure(cellStart, CellKey::tableSize(m) + 1, false, m);
@@ -401,9 +405,19 @@ public:
     }
 
     // ---- the PBF iterations, launched or replayed as a CUDA graph (cuda.graphs) ----------
+    /// fluid.cohesion measured against the filled-target profile (as Simulation::step).
+    bool cohesionProfile() const {
+        return S.fluid.unilateral && S.fluid.cohesion > 0.f && target && S.control.filledProfile;
+    }
+    FluidParams fluidParams() const {
+        FluidParams f = S.fluid;
+        if (cohesionProfile()) f.cohesionRest = rest.ptr;
+        return f;
+    }
     void pbfIterations() {
+        const FluidParams fluid = fluidParams();
         for (int it = 0; it < S.iterations; ++it) {
-            lambdaPass(ex, n, p.ptr, mass.ptr, lists(), S.fluid, rho.ptr, lambda.ptr);
+            lambdaPass(ex, n, p.ptr, mass.ptr, lists(), fluid, rho.ptr, lambda.ptr);
             if (S.scorr)
                 deltaPass<true>(ex, n, p.ptr, mass.ptr, lambda.ptr, lists(), S.fluid, dp.ptr);
             else
@@ -415,9 +429,10 @@ public:
     /// executable updated in place where CUDA allows) when any of them moved or n changed,
     /// i.e. after a neighbour rebuild's re-sort or a phase round; otherwise replayed.
     void pbfGraph() {
-        const void* key[8] = {p.ptr,   mass.ptr,   exactCount.ptr, exactIndex.ptr,
-                              rho.ptr, lambda.ptr, dp.ptr,         reinterpret_cast<const void*>(n * 1024 + stride)};
-        if (!pbfExec || !std::equal(key, key + 8, pbfKey)) {
+        const void* key[9] = {p.ptr,          mass.ptr, exactCount.ptr,
+                              exactIndex.ptr, rho.ptr,  lambda.ptr,
+                              dp.ptr,         rest.ptr, reinterpret_cast<const void*>(n * 1024 + stride)};
+        if (!pbfExec || !std::equal(key, key + 9, pbfKey)) {
             cudaGraph_t g = nullptr;
             CLOUD_CUDA_CHECK(cudaStreamBeginCapture(ex.stream, cudaStreamCaptureModeThreadLocal));
             try {
@@ -438,7 +453,7 @@ public:
             }
             if (!pbfExec) CLOUD_CUDA_CHECK(cudaGraphInstantiate(&pbfExec, g, 0));
             cudaGraphDestroy(g);
-            std::copy(key, key + 8, pbfKey);
+            std::copy(key, key + 9, pbfKey);
             ++graphCaptures;
         }
         CLOUD_CUDA_CHECK(cudaGraphLaunch(pbfExec, ex.stream));
@@ -477,6 +492,11 @@ public:
             phaseOnDevice(dt);
         }
         if (!refValid) refreshNeighbors(true);
+        if (cohesionProfile()) {
+            Stage t(this, "filled-rest");
+            ensure(rest, n, false, n);
+            filledRestPass(ex, n, p.ptr, targetView, h, S.fluid.restDensity, rest.ptr);
+        }
         {
             Stage t(this, "pbf");
             if (S.cudaGraphs && !ex.debugSync && pbfLaunched)
@@ -562,8 +582,6 @@ using detail::CudaSimImpl;
 CudaSimulation::CudaSimulation(const SimSettings& s, ParticleStore particles) : m(new CudaSimImpl) {
     const CudaDeviceInfo dev = queryCudaDevices();
     if (dev.count == 0) CLOUD_THROW(CudaError, "CUDA backend: no CUDA device (" << dev.whyNone << ")");
-    if (s.fluid.unilateral && s.fluid.cohesion > 0.f)
-        CLOUD_THROW(ValueError, "fluid.cohesion > 0 is not on the CUDA backend yet: use --device cpu");
     if (s.control.controller != Controller::Paper && s.control.controller != Controller::Potential)
         CLOUD_THROW(ValueError,
                     "control.controller: the comparison controllers run on the CPU backend only (--device cpu)");
@@ -645,20 +663,45 @@ StageTimes& CudaSimulation::stageTimes() { return m->times; }
 void CudaSimulation::setStageTiming(bool on) { m->timing = on; }
 
 Metrics CudaSimulation::metrics(float eta) {
-    if (m->n == 0)
-        return metricsOf(m->download(), nullptr, m->downloadAir(), m->framePhase, m->target.get(), m->S.h,
-                         m->S.fluid.restDensity, eta);
-    if (m->refreshNeighbors(false)) m->hostValid = false;  // a rebuild re-sorts the particles
-    std::vector<float> rho;
+    CudaSimImpl& s = *m;
+    if (s.n > 0 && s.refreshNeighbors(false)) s.hostValid = false;  // a rebuild re-sorts the particles
+    MetricsSums sums;
     {
-        CudaSimImpl::Stage t(m.get(), "metrics");
-        densityPass(m->ex, m->n, m->x.ptr, m->mass.ptr, m->lists(), m->S.h, m->rho.ptr);
-        m->down(rho, m->rho, m->n);
+        CudaSimImpl::Stage t(&s, "metrics");
+        // Densities at x, the block sums of libcloud/metrics_step.h on the device; only the
+        // last <= 256 sums of the cloud and of the air come back (no particle does).
+        MetricsInput in;
+        in.n = s.n;
+        in.x = s.x.ptr, in.v = s.v.ptr, in.mass = s.mass.ptr, in.water = s.water.ptr, in.vapor = s.vapor.ptr;
+        in.theta = s.S.kessler.on ? s.theta.ptr : nullptr, in.rho = s.rho.ptr;
+        in.target = s.target ? s.targetView : SdfFieldView();
+        in.h = s.S.h, in.rho0 = s.S.fluid.restDensity, in.eta = eta;
+        if (s.n > 0) densityPass(s.ex, s.n, s.x.ptr, s.mass.ptr, s.lists(), s.S.h, s.rho.ptr);
+        const std::size_t nb = (s.n + kMetricsBlock - 1) / kMetricsBlock;
+        const std::size_t na = (s.airCount + kMetricsBlock - 1) / kMetricsBlock;
+        const std::size_t room = metricsScratch(nb), roomAir = metricsScratch(na);
+        s.ensure(s.metricSums, room + roomAir);
+        MetricsSums* cloud = s.metricSums.ptr;
+        MetricsSums* air = cloud + room;
+        metricsBlocksPass(s.ex, in, cloud);
+        airMetricsBlocksPass(s.ex, s.airCount, s.airMass.ptr, s.airVapor.ptr, in.rho0, air);
+        std::size_t c = nb, ca = na;
+        const MetricsSums* rc = metricsReduce(s.ex, cloud, c);
+        const MetricsSums* ra = metricsReduce(s.ex, air, ca);
+        std::vector<MetricsSums> hc(c), ha(ca);
+        if (c)
+            CLOUD_CUDA_CHECK(
+                cudaMemcpyAsync(hc.data(), rc, c * sizeof(MetricsSums), cudaMemcpyDeviceToHost, s.ex.stream));
+        if (ca)
+            CLOUD_CUDA_CHECK(
+                cudaMemcpyAsync(ha.data(), ra, ca * sizeof(MetricsSums), cudaMemcpyDeviceToHost, s.ex.stream));
+        CLOUD_CUDA_CHECK(cudaStreamSynchronize(s.ex.stream));
+        sums = sumInOrder(hc.data(), c);
+        const MetricsSums b = sumInOrder(ha.data(), ca);
+        sums.mass += b.mass, sums.water += b.water;
     }
-    const ParticleStore& P = m->download();
-    m->resolveTimes();
-    return metricsOf(P, rho.data(), m->downloadAir(), m->framePhase, m->target.get(), m->S.h, m->S.fluid.restDensity,
-                     eta);
+    s.resolveTimes();
+    return metricsFromSums(sums, s.n, s.airCount, s.S.kessler.on, s.framePhase);
 }
 
 SparseVoxels CudaSimulation::splat(SplatField field, float voxelSize) {

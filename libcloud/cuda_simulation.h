@@ -17,7 +17,9 @@
 //    the device (the same bodies as the CPU's, cub for selection, sort and scan); it reads
 //    back a few counters (site and cell counts, what was condensed and kept: 4-8 bytes
 //    each, to size its launches) and the new particle count. The air parcels live on the
-//    device; air() and metrics() copy them to the host when they changed.
+//    device; air() copies them to the host when they changed.
+//  * metrics() once a frame: the block sums of libcloud/metrics_step.h on the device, then
+//    the last <= 256 of them (~36 KiB) to the host; no particle is copied.
 //
 // Header without CUDA types: the tools and run_scene (compiled by the C++ compiler) use it.
 // In a build without nvcc the constructor throws CudaError (libcloud/device_none.cpp).
@@ -74,7 +76,8 @@ public:
     StageTimes& stageTimes();
     void setStageTiming(bool on);
 
-    /// The same numbers as Simulation::metrics (densities on the device, sums on the host).
+    /// The same numbers as Simulation::metrics, summed on the device in the CPU's order
+    /// (libcloud/metrics_step.h); only the last block sums come back.
     Metrics metrics(float eta);
     /// Simulation::splat on the device (libcloud/splat_step.h, the same voxels and bits up to
     /// FMA rounding); only the compacted voxels are copied to the host.

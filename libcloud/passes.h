@@ -88,8 +88,9 @@ void filledRestPass(const Exec& ex, std::size_t n, const Vec3f* p, SdfFieldView 
 }
 
 /// Algorithm 1 step 2: v += dt F_con (Eqs 15-17); predict p = x + dt v.
-template <typename Exec>
-void controlPredictPass(const Exec& ex, ParticlesView P, const float* rho, const Vec3f* normal, SdfFieldView sdf,
+/// Field: SdfFieldView (what the simulation uses) or NanoSdfView (libcloud/sdf_nano.h).
+template <typename Exec, typename Field>
+void controlPredictPass(const Exec& ex, ParticlesView P, const float* rho, const Vec3f* normal, Field sdf,
                         ControlParams c, float dt, bool haveTarget) {
     ex.parallelFor("control", P.n, [=] CLOUD_HD(std::size_t i) {
         Vec3f v = P.v[i];

@@ -19,6 +19,47 @@ struct SdfSample {
     Vec3f grad;  ///< unit gradient of phi (outward normal); zero only where undefined
 };
 
+/// The box sampler both field layouts share: trilinear at the closest point c of the box
+/// [origin, origin + (n - 1) voxel], continued beyond it as phi(c) + |p - c|. `fetch(i, j, k,
+/// w, phi, grad)` adds w times voxel (i, j, k)'s distance and gradient; the arithmetic is the
+/// same whatever the storage (dense arrays here, NanoVDB trees in libcloud/sdf_nano.h).
+template <typename Fetch>
+CLOUD_HD SdfSample sampleSdfBox(const Vec3f& origin, float voxel, const int n[3], const Fetch& fetch, const Vec3f& p) {
+    const Vec3f lo = origin, hi = origin + Vec3f(float(n[0] - 1), float(n[1] - 1), float(n[2] - 1)) * voxel;
+    const Vec3f c = vmin(vmax(p, lo), hi);
+    // Trilinear weights at c.
+    float u[3];
+    int i0[3];
+    for (int a = 0; a < 3; ++a) {
+        float f = (c[a] - origin[a]) / voxel;
+        int i = int(floorf(f));
+        i = i < 0 ? 0 : (i > n[a] - 2 ? n[a] - 2 : i);
+        i0[a] = i;
+        float t = f - float(i);
+        u[a] = t < 0.f ? 0.f : (t > 1.f ? 1.f : t);
+    }
+    float ph = 0.f;
+    Vec3f g(0.f, 0.f, 0.f);
+    for (int dz = 0; dz < 2; ++dz)
+        for (int dy = 0; dy < 2; ++dy)
+            for (int dx = 0; dx < 2; ++dx) {
+                const float w = (dx ? u[0] : 1.f - u[0]) * (dy ? u[1] : 1.f - u[1]) * (dz ? u[2] : 1.f - u[2]);
+                fetch(i0[0] + dx, i0[1] + dy, i0[2] + dz, w, ph, g);
+            }
+    const Vec3f d = p - c;
+    const float dl = length(d);
+    SdfSample s;
+    if (dl > 0.f) {
+        s.phi = ph + dl;
+        s.grad = d / dl;
+    } else {
+        s.phi = ph;
+        const float gl = length(g);
+        s.grad = gl > 0.f ? g / gl : Vec3f(0.f, 0.f, 0.f);
+    }
+    return s;
+}
+
 struct SdfFieldView {
     Vec3f origin;          ///< world position of voxel (0,0,0), m
     float voxel = 1.f;     ///< voxel size, m
@@ -35,44 +76,16 @@ struct SdfFieldView {
         return std::size_t(i) + std::size_t(n[0]) * (std::size_t(j) + std::size_t(n[1]) * std::size_t(k));
     }
 
+    struct Fetch {
+        const SdfFieldView* f;
+        CLOUD_HD_INLINE void operator()(int i, int j, int k, float w, float& ph, Vec3f& g) const {
+            const std::size_t id = f->index(i, j, k);
+            ph += w * f->phi[id];
+            if (f->grad) g += f->grad[id] * w;
+        }
+    };
     /// Signed distance and unit gradient at world point p (m).
-    CLOUD_HD SdfSample sample(const Vec3f& p) const {
-        const Vec3f lo = boxMin(), hi = boxMax();
-        const Vec3f c = vmin(vmax(p, lo), hi);
-        // Trilinear weights at c.
-        float u[3];
-        int i0[3];
-        for (int a = 0; a < 3; ++a) {
-            float f = (c[a] - origin[a]) / voxel;
-            int i = int(floorf(f));
-            i = i < 0 ? 0 : (i > n[a] - 2 ? n[a] - 2 : i);
-            i0[a] = i;
-            float t = f - float(i);
-            u[a] = t < 0.f ? 0.f : (t > 1.f ? 1.f : t);
-        }
-        float ph = 0.f;
-        Vec3f g(0.f, 0.f, 0.f);
-        for (int dz = 0; dz < 2; ++dz)
-            for (int dy = 0; dy < 2; ++dy)
-                for (int dx = 0; dx < 2; ++dx) {
-                    const float w = (dx ? u[0] : 1.f - u[0]) * (dy ? u[1] : 1.f - u[1]) * (dz ? u[2] : 1.f - u[2]);
-                    const std::size_t id = index(i0[0] + dx, i0[1] + dy, i0[2] + dz);
-                    ph += w * phi[id];
-                    if (grad) g += grad[id] * w;
-                }
-        const Vec3f d = p - c;
-        const float dl = length(d);
-        SdfSample s;
-        if (dl > 0.f) {
-            s.phi = ph + dl;
-            s.grad = d / dl;
-        } else {
-            s.phi = ph;
-            const float gl = length(g);
-            s.grad = gl > 0.f ? g / gl : Vec3f(0.f, 0.f, 0.f);
-        }
-        return s;
-    }
+    CLOUD_HD SdfSample sample(const Vec3f& p) const { return sampleSdfBox(origin, voxel, n, Fetch{this}, p); }
 };
 
 /// Host-owned storage behind an SdfFieldView.

@@ -7,6 +7,7 @@
 #include <tbb/parallel_reduce.h>
 
 #include "libcloud/error.h"
+#include "libcloud/metrics_step.h"
 #include "libcloud/params.h"
 
 #include <istream>
@@ -333,57 +334,15 @@ Metrics Simulation::metrics(float eta) {
     return metricsOf(mP, mRho.data(), mAir, mFramePhase, mTarget.get(), mS.h, mS.fluid.restDensity, eta);
 }
 
-Metrics metricsOf(const ParticleStore& P, const float* rho, const AirParcels& air, const PhaseStats& frame,
-                  const SdfField* target, float h, float rho0, float eta) {
+Metrics metricsFromSums(const MetricsSums& a, std::size_t n, std::size_t air, bool hasTheta, const PhaseStats& frame) {
     Metrics m;
-    const std::size_t n = P.size();
     m.count = n;
-    m.air = air.size();
+    m.air = air;
+    m.totalMass = a.mass;
+    m.totalWater = a.water;
+    m.condensed = frame.condensed;
+    m.evaporated = frame.evaporated;
     if (n == 0) return m;
-    const SdfFieldView sdf = target ? target->view() : SdfFieldView();
-    struct Acc {
-        double rho = 0, err = 0, below = 0, above = 0, mom = 0, ke = 0, leak = 0, liquid = 0, vapor = 0, theta = 0,
-               y = 0;
-        double deepRho = 0, deep = 0, profRho = 0, inside = 0;
-        bool finite = true;
-    };
-    // Fixed blocks summed in block order: the same bits whatever the thread count.
-    const std::size_t block = 4096, nb = (n + block - 1) / block;
-    std::vector<Acc> parts(nb);
-    tbb::parallel_for(std::size_t(0), nb, [&](std::size_t bi) {
-        Acc acc;
-        for (std::size_t i = bi * block; i < std::min(n, (bi + 1) * block); ++i) {
-            const double q = rho[i] / rho0;
-            acc.rho += q;
-            acc.err += std::abs(q - 1.0);
-            acc.below += q < 1.0 - eta;
-            acc.above += q > 1.0 + eta;
-            const double sp = length(P.v[i]);
-            acc.mom += P.mass[i] * sp;
-            acc.ke += 0.5 * P.mass[i] * sp * sp;
-            if (target) {
-                const float phi = sdf.sample(P.x[i]).phi;
-                acc.leak += phi > h;
-                if (phi < 0.f) {
-                    acc.inside += 1;
-                    acc.profRho += rho[i] / filledDensity(phi, h, rho0);
-                    if (phi < -h) acc.deep += 1, acc.deepRho += q;
-                }
-            }
-            acc.finite = acc.finite && isFinite(P.x[i]) && isFinite(P.v[i]);
-            acc.liquid += double(P.water[i]) * P.mass[i] / rho0;
-            acc.vapor += double(P.vapor[i]) * P.mass[i] / rho0;
-            if (P.hasTheta()) acc.theta += P.theta[i], acc.y += P.x[i].y;
-        }
-        parts[bi] = acc;
-    });
-    Acc a;
-    for (const Acc& y : parts) {
-        a.rho += y.rho, a.err += y.err, a.below += y.below, a.above += y.above, a.mom += y.mom, a.ke += y.ke,
-            a.leak += y.leak, a.liquid += y.liquid, a.vapor += y.vapor, a.theta += y.theta, a.y += y.y;
-        a.deepRho += y.deepRho, a.deep += y.deep, a.profRho += y.profRho, a.inside += y.inside;
-        a.finite = a.finite && y.finite;
-    }
     m.meanDensity = a.rho / n;
     m.densityError = a.err / n;
     m.fracBelow = a.below / n;
@@ -393,18 +352,37 @@ Metrics metricsOf(const ParticleStore& P, const float* rho, const AirParcels& ai
     m.leakage = a.leak / n;
     m.interiorDensity = a.deep > 0 ? a.deepRho / a.deep : 0.0;
     m.profileDensity = a.inside > 0 ? a.profRho / a.inside : 0.0;
-    m.finite = a.finite;
+    m.finite = a.nonFinite == 0;
     m.liquid = a.liquid;
     m.vapor = a.vapor;
-    m.hasTheta = P.hasTheta();
-    m.meanTheta = P.hasTheta() ? a.theta / n : 0.0;
-    m.meanHeight = P.hasTheta() ? a.y / n : 0.0;
-    m.condensed = frame.condensed;
-    m.evaporated = frame.evaporated;
-    const PhaseTotals tot = phaseTotals(P, air, rho0);
-    m.totalMass = tot.mass;
-    m.totalWater = tot.water;
+    m.hasTheta = hasTheta;
+    m.meanTheta = hasTheta ? a.theta / n : 0.0;
+    m.meanHeight = hasTheta ? a.y / n : 0.0;
     return m;
+}
+
+Metrics metricsOf(const ParticleStore& P, const float* rho, const AirParcels& air, const PhaseStats& frame,
+                  const SdfField* target, float h, float rho0, float eta) {
+    const std::size_t n = P.size();
+    MetricsInput in;
+    in.n = rho ? n : 0;  // no densities: no particles to measure (n == 0)
+    in.x = P.x.data(), in.v = P.v.data(), in.mass = P.mass.data(), in.water = P.water.data();
+    in.vapor = P.vapor.data(), in.theta = P.hasTheta() ? P.theta.data() : nullptr, in.rho = rho;
+    in.target = target ? target->view() : SdfFieldView();
+    in.h = h, in.rho0 = rho0, in.eta = eta;
+    const TbbExec ex;
+    const std::size_t nb = (in.n + kMetricsBlock - 1) / kMetricsBlock;
+    const std::size_t na = (air.size() + kMetricsBlock - 1) / kMetricsBlock;
+    std::vector<MetricsSums> cloud(metricsScratch(nb)), airSums(metricsScratch(na));
+    metricsBlocksPass(ex, in, cloud.data());
+    airMetricsBlocksPass(ex, air.size(), air.mass.data(), air.vapor.data(), rho0, airSums.data());
+    std::size_t c = nb, ca = na;
+    const MetricsSums* rc = metricsReduce(ex, cloud.data(), c);
+    const MetricsSums* ra = metricsReduce(ex, airSums.data(), ca);
+    MetricsSums a = sumInOrder(rc, c);
+    const MetricsSums b = sumInOrder(ra, ca);
+    a.mass += b.mass, a.water += b.water;
+    return metricsFromSums(a, in.n, air.size(), P.hasTheta(), frame);
 }
 
 namespace {

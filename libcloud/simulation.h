@@ -89,6 +89,10 @@ uint32_t prepareParticles(const SimSettings& s, ParticleStore& P);
 /// whatever the thread count. Shared by the CPU and the CUDA simulation.
 Metrics metricsOf(const ParticleStore& P, const float* rho, const AirParcels& air, const PhaseStats& frame,
                   const SdfField* target, float h, float restDensity, float eta);
+struct MetricsSums;
+/// Metrics from the sums of libcloud/metrics_step.h (cloud and air added), n cloud particles.
+Metrics metricsFromSums(const MetricsSums& sums, std::size_t n, std::size_t air, bool hasTheta,
+                        const PhaseStats& frame);
 
 /// The binary, versioned dynamic state (see Simulation::saveState), shared by both backends.
 struct SimState {

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # scripts/setup.sh - install what cloudmorph needs on Debian 12, skipping what is present.
 # Idempotent: run it as often as you like. Needs root (or sudo) only when something is missing.
-#   --with-mitsuba   also pip-install Mitsuba 3 (for the .vol renderer handoff tests)
+#   --with-mitsuba   also pip-install Mitsuba 3 and numpy into .venv-mitsuba/ (Debian 12's Python is
+#                    externally managed, PEP 668), for the .vol renderer handoff test
 #   --with-blender   also apt-install Blender (about 0.5 GB, for the Blender script test)
 #   --with-python    also apt-install python3 (scripts/reproduce.sh writes its report with it)
 set -euo pipefail
@@ -24,6 +25,7 @@ for arg in "$@"; do
 done
 [ "$WITH_BLENDER" = 1 ] && PACKAGES+=(blender)
 [ "$WITH_PYTHON" = 1 ] && PACKAGES+=(python3)
+[ "$WITH_MITSUBA" = 1 ] && PACKAGES+=(python3 python3-venv)
 
 missing=()
 for p in "${PACKAGES[@]}"; do
@@ -40,7 +42,12 @@ else
     echo "setup.sh: all packages present"
 fi
 if [ "$WITH_MITSUBA" = 1 ]; then
-    python3 -c "import mitsuba" 2>/dev/null || python3 -m pip install -q mitsuba
+    venv="$(cd "$(dirname "$0")/.." && pwd)/.venv-mitsuba"
+    if ! "$venv/bin/python" -c "import mitsuba, numpy" 2>/dev/null; then
+        python3 -m venv "$venv"
+        "$venv/bin/python" -m pip install -q mitsuba numpy
+    fi
+    echo "setup.sh: Mitsuba 3 in $venv (tests/test_renderers.sh uses it)"
 fi
 # nvcc is optional: the CUDA backend builds when it is found (CUDA 13 lives in /usr/local/cuda).
 if command -v nvcc >/dev/null 2>&1 || [ -x /usr/local/cuda/bin/nvcc ]; then

@@ -29,8 +29,12 @@ sys.exit(0 if 0.02 < cloud < 0.9 else 1)
 else
     echo "skipped: blender not installed (scripts/setup.sh --with-blender)"
 fi
-if python3 -c "import mitsuba" 2>/dev/null; then
-    python3 - "$work/seq/cloud.0001.xml" <<'PY'
+# Mitsuba from scripts/setup.sh --with-mitsuba (.venv-mitsuba at the repository root), else
+# a python3 that already has it.
+PY3=python3
+[ -x "$(dirname "$0")/../.venv-mitsuba/bin/python" ] && PY3="$(dirname "$0")/../.venv-mitsuba/bin/python"
+if "$PY3" -c "import mitsuba, numpy" 2>/dev/null; then
+    "$PY3" - "$work/seq/cloud.0001.xml" <<'PY'
 import sys
 import mitsuba as mi
 mi.set_variant("scalar_rgb")

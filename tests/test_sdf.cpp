@@ -12,6 +12,7 @@
 #include "testutil.h"
 #include "vdb/dense_field.h"
 #include "vdb/mesh_to_sdf.h"
+#include "vdb/nano_field.h"
 
 using namespace cloud;
 
@@ -193,4 +194,46 @@ TEST_CASE("Far field: finite distance and a direction toward the shape at 10x it
     SdfSample in = v.sample(c + Vec3f(0.2f, 0, 0));
     CHECK(in.phi < 0);
     CHECK(in.grad.x > 0.9f);
+}
+
+TEST_CASE("The target read through NanoVDB trees gives the dense field's bits, inside, outside and far away",
+          "[sdf][nanovdb]") {
+    // libcloud/sdf_nano.h: the same sampler over the same voxels, found through a NanoVDB
+    // ReadAccessor instead of an array index (what bench_gpu --sdf times on the device).
+    TriMesh mesh = makeIcosphere(0.5f, 3, Vec3f(1, 2, 3));
+    SdfSettings s;
+    s.resolution = 40;  // a box that is not a multiple of NanoVDB's 8^3 leaves
+    SdfResult r = meshToSdf(mesh, s);
+    const SdfField f = toDenseField(*r.sdf, r.gradient.get());
+    REQUIRE(f.n[0] % 8 != 0);
+    const NanoSdfBytes nano = toNanoSdf(f);
+    REQUIRE(!nano.grad.empty());
+    const NanoSdfView nv = nanoSdfView(f, nano.phi.data(), nano.grad.data());
+    REQUIRE(nv.phi->isLevelSet());
+    CHECK(nv.phi->activeVoxelCount() == uint64_t(f.n[0]) * f.n[1] * f.n[2]);
+    const SdfFieldView dv = f.view();
+    std::mt19937 rng(7);
+    std::uniform_real_distribution<float> u(-1.f, 1.f);
+    const Vec3f lo = dv.boxMin(), hi = dv.boxMax(), mid = (lo + hi) * 0.5f, half = (hi - lo) * 0.5f;
+    int differ = 0, inside = 0;
+    for (int t = 0; t < 20000; ++t) {
+        // 3x the box: voxel corners, the box's faces (clamped indices) and the far field.
+        const float scale = t % 4 == 0 ? 3.f : 1.f;
+        const Vec3f p = mid + Vec3f(u(rng) * half.x, u(rng) * half.y, u(rng) * half.z) * scale;
+        const SdfSample a = dv.sample(p), b = nv.sample(p);
+        inside += a.phi < 0.f;
+        differ += !(a.phi == b.phi && a.grad.x == b.grad.x && a.grad.y == b.grad.y && a.grad.z == b.grad.z);
+    }
+    CHECK(inside > 1000);
+    CHECK(differ == 0);
+    // The last voxel of the box and beyond: the index clamp reads only voxels of the box.
+    const SdfSample a = dv.sample(hi), b = nv.sample(hi);
+    CHECK(a.phi == b.phi);
+    // A field without a gradient: distances alike, the gradient from neither grid.
+    SdfField g = f;
+    g.grad.clear();
+    const NanoSdfBytes ng = toNanoSdf(g);
+    CHECK(ng.grad.empty());
+    const NanoSdfView gv = nanoSdfView(g, ng.phi.data(), nullptr);
+    CHECK(gv.sample(mid).phi == g.view().sample(mid).phi);
 }

@@ -11,6 +11,7 @@
 #include "libcloud/cuda_simulation.h"
 #include "libcloud/device.h"
 #include "libcloud/params.h"
+#include "libcloud/shapes.h"
 #include "libcloud/simulation.h"
 #include "scene_util.h"
 #include "testutil.h"
@@ -368,4 +369,73 @@ TEST_CASE("Eq 17's damping: zero at rest, quadratic at low speed as printed, lin
     CHECK(damp(100.f) == Approx(c.beta).epsilon(1e-4));
     c.linearDamping = false;
     CHECK(damp(100.f) == Approx(c.beta).epsilon(1e-4));
+}
+
+TEST_CASE("The metrics' block sums equal a plain serial sum, whatever the thread count", "[sim][metrics]") {
+    // libcloud/metrics_step.h sums in blocks of 256, then the block sums in blocks of 256:
+    // 2 levels at this count plus a partial last block, so a skipped or doubled element shows.
+    const std::size_t n = 3 * 256 * 256 + 17, na = 1000;
+    ParticleStore P;
+    AirParcels air;
+    std::vector<float> rho(n);
+    uint32_t s = 99;
+    auto rnd = [&] {
+        s = s * 1664525u + 1013904223u;
+        return float(s >> 8) / float(1u << 24);
+    };
+    for (std::size_t i = 0; i < n; ++i) {
+        P.x.push_back(Vec3f(rnd(), rnd(), rnd()) * 2.f - Vec3f(1, 1, 1));
+        P.v.push_back(Vec3f(rnd(), rnd(), rnd()) - Vec3f(0.5f, 0.5f, 0.5f));
+        P.p.push_back(P.x.back());
+        P.mass.push_back(1e-4f * (1 + rnd()));
+        P.water.push_back(rnd());
+        P.vapor.push_back(rnd());
+        P.id.push_back(uint32_t(i));
+        rho[i] = 0.5f + rnd();
+    }
+    for (std::size_t a = 0; a < na; ++a) {
+        air.x.push_back(Vec3f(rnd(), rnd(), rnd()));
+        air.mass.push_back(1e-4f);
+        air.vapor.push_back(rnd());
+        air.id.push_back(uint32_t(n + a));
+    }
+    auto target = std::make_shared<SdfField>(sphereSdfField(Vec3f(0, 0, 0), 0.6f, 1.f, 24));
+    const float h = 0.1f, rho0 = 1.f, eta = 0.1f;
+    double q = 0, below = 0, mom = 0, mass = 0, water = 0, inside = 0, leak = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+        q += rho[i] / rho0;
+        below += rho[i] / rho0 < 1.0 - eta;
+        mom += P.mass[i] * double(length(P.v[i]));
+        mass += P.mass[i];
+        water += double(P.water[i] + P.vapor[i]) * P.mass[i] / rho0;
+        const float phi = target->view().sample(P.x[i]).phi;
+        inside += phi < 0.f;
+        leak += phi > h;
+    }
+    for (std::size_t a = 0; a < na; ++a) mass += air.mass[a], water += double(air.vapor[a]) * air.mass[a] / rho0;
+    Metrics first;
+    for (int threads : {1, 2}) {
+        tbb::global_control c(tbb::global_control::max_allowed_parallelism, threads);
+        const Metrics m = metricsOf(P, rho.data(), air, PhaseStats(), target.get(), h, rho0, eta);
+        INFO(threads << " threads");
+        CHECK(m.count == n);
+        CHECK(m.air == na);
+        CHECK(m.meanDensity == Approx(q / n).epsilon(1e-12));
+        CHECK(m.fracBelow == Approx(below / n).epsilon(1e-12));
+        CHECK(m.meanMomentum == Approx(mom / n).epsilon(1e-9));
+        CHECK(m.totalMass == Approx(mass).epsilon(1e-12));
+        CHECK(m.totalWater == Approx(water).epsilon(1e-12));
+        CHECK(m.leakage == Approx(leak / n).epsilon(1e-12));
+        CHECK(inside > 0.1 * n);
+        CHECK(m.finite);
+        if (threads == 1)
+            first = m;
+        else {
+            CHECK(m.meanDensity == first.meanDensity);  // the same bits
+            CHECK(m.totalWater == first.totalWater);
+            CHECK(m.profileDensity == first.profileDensity);
+        }
+    }
+    P.v[n - 1].x = std::nanf("");  // the last particle of the partial block counts too
+    CHECK_FALSE(metricsOf(P, rho.data(), air, PhaseStats(), target.get(), h, rho0, eta).finite);
 }

@@ -10,6 +10,7 @@ add_library(cloud_vdb STATIC
     volumes.cpp
     study.cpp
     coverage.cpp
+    nano_field.cpp
 )
 add_library(cloud::vdb ALIAS cloud_vdb)
 target_link_libraries(cloud_vdb

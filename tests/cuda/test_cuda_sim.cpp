@@ -71,6 +71,26 @@ void checkPhaseInvariants(const RunSummary& r) {
 
 double relDiff(double a, double b, double scale) { return std::abs(a - b) / std::max(scale, 1e-30); }
 
+/// The worst per-frame differences of two runs of one scene (counts must match).
+struct FrameDiffs {
+    double rho = 0, mom = 0, momScale = 0, iou = 0;
+};
+FrameDiffs compareFrames(const RunSummary& a, const RunSummary& b) {
+    REQUIRE(a.frames.size() == b.frames.size());
+    FrameDiffs d;
+    for (const auto& f : a.frames) d.momScale = std::max(d.momScale, f.metrics.meanMomentum);
+    for (std::size_t k = 0; k < a.frames.size(); ++k) {
+        const Metrics &x = a.frames[k].metrics, &y = b.frames[k].metrics;
+        INFO("frame " << k);
+        CHECK(x.count == y.count);
+        CHECK(y.finite);
+        d.rho = std::max(d.rho, relDiff(x.meanDensity, y.meanDensity, x.meanDensity));
+        d.mom = std::max(d.mom, relDiff(x.meanMomentum, y.meanMomentum, d.momScale));
+        d.iou = std::max(d.iou, std::abs(x.iou - y.iou));
+    }
+    return d;
+}
+
 }  // namespace
 
 TEST_CASE("CUDA: the first steps' positions agree with the CPU to float rounding", "[cuda][sim]") {
@@ -186,25 +206,29 @@ TEST_CASE("CUDA: per-frame metrics agree with the CPU over 30 frames of a scene"
     // started on 2026-12-14): the expectation is mean density within 1e-4 relative, momentum
     // within 1e-3 of its largest value, IoU within 1 voxel in a few thousand, and the
     // tolerances leave a factor of ~10 above that. Replace with the measured figures.
-    double momScale = 0;
-    for (const auto& f : a.frames) momScale = std::max(momScale, f.metrics.meanMomentum);
-    double worstRho = 0, worstMom = 0, worstIou = 0;
-    for (std::size_t k = 0; k < a.frames.size(); ++k) {
-        const Metrics &x = a.frames[k].metrics, &y = b.frames[k].metrics;
-        INFO("frame " << k);
-        CHECK(x.count == y.count);
-        CHECK(y.finite);
-        worstRho = std::max(worstRho, relDiff(x.meanDensity, y.meanDensity, x.meanDensity));
-        worstMom = std::max(worstMom, relDiff(x.meanMomentum, y.meanMomentum, momScale));
-        worstIou = std::max(worstIou, std::abs(x.iou - y.iou));
-    }
+    const FrameDiffs d = compareFrames(a, b);
     std::printf(
         "30 frames, %zu particles: worst mean-density rel diff %.3g, momentum %.3g (of max %.3g), IoU %.3g; "
         "final IoU cpu %.4f gpu %.4f\n",
-        a.particles, worstRho, worstMom, momScale, worstIou, a.frames.back().metrics.iou, b.frames.back().metrics.iou);
-    CHECK(worstRho < 1e-3);
-    CHECK(worstMom < 1e-2);
-    CHECK(worstIou < 1e-2);
+        a.particles, d.rho, d.mom, d.momScale, d.iou, a.frames.back().metrics.iou, b.frames.back().metrics.iou);
+    CHECK(d.rho < 1e-3);
+    CHECK(d.mom < 1e-2);
+    CHECK(d.iou < 1e-2);
+}
+
+TEST_CASE("CUDA: partial cohesion toward the filled profile tracks the CPU", "[cuda][sim]") {
+    // fluid.cohesion corrects under-density against the filled-target profile (the
+    // "filled-rest" pass, one SDF sample a particle): the same pass bodies on both backends.
+    Scene sc = sceneOf({ShapeSpec::sphere(Vec3f(0, 0.3f, 0), 0.3f)},
+                       ShapeSpec::box(Vec3f(-0.3f, 0.05f, -0.25f), Vec3f(0.3f, 0.55f, 0.25f)), 20, 0.04f);
+    sc.params.set("fluid.cohesion", "0.1");
+    const RunSummary a = runOn(sc, Backend::Cpu), b = runOn(sc, Backend::Cuda);
+    const FrameDiffs d = compareFrames(a, b);
+    std::printf("cohesion 0.1, %zu particles, 20 frames: worst mean-density rel diff %.3g, IoU %.3g\n", a.particles,
+                d.rho, d.iou);
+    // The same tolerances as the plain scene above (the pass adds no reduction).
+    CHECK(d.rho < 1e-3);
+    CHECK(d.iou < 1e-2);
 }
 
 TEST_CASE("CUDA: phase transitions conserve count, mass and water and track the CPU", "[cuda][phase]") {
