@@ -109,6 +109,13 @@ public:
     std::map<const SdfField*, std::unique_ptr<DeviceSdf>> targets;
     std::shared_ptr<const SdfField> target;
     SdfFieldView targetView;
+    /// The target as the control force and the cohesion profile read it (control.surface_offset
+    /// added; Simulation::controlView); the phase round and the metrics read targetView.
+    SdfFieldView controlView() const {
+        SdfFieldView v = targetView;
+        v.phiOffset = S.control.surfaceOffset;
+        return v;
+    }
     // stage timing with events
     bool timing = true;
     struct Mark {
@@ -482,7 +489,7 @@ public:
         }
         {
             Stage t(this, control ? "control" : "predict");
-            controlPredictPass(ex, view(), rho.ptr, normal.ptr, control ? targetView : SdfFieldView(), S.control, dt,
+            controlPredictPass(ex, view(), rho.ptr, normal.ptr, control ? controlView() : SdfFieldView(), S.control, dt,
                                control);
         }
         refreshNeighbors(true);
@@ -495,7 +502,7 @@ public:
         if (cohesionProfile()) {
             Stage t(this, "filled-rest");
             ensure(rest, n, false, n);
-            filledRestPass(ex, n, p.ptr, targetView, h, S.fluid.restDensity, rest.ptr);
+            filledRestPass(ex, n, p.ptr, controlView(), h, S.fluid.restDensity, rest.ptr);
         }
         {
             Stage t(this, "pbf");

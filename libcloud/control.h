@@ -37,6 +37,11 @@ struct ControlParams {
     float deadZone = 0.f;
     /// Eq 17 reads S(|u|/unit) instead of S(|u|^2/unit^2): linear drag at low speed.
     bool linearDamping = false;
+    /// control.surface_offset, m: the control force and the cohesion profile read phi +
+    /// surfaceOffset (SdfFieldView::phiOffset), so the surface they drive the cloud's particle
+    /// centres to lies this far inside the target's (0 = as printed). The phase sites and the
+    /// metrics read the target itself (sites on the shrunk target condense ~9% too few).
+    float surfaceOffset = 0.f;
 };
 
 /// The density a target filled at rest density shows at signed distance phi (kg/m^3).

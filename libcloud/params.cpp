@@ -247,6 +247,15 @@ std::vector<ParamInfo> makeTable() {
          {"squared", "linear"},
          "Eq 17's argument: squared = S(|u|^2) as printed (quadratic drag at low speed); linear = S(|u|) "
          "(drag proportional to speed at low speed, so slow residual motion decays)"},
+        {"control.surface_offset",
+         K::Float,
+         "d",
+         "0",
+         0,
+         2,
+         {},
+         "the control force reads phi + offset: particle centres settle this far inside the target's surface (0.5 "
+         "= a lattice fill's outer layer, whose d^3 cells end on the surface; 0 = as printed); phase sites read phi"},
         {"control.distance_ramp",
          K::Float,
          "m/s^2",

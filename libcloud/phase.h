@@ -53,6 +53,10 @@ struct PhaseSettings {
     /// filledDensity in control.h) instead of rho0: the surface layer of a filled target is
     /// not mistaken for a hole, and cloud outside the target counts as surplus.
     bool filledProfile = false;
+    /// m (control.surface_offset): with filledProfile, evaporation counts cloud within this
+    /// of the target's surface as surplus, compared with the profile at phi + surplusOffset, as
+    /// the control force reads the surface; condensation reads the target itself.
+    float surplusOffset = 0.f;
     /// The number of cloud particles that fills the current target at spacing d (0 = not
     /// known). With `budget`, a frame condenses at most fillCount - count particles and
     /// evaporates at most count - fillCount.

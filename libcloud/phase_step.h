@@ -70,10 +70,14 @@ struct NewAir {
 struct RestRule {
     bool profile;
     float h, rho0;
+    float offset;  ///< PhaseSettings::surplusOffset, m
     CLOUD_HD_INLINE float rest(float phi) const { return profile ? filledDensity(phi, h, rho0) : rho0; }
-    /// Evaporation compares with the profile only outside the target (cloud there is
-    /// surplus); inside only compression beyond rho0 evaporates (the surface layer stays).
-    CLOUD_HD_INLINE float surplusRest(float phi) const { return profile && phi > 0.f ? rest(phi) : rho0; }
+    /// Where evaporation counts cloud as surplus: outside the target (moved inward by the
+    /// control's surface offset).
+    CLOUD_HD_INLINE bool outside(float phi) const { return profile && phi + offset > 0.f; }
+    /// Evaporation compares with the profile only outside (cloud there is surplus); inside
+    /// only compression beyond rho0 evaporates (the surface layer stays).
+    CLOUD_HD_INLINE float surplusRest(float phi) const { return outside(phi) ? rest(phi + offset) : rho0; }
 };
 
 /// Shares `budget[0]` among the cells of `colour` (cellQuotas of the host code before):
@@ -204,7 +208,7 @@ PhaseStats phaseRound(Ops& ops, const PhaseSettings& s, const PhaseState& st, co
     const auto& ex = ops.ex;
     const std::size_t n = st.P.n, A = st.airCount;
     const float h = s.h, rho0 = s.restDensity, eta = s.eta;
-    const RestRule rule{s.filledProfile && target.valid(), h, rho0};
+    const RestRule rule{s.filledProfile && target.valid(), h, rho0, s.surplusOffset};
     const bool doCondense = s.condense && A > 0 && target.valid();
     const bool doEvaporate = s.evaporate;
     if (n == 0 || !(doCondense || doEvaporate)) return stats;
@@ -336,7 +340,6 @@ PhaseStats phaseRound(Ops& ops, const PhaseSettings& s, const PhaseState& st, co
         const float kv = s.kv, unit = s.densityUnit;
         const uint64_t seed = s.seed;
         const bool withTheta = P.theta != nullptr;
-        const bool profile = rule.profile;
         const uint32_t* sid = st.id;
         byColour(ops, c, made, budget, quota, "phase-evaporate", [=] CLOUD_HD(std::size_t g, long long q) -> uint32_t {
             NewAir* out = rec + std::size_t(c.first[g]) * kMaxPerSite;
@@ -346,7 +349,7 @@ PhaseStats phaseRound(Ops& ops, const PhaseSettings& s, const PhaseState& st, co
                 if (removed[i]) continue;
                 const float phiI = target.valid() ? target.sample(P.p[i]).phi : 0.f;
                 const float excess = rho[i] - rule.surplusRest(phiI);
-                const bool outsideSite = profile && phiI > 0.f;
+                const bool outsideSite = rule.outside(phiI);
                 const float sg = fmaxf(0.f, sigmoid(excess / unit, Sigmoid::Tanh));
                 const float want = kv * sg * excess;  // Eq 21, scaled by Kv S()
                 float taken = 0.f;
@@ -357,7 +360,7 @@ PhaseStats phaseRound(Ops& ops, const PhaseSettings& s, const PhaseState& st, co
                     int nl = 0;
                     for (std::size_t e = nb.begin(i); e < nb.end(i) && nl < kMaxLive; ++e) {
                         const uint32_t j = nb.index[e];
-                        if (!removed[j] && (!outsideSite || target.sample(P.p[j]).phi > 0.f)) live[nl++] = j;
+                        if (!removed[j] && (!outsideSite || rule.outside(target.sample(P.p[j]).phi))) live[nl++] = j;
                     }
                     if (nl < 2) break;
                     uint64_t r = mix(seed ^ mix(uint64_t(frame) * 0x100000001b3ull ^ sid[i]) ^ uint64_t(attempt));

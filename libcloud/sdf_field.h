@@ -66,6 +66,7 @@ struct SdfFieldView {
     int n[3] = {0, 0, 0};  ///< box dimensions in voxels
     const float* phi = nullptr;
     const Vec3f* grad = nullptr;
+    float phiOffset = 0.f;  ///< m, added to every distance sampled (control.surface_offset)
 
     CLOUD_HD_INLINE bool valid() const { return phi != nullptr && n[0] >= 2 && n[1] >= 2 && n[2] >= 2; }
     CLOUD_HD_INLINE Vec3f boxMin() const { return origin; }
@@ -85,7 +86,11 @@ struct SdfFieldView {
         }
     };
     /// Signed distance and unit gradient at world point p (m).
-    CLOUD_HD SdfSample sample(const Vec3f& p) const { return sampleSdfBox(origin, voxel, n, Fetch{this}, p); }
+    CLOUD_HD SdfSample sample(const Vec3f& p) const {
+        SdfSample s = sampleSdfBox(origin, voxel, n, Fetch{this}, p);
+        s.phi += phiOffset;
+        return s;
+    }
 };
 
 /// Host-owned storage behind an SdfFieldView.

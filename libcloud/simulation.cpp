@@ -93,6 +93,7 @@ SimSettings SimSettings::fromParams(const ParamSet& p) {
     c.filledProfile = p.getString("control.rest_profile") == "filled";
     c.h = s.h;
     c.deadZone = float(p.getFloat("control.dead_zone"));
+    c.surfaceOffset = float(p.getFloat("control.surface_offset")) * s.spacing;
     c.linearDamping = p.getString("control.damping_speed") == "linear";
     if (!(s.spacing > 0) || !std::isfinite(s.spacing))
         CLOUD_THROW(ValueError, "particles.spacing/particles.mass give a spacing of " << s.spacing << " m");
@@ -234,7 +235,7 @@ void Simulation::step() {
     // 2. F_con = F_drv + F_dam; v += dt F; predict (or a comparison controller's force)
     if (!(control && comparisonControlPredict(dt))) {
         ScopedStage t(&mTimes, control ? "control" : "predict");
-        SdfFieldView sdf = control ? mTarget->view() : SdfFieldView();
+        SdfFieldView sdf = control ? controlView() : SdfFieldView();
         if (!needNormal) mNormal.resize(n);  // read by the kernel only when the flip rule needs it
         controlPredictPass(ex, mP.view(), mRho.data(), mNormal.data(), sdf, mS.control, dt, control);
     }
@@ -261,7 +262,7 @@ void Simulation::step() {
     if (fluid.unilateral && fluid.cohesion > 0.f && mTarget && mS.control.filledProfile) {
         ScopedStage t(&mTimes, "filled-rest");
         mRest.resize(nAfter);
-        filledRestPass(ex, nAfter, mP.p.data(), mTarget->view(), h, mS.fluid.restDensity, mRest.data());
+        filledRestPass(ex, nAfter, mP.p.data(), controlView(), h, mS.fluid.restDensity, mRest.data());
         fluid.cohesionRest = mRest.data();
     }
     {

@@ -179,6 +179,13 @@ private:
     SimSettings mS;
     ParticleStore mP;
     std::shared_ptr<const SdfField> mTarget;
+    /// The target as the control force and the cohesion profile read it (control.surface_offset
+    /// added to phi); the phase round and the metrics read mTarget itself.
+    SdfFieldView controlView() const {
+        SdfFieldView v = mTarget->view();
+        v.phiOffset = mS.control.surfaceOffset;
+        return v;
+    }
     NeighborGrid mGrid;
     std::vector<float> mRho, mLambda, mTmpF;
     std::vector<uint32_t> mTmpU, mSortOrder;

@@ -169,3 +169,41 @@ TEST_CASE("Relocation: with both phase controls on, the budget's exchange moves 
     CHECK(b.count >= fill * 95 / 100);
     CHECK(b.count <= fill * 125 / 100);
 }
+
+TEST_CASE("Growth with control.surface_offset 0.5: the filled cloud within 5% of rest density and IoU >= 0.95",
+          "[phase][offset]") {
+    // The issue's criteria (count, mean rho/rho0, IoU) on the small growth scene. With the
+    // surface as printed (offset 0) the cloud spreads past the surface and thins: mean ~0.87.
+    Scene sc = growthScene(150);
+    sc.params.set("control.surface_offset", "0.5");
+    RunSummary r = runScene(sc, RunOptions());
+    checkConserved(r);
+    const double target = double(r.targetParticles.at(0));
+    const Metrics& m = r.frames.back().metrics;
+    INFO("count " << m.count << " of " << target << ", mean " << m.meanDensity << ", IoU " << m.iou);
+    CHECK(std::abs(double(m.count) - target) <= 0.02 * target);
+    CHECK(m.meanDensity >= 0.94);
+    CHECK(m.iou >= 0.95);
+    sc.params.set("control.surface_offset", "0");
+    const Metrics m0 = runScene(sc, RunOptions()).frames.back().metrics;
+    INFO("offset 0: mean " << m0.meanDensity << ", IoU " << m0.iou);
+    CHECK(m0.meanDensity < m.meanDensity - 0.05);
+}
+
+TEST_CASE("Shrink with control.surface_offset 0.5: evaporation still reaches the target's count", "[phase][offset]") {
+    // The control drives the centres d/2 inside the surface; evaporation counts that layer as
+    // surplus (PhaseSettings::surplusOffset). Counted as inside, the cloud packs a skin onto the
+    // box's walls that no site sees and the count stalls ~37% above the target's.
+    Scene sc = growthScene(80);
+    std::swap(sc.sources[0], sc.targets[0].shape);  // the sphere shrinks into the box
+    sc.params.set("control.surface_offset", "0.5");
+    RunSummary r = runScene(sc, RunOptions());
+    REQUIRE(r.evaporation);
+    checkConserved(r);
+    const double fill = double(r.targetParticles.at(0));
+    const Metrics& m = r.frames.back().metrics;
+    INFO("source " << r.frames.front().metrics.count << ", target " << fill << ", final " << m.count << ", IoU "
+                   << m.iou << ", mean " << m.meanDensity);
+    CHECK(std::abs(double(m.count) - fill) <= 0.02 * fill);
+    CHECK(m.leakage < 0.05);  // still settling at frame 80 (2%)
+}

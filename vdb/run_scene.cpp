@@ -379,6 +379,7 @@ RunSummary runScene(const Scene& scene, const RunOptions& opt) {
     ph.minDistance = float(P.getFloat("phase.min_distance")) * S.spacing;
     ph.seed = uint64_t(P.getInt("particles.seed"));
     ph.filledProfile = P.getString("phase.rest_profile") == "filled";
+    ph.surplusOffset = S.control.surfaceOffset;
     ph.budget = P.getString("phase.budget") == "target";
     AirParcels air;
     if (ph.condense) {
