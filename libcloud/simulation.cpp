@@ -388,7 +388,7 @@ Metrics metricsOf(const ParticleStore& P, const float* rho, const AirParcels& ai
 
 namespace {
 constexpr uint32_t kStateMagic = 0x4B434D43;  // "CMCK"
-constexpr uint32_t kStateVersion = 2;         // 2: theta (empty unless microphysics.kessler)
+constexpr uint32_t kStateVersion = 3;  // 2: theta (empty unless microphysics.kessler); 3: the control-particle set
 
 template <typename T>
 void putVec(std::ostream& os, const std::vector<T>& v) {
@@ -425,6 +425,8 @@ void writeSimState(std::ostream& os, const SimState& st, const ParticleStore& P,
     putVec(os, P.vapor), putVec(os, P.id), putVec(os, P.theta);
     putVec(os, st.refPos);
     putVec(os, air.x), putVec(os, air.mass), putVec(os, air.vapor), putVec(os, air.id);
+    putVec(os, st.cpFrom), putVec(os, st.cpTo);
+    putPod(os, st.cpSpacing), putPod(os, st.cpTravelTime), putPod(os, st.cpElapsed);
 }
 
 void readSimState(std::istream& is, SimState& st, ParticleStore& P, AirParcels& air) {
@@ -441,10 +443,13 @@ void readSimState(std::istream& is, SimState& st, ParticleStore& P, AirParcels& 
     getVec(is, P.vapor), getVec(is, P.id), getVec(is, P.theta);
     getVec(is, st.refPos);
     getVec(is, air.x), getVec(is, air.mass), getVec(is, air.vapor), getVec(is, air.id);
+    getVec(is, st.cpFrom), getVec(is, st.cpTo);
+    getPod(is, st.cpSpacing), getPod(is, st.cpTravelTime), getPod(is, st.cpElapsed);
     const std::size_t n = P.x.size();
     if (P.v.size() != n || P.p.size() != n || P.mass.size() != n || P.water.size() != n || P.vapor.size() != n ||
         P.id.size() != n || (P.hasTheta() && P.theta.size() != n) || (!st.refPos.empty() && st.refPos.size() != n) ||
-        air.mass.size() != air.x.size() || air.vapor.size() != air.x.size() || air.id.size() != air.x.size())
+        air.mass.size() != air.x.size() || air.vapor.size() != air.x.size() || air.id.size() != air.x.size() ||
+        st.cpFrom.size() != st.cpTo.size() || (!st.cpFrom.empty() && !(st.cpTravelTime > 0.f)))
         CLOUD_THROW(IoError, "checkpoint: inconsistent array sizes");
     st.frame = long(frame);
 }
@@ -454,6 +459,10 @@ void Simulation::saveState(std::ostream& os) const {
     st.frame = mFrame;
     st.nextId = mNextId;
     st.refPos = mRefPos;
+    if (mCp && !mCpStale) {
+        st.cpFrom = mCp->from, st.cpTo = mCp->to;
+        st.cpSpacing = mCp->spacing, st.cpTravelTime = mCp->travelTime, st.cpElapsed = mCp->elapsed;
+    }
     writeSimState(os, st, mP, mAir);
 }
 
@@ -464,6 +473,16 @@ void Simulation::loadState(std::istream& is) {
     mNextId = st.nextId;
     mRefPos = std::move(st.refPos);
     mSubstep = 0;
+    if (!st.cpFrom.empty() && mS.control.controller == Controller::ControlParticles) {
+        // The control set as it was (built once per target from the cloud of that time), not
+        // one sampled again from the resumed cloud.
+        mCp = std::make_unique<ControlParticleSet>();
+        mCp->from = std::move(st.cpFrom), mCp->to = std::move(st.cpTo);
+        mCp->spacing = st.cpSpacing, mCp->travelTime = st.cpTravelTime;
+        mCp->update(st.cpElapsed, mS.shape.cpRadius * mCp->spacing);
+        mCpStale = false;
+        mCpRestored = true;
+    }
     // The neighbour lists are a function of the positions they were built at: rebuild them
     // there (the particles are already in that build's order).
     const std::size_t n = mP.size();

@@ -99,6 +99,10 @@ struct SimState {
     long frame = 0;
     uint32_t nextId = 0;
     std::vector<Vec3f> refPos;  ///< positions at the last neighbour build (empty: none)
+    /// control.controller=control-particles: the matched set (empty: none yet); its positions
+    /// are a function of these and `cpElapsed`, rebuilt on load.
+    std::vector<Vec3f> cpFrom, cpTo;
+    float cpSpacing = 0.f, cpTravelTime = 1.f, cpElapsed = 0.f;
 };
 void writeSimState(std::ostream& os, const SimState& s, const ParticleStore& P, const AirParcels& air);
 /// @throw IoError on a truncated, foreign or inconsistent stream.
@@ -196,7 +200,8 @@ private:
     std::vector<Vec3f> mRefPos;        // positions at the last neighbour build
     // Only with control-particles / sdf-medial; medial axes cached per target field.
     std::unique_ptr<ControlParticleSet> mCp;
-    bool mCpStale = false;  // the target changed: rebuild the control set at the next step
+    bool mCpStale = false;     // the target changed: rebuild the control set at the next step
+    bool mCpRestored = false;  // loadState restored the set: kept through setTarget until a step
     std::shared_ptr<const MedialAxis> mMedial;
     std::vector<std::pair<std::shared_ptr<const SdfField>, std::shared_ptr<const MedialAxis>>> mMedialCache;
     bool mPhaseOn = false;

@@ -10,7 +10,10 @@ namespace cloud {
 void Simulation::setComparisonTarget() {
     const Controller c = mS.control.controller;
     if (c == Controller::ControlParticles) {
-        mCpStale = mTarget != nullptr;  // sampled from the cloud as it is at the next step
+        // Sampled from the cloud as it is at the next step; but a resumed run replays its
+        // targets before its first step, and keeps the set its checkpoint holds.
+        if (mCpRestored && mTarget) return;
+        mCpStale = mTarget != nullptr;
         if (!mTarget) mCp.reset();
     }
     if (c != Controller::SdfMedial) return;
@@ -33,6 +36,7 @@ bool Simulation::comparisonControlPredict(float dt) {
     if (c == Controller::ControlParticles) {
         ScopedStage t(&mTimes, "control-particles");
         const ShapeControlParams& p = mS.shape;
+        mCpRestored = false;
         if (mCpStale || !mCp) {
             // Target particles: the target's interior SDF voxel centres (the field's own lattice).
             const SdfField& f = *mTarget;

@@ -72,6 +72,34 @@ TEST_CASE("A stopped run resumes to the same frames, voxel for voxel (phase tran
     CHECK(sceneToJson(back) == sceneToJson(growth(14)));
 }
 
+TEST_CASE("A stopped control-particles run resumes with its control set, not a new one", "[checkpoint][controllers]") {
+    // The set is sampled from the cloud once per target (libcloud/controllers.h); sampled again
+    // from the resumed cloud it would differ, and so would every frame after the resume. The
+    // target switches at frame 9, after the stop: the set is rebuilt then, as in the whole run.
+    Scene sc = growth(12);
+    sc.params.set("control.controller", "control-particles");
+    testutil::TempDir dir("ckcp");
+    RunOptions whole;
+    whole.outDir = dir / "whole";
+    RunSummary ref = runScene(sc, whole);
+    RunOptions part;
+    part.outDir = dir / "part";
+    part.stopAfterFrame = 5;
+    CHECK_THROWS_AS(runScene(sc, part), Interrupted);
+    RunOptions again;
+    again.outDir = dir / "part";
+    again.resume = true;
+    RunSummary res = runScene(sc, again);
+    REQUIRE(res.frames.size() == ref.frames.size());
+    for (int f = 6; f <= 12; ++f) {
+        INFO("frame " << f);
+        CHECK(res.frames[f].metrics.count == ref.frames[f].metrics.count);
+        CHECK(res.frames[f].metrics.meanMomentum == ref.frames[f].metrics.meanMomentum);
+        CHECK(res.frames[f].metrics.meanDensity == ref.frames[f].metrics.meanDensity);
+        CHECK(differingVoxels(framePath(dir / "whole", "cloud", f), framePath(dir / "part", "cloud", f)) == 0);
+    }
+}
+
 TEST_CASE("A checkpoint from another scene, version or file is refused", "[checkpoint][bad-input]") {
     testutil::TempDir dir("ckbad");
     RunOptions o;
