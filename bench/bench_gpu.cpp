@@ -166,7 +166,7 @@ int main(int argc, char** argv) {
         if (sdf) {
             std::printf(
                 "\nThe target on the device: dense arrays vs NanoVDB trees (same voxels, same sampler; ms per "
-                "launch at the particles' positions after the warm-up; 'same bits' = particles whose control "
+                "launch at the particles' positions after the warm-up; 'differing' = particles whose control "
                 "output differs in any bit):\n\n| particles | field | dense MB | NanoVDB MB | sample dense | "
                 "sample NanoVDB | control dense | control NanoVDB | NanoVDB / dense (control) | differing |\n"
                 "|---|---|---|---|---|---|---|---|---|---|\n");

@@ -182,7 +182,6 @@ public:
         ensure(tmpU, m, false, m);
         if (S.vorticity > 0) ensure(omega, m, false, m);
         if (S.xsph > 0) ensure(vtmp, m, false, m);
-        if (cohesionProfile()) ensure(rest, m, false, m);
         for (auto* b : {&morton, &mortonAlt}) ensure(*b, m, false, m);
         for (auto* b : {&sortVal, &sortValAlt, &bucket, &bucketAlt, &candCount, &exactCount}) ensure(*b, m, false, m);
         ensure(cellStart, CellKey::tableSize(m) + 1, false, m);
@@ -582,9 +581,21 @@ void CudaSimImpl::phaseOnDevice(float dt) {
     }
 }
 
+/// sumMetrics' read-back: the last block sums of the cloud and the air, one synchronisation.
+struct ReadSums {
+    cudaStream_t stream;
+    void operator()(const MetricsSums* c, std::size_t nc, MetricsSums* cd, const MetricsSums* a, std::size_t na,
+                    MetricsSums* ad) const {
+        if (nc) CLOUD_CUDA_CHECK(cudaMemcpyAsync(cd, c, nc * sizeof(MetricsSums), cudaMemcpyDeviceToHost, stream));
+        if (na) CLOUD_CUDA_CHECK(cudaMemcpyAsync(ad, a, na * sizeof(MetricsSums), cudaMemcpyDeviceToHost, stream));
+        CLOUD_CUDA_CHECK(cudaStreamSynchronize(stream));
+    }
+};
+
 }  // namespace detail
 
 using detail::CudaSimImpl;
+using detail::ReadSums;
 
 CudaSimulation::CudaSimulation(const SimSettings& s, ParticleStore particles) : m(new CudaSimImpl) {
     const CudaDeviceInfo dev = queryCudaDevices();
@@ -684,28 +695,8 @@ Metrics CudaSimulation::metrics(float eta) {
         in.target = s.target ? s.targetView : SdfFieldView();
         in.h = s.S.h, in.rho0 = s.S.fluid.restDensity, in.eta = eta;
         if (s.n > 0) densityPass(s.ex, s.n, s.x.ptr, s.mass.ptr, s.lists(), s.S.h, s.rho.ptr);
-        const std::size_t nb = (s.n + kMetricsBlock - 1) / kMetricsBlock;
-        const std::size_t na = (s.airCount + kMetricsBlock - 1) / kMetricsBlock;
-        const std::size_t room = metricsScratch(nb), roomAir = metricsScratch(na);
-        s.ensure(s.metricSums, room + roomAir);
-        MetricsSums* cloud = s.metricSums.ptr;
-        MetricsSums* air = cloud + room;
-        metricsBlocksPass(s.ex, in, cloud);
-        airMetricsBlocksPass(s.ex, s.airCount, s.airMass.ptr, s.airVapor.ptr, in.rho0, air);
-        std::size_t c = nb, ca = na;
-        const MetricsSums* rc = metricsReduce(s.ex, cloud, c);
-        const MetricsSums* ra = metricsReduce(s.ex, air, ca);
-        std::vector<MetricsSums> hc(c), ha(ca);
-        if (c)
-            CLOUD_CUDA_CHECK(
-                cudaMemcpyAsync(hc.data(), rc, c * sizeof(MetricsSums), cudaMemcpyDeviceToHost, s.ex.stream));
-        if (ca)
-            CLOUD_CUDA_CHECK(
-                cudaMemcpyAsync(ha.data(), ra, ca * sizeof(MetricsSums), cudaMemcpyDeviceToHost, s.ex.stream));
-        CLOUD_CUDA_CHECK(cudaStreamSynchronize(s.ex.stream));
-        sums = sumInOrder(hc.data(), c);
-        const MetricsSums b = sumInOrder(ha.data(), ca);
-        sums.mass += b.mass, sums.water += b.water;
+        s.ensure(s.metricSums, metricsRoom(s.n, s.airCount));
+        sums = sumMetrics(s.ex, in, s.airCount, s.airMass.ptr, s.airVapor.ptr, s.metricSums.ptr, ReadSums{s.ex.stream});
     }
     s.resolveTimes();
     return metricsFromSums(sums, s.n, s.airCount, s.S.kessler.on, s.framePhase);

@@ -96,7 +96,7 @@ SdfLayoutTiming timeSdfLayouts(const SdfField& f, const NanoSdfBytes& nano, cons
     t.nanoSampleMs = timer.ms(ex.stream, reps, [&] {
         ex.parallelFor("sdf-nanovdb", n, SampleBody<NanoSdfView>{nv, x.ptr, out.ptr});
     });
-    // The control pass: v from zero each launch (the memset is outside neither timing: both pay it).
+    // The control pass: v accumulates over the launches, the same work for both layouts.
     auto view = [&](DeviceBuffer<Vec3f>& vv, DeviceBuffer<Vec3f>& pp) {
         return ParticlesView{n, x.ptr, vv.ptr, pp.ptr, nullptr, nullptr, nullptr, nullptr};
     };

@@ -20,6 +20,7 @@
 namespace cloud {
 
 constexpr std::size_t kMetricsBlock = 256;
+inline std::size_t metricsBlocks(std::size_t count) { return (count + kMetricsBlock - 1) / kMetricsBlock; }
 
 /// The sums behind Metrics (doubles; `finite` is a count of non-finite particles).
 struct MetricsSums {
@@ -82,7 +83,7 @@ CLOUD_HD_INLINE void addParticleMetrics(const MetricsInput& in, std::size_t i, M
 /// index order by add(i, sums); one thread a block.
 template <typename Exec, typename Add>
 void blockSumsPass(const Exec& ex, const char* name, std::size_t count, const Add& add, MetricsSums* out) {
-    const std::size_t nb = (count + kMetricsBlock - 1) / kMetricsBlock;
+    const std::size_t nb = metricsBlocks(count);
     ex.parallelFor(
         name, nb,
         [=] CLOUD_HD(std::size_t b) {
@@ -140,7 +141,7 @@ MetricsSums* metricsReduce(const Exec& ex, MetricsSums* buf, std::size_t& count)
     MetricsSums* next = buf + count;
     while (count > kMetricsBlock) {
         metricsReducePass(ex, cur, count, next);
-        const std::size_t nb = (count + kMetricsBlock - 1) / kMetricsBlock;
+        const std::size_t nb = metricsBlocks(count);
         cur = next;
         next = cur + nb;
         count = nb;
@@ -152,16 +153,37 @@ MetricsSums* metricsReduce(const Exec& ex, MetricsSums* buf, std::size_t& count)
 inline std::size_t metricsScratch(std::size_t count) {
     std::size_t total = count;
     while (count > kMetricsBlock) {
-        count = (count + kMetricsBlock - 1) / kMetricsBlock;
+        count = metricsBlocks(count);
         total += count;
     }
     return total;
 }
 
-/// The host's last step: the remaining sums in order.
-inline MetricsSums sumInOrder(const MetricsSums* s, std::size_t count) {
-    MetricsSums a;
-    for (std::size_t i = 0; i < count; ++i) a.add(s[i]);
+/// Room sumMetrics needs: the cloud's sums, then the air's.
+inline std::size_t metricsRoom(std::size_t n, std::size_t airCount) {
+    return metricsScratch(metricsBlocks(n)) + metricsScratch(metricsBlocks(airCount));
+}
+
+/// The whole reduction, both backends: the cloud's and the air's block sums into `buf`
+/// (metricsRoom entries, where Exec's memory lives), reduced to <= kMetricsBlock each; `read(cloud,
+/// c, cloudDst, air, ca, airDst)` copies both remainders to the host (a copy on the host, one
+/// device read-back), which adds them in order. The air adds its mass and water.
+template <typename Exec, typename Read>
+MetricsSums sumMetrics(const Exec& ex, const MetricsInput& in, std::size_t airCount, const float* airMass,
+                       const float* airVapor, MetricsSums* buf, const Read& read) {
+    std::size_t c = metricsBlocks(in.n), ca = metricsBlocks(airCount);
+    MetricsSums* cloud = buf;
+    MetricsSums* air = buf + metricsScratch(c);
+    metricsBlocksPass(ex, in, cloud);
+    airMetricsBlocksPass(ex, airCount, airMass, airVapor, in.rho0, air);
+    const MetricsSums* rc = metricsReduce(ex, cloud, c);
+    const MetricsSums* ra = metricsReduce(ex, air, ca);
+    std::vector<MetricsSums> hc(c), ha(ca);
+    read(rc, c, hc.data(), ra, ca, ha.data());
+    MetricsSums a, b;
+    for (const MetricsSums& x : hc) a.add(x);
+    for (const MetricsSums& x : ha) b.add(x);
+    a.mass += b.mass, a.water += b.water;
     return a;
 }
 

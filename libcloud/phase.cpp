@@ -49,19 +49,4 @@ PhaseStats applyPhaseTransitions(const PhaseSettings& s, ParticleStore& P, AirPa
     return phaseRound(ops, s, st, rho, nb, target, dt, frame, nextId);
 }
 
-PhaseTotals phaseTotals(const ParticleStore& P, const AirParcels& air, float rho0) {
-    PhaseTotals t;
-    t.cloud = P.size();
-    t.air = air.size();
-    for (std::size_t i = 0; i < P.size(); ++i) {
-        t.mass += P.mass[i];
-        t.water += double(P.water[i] + P.vapor[i]) * P.mass[i] / rho0;
-    }
-    for (std::size_t a = 0; a < air.size(); ++a) {
-        t.mass += air.mass[a];
-        t.water += double(air.vapor[a]) * air.mass[a] / rho0;
-    }
-    return t;
-}
-
 }  // namespace cloud

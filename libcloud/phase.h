@@ -68,20 +68,11 @@ struct PhaseStats {
     std::size_t condensed = 0, evaporated = 0, condensationSites = 0, evaporationSites = 0;
 };
 
-/// Totals for the conservation checks.
-struct PhaseTotals {
-    std::size_t cloud = 0, air = 0;
-    double mass = 0;   ///< kg, cloud + air
-    double water = 0;  ///< kg: sum (w + v) m/rho0 over cloud + sum q_v m/rho0 over air
-};
-
 /// Apply one round of condensation and evaporation to the cloud at its predicted positions
 /// P.p. `rho` are the densities at P.p, `nb` the exact neighbour lists at P.p. Removed cloud
 /// particles are compacted away and new ones appended (x = p - v dt so that the velocity
 /// update keeps their site's velocity).
 PhaseStats applyPhaseTransitions(const PhaseSettings& s, ParticleStore& P, AirParcels& air, const float* rho,
                                  NeighborView nb, const SdfFieldView& target, float dt, long frame, uint32_t& nextId);
-
-PhaseTotals phaseTotals(const ParticleStore& P, const AirParcels& air, float restDensity);
 
 }  // namespace cloud

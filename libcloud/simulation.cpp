@@ -371,18 +371,11 @@ Metrics metricsOf(const ParticleStore& P, const float* rho, const AirParcels& ai
     in.vapor = P.vapor.data(), in.theta = P.hasTheta() ? P.theta.data() : nullptr, in.rho = rho;
     in.target = target ? target->view() : SdfFieldView();
     in.h = h, in.rho0 = rho0, in.eta = eta;
-    const TbbExec ex;
-    const std::size_t nb = (in.n + kMetricsBlock - 1) / kMetricsBlock;
-    const std::size_t na = (air.size() + kMetricsBlock - 1) / kMetricsBlock;
-    std::vector<MetricsSums> cloud(metricsScratch(nb)), airSums(metricsScratch(na));
-    metricsBlocksPass(ex, in, cloud.data());
-    airMetricsBlocksPass(ex, air.size(), air.mass.data(), air.vapor.data(), rho0, airSums.data());
-    std::size_t c = nb, ca = na;
-    const MetricsSums* rc = metricsReduce(ex, cloud.data(), c);
-    const MetricsSums* ra = metricsReduce(ex, airSums.data(), ca);
-    MetricsSums a = sumInOrder(rc, c);
-    const MetricsSums b = sumInOrder(ra, ca);
-    a.mass += b.mass, a.water += b.water;
+    std::vector<MetricsSums> buf(metricsRoom(in.n, air.size()));
+    const MetricsSums a =
+        sumMetrics(TbbExec{}, in, air.size(), air.mass.data(), air.vapor.data(), buf.data(),
+                   [](const MetricsSums* c, std::size_t nc, MetricsSums* cd, const MetricsSums* a, std::size_t na,
+                      MetricsSums* ad) { std::copy(c, c + nc, cd), std::copy(a, a + na, ad); });
     return metricsFromSums(a, in.n, air.size(), P.hasTheta(), frame);
 }
 
