@@ -91,8 +91,13 @@ public:
     DeviceBuffer<uint32_t> nid;
     DevicePhaseOps ops;  // scratch of the phase round and the splat, kept between frames
     // cuda.graphs: the PBF iterations' executable graph and the buffers it was captured with
-    cudaGraphExec_t pbfExec = nullptr;
-    const void* pbfKey[9] = {};
+    // Four executables: a re-sort rotates x, p, v through four buffers (and mass, water,
+    // vapor through four), so p and mass come back to the same pair every fourth rebuild;
+    // each pair's graph is kept.
+    static constexpr int kGraphKey = 9, kGraphSlots = 4;
+    cudaGraphExec_t pbfExec[kGraphSlots] = {};
+    const void* pbfKey[kGraphSlots][kGraphKey] = {};
+    int pbfNext = 0;           // the slot a miss replaces
     bool pbfLaunched = false;  // the first step launches (block sizes are chosen outside a capture)
     long graphCaptures = 0;
     PhaseStats framePhase;
@@ -127,7 +132,8 @@ public:
     StageTimes times;
 
     ~CudaSimImpl() {
-        if (pbfExec) cudaGraphExecDestroy(pbfExec);
+        for (cudaGraphExec_t e : pbfExec)
+            if (e) cudaGraphExecDestroy(e);
         for (Mark& k : marks) cudaEventDestroy(k.a), cudaEventDestroy(k.b);
         if (pinned) cudaFreeHost(pinned);
         if (dFlag) cudaFree(dFlag);
@@ -355,11 +361,11 @@ public:
             ex.parallelFor("neighbors", n, [=] __device__(std::size_t i) {
                 const uint32_t c = NeighborBodies::gather(g, pos, i, radius, s, index + i * std::size_t(s));
                 count[i] = c;
-                if (c > s) atomicMax(most, c);
+                if (!NeighborBodies::fits(c, s)) atomicMax(most, c);
             });
-            const uint32_t worst = readFlag(1);
-            if (worst <= stride) return;
-            while (stride < worst) stride *= 2;
+            const uint32_t worst = readFlag(1);  // 0 when every row fits
+            if (NeighborBodies::fits(worst, stride)) return;
+            stride = NeighborBodies::grow(stride, worst);
         }
     }
 
@@ -431,14 +437,20 @@ public:
             applyDeltaPass(ex, n, dp.ptr, p.ptr);
         }
     }
-    /// The graph reads the buffers it was captured with: it is captured again (and the
-    /// executable updated in place where CUDA allows) when any of them moved or n changed,
-    /// i.e. after a neighbour rebuild's re-sort or a phase round; otherwise replayed.
+    /// The graph reads the buffers it was captured with: a step replays the executable
+    /// captured with this step's buffers and n; on a miss (a phase round changed n, or the
+    /// first time for a buffer set) it is captured again into the oldest slot, updated in
+    /// place where CUDA allows.
     void pbfGraph() {
-        const void* key[9] = {p.ptr,          mass.ptr, exactCount.ptr,
-                              exactIndex.ptr, rho.ptr,  lambda.ptr,
-                              dp.ptr,         rest.ptr, reinterpret_cast<const void*>(n * 1024 + stride)};
-        if (!pbfExec || !std::equal(key, key + 9, pbfKey)) {
+        const void* key[kGraphKey] = {p.ptr,          mass.ptr, exactCount.ptr,
+                                      exactIndex.ptr, rho.ptr,  lambda.ptr,
+                                      dp.ptr,         rest.ptr, reinterpret_cast<const void*>(n * 1024 + stride)};
+        int slot = -1;
+        for (int k = 0; k < kGraphSlots; ++k)
+            if (pbfExec[k] && std::equal(key, key + kGraphKey, pbfKey[k])) slot = k;
+        if (slot < 0) {
+            slot = pbfNext;
+            pbfNext = (pbfNext + 1) % kGraphSlots;
             cudaGraph_t g = nullptr;
             CLOUD_CUDA_CHECK(cudaStreamBeginCapture(ex.stream, cudaStreamCaptureModeThreadLocal));
             try {
@@ -449,20 +461,21 @@ public:
                 throw;
             }
             CLOUD_CUDA_CHECK(cudaStreamEndCapture(ex.stream, &g));
-            if (pbfExec) {
+            cudaGraphExec_t& e = pbfExec[slot];
+            if (e) {
                 cudaGraphExecUpdateResultInfo info;
-                if (cudaGraphExecUpdate(pbfExec, g, &info) != cudaSuccess) {
+                if (cudaGraphExecUpdate(e, g, &info) != cudaSuccess) {
                     cudaGetLastError();
-                    cudaGraphExecDestroy(pbfExec);
-                    pbfExec = nullptr;
+                    cudaGraphExecDestroy(e);
+                    e = nullptr;
                 }
             }
-            if (!pbfExec) CLOUD_CUDA_CHECK(cudaGraphInstantiate(&pbfExec, g, 0));
+            if (!e) CLOUD_CUDA_CHECK(cudaGraphInstantiate(&e, g, 0));
             cudaGraphDestroy(g);
-            std::copy(key, key + 9, pbfKey);
+            std::copy(key, key + kGraphKey, pbfKey[slot]);
             ++graphCaptures;
         }
-        CLOUD_CUDA_CHECK(cudaGraphLaunch(pbfExec, ex.stream));
+        CLOUD_CUDA_CHECK(cudaGraphLaunch(pbfExec[slot], ex.stream));
     }
 
     void step() {
@@ -715,6 +728,7 @@ void CudaSimulation::saveState(std::ostream& os) {
     st.frame = m->frame;
     st.nextId = m->nextId;
     if (m->refValid) m->down(st.refPos, m->refPos, m->n);
+    CLOUD_CUDA_CHECK(cudaStreamSynchronize(m->ex.stream));  // download() may return at once
     const ParticleStore& P = m->download();
     writeSimState(os, st, P, m->downloadAir());
 }

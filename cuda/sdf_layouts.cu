@@ -76,10 +76,11 @@ SdfLayoutTiming timeSdfLayouts(const SdfField& f, const NanoSdfBytes& nano, cons
     for (auto* b : {&v, &p, &normal, &v2, &p2}) growBuffer(*b, n, false, ex.stream, "the SDF layout benchmark");
     growBuffer(rho, n, false, ex.stream, "the SDF layout benchmark");
     growBuffer(out, n, false, ex.stream, "the SDF layout benchmark");
-    // Densities a little below rest (the drive of Eq 15 acts), normals zero.
+    // Densities a little below rest (the drive of Eq 15 acts).
     const std::vector<float> rh(n, 0.9f * rho0);
     upload(rho, rh.data(), n, ex.stream);
-    CLOUD_CUDA_CHECK(cudaMemsetAsync(normal.ptr, 0, n * sizeof(Vec3f), ex.stream));
+    // Normals and both velocities start at zero (v accumulates over the timed launches).
+    for (auto* b : {&normal, &v, &v2}) CLOUD_CUDA_CHECK(cudaMemsetAsync(b->ptr, 0, n * sizeof(Vec3f), ex.stream));
 
     SdfFieldView dense = f.view();
     dense.phi = phi.ptr;

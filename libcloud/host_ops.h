@@ -17,6 +17,7 @@ struct HostOps {
     TbbExec ex;
     std::vector<std::vector<uint64_t>> slots;  // 8-byte aligned scratch
     NeighborGrid grids[3];
+    std::size_t growths = 0;  // how many times scratch() had to grow a slot
 
     /// Scratch memory for `count` T in slot `slot` (contents not kept between calls). The
     /// callers' slots: phase_step.h 0-34, splat_step.h 50-69; the device's own select uses 120-121.
@@ -25,7 +26,7 @@ struct HostOps {
         if (slots.size() <= std::size_t(slot)) slots.resize(slot + 1);
         std::vector<uint64_t>& b = slots[slot];
         const std::size_t words = (std::max<std::size_t>(count, 1) * sizeof(T) + 7) / 8;
-        if (b.size() < words) b.resize(words);
+        if (b.size() < words) b.resize(words), ++growths;
         return reinterpret_cast<T*>(b.data());
     }
     /// out = the indices i < n with flags[i] != 0, in order; returns their count.

@@ -85,8 +85,8 @@ void NeighborGrid::buildNeighbors(const Vec3f* x, std::size_t n, float h) {
         });
         uint32_t most = 0;
         for (std::size_t i = 0; i < n; ++i) most = std::max(most, count[i]);
-        if (most <= mStride) return;
-        while (mStride < most) mStride *= 2;
+        if (NeighborBodies::fits(most, mStride)) return;
+        mStride = NeighborBodies::grow(mStride, most);
     }
 }
 

@@ -112,8 +112,9 @@ struct NeighborBodies {
             for (int a = 0; a < 3; ++a) k |= uint64_t((uint32_t(c[a] + (1 << 20)) >> b) & 1u) << (3 * b + a);
         return k;
     }
-    /// Candidates j != i closer than sqrt(h2) into out[0, stride); returns how many there
-    /// are (more than stride means the slots overflowed and the build must repeat).
+    /// Candidates j != i closer than h into out[0, stride); returns how many there are. The
+    /// last slot takes the stores past a full row, so a row holds stride - 1: a count of
+    /// stride or more overflowed (fits() is false) and the build repeats with grow()'s stride.
     CLOUD_HD_INLINE static uint32_t gather(const GridView& g, const Vec3f* x, std::size_t i, float h, uint32_t stride,
                                            uint32_t* out) {
         uint32_t c = 0;
@@ -122,11 +123,20 @@ struct NeighborBodies {
         const uint32_t last = stride - 1;
         g.forCandidatesWithin(xi, h, [&](uint32_t j) {
             // Branch-free (kept/dropped is random in a moving cloud; mispredictions cost more
-            // than stores): past the row's end the last slot is overwritten and the build repeats.
+            // than stores): every candidate is stored at out[c], the dropped ones overwritten
+            // by the next; once c reaches the last slot the row is full (see fits()).
             out[c < last ? c : last] = j;
             c += (j != i && length2(xi - x[j]) < h2) ? 1u : 0u;
         });
         return c;
+    }
+    /// Whether a row of `stride` slots holds a gather() of `count` candidates. At count ==
+    /// stride the last slot may hold a dropped candidate (a later store overwrote the kept one).
+    CLOUD_HD_INLINE static bool fits(uint32_t count, uint32_t stride) { return count < stride; }
+    /// The stride (doubled from `stride`) that fits a gather() of `most` candidates.
+    CLOUD_HD_INLINE static uint32_t grow(uint32_t stride, uint32_t most) {
+        while (!fits(most, stride)) stride *= 2;
+        return stride;
     }
     /// The cell table from bucket keys sorted stably (the device's radix sort): for slot k of
     /// n + 1, cellStart[b] = k for every bucket b whose first key >= b sits at slot k, i.e.
@@ -160,7 +170,7 @@ public:
     /// Build the grid over positions `x` (n of them) with cell size `cell` (m).
     void build(const Vec3f* x, std::size_t n, float cell);
     /// Build neighbour lists (every j != i with |x_i - x_j| < h) from the built grid. The
-    /// slot stride starts at 64 and doubles (and the pass repeats) if a particle has more.
+    /// slot stride starts at 64 and doubles (and the pass repeats) if a particle has 64 or more.
     void buildNeighbors(const Vec3f* x, std::size_t n, float h);
 
     /// After the particles were permuted into `order()`, the grid indexes them directly.

@@ -11,36 +11,61 @@ namespace cloud {
 namespace {
 
 /// The host side of phaseRound (libcloud/phase_step.h): HostOps, and the next state in
-/// spare vectors swapped in at commit.
+/// spare stores swapped in at commit. It lives in a PhaseWorkspace from round to round, so
+/// the spare stores keep the capacity of the state they held before the swap.
 struct HostPhaseOps : HostOps {
-    ParticleStore& P;
-    AirParcels& air;
+    ParticleStore* P = nullptr;
+    AirParcels* air = nullptr;
     ParticleStore next;
     AirParcels nextAir;
-
-    HostPhaseOps(ParticleStore& p, AirParcels& a) : P(p), air(a) {}
+    std::size_t storeGrowths = 0;
 
     ParticlesView cloudOut(std::size_t m, uint32_t*& id) {
-        if (P.hasTheta()) next.theta.resize(m);
+        if (next.x.capacity() < m) ++storeGrowths;
+        if (P->hasTheta())
+            next.theta.resize(m);
+        else
+            next.theta.clear();
         next.resize(m);
         id = next.id.data();
         return next.view();
     }
     void airOut(std::size_t m, Vec3f*& x, float*& mass, float*& vapor, uint32_t*& id) {
+        if (nextAir.x.capacity() < m) ++storeGrowths;
         nextAir.x.resize(m), nextAir.mass.resize(m), nextAir.vapor.resize(m), nextAir.id.resize(m);
         x = nextAir.x.data(), mass = nextAir.mass.data(), vapor = nextAir.vapor.data(), id = nextAir.id.data();
     }
     void commit(std::size_t, std::size_t) {
-        std::swap(P, next);
-        std::swap(air, nextAir);
+        std::swap(*P, next);
+        std::swap(*air, nextAir);
     }
 };
 
 }  // namespace
 
-PhaseStats applyPhaseTransitions(const PhaseSettings& s, ParticleStore& P, AirParcels& air, const float* rho,
-                                 NeighborView nb, const SdfFieldView& target, float dt, long frame, uint32_t& nextId) {
-    HostPhaseOps ops(P, air);
+struct PhaseWorkspace::Impl : HostPhaseOps {};
+
+PhaseWorkspace::PhaseWorkspace() : mImpl(new Impl) {}
+PhaseWorkspace::~PhaseWorkspace() = default;
+std::size_t PhaseWorkspace::growths() const { return mImpl->growths + mImpl->storeGrowths; }
+std::size_t PhaseWorkspace::bytes() const {
+    const HostPhaseOps& o = *mImpl;
+    std::size_t b = 0;
+    for (const auto& v : o.slots) b += v.capacity() * sizeof(uint64_t);
+    for (const auto& g : o.grids) b += g.bytes();
+    const ParticleStore& q = o.next;
+    b += (q.x.capacity() + q.v.capacity() + q.p.capacity()) * sizeof(Vec3f);
+    b += (q.mass.capacity() + q.water.capacity() + q.vapor.capacity() + q.theta.capacity()) * sizeof(float);
+    b += q.id.capacity() * 4 + o.nextAir.x.capacity() * sizeof(Vec3f);
+    b += (o.nextAir.mass.capacity() + o.nextAir.vapor.capacity() + o.nextAir.id.capacity()) * 4;
+    return b;
+}
+
+PhaseStats applyPhaseTransitions(PhaseWorkspace& ws, const PhaseSettings& s, ParticleStore& P, AirParcels& air,
+                                 const float* rho, NeighborView nb, const SdfFieldView& target, float dt, long frame,
+                                 uint32_t& nextId) {
+    HostPhaseOps& ops = *ws.mImpl;
+    ops.P = &P, ops.air = &air;
     PhaseState st;
     st.P = P.view();
     st.id = P.id.data();

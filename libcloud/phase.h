@@ -26,6 +26,7 @@
 #pragma once
 
 #include <cstdint>
+#include <memory>
 #include <vector>
 
 #include "libcloud/neighbor_grid.h"
@@ -72,7 +73,28 @@ struct PhaseStats {
 /// P.p. `rho` are the densities at P.p, `nb` the exact neighbour lists at P.p. Removed cloud
 /// particles are compacted away and new ones appended (x = p - v dt so that the velocity
 /// update keeps their site's velocity).
-PhaseStats applyPhaseTransitions(const PhaseSettings& s, ParticleStore& P, AirParcels& air, const float* rho,
-                                 NeighborView nb, const SdfFieldView& target, float dt, long frame, uint32_t& nextId);
+/// `ws` holds the round's scratch and the next state's storage between rounds, so that a run
+/// allocates only when the cloud outgrows what it had (none is made where no round runs).
+class PhaseWorkspace {
+public:
+    PhaseWorkspace();
+    ~PhaseWorkspace();
+    PhaseWorkspace(const PhaseWorkspace&) = delete;
+    PhaseWorkspace& operator=(const PhaseWorkspace&) = delete;
+    /// How many times a round had to grow the scratch or the next state's storage.
+    std::size_t growths() const;
+    /// Bytes it holds (scratch and the spare stores).
+    std::size_t bytes() const;
+    struct Impl;
+
+private:
+    std::unique_ptr<Impl> mImpl;
+    friend PhaseStats applyPhaseTransitions(PhaseWorkspace&, const PhaseSettings&, ParticleStore&, AirParcels&,
+                                            const float*, NeighborView, const SdfFieldView&, float, long, uint32_t&);
+};
+
+PhaseStats applyPhaseTransitions(PhaseWorkspace& ws, const PhaseSettings& s, ParticleStore& P, AirParcels& air,
+                                 const float* rho, NeighborView nb, const SdfFieldView& target, float dt, long frame,
+                                 uint32_t& nextId);
 
 }  // namespace cloud

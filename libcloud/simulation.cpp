@@ -245,7 +245,8 @@ void Simulation::step() {
     if (mPhaseOn && mSubstep == 0) {
         ScopedStage t(&mTimes, "phase");
         densityPass(ex, n, mP.p.data(), mP.mass.data(), mGrid.neighbors(), h, mRho.data());
-        const PhaseStats ps = applyPhaseTransitions(mPhaseSettings, mP, mAir, mRho.data(), mGrid.neighbors(),
+        if (!mPhaseWs) mPhaseWs = std::make_unique<PhaseWorkspace>();
+        const PhaseStats ps = applyPhaseTransitions(*mPhaseWs, mPhaseSettings, mP, mAir, mRho.data(), mGrid.neighbors(),
                                                     mTarget ? mTarget->view() : SdfFieldView(), dt, mFrame, mNextId);
         mFramePhase.condensed += ps.condensed;
         mFramePhase.evaporated += ps.evaporated;
@@ -492,7 +493,7 @@ std::size_t Simulation::bytes() const {
     return v3(mP.x) + v3(mP.v) + v3(mP.p) + f(mP.mass) + f(mP.water) + f(mP.vapor) + f(mP.theta) + f(mRho) +
            f(mLambda) + f(mTmpF) + v3(mRefPos) + v3(mAir.x) + f(mAir.mass) + f(mAir.vapor) + mAir.id.capacity() * 4 +
            mP.id.capacity() * 4 + mTmpU.capacity() * 4 + v3(mNormal) + v3(mDp) + v3(mTmpV) + v3(mOmega) + v3(mVTmp) +
-           f(mRest) + mGrid.bytes() + comparisonBytes();
+           f(mRest) + mGrid.bytes() + comparisonBytes() + (mPhaseWs ? mPhaseWs->bytes() : 0);
 }
 
 }  // namespace cloud

@@ -157,6 +157,10 @@ public:
     bool hasVorticityBuffers() const { return !mOmega.empty(); }
     bool hasXsphBuffers() const { return !mVTmp.empty(); }
     bool hasThetaBuffer() const { return mP.hasTheta(); }
+    /// Whether the phase round's workspace exists (made at the first round), and how often
+    /// it had to grow since (a run grows it only when the cloud outgrows what it held).
+    bool hasPhaseWorkspace() const { return mPhaseWs != nullptr; }
+    std::size_t phaseWorkspaceGrowths() const { return mPhaseWs ? mPhaseWs->growths() : 0; }
     long stepCount() const { return mSteps; }
     /// How often the neighbour lists were rebuilt (a skin > 0 lets steps reuse them).
     long neighborRebuilds() const { return mRebuilds; }
@@ -206,8 +210,9 @@ private:
     std::vector<std::pair<std::shared_ptr<const SdfField>, std::shared_ptr<const MedialAxis>>> mMedialCache;
     bool mPhaseOn = false;
     PhaseSettings mPhaseSettings;
-    AirParcels mAir;         // only with condensation
-    PhaseStats mFramePhase;  // this frame's transitions
+    std::unique_ptr<PhaseWorkspace> mPhaseWs;  // made at the first phase round
+    AirParcels mAir;                           // only with condensation
+    PhaseStats mFramePhase;                    // this frame's transitions
     uint32_t mNextId = 0;
     long mFrame = 0;
     int mSubstep = 0;

@@ -46,6 +46,34 @@ TEST_CASE("Neighbour lists hold exactly the pairs closer than h, in a fixed orde
     CHECK(pairs > 2 * x.size());  // ~5 neighbours a particle: the test sees real lists
 }
 
+TEST_CASE("A row of exactly as many candidates as slots is rebuilt wider, never truncated", "[neighbors]") {
+    // 64 neighbours of particle 0 (at the start stride of 64) all in the cell below its own,
+    // which the walk visits first: its own cell comes later, and a 64-slot row would keep
+    // particle 0 in its last slot in place of its 64th neighbour (the filter keeps it too,
+    // at distance 0). Every particle here has exactly 64 candidates within h.
+    const float h = 1.f;
+    std::vector<Vec3f> x{Vec3f(0.5f, 0.5f, 0.1f)};
+    for (int k = 0; k < 4; ++k)
+        for (int j = 0; j < 4; ++j)
+            for (int i = 0; i < 4; ++i) x.push_back(Vec3f(0.35f + 0.1f * i, 0.35f + 0.1f * j, -0.45f + 0.1f * k));
+    REQUIRE(x.size() == 65);
+    NeighborGrid g;
+    g.build(x.data(), x.size(), h);
+    g.buildNeighbors(x.data(), x.size(), h);
+    g.filterNeighbors(x.data(), x.size(), h);
+    const NeighborView nb = g.neighbors();
+    CHECK(nb.stride > 64);
+    for (std::size_t i = 0; i < x.size(); ++i) {
+        INFO("particle " << i);
+        std::vector<uint32_t> got(nb.index + nb.begin(i), nb.index + nb.end(i));
+        std::sort(got.begin(), got.end());
+        std::vector<uint32_t> want;
+        for (std::size_t j = 0; j < x.size(); ++j)
+            if (j != i) want.push_back(uint32_t(j));
+        REQUIRE(got == want);
+    }
+}
+
 TEST_CASE("The device's sort-based cell table equals the host's counting sort", "[neighbors][cuda-parity]") {
     for (std::size_t n : {std::size_t(1), std::size_t(700), std::size_t(20000)}) {
         const std::vector<Vec3f> x = cloudOf(n, unsigned(n));

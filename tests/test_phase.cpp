@@ -83,8 +83,10 @@ TEST_CASE("Evaporation merges an over-dense cloud toward rest density, conservin
     sim.enablePhaseTransitions(ph, AirParcels());
     Metrics m0 = sim.metrics(0.1f);
     double above0 = m0.fracAbove;
+    std::size_t growths = 0;
     for (int f = 0; f < 10; ++f) {
         sim.advanceFrame();
+        if (f == 1) growths = sim.phaseWorkspaceGrowths();  // the two stores that swap have each been out once
         Metrics m = sim.metrics(0.1f);
         INFO("frame " << f);
         CHECK(m.count + m.air == m0.count + m0.air);
@@ -96,6 +98,11 @@ TEST_CASE("Evaporation merges an over-dense cloud toward rest density, conservin
     CHECK(m.count < m0.count);
     CHECK(m.air == m0.count - m.count);
     CHECK(m.fracAbove < 0.5 * above0);
+    // The round's scratch and spare stores are kept: after its first two rounds a cloud that
+    // no longer grows allocates nothing (a workspace made per round grew ~26 times a round).
+    REQUIRE(sim.hasPhaseWorkspace());
+    CHECK(growths > 0);
+    CHECK(sim.phaseWorkspaceGrowths() == growths);
 }
 
 TEST_CASE("Phase transitions are identical whatever the thread count", "[phase][determinism]") {

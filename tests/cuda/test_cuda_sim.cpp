@@ -91,6 +91,14 @@ FrameDiffs compareFrames(const RunSummary& a, const RunSummary& b) {
     return d;
 }
 
+/// at[id] = the index of the particle with that id (ids are 0..n-1 at the start; others: n).
+std::vector<std::size_t> indexById(const ParticleStore& P) {
+    std::vector<std::size_t> at(P.size(), P.size());
+    for (std::size_t k = 0; k < P.size(); ++k)
+        if (P.id[k] < at.size()) at[P.id[k]] = k;
+    return at;
+}
+
 }  // namespace
 
 TEST_CASE("CUDA: the first steps' positions agree with the CPU to float rounding", "[cuda][sim]") {
@@ -120,13 +128,23 @@ TEST_CASE("CUDA: the first steps' positions agree with the CPU to float rounding
         const ParticleStore& a = cpu.particles();
         const ParticleStore& b = gpu.particles();
         REQUIRE(a.size() == b.size());
-        // The device sorts particles exactly as the CPU does (same Morton order, stable).
-        REQUIRE(a.id == b.id);
+        // The device sorts particles as the CPU does (same Morton order, stable), but a particle
+        // within rounding of a cell face may sort into the next cell on one side only: compare
+        // particle by particle through the ids, and count the order differences.
+        const std::vector<std::size_t> at = indexById(b);
+        std::size_t reordered = 0;
         double worstX = 0, worstV = 0;
         for (std::size_t i = 0; i < a.size(); ++i) {
-            worstX = std::max(worstX, double(length(a.x[i] - b.x[i])));
-            worstV = std::max(worstV, double(length(a.v[i] - b.v[i])));
+            REQUIRE(a.id[i] < at.size());
+            const std::size_t j = at[a.id[i]];
+            REQUIRE(j < b.size());
+            reordered += j != i;
+            worstX = std::max(worstX, double(length(a.x[i] - b.x[j])));
+            worstV = std::max(worstV, double(length(a.v[i] - b.v[j])));
         }
+        std::printf("first steps: skin %.1f step %d, %zu of %zu particles in another order\n", s.skin, step, reordered,
+                    a.size());
+        CHECK(reordered < a.size() / 100);  // a few at cell faces, not a different sort
         INFO("skin " << s.skin << ", step " << step << ": worst |dx| = " << worstX << " m (tolerance " << tol
                      << "), worst |dv| = " << worstV << " m/s");
         std::printf("first steps: skin %.1f step %d worst |dx| %.3g m, |dv| %.3g m/s\n", s.skin, step, worstX, worstV);
