@@ -273,9 +273,10 @@ public:
     template <typename K>
     void radixSort(cub::DoubleBuffer<K>& keys, cub::DoubleBuffer<uint32_t>& vals, int endBit) {
         std::size_t temp = 0;
-        CLOUD_CUDA_CHECK(cub::DeviceRadixSort::SortPairs(nullptr, temp, keys, vals, int(n), 0, endBit, ex.stream));
+        CLOUD_CUDA_CHECK(cub::DeviceRadixSort::SortPairs(nullptr, temp, keys, vals, cubItems(n), 0, endBit, ex.stream));
         ensure(cubTemp, temp);
-        CLOUD_CUDA_CHECK(cub::DeviceRadixSort::SortPairs(cubTemp.ptr, temp, keys, vals, int(n), 0, endBit, ex.stream));
+        CLOUD_CUDA_CHECK(
+            cub::DeviceRadixSort::SortPairs(cubTemp.ptr, temp, keys, vals, cubItems(n), 0, endBit, ex.stream));
     }
 
     /// Largest |pos - refPos|^2 as float bits (non-negative floats order as unsigned; NaN
@@ -736,7 +737,7 @@ void CudaSimulation::saveState(std::ostream& os) {
 void CudaSimulation::loadState(std::istream& is) {
     SimState st;
     ParticleStore P;
-    readSimState(is, st, P, m->air);
+    readSimState(is, st, P, m->air, m->S.kessler.on);
     m->uploadAir(m->air);
     m->airHostValid = true;
     m->frame = st.frame;

@@ -11,6 +11,7 @@
 #include <cub/device/device_select.cuh>
 
 #include <algorithm>
+#include <climits>
 #include <memory>
 #include <vector>
 
@@ -37,14 +38,31 @@ struct DeviceBuffer {
     std::size_t bytes() const { return cap * sizeof(T); }
 };
 
+/// The item count of one cub call (an int): past 2^31 - 1 it would wrap, so it is refused.
+inline int cubItems(std::size_t n) {
+    if (n > std::size_t(INT_MAX))
+        CLOUD_THROW(ResourceError, "CUDA: " << n << " items in one sort, selection or scan, over cub's 2^31 - 1");
+    return int(n);
+}
+
 /// Grow `b` to hold `count` on `stream`; `keep` copies the old contents. Out of memory
 /// throws ResourceError with `what` and the sizes.
 template <typename T>
 void growBuffer(DeviceBuffer<T>& b, std::size_t count, bool keep, cudaStream_t stream, const char* what) {
     if (count <= b.cap) return;
-    const std::size_t cap = std::max(count, b.cap + b.cap / 2);
+    if (!keep && b.ptr) {  // nothing to copy: free first, so that the peak is the new buffer alone
+        CLOUD_CUDA_CHECK(cudaStreamSynchronize(stream));
+        cudaFree(b.ptr);
+        b.ptr = nullptr, b.cap = 0;
+    }
+    std::size_t cap = std::max(count, b.cap + b.cap / 2);
     T* q = nullptr;
     cudaError_t err = cudaMalloc(&q, cap * sizeof(T));
+    if (err == cudaErrorMemoryAllocation && cap > count) {  // no room for the headroom: the size asked
+        cudaGetLastError();
+        cap = count;
+        err = cudaMalloc(&q, cap * sizeof(T));
+    }
     if (err == cudaErrorMemoryAllocation) {
         cudaGetLastError();
         size_t freeB = 0, totalB = 0;
@@ -83,9 +101,9 @@ inline GridView buildCellGrid(const CudaExec& ex, const Vec3f* pos, std::size_t 
     cub::DoubleBuffer<uint32_t> k(key.ptr, keyAlt.ptr), v(val.ptr, valAlt.ptr);
     if (n > 0) {
         std::size_t temp = 0;
-        CLOUD_CUDA_CHECK(cub::DeviceRadixSort::SortPairs(nullptr, temp, k, v, int(n), 0, bits, ex.stream));
+        CLOUD_CUDA_CHECK(cub::DeviceRadixSort::SortPairs(nullptr, temp, k, v, cubItems(n), 0, bits, ex.stream));
         growBuffer(cubTemp, temp, false, ex.stream, "cub scratch");
-        CLOUD_CUDA_CHECK(cub::DeviceRadixSort::SortPairs(cubTemp.ptr, temp, k, v, int(n), 0, bits, ex.stream));
+        CLOUD_CUDA_CHECK(cub::DeviceRadixSort::SortPairs(cubTemp.ptr, temp, k, v, cubItems(n), 0, bits, ex.stream));
     }
     const uint32_t* sk = k.Current();
     uint32_t* start = cellStart.ptr;
@@ -127,9 +145,10 @@ struct DeviceOps {
         uint32_t* count = scratch<uint32_t>(kCountSlot, 1);
         ex.parallelFor("ops-iota", n, [=] __device__(std::size_t i) { iota[i] = uint32_t(i); });
         std::size_t temp = 0;
-        CLOUD_CUDA_CHECK(cub::DeviceSelect::Flagged(nullptr, temp, iota, flags, out, count, int(n), ex.stream));
+        CLOUD_CUDA_CHECK(cub::DeviceSelect::Flagged(nullptr, temp, iota, flags, out, count, cubItems(n), ex.stream));
         growBuffer(cubTemp, temp, false, ex.stream, "cub scratch");
-        CLOUD_CUDA_CHECK(cub::DeviceSelect::Flagged(cubTemp.ptr, temp, iota, flags, out, count, int(n), ex.stream));
+        CLOUD_CUDA_CHECK(
+            cub::DeviceSelect::Flagged(cubTemp.ptr, temp, iota, flags, out, count, cubItems(n), ex.stream));
         uint32_t c = 0;
         read(&c, count, 1);
         return c;
@@ -142,17 +161,17 @@ struct DeviceOps {
         cub::DoubleBuffer<uint64_t> k(keys, keysAlt);
         cub::DoubleBuffer<uint32_t> v(vals, valsAlt);
         std::size_t temp = 0;
-        CLOUD_CUDA_CHECK(cub::DeviceRadixSort::SortPairs(nullptr, temp, k, v, int(n), 0, 63, ex.stream));
+        CLOUD_CUDA_CHECK(cub::DeviceRadixSort::SortPairs(nullptr, temp, k, v, cubItems(n), 0, 63, ex.stream));
         growBuffer(cubTemp, temp, false, ex.stream, "cub scratch");
-        CLOUD_CUDA_CHECK(cub::DeviceRadixSort::SortPairs(cubTemp.ptr, temp, k, v, int(n), 0, 63, ex.stream));
+        CLOUD_CUDA_CHECK(cub::DeviceRadixSort::SortPairs(cubTemp.ptr, temp, k, v, cubItems(n), 0, 63, ex.stream));
         swapped = k.Current() != keys;
     }
     void scan(const uint32_t* in, uint32_t* out, std::size_t n) {
         if (n > 0) {
             std::size_t temp = 0;
-            CLOUD_CUDA_CHECK(cub::DeviceScan::ExclusiveSum(nullptr, temp, in, out, int(n), ex.stream));
+            CLOUD_CUDA_CHECK(cub::DeviceScan::ExclusiveSum(nullptr, temp, in, out, cubItems(n), ex.stream));
             growBuffer(cubTemp, temp, false, ex.stream, "cub scratch");
-            CLOUD_CUDA_CHECK(cub::DeviceScan::ExclusiveSum(cubTemp.ptr, temp, in, out, int(n), ex.stream));
+            CLOUD_CUDA_CHECK(cub::DeviceScan::ExclusiveSum(cubTemp.ptr, temp, in, out, cubItems(n), ex.stream));
         }
         ex.parallelFor("ops-scan-total", 1,
                        [=] __device__(std::size_t) { out[n] = n > 0 ? out[n - 1] + in[n - 1] : 0u; });

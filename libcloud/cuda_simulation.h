@@ -107,11 +107,18 @@ public:
     static std::size_t bytesPerParticle(unsigned stride = 64) {
         return 7 * 12 + 6 * 4 + 2 * 4 + 16 + 8 + 8 + 16 + 8 + 2 * 4 * std::size_t(stride);
     }
+    /// What phase transitions add a particle: the next cloud written by a round's compaction
+    /// (x v p, mass water vapor theta, id: 56), the round's flags, keys, site lists and scans
+    /// (27) and the colouring of both kinds of site (<= 74 when every particle is a site). A
+    /// condensation site's records (16 x 40 B) and the air (24 B a parcel, twice) come on top.
+    static constexpr std::size_t kPhaseBytesPerParticle = 56 + 27 + 74;
+    static constexpr std::size_t kBytesPerAirParcel = 2 * 24;
     /// Bytes held besides the per-particle buffers (cub scratch, events, slack).
     static constexpr std::size_t kFixedBytes = std::size_t(64) << 20;
     /// How many particles fit in `freeBytes` of device memory.
-    static std::size_t particlesThatFit(std::size_t freeBytes, unsigned stride = 64) {
-        return freeBytes > kFixedBytes ? (freeBytes - kFixedBytes) / bytesPerParticle(stride) : 0;
+    static std::size_t particlesThatFit(std::size_t freeBytes, unsigned stride = 64, bool phase = false) {
+        const std::size_t per = bytesPerParticle(stride) + (phase ? kPhaseBytesPerParticle : 0);
+        return freeBytes > kFixedBytes ? (freeBytes - kFixedBytes) / per : 0;
     }
 
 private:

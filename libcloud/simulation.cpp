@@ -423,7 +423,7 @@ void writeSimState(std::ostream& os, const SimState& st, const ParticleStore& P,
     putPod(os, st.cpSpacing), putPod(os, st.cpTravelTime), putPod(os, st.cpElapsed);
 }
 
-void readSimState(std::istream& is, SimState& st, ParticleStore& P, AirParcels& air) {
+void readSimState(std::istream& is, SimState& st, ParticleStore& P, AirParcels& air, bool theta) {
     uint32_t magic = 0, version = 0;
     getPod(is, magic);
     getPod(is, version);
@@ -445,6 +445,9 @@ void readSimState(std::istream& is, SimState& st, ParticleStore& P, AirParcels& 
         air.mass.size() != air.x.size() || air.vapor.size() != air.x.size() || air.id.size() != air.x.size() ||
         st.cpFrom.size() != st.cpTo.size() || (!st.cpFrom.empty() && !(st.cpTravelTime > 0.f)))
         CLOUD_THROW(IoError, "checkpoint: inconsistent array sizes");
+    if (n > 0 && P.hasTheta() != theta)
+        CLOUD_THROW(IoError, "checkpoint: saved with microphysics.kessler "
+                                 << (P.hasTheta() ? "on" : "off") << ", the scene has it " << (theta ? "on" : "off"));
     st.frame = long(frame);
 }
 
@@ -462,7 +465,7 @@ void Simulation::saveState(std::ostream& os) const {
 
 void Simulation::loadState(std::istream& is) {
     SimState st;
-    readSimState(is, st, mP, mAir);
+    readSimState(is, st, mP, mAir, mS.kessler.on);
     mFrame = st.frame;
     mNextId = st.nextId;
     mRefPos = std::move(st.refPos);

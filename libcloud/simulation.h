@@ -106,7 +106,9 @@ struct SimState {
 };
 void writeSimState(std::ostream& os, const SimState& s, const ParticleStore& P, const AirParcels& air);
 /// @throw IoError on a truncated, foreign or inconsistent stream.
-void readSimState(std::istream& is, SimState& s, ParticleStore& P, AirParcels& air);
+/// `theta`: whether the reading simulation runs microphysics (the state must then hold theta,
+/// and must not otherwise).
+void readSimState(std::istream& is, SimState& s, ParticleStore& P, AirParcels& air, bool theta);
 
 class Simulation {
 public:

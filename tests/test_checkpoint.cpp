@@ -3,8 +3,11 @@
 #include <catch2/catch.hpp>
 
 #include <fstream>
+#include <sstream>
 
 #include "libcloud/error.h"
+#include "libcloud/params.h"
+#include "libcloud/simulation.h"
 #include "testutil.h"
 #include "vdb/grid_io.h"
 #include "vdb/run_scene.h"
@@ -125,6 +128,26 @@ TEST_CASE("A checkpoint from another scene, version or file is refused", "[check
     testutil::writeText(path, "garbage");
     CHECK_THROWS_WITH(sceneFromCheckpoint(dir / "run"), Catch::Contains("not a cloudmorph checkpoint"));
     CHECK_THROWS_WITH(sceneFromCheckpoint(dir / "nowhere"), Catch::Contains("no checkpoint to resume from"));
+}
+
+TEST_CASE("A state saved without microphysics does not load into a simulation with it", "[checkpoint][bad-input]") {
+    auto sim = [](const char* kessler) {
+        ParamSet p;
+        p.set("particles.spacing", "0.05");
+        p.set("microphysics.kessler", kessler);
+        ParticleStore P;
+        for (int i = 0; i < 20; ++i) P.x.push_back(Vec3f(0.05f * float(i), 0, 0));
+        return std::make_unique<Simulation>(SimSettings::fromParams(p), std::move(P));
+    };
+    std::stringstream without, with;
+    sim("off")->saveState(without);
+    sim("on")->saveState(with);
+    CHECK_THROWS_WITH(sim("on")->loadState(without),
+                      "checkpoint: saved with microphysics.kessler off, the scene has it on");
+    CHECK_THROWS_WITH(sim("off")->loadState(with),
+                      "checkpoint: saved with microphysics.kessler on, the scene has it off");
+    std::stringstream again(with.str());
+    CHECK_NOTHROW(sim("on")->loadState(again));
 }
 
 TEST_CASE("SIGINT stops the CLI after a frame with a checkpoint; --resume DIR finishes it identically",

@@ -421,13 +421,18 @@ RunSummary runScene(const Scene& scene, const RunOptions& opt) {
         const CudaDeviceInfo dev = queryCudaDevices();
         if (dev.count == 0) CLOUD_THROW(CudaError, "CUDA backend: no CUDA device (" << dev.whyNone << ")");
         const std::size_t nCloud = std::max(nSource, ph.condense ? nMax : std::size_t(0));
-        const std::size_t fit = CudaSimulation::particlesThatFit(dev.freeMemory);
+        const bool phase = ph.condense || ph.evaporate;
+        const std::size_t airBytes = air.size() * CudaSimulation::kBytesPerAirParcel;
+        const std::size_t room = dev.freeMemory > airBytes ? dev.freeMemory - airBytes : 0;
+        const std::size_t fit = CudaSimulation::particlesThatFit(room, 64, phase);
         if (nCloud > fit)
-            CLOUD_THROW(ResourceError, (scene.file.empty() ? std::string("command line") : scene.file)
-                                           << ": " << nCloud << " particles do not fit on " << dev.name << " ("
-                                           << dev.freeMemory / double(1ull << 30) << " GiB free, "
-                                           << CudaSimulation::bytesPerParticle() << " B a particle): about " << fit
-                                           << " fit (use a larger particles.spacing or --device cpu)");
+            CLOUD_THROW(ResourceError,
+                        (scene.file.empty() ? std::string("command line") : scene.file)
+                            << ": " << nCloud << " particles do not fit on " << dev.name << " ("
+                            << dev.freeMemory / double(1ull << 30) << " GiB free, "
+                            << CudaSimulation::bytesPerParticle() + (phase ? CudaSimulation::kPhaseBytesPerParticle : 0)
+                            << " B a particle" << (phase ? " with phase transitions" : "") << "): about " << fit
+                            << " fit (use a larger particles.spacing or --device cpu)");
     }
     std::error_code ec;
     std::filesystem::create_directories(outDir, ec);
