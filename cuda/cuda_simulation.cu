@@ -349,7 +349,7 @@ public:
         cellGrid = buildCellGrid(ex, pos, n, cell, bucket, bucketAlt, sortVal, sortValAlt, cellStart, cubTemp);
     }
 
-    /// Candidate lists within `radius` (NeighborGrid::buildNeighbors); slots double on overflow.
+    /// Candidate lists within `radius` (NeighborGrid::buildNeighbors); the slots grow on overflow.
     void buildCandidates(const Vec3f* pos, float radius) {
         for (;;) {
             ensureLists(n);

@@ -133,10 +133,11 @@ struct NeighborBodies {
     /// Whether a row of `stride` slots holds a gather() of `count` candidates. At count ==
     /// stride the last slot may hold a dropped candidate (a later store overwrote the kept one).
     CLOUD_HD_INLINE static bool fits(uint32_t count, uint32_t stride) { return count < stride; }
-    /// The stride (doubled from `stride`) that fits a gather() of `most` candidates.
+    /// The stride that fits a gather() of `most` candidates: the next multiple of 32 (not a
+    /// doubling: a lattice at h = 2d and skin 0.2 h has ~56 candidates, and a compressed one's
+    /// few rows of 64 would double the lists' 512 B a particle where 96 slots hold them).
     CLOUD_HD_INLINE static uint32_t grow(uint32_t stride, uint32_t most) {
-        while (!fits(most, stride)) stride *= 2;
-        return stride;
+        return fits(most, stride) ? stride : (most + 1 + 31) / 32 * 32;
     }
     /// The cell table from bucket keys sorted stably (the device's radix sort): for slot k of
     /// n + 1, cellStart[b] = k for every bucket b whose first key >= b sits at slot k, i.e.
@@ -170,7 +171,7 @@ public:
     /// Build the grid over positions `x` (n of them) with cell size `cell` (m).
     void build(const Vec3f* x, std::size_t n, float cell);
     /// Build neighbour lists (every j != i with |x_i - x_j| < h) from the built grid. The
-    /// slot stride starts at 64 and doubles (and the pass repeats) if a particle has 64 or more.
+    /// slot stride starts at 64 and grows (and the pass repeats) if a particle has 64 or more.
     void buildNeighbors(const Vec3f* x, std::size_t n, float h);
 
     /// After the particles were permuted into `order()`, the grid indexes them directly.
