@@ -91,10 +91,10 @@ public:
     DeviceBuffer<uint32_t> nid;
     DevicePhaseOps ops;  // scratch of the phase round and the splat, kept between frames
     // cuda.graphs: the PBF iterations' executable graph and the buffers it was captured with
-    // Four executables: a re-sort rotates x, p, v through four buffers (and mass, water,
-    // vapor through four), so p and mass come back to the same pair every fourth rebuild;
-    // each pair's graph is kept.
-    static constexpr int kGraphKey = 9, kGraphSlots = 4;
+    // A few executables, each with the buffers and sizes it was captured with (p and mass stay
+    // in place through a re-sort, so the key changes only when n, the stride or a buffer's
+    // size does; the slots keep the graphs of a count that goes back and forth).
+    static constexpr int kGraphKey = 10, kGraphSlots = 4;
     cudaGraphExec_t pbfExec[kGraphSlots] = {};
     const void* pbfKey[kGraphSlots][kGraphKey] = {};
     int pbfNext = 0;           // the slot a miss replaces
@@ -322,26 +322,29 @@ public:
         cub::DoubleBuffer<uint32_t> vals(sortVal.ptr, sortValAlt.ptr);
         radixSort(keys, vals, 63);
         const uint32_t* o = vals.Current();
-        gather3(o, x), gather3(o, p), gather3(o, v);
-        gatherF(o, mass), gatherF(o, water), gatherF(o, vapor);
+        // p and mass, which the PBF graph reads, are copied back into place (24 B a particle)
+        // so that the graph's buffers survive a re-sort; the others swap with the spare.
+        gather3(o, x), gather3(o, p, true), gather3(o, v);
+        gatherF(o, mass, true), gatherF(o, water), gatherF(o, vapor);
         if (S.kessler.on) gatherF(o, theta);
         const uint32_t* src = id.ptr;
         uint32_t* dst = tmpU.ptr;
         ex.parallelFor("reorder", n, [=] CLOUD_HD(std::size_t k) { dst[k] = src[o[k]]; });
         id.swap(tmpU);
     }
-    void gather3(const uint32_t* o, DeviceBuffer<Vec3f>& a) {
-        const Vec3f* src = a.ptr;
-        Vec3f* dst = tmpV.ptr;
+    /// a = a[o] through the spare buffer: swapped with it, or copied back (inPlace).
+    template <typename T>
+    void gatherVia(const uint32_t* o, DeviceBuffer<T>& a, DeviceBuffer<T>& spare, bool inPlace) {
+        const T* src = a.ptr;
+        T* dst = spare.ptr;
         ex.parallelFor("reorder", n, [=] CLOUD_HD(std::size_t k) { dst[k] = src[o[k]]; });
-        a.swap(tmpV);
+        if (inPlace)
+            CLOUD_CUDA_CHECK(cudaMemcpyAsync(a.ptr, spare.ptr, n * sizeof(T), cudaMemcpyDeviceToDevice, ex.stream));
+        else
+            a.swap(spare);
     }
-    void gatherF(const uint32_t* o, DeviceBuffer<float>& a) {
-        const float* src = a.ptr;
-        float* dst = tmpF.ptr;
-        ex.parallelFor("reorder", n, [=] CLOUD_HD(std::size_t k) { dst[k] = src[o[k]]; });
-        a.swap(tmpF);
-    }
+    void gather3(const uint32_t* o, DeviceBuffer<Vec3f>& a, bool inPlace = false) { gatherVia(o, a, tmpV, inPlace); }
+    void gatherF(const uint32_t* o, DeviceBuffer<float>& a, bool inPlace = false) { gatherVia(o, a, tmpF, inPlace); }
 
     /// The hashed cell table over pos (NeighborGrid::build on the device, cuda/device_ops.cuh).
     void buildGrid(const Vec3f* pos, float cell) {
@@ -443,9 +446,17 @@ public:
     /// first time for a buffer set) it is captured again into the oldest slot, updated in
     /// place where CUDA allows.
     void pbfGraph() {
-        const void* key[kGraphKey] = {p.ptr,          mass.ptr, exactCount.ptr,
-                                      exactIndex.ptr, rho.ptr,  lambda.ptr,
-                                      dp.ptr,         rest.ptr, reinterpret_cast<const void*>(n * 1024 + stride)};
+        const FluidParams fluid = fluidParams();
+        const void* key[kGraphKey] = {p.ptr,
+                                      mass.ptr,
+                                      exactCount.ptr,
+                                      exactIndex.ptr,
+                                      rho.ptr,
+                                      lambda.ptr,
+                                      dp.ptr,
+                                      fluid.cohesionRest,
+                                      reinterpret_cast<const void*>(std::uintptr_t(n)),
+                                      reinterpret_cast<const void*>(std::uintptr_t(stride))};
         int slot = -1;
         for (int k = 0; k < kGraphSlots; ++k)
             if (pbfExec[k] && std::equal(key, key + kGraphKey, pbfKey[k])) slot = k;
@@ -737,7 +748,9 @@ void CudaSimulation::saveState(std::ostream& os) {
 void CudaSimulation::loadState(std::istream& is) {
     SimState st;
     ParticleStore P;
-    readSimState(is, st, P, m->air, m->S.kessler.on);
+    AirParcels air;
+    readSimState(is, st, P, air, m->S.kessler.on);  // the state is replaced only once it has been read whole
+    m->air = std::move(air);
     m->uploadAir(m->air);
     m->airHostValid = true;
     m->frame = st.frame;

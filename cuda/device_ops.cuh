@@ -45,17 +45,18 @@ inline int cubItems(std::size_t n) {
     return int(n);
 }
 
-/// Grow `b` to hold `count` on `stream`; `keep` copies the old contents. Out of memory
-/// throws ResourceError with `what` and the sizes.
+/// Grow `b` to hold `count` on `stream` (to 1.5 times its old size at least, where that
+/// fits); `keep` copies the old contents. Out of memory throws ResourceError with `what` and
+/// the sizes; without `keep` the buffer is then empty (the old one was freed first).
 template <typename T>
 void growBuffer(DeviceBuffer<T>& b, std::size_t count, bool keep, cudaStream_t stream, const char* what) {
     if (count <= b.cap) return;
+    std::size_t cap = std::max(count, b.cap + b.cap / 2);
     if (!keep && b.ptr) {  // nothing to copy: free first, so that the peak is the new buffer alone
         CLOUD_CUDA_CHECK(cudaStreamSynchronize(stream));
         cudaFree(b.ptr);
         b.ptr = nullptr, b.cap = 0;
     }
-    std::size_t cap = std::max(count, b.cap + b.cap / 2);
     T* q = nullptr;
     cudaError_t err = cudaMalloc(&q, cap * sizeof(T));
     if (err == cudaErrorMemoryAllocation && cap > count) {  // no room for the headroom: the size asked

@@ -17,7 +17,7 @@ struct HostOps {
     TbbExec ex;
     std::vector<std::vector<uint64_t>> slots;  // 8-byte aligned scratch
     NeighborGrid grids[3];
-    std::size_t growths = 0;  // how many times scratch() had to grow a slot
+    std::size_t growths = 0;  // how many times scratch() had to reallocate a slot
 
     /// Scratch memory for `count` T in slot `slot` (contents not kept between calls). The
     /// callers' slots: phase_step.h 0-34, splat_step.h 50-69; the device's own select uses 120-121.
@@ -26,7 +26,10 @@ struct HostOps {
         if (slots.size() <= std::size_t(slot)) slots.resize(slot + 1);
         std::vector<uint64_t>& b = slots[slot];
         const std::size_t words = (std::max<std::size_t>(count, 1) * sizeof(T) + 7) / 8;
-        if (b.size() < words) b.resize(words), ++growths;
+        if (b.size() < words) {
+            if (b.capacity() < words) ++growths;  // a reallocation, not a resize within capacity
+            b.resize(words);
+        }
         return reinterpret_cast<T*>(b.data());
     }
     /// out = the indices i < n with flags[i] != 0, in order; returns their count.

@@ -155,7 +155,7 @@ struct NeighborBodies {
         const Vec3f xi = x[i];
         uint32_t k = 0;
         // Branch-free: write every candidate, advance past the kept ones (3x faster on the
-        // host, measured side by side); the row has room since k <= e < ncand <= stride.
+        // host, measured side by side); the row has room since k <= e < ncand < stride.
         for (uint32_t e = 0; e < ncand; ++e) {
             const uint32_t j = cand[e];
             out[k] = j;

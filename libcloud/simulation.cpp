@@ -465,7 +465,10 @@ void Simulation::saveState(std::ostream& os) const {
 
 void Simulation::loadState(std::istream& is) {
     SimState st;
-    readSimState(is, st, mP, mAir, mS.kessler.on);
+    ParticleStore P;
+    AirParcels air;
+    readSimState(is, st, P, air, mS.kessler.on);  // the state is replaced only once it has been read whole
+    mP = std::move(P), mAir = std::move(air);
     mFrame = st.frame;
     mNextId = st.nextId;
     mRefPos = std::move(st.refPos);

@@ -2,6 +2,7 @@
 // a checkpoint from another scene or version is refused; a SIGINT stops cleanly.
 #include <catch2/catch.hpp>
 
+#include <cstring>
 #include <fstream>
 #include <sstream>
 
@@ -142,8 +143,14 @@ TEST_CASE("A state saved without microphysics does not load into a simulation wi
     std::stringstream without, with;
     sim("off")->saveState(without);
     sim("on")->saveState(with);
-    CHECK_THROWS_WITH(sim("on")->loadState(without),
-                      "checkpoint: saved with microphysics.kessler off, the scene has it on");
+    auto on = sim("on");
+    on->advanceFrame();
+    const std::vector<Vec3f> before = on->particles().x;
+    CHECK_THROWS_WITH(on->loadState(without), "checkpoint: saved with microphysics.kessler off, the scene has it on");
+    const std::vector<Vec3f>& after = on->particles().x;  // a refused state leaves the simulation as it was
+    REQUIRE(after.size() == before.size());
+    CHECK(std::memcmp(after.data(), before.data(), before.size() * sizeof(Vec3f)) == 0);
+    CHECK(on->hasThetaBuffer());
     CHECK_THROWS_WITH(sim("off")->loadState(with),
                       "checkpoint: saved with microphysics.kessler on, the scene has it off");
     std::stringstream again(with.str());

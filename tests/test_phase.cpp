@@ -8,6 +8,8 @@
 #include <tbb/global_control.h>
 
 #include "libcloud/params.h"
+#include "libcloud/passes.h"
+#include "libcloud/phase.h"
 #include "libcloud/simulation.h"
 #include "vdb/run_scene.h"
 #include "vdb/shapes_io.h"
@@ -83,10 +85,8 @@ TEST_CASE("Evaporation merges an over-dense cloud toward rest density, conservin
     sim.enablePhaseTransitions(ph, AirParcels());
     Metrics m0 = sim.metrics(0.1f);
     double above0 = m0.fracAbove;
-    std::size_t growths = 0;
     for (int f = 0; f < 10; ++f) {
         sim.advanceFrame();
-        if (f == 1) growths = sim.phaseWorkspaceGrowths();  // the two stores that swap have each been out once
         Metrics m = sim.metrics(0.1f);
         INFO("frame " << f);
         CHECK(m.count + m.air == m0.count + m0.air);
@@ -98,11 +98,55 @@ TEST_CASE("Evaporation merges an over-dense cloud toward rest density, conservin
     CHECK(m.count < m0.count);
     CHECK(m.air == m0.count - m.count);
     CHECK(m.fracAbove < 0.5 * above0);
-    // The round's scratch and spare stores are kept: after its first two rounds a cloud that
-    // no longer grows allocates nothing (a workspace made per round grew ~26 times a round).
     REQUIRE(sim.hasPhaseWorkspace());
-    CHECK(growths > 0);
-    CHECK(sim.phaseWorkspaceGrowths() == growths);
+}
+
+TEST_CASE("A phase round reuses its workspace: rounds of the same size allocate nothing", "[phase][effects]") {
+    // The over-dense lattice of the test above, one evaporation round on a fresh copy of it
+    // each time: every round compacts, appends air and commits, with the same sizes.
+    ParamSet p;
+    p.set("particles.spacing", "0.05");
+    const SimSettings s = SimSettings::fromParams(p);
+    const float d = s.spacing / std::cbrt(1.4f);
+    ParticleStore P0;
+    for (int k = 0; k < 12; ++k)
+        for (int j = 0; j < 12; ++j)
+            for (int i = 0; i < 12; ++i) P0.x.push_back(Vec3f(float(i), float(j), float(k)) * d);
+    const std::size_t n = P0.size();
+    P0.p = P0.x;
+    P0.v.assign(n, Vec3f(0, 0, 0));
+    P0.mass.assign(n, s.mass), P0.water.assign(n, s.mass), P0.vapor.assign(n, 0.f);
+    for (uint32_t i = 0; i < n; ++i) P0.id.push_back(i);
+    NeighborGrid g;
+    g.build(P0.p.data(), n, s.h);
+    g.buildNeighbors(P0.p.data(), n, s.h);
+    g.filterNeighbors(P0.p.data(), n, s.h);
+    std::vector<float> rho(n);
+    densityPass(TbbExec{}, n, P0.p.data(), P0.mass.data(), g.neighbors(), s.h, rho.data());
+    PhaseSettings ph;
+    ph.evaporate = true;
+    ph.h = s.h, ph.spacing = s.spacing, ph.restDensity = s.fluid.restDensity;
+    ph.densityUnit = s.control.densityUnit;
+    PhaseWorkspace ws;
+    std::vector<std::size_t> growths, counts;
+    ParticleStore P;  // the simulation's state: kept, as Simulation keeps its own
+    AirParcels air;
+    for (int round = 0; round < 5; ++round) {
+        P = P0;
+        air.x.clear(), air.mass.clear(), air.vapor.clear(), air.id.clear();
+        uint32_t nextId = uint32_t(n);
+        const PhaseStats st =
+            applyPhaseTransitions(ws, ph, P, air, rho.data(), g.neighbors(), SdfFieldView(), s.dt(), 0, nextId);
+        INFO("round " << round);
+        REQUIRE(st.evaporated > 0);
+        CHECK(air.size() == st.evaporated);
+        growths.push_back(ws.growths());
+        counts.push_back(P.size());
+    }
+    INFO("growths per round: " << growths[0] << " " << growths[1] << " " << growths[2] << " " << growths[4]);
+    CHECK(counts[4] == counts[0]);    // the same round each time
+    CHECK(growths[0] > 10);           // the first round sizes the scratch and one spare store
+    CHECK(growths[4] == growths[1]);  // from the second round (the other spare store) on: none
 }
 
 TEST_CASE("Phase transitions are identical whatever the thread count", "[phase][determinism]") {

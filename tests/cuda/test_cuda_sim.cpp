@@ -209,7 +209,9 @@ TEST_CASE("CUDA: the PBF iterations replayed as a CUDA graph give the launches' 
                 replayed.neighborRebuilds(), differ);
     CHECK(differ == 0);  // the same kernels in the same order: the same bits
     CHECK(replayed.graphCaptures() >= 1);
-    CHECK(replayed.graphCaptures() < steps - 1);  // replayed between rebuilds, not captured every step
+    // p and mass stay in place through a re-sort and n is fixed: captured once (again only if
+    // the slots grew), replayed across the rebuilds.
+    CHECK(replayed.graphCaptures() <= std::min(2L, replayed.neighborRebuilds()));
     CHECK(launched.graphCaptures() == 0);
 }
 
