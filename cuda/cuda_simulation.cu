@@ -90,14 +90,12 @@ public:
     DeviceBuffer<float> nmass, nwater, nvapor, ntheta;
     DeviceBuffer<uint32_t> nid;
     DevicePhaseOps ops;  // scratch of the phase round and the splat, kept between frames
-    // cuda.graphs: the PBF iterations' executable graph and the buffers it was captured with
-    // A few executables, each with the buffers and sizes it was captured with (p and mass stay
-    // in place through a re-sort, so the key changes only when n, the stride or a buffer's
-    // size does; the slots keep the graphs of a count that goes back and forth).
-    static constexpr int kGraphKey = 10, kGraphSlots = 4;
-    cudaGraphExec_t pbfExec[kGraphSlots] = {};
-    const void* pbfKey[kGraphSlots][kGraphKey] = {};
-    int pbfNext = 0;           // the slot a miss replaces
+    // cuda.graphs: the PBF iterations' executable graph and the buffers and sizes it was
+    // captured with (p and mass stay in place through a re-sort, so the key changes only when
+    // n, the stride or a buffer's size does)
+    static constexpr int kGraphKey = 10;
+    cudaGraphExec_t pbfExec = nullptr;
+    const void* pbfKey[kGraphKey] = {};
     bool pbfLaunched = false;  // the first step launches (block sizes are chosen outside a capture)
     long graphCaptures = 0;
     PhaseStats framePhase;
@@ -116,11 +114,7 @@ public:
     SdfFieldView targetView;
     /// The target as the control force and the cohesion profile read it (control.surface_offset
     /// added; Simulation::controlView); the phase round and the metrics read targetView.
-    SdfFieldView controlView() const {
-        SdfFieldView v = targetView;
-        v.phiOffset = S.control.surfaceOffset;
-        return v;
-    }
+    SdfFieldView controlView() const { return targetView.offsetBy(S.control.surfaceOffset); }
     // stage timing with events
     bool timing = true;
     struct Mark {
@@ -132,8 +126,7 @@ public:
     StageTimes times;
 
     ~CudaSimImpl() {
-        for (cudaGraphExec_t e : pbfExec)
-            if (e) cudaGraphExecDestroy(e);
+        if (pbfExec) cudaGraphExecDestroy(pbfExec);
         for (Mark& k : marks) cudaEventDestroy(k.a), cudaEventDestroy(k.b);
         if (pinned) cudaFreeHost(pinned);
         if (dFlag) cudaFree(dFlag);
@@ -441,10 +434,9 @@ public:
             applyDeltaPass(ex, n, dp.ptr, p.ptr);
         }
     }
-    /// The graph reads the buffers it was captured with: a step replays the executable
-    /// captured with this step's buffers and n; on a miss (a phase round changed n, or the
-    /// first time for a buffer set) it is captured again into the oldest slot, updated in
-    /// place where CUDA allows.
+    /// The graph reads the buffers it was captured with: a step replays it while its key
+    /// holds; otherwise (a phase round changed n, a buffer grew) it is captured again and
+    /// the executable updated in place where CUDA allows.
     void pbfGraph() {
         const FluidParams fluid = fluidParams();
         const void* key[kGraphKey] = {p.ptr,
@@ -457,12 +449,7 @@ public:
                                       fluid.cohesionRest,
                                       reinterpret_cast<const void*>(std::uintptr_t(n)),
                                       reinterpret_cast<const void*>(std::uintptr_t(stride))};
-        int slot = -1;
-        for (int k = 0; k < kGraphSlots; ++k)
-            if (pbfExec[k] && std::equal(key, key + kGraphKey, pbfKey[k])) slot = k;
-        if (slot < 0) {
-            slot = pbfNext;
-            pbfNext = (pbfNext + 1) % kGraphSlots;
+        if (!pbfExec || !std::equal(key, key + kGraphKey, pbfKey)) {
             cudaGraph_t g = nullptr;
             CLOUD_CUDA_CHECK(cudaStreamBeginCapture(ex.stream, cudaStreamCaptureModeThreadLocal));
             try {
@@ -473,7 +460,7 @@ public:
                 throw;
             }
             CLOUD_CUDA_CHECK(cudaStreamEndCapture(ex.stream, &g));
-            cudaGraphExec_t& e = pbfExec[slot];
+            cudaGraphExec_t& e = pbfExec;
             if (e) {
                 cudaGraphExecUpdateResultInfo info;
                 if (cudaGraphExecUpdate(e, g, &info) != cudaSuccess) {
@@ -484,10 +471,10 @@ public:
             }
             if (!e) CLOUD_CUDA_CHECK(cudaGraphInstantiate(&e, g, 0));
             cudaGraphDestroy(g);
-            std::copy(key, key + kGraphKey, pbfKey[slot]);
+            std::copy(key, key + kGraphKey, pbfKey);
             ++graphCaptures;
         }
-        CLOUD_CUDA_CHECK(cudaGraphLaunch(pbfExec[slot], ex.stream));
+        CLOUD_CUDA_CHECK(cudaGraphLaunch(pbfExec, ex.stream));
     }
 
     void step() {

@@ -104,8 +104,10 @@ public:
     /// (2 x 4), Morton keys + alt (16), sort values + alt (8), bucket keys + alt (8), the cell
     /// table (<= 4 entries a particle, 16), candidate + exact counts (8) and the two lists.
     /// microphysics.kessler adds theta, 4 B a particle, not counted here (0.6% of the total).
-    static std::size_t bytesPerParticle(unsigned stride = 64) {
-        return 7 * 12 + 6 * 4 + 2 * 4 + 16 + 8 + 8 + 16 + 8 + 2 * 4 * std::size_t(stride);
+    /// `phase`: with kPhaseBytesPerParticle (below) added.
+    static std::size_t bytesPerParticle(unsigned stride = 64, bool phase = false) {
+        return 7 * 12 + 6 * 4 + 2 * 4 + 16 + 8 + 8 + 16 + 8 + 2 * 4 * std::size_t(stride) +
+               (phase ? kPhaseBytesPerParticle : 0);
     }
     /// What phase transitions add a particle: the next cloud written by a round's compaction
     /// (x v p, mass water vapor theta, id: 56), the round's flags, keys, site lists and scans
@@ -117,8 +119,7 @@ public:
     static constexpr std::size_t kFixedBytes = std::size_t(64) << 20;
     /// How many particles fit in `freeBytes` of device memory.
     static std::size_t particlesThatFit(std::size_t freeBytes, unsigned stride = 64, bool phase = false) {
-        const std::size_t per = bytesPerParticle(stride) + (phase ? kPhaseBytesPerParticle : 0);
-        return freeBytes > kFixedBytes ? (freeBytes - kFixedBytes) / per : 0;
+        return freeBytes > kFixedBytes ? (freeBytes - kFixedBytes) / bytesPerParticle(stride, phase) : 0;
     }
 
 private:

@@ -69,6 +69,12 @@ struct SdfFieldView {
     float phiOffset = 0.f;  ///< m, added to every distance sampled (control.surface_offset)
 
     CLOUD_HD_INLINE bool valid() const { return phi != nullptr && n[0] >= 2 && n[1] >= 2 && n[2] >= 2; }
+    /// The same field read with `offset` (m) added to phi (control.surface_offset).
+    SdfFieldView offsetBy(float offset) const {
+        SdfFieldView v = *this;
+        v.phiOffset = offset;
+        return v;
+    }
     CLOUD_HD_INLINE Vec3f boxMin() const { return origin; }
     CLOUD_HD_INLINE Vec3f boxMax() const {
         return origin + Vec3f(float(n[0] - 1), float(n[1] - 1), float(n[2] - 1)) * voxel;

@@ -159,10 +159,8 @@ public:
     bool hasVorticityBuffers() const { return !mOmega.empty(); }
     bool hasXsphBuffers() const { return !mVTmp.empty(); }
     bool hasThetaBuffer() const { return mP.hasTheta(); }
-    /// Whether the phase round's workspace exists (made at the first round), and how often
-    /// it had to grow since (a run grows it only when the cloud outgrows what it held).
+    /// Whether the phase round's workspace exists (made at the first round).
     bool hasPhaseWorkspace() const { return mPhaseWs != nullptr; }
-    std::size_t phaseWorkspaceGrowths() const { return mPhaseWs ? mPhaseWs->growths() : 0; }
     long stepCount() const { return mSteps; }
     /// How often the neighbour lists were rebuilt (a skin > 0 lets steps reuse them).
     long neighborRebuilds() const { return mRebuilds; }
@@ -191,11 +189,7 @@ private:
     std::shared_ptr<const SdfField> mTarget;
     /// The target as the control force and the cohesion profile read it (control.surface_offset
     /// added to phi); the phase round and the metrics read mTarget itself.
-    SdfFieldView controlView() const {
-        SdfFieldView v = mTarget->view();
-        v.phiOffset = mS.control.surfaceOffset;
-        return v;
-    }
+    SdfFieldView controlView() const { return mTarget->view().offsetBy(mS.control.surfaceOffset); }
     NeighborGrid mGrid;
     std::vector<float> mRho, mLambda, mTmpF;
     std::vector<uint32_t> mTmpU, mSortOrder;

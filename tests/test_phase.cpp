@@ -35,6 +35,16 @@ Scene growthScene(int frames) {
     return sc;
 }
 
+/// 12^3 particles on a lattice 1.4 times denser than the spacing's (positions only).
+ParticleStore overDenseLattice(const SimSettings& s) {
+    const float d = s.spacing / std::cbrt(1.4f);
+    ParticleStore P;
+    for (int k = 0; k < 12; ++k)
+        for (int j = 0; j < 12; ++j)
+            for (int i = 0; i < 12; ++i) P.x.push_back(Vec3f(float(i), float(j), float(k)) * d);
+    return P;
+}
+
 void checkConserved(const RunSummary& r) {
     const Metrics& m0 = r.frames.front().metrics;
     for (const auto& f : r.frames) {
@@ -72,12 +82,7 @@ TEST_CASE("Evaporation merges an over-dense cloud toward rest density, conservin
     p.set("particles.spacing", "0.05");
     p.set("fluid.iterations", "0");  // leave the over-density to the phase control alone
     SimSettings s = SimSettings::fromParams(p);
-    const float d = s.spacing / std::cbrt(1.4f);
-    ParticleStore P;
-    for (int k = 0; k < 12; ++k)
-        for (int j = 0; j < 12; ++j)
-            for (int i = 0; i < 12; ++i) P.x.push_back(Vec3f(float(i), float(j), float(k)) * d);
-    Simulation sim(s, std::move(P));
+    Simulation sim(s, overDenseLattice(s));
     PhaseSettings ph;
     ph.evaporate = true;
     ph.h = s.h, ph.spacing = s.spacing, ph.restDensity = s.fluid.restDensity;
@@ -107,11 +112,7 @@ TEST_CASE("A phase round reuses its workspace: rounds of the same size allocate 
     ParamSet p;
     p.set("particles.spacing", "0.05");
     const SimSettings s = SimSettings::fromParams(p);
-    const float d = s.spacing / std::cbrt(1.4f);
-    ParticleStore P0;
-    for (int k = 0; k < 12; ++k)
-        for (int j = 0; j < 12; ++j)
-            for (int i = 0; i < 12; ++i) P0.x.push_back(Vec3f(float(i), float(j), float(k)) * d);
+    ParticleStore P0 = overDenseLattice(s);
     const std::size_t n = P0.size();
     P0.p = P0.x;
     P0.v.assign(n, Vec3f(0, 0, 0));

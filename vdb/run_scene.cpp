@@ -426,13 +426,12 @@ RunSummary runScene(const Scene& scene, const RunOptions& opt) {
         const std::size_t room = dev.freeMemory > airBytes ? dev.freeMemory - airBytes : 0;
         const std::size_t fit = CudaSimulation::particlesThatFit(room, 64, phase);
         if (nCloud > fit)
-            CLOUD_THROW(ResourceError,
-                        (scene.file.empty() ? std::string("command line") : scene.file)
-                            << ": " << nCloud << " particles do not fit on " << dev.name << " ("
-                            << dev.freeMemory / double(1ull << 30) << " GiB free, "
-                            << CudaSimulation::bytesPerParticle() + (phase ? CudaSimulation::kPhaseBytesPerParticle : 0)
-                            << " B a particle" << (phase ? " with phase transitions" : "") << "): about " << fit
-                            << " fit (use a larger particles.spacing or --device cpu)");
+            CLOUD_THROW(ResourceError, (scene.file.empty() ? std::string("command line") : scene.file)
+                                           << ": " << nCloud << " particles do not fit on " << dev.name << " ("
+                                           << dev.freeMemory / double(1ull << 30) << " GiB free, "
+                                           << CudaSimulation::bytesPerParticle(64, phase) << " B a particle"
+                                           << (phase ? " with phase transitions" : "") << "): about " << fit
+                                           << " fit (use a larger particles.spacing or --device cpu)");
     }
     std::error_code ec;
     std::filesystem::create_directories(outDir, ec);
