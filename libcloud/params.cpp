@@ -1,11 +1,14 @@
 #include "libcloud/params.h"
 
 #include <algorithm>
+#include <array>
 #include <cerrno>
 #include <cmath>
 #include <cstdlib>
 #include <iomanip>
 #include <sstream>
+
+#include <nlohmann/json.hpp>
 
 #include "libcloud/error.h"
 
@@ -712,15 +715,75 @@ bool ParamSet::isDefault(const std::string& name) const {
     return p && canonical(*p, p->defaultValue, "") == mValues.at(name);
 }
 
-std::string formatParamTable(const std::string& prefix) {
+ParamFormat parseParamFormat(const std::string& name) {
+    if (name == "text") return ParamFormat::Text;
+    if (name == "json") return ParamFormat::Json;
+    if (name == "markdown") return ParamFormat::Markdown;
+    CLOUD_THROW(ValueError, "--format: unknown format '" << name << "' (expected text, json or markdown)");
+}
+
+namespace {
+
+// One row per listed parameter: name, unit, default, range, help (the header is row 0).
+std::vector<std::array<std::string, 5>> tableRows(const std::string& prefix) {
+    std::vector<std::array<std::string, 5>> rows{{"name", "unit", "default", "range", "help"}};
+    for (const auto& p : paramTable())
+        if (p.name.compare(0, prefix.size(), prefix) == 0)
+            rows.push_back({p.name, p.unit, p.defaultValue, rangeText(p), p.help});
+    return rows;
+}
+
+// A Markdown table cell: '|' escaped so that choice lists stay in one column.
+std::string markdownCell(const std::string& s) {
+    std::string out;
+    for (char c : s) {
+        if (c == '|') out += '\\';
+        out += c;
+    }
+    return out;
+}
+
+}  // namespace
+
+std::string formatParamTable(const std::string& prefix, ParamFormat format) {
+    const auto rows = tableRows(prefix);
     std::ostringstream os;
-    os << std::left << std::setw(24) << "name" << std::setw(9) << "unit" << std::setw(12) << "default" << std::setw(28)
-       << "range"
-       << "help\n";
-    for (const auto& p : paramTable()) {
-        if (p.name.compare(0, prefix.size(), prefix) != 0) continue;
-        os << std::left << std::setw(24) << p.name << std::setw(9) << p.unit << std::setw(12) << p.defaultValue
-           << std::setw(28) << rangeText(p) << p.help << "\n";
+    switch (format) {
+        case ParamFormat::Text: {
+            // Each column as wide as its longest entry plus two spaces; help is last, unpadded.
+            std::array<std::size_t, 4> width{};
+            for (const auto& r : rows)
+                for (std::size_t c = 0; c < width.size(); ++c) width[c] = std::max(width[c], r[c].size() + 2);
+            for (const auto& r : rows) {
+                for (std::size_t c = 0; c < width.size(); ++c) os << std::left << std::setw(int(width[c])) << r[c];
+                os << r[4] << "\n";
+            }
+            break;
+        }
+        case ParamFormat::Markdown:
+            for (std::size_t i = 0; i < rows.size(); ++i) {
+                os << "|";
+                for (std::size_t c = 0; c < rows[i].size(); ++c)
+                    os << " " << (i && c == 0 ? "`" + rows[i][c] + "`" : markdownCell(rows[i][c])) << " |";
+                os << "\n";
+                if (i == 0) os << "|---|---|---|---|---|\n";
+            }
+            break;
+        case ParamFormat::Json: {
+            // An array of objects in table order; min/max for numbers, choices for choices.
+            auto list = nlohmann::ordered_json::array();
+            for (const auto& p : paramTable()) {
+                if (p.name.compare(0, prefix.size(), prefix) != 0) continue;
+                nlohmann::ordered_json o = {
+                    {"name", p.name}, {"unit", p.unit}, {"default", p.defaultValue}, {"range", rangeText(p)}};
+                if (p.kind == K::Float || p.kind == K::Int) o["min"] = p.min, o["max"] = p.max;
+                if (p.kind == K::Choice) o["choices"] = p.choices;
+                o["help"] = p.help;
+                list.push_back(std::move(o));
+            }
+            os << list.dump(2) << "\n";
+            break;
+        }
     }
     return os.str();
 }

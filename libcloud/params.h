@@ -61,8 +61,16 @@ private:
     std::map<std::string, std::string> mValues;
 };
 
-/// Print the table (name, unit, default, range, help) for `cloudmorph params` and --help.
-/// `prefix` limits the listing to names that start with it ("" for all).
-std::string formatParamTable(const std::string& prefix = "");
+/// How `cloudmorph params` prints the table: aligned text, a JSON array, a Markdown table.
+enum class ParamFormat { Text, Json, Markdown };
+
+/// The format named `name` ("text", "json", "markdown").
+/// @throw ValueError naming --format and the accepted values.
+ParamFormat parseParamFormat(const std::string& name);
+
+/// The table (name, unit, default, range, help) for `cloudmorph params` and --help.
+/// `prefix` limits the listing to names that start with it ("" for all). Text columns are as
+/// wide as their longest entry plus two spaces, so no two ever touch.
+std::string formatParamTable(const std::string& prefix = "", ParamFormat format = ParamFormat::Text);
 
 }  // namespace cloud

@@ -21,9 +21,11 @@ CLI::Option* addParamOption(CLI::App& cmd, const std::string& flag, const std::s
 RunFn addParams(CLI::App& app) {
     auto* cmd = app.add_subcommand("params", "list every parameter: name, unit, default, range, help");
     auto prefix = std::make_shared<std::string>();
+    auto format = std::make_shared<std::string>("text");
     cmd->add_option("prefix", *prefix, "only names starting with this (e.g. control.)");
-    return [prefix]() {
-        std::cout << cloud::formatParamTable(*prefix);
+    cmd->add_option("--format", *format, "text (aligned columns, the default), json or markdown");
+    return [prefix, format]() {
+        std::cout << cloud::formatParamTable(*prefix, cloud::parseParamFormat(*format));
         return 0;
     };
 }
