@@ -1,5 +1,7 @@
 #include "libcloud/shapes.h"
 
+#include <cmath>
+#include <cstdint>
 #include <map>
 #include <utility>
 
@@ -45,6 +47,105 @@ TriMesh makeIcosphere(float radius, int subdivisions, const Vec3f& centre) {
     for (auto& p : v) m.vertices.push_back(centre + p * radius);
     m.triangles = std::move(f);
     return m;
+}
+
+namespace {
+
+// Double-precision points for the sweeps below (curve derivatives by central differences).
+struct Vec3d {
+    double x, y, z;
+    Vec3d operator+(const Vec3d& o) const { return {x + o.x, y + o.y, z + o.z}; }
+    Vec3d operator-(const Vec3d& o) const { return {x - o.x, y - o.y, z - o.z}; }
+    Vec3d operator*(double s) const { return {x * s, y * s, z * s}; }
+    Vec3d operator/(double s) const { return {x / s, y / s, z / s}; }
+};
+Vec3d cross(const Vec3d& a, const Vec3d& b) { return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x}; }
+double length(const Vec3d& a) { return std::sqrt(a.x * a.x + a.y * a.y + a.z * a.z); }
+
+// A closed tube of `radius` around the closed curve `curve` (t in [0, 2 pi)): rings on the
+// curve's Frenet frame (periodic, so the tube closes without a seam twist), faces turned
+// outward. The curve must have nonzero curvature everywhere.
+template <class Curve>
+TriMesh sweepTube(Curve curve, float radius, int segments, int sides) {
+    const double twoPi = 2.0 * M_PI, dt = 1e-4;
+    TriMesh m;
+    m.vertices.reserve(std::size_t(segments) * sides);
+    for (int i = 0; i < segments; ++i) {
+        const double t = twoPi * i / segments;
+        const Vec3d c = curve(t), cp = curve(t + dt), cm = curve(t - dt);
+        const Vec3d d1 = (cp - cm) / (2 * dt), d2 = (cp - c * 2.0 + cm) / (dt * dt);
+        const Vec3d T = d1 / length(d1);
+        Vec3d B = cross(d1, d2);
+        B = B / length(B);
+        const Vec3d N = cross(B, T);
+        for (int j = 0; j < sides; ++j) {
+            const double a = twoPi * j / sides;
+            const Vec3d p = c + (N * std::cos(a) + B * std::sin(a)) * double(radius);
+            m.vertices.emplace_back(float(p.x), float(p.y), float(p.z));
+        }
+    }
+    auto id = [&](int i, int j) { return uint32_t((i % segments) * sides + (j % sides)); };
+    m.triangles.reserve(std::size_t(2) * segments * sides);
+    for (int i = 0; i < segments; ++i)
+        for (int j = 0; j < sides; ++j) {
+            m.triangles.push_back({id(i, j), id(i + 1, j), id(i + 1, j + 1)});
+            m.triangles.push_back({id(i, j), id(i + 1, j + 1), id(i, j + 1)});
+        }
+    if (m.signedVolume() < 0) m.flip();
+    return m;
+}
+
+void checkTubeCounts(const char* what, int segments, int sides) {
+    if (segments < 3 || sides < 3)
+        CLOUD_THROW(ValueError, what << ": segments " << segments << " and sides " << sides << " must be >= 3");
+}
+
+}  // namespace
+
+TriMesh makeTorus(float majorRadius, float minorRadius, int segments, int sides, const Vec3f& centre) {
+    if (!(minorRadius > 0 && minorRadius < majorRadius))
+        CLOUD_THROW(ValueError, "torus radii " << majorRadius << " and " << minorRadius
+                                               << " m: need 0 < minor < major");
+    checkTubeCounts("torus", segments, sides);
+    const Vec3d c0{centre.x, centre.y, centre.z};
+    return sweepTube([&](double t) { return c0 + Vec3d{std::cos(t), 0, std::sin(t)} * double(majorRadius); },
+                     minorRadius, segments, sides);
+}
+
+TriMesh makeTrefoilTube(float radius, int segments, int sides) {
+    if (!(radius > 0 && radius < 0.6f)) CLOUD_THROW(ValueError, "trefoil tube radius " << radius << " must be in (0, 0.6)");
+    checkTubeCounts("trefoil tube", segments, sides);
+    return sweepTube(
+        [](double t) {
+            return Vec3d{std::sin(t) + 2 * std::sin(2 * t), std::cos(t) - 2 * std::cos(2 * t), -std::sin(3 * t)};
+        },
+        radius, segments, sides);
+}
+
+TriMesh cutHoles(const TriMesh& mesh, const std::vector<Vec3f>& centres, float holeRadius) {
+    if (!(holeRadius > 0)) CLOUD_THROW(ValueError, "hole radius " << holeRadius << " must be > 0 m");
+    TriMesh out;
+    out.source = mesh.source;
+    std::vector<uint32_t> remap(mesh.vertices.size(), UINT32_MAX);
+    for (const auto& t : mesh.triangles) {
+        const Vec3f g = (mesh.vertices[t[0]] + mesh.vertices[t[1]] + mesh.vertices[t[2]]) / 3.f;
+        bool inHole = false;
+        for (const auto& c : centres) inHole = inHole || length(g - c) < holeRadius;
+        if (inHole) continue;
+        std::array<uint32_t, 3> nt;
+        for (int k = 0; k < 3; ++k) {
+            if (remap[t[k]] == UINT32_MAX) {
+                remap[t[k]] = uint32_t(out.vertices.size());
+                out.vertices.push_back(mesh.vertices[t[k]]);
+            }
+            nt[k] = remap[t[k]];
+        }
+        out.triangles.push_back(nt);
+    }
+    if (out.triangles.size() == mesh.triangles.size() || out.triangles.empty())
+        CLOUD_THROW(ValueError, "cutHoles: " << (out.triangles.empty() ? "every" : "no")
+                                             << " triangle lies within " << holeRadius << " m of a hole centre");
+    return out;
 }
 
 TriMesh makeBox(const Vec3f& lo, const Vec3f& hi) {

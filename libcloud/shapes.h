@@ -14,6 +14,25 @@ TriMesh makeIcosphere(float radius, int subdivisions, const Vec3f& centre = {0, 
 /// An axis-aligned box [lo, hi] (metres) as 12 outward-facing triangles.
 TriMesh makeBox(const Vec3f& lo, const Vec3f& hi);
 
+/// A torus about the y axis through `centre`: tube centre line a circle of `majorRadius`, tube
+/// radius `minorRadius`, `segments` rings of `sides` vertices. Closed, genus 1 (V - E + F = 0),
+/// outward-facing, 2 x segments x sides triangles.
+/// @throw ValueError unless 0 < minorRadius < majorRadius and segments, sides >= 3.
+TriMesh makeTorus(float majorRadius, float minorRadius, int segments, int sides, const Vec3f& centre = {0, 0, 0});
+
+/// A tube of `radius` around the trefoil knot (sin t + 2 sin 2t, cos t - 2 cos 2t, -sin 3t),
+/// t in [0, 2 pi): about 5.5 x 5.1 x 2 plus the tube, strands at least 1.2 apart, so any radius
+/// below 0.6 gives a closed, genus-1, self-intersection-free figure that is thin everywhere (a
+/// stand-in for the Stanford dragon's thin parts and handle). 2 x segments x sides triangles.
+/// @throw ValueError unless 0 < radius < 0.6 and segments, sides >= 3.
+TriMesh makeTrefoilTube(float radius, int segments, int sides);
+
+/// `mesh` with holes: every triangle whose centroid lies within `holeRadius` of one of
+/// `centres` is removed and unused vertices are dropped, leaving an open mesh with a boundary
+/// loop per hole (like the scanned Stanford bunny's base).
+/// @throw ValueError if holeRadius <= 0 or nothing (or everything) would be removed.
+TriMesh cutHoles(const TriMesh& mesh, const std::vector<Vec3f>& centres, float holeRadius);
+
 /// Largest distance from the sphere of `radius` to the faces of an icosphere mesh
 /// centred at `centre`: the faceting error of makeIcosphere.
 float icosphereFacetError(const TriMesh& mesh, float radius, const Vec3f& centre = {0, 0, 0});
