@@ -1,8 +1,6 @@
 find_package(Catch2 2 REQUIRED)
 include(Catch)
 
-set(CLOUD_SHARED_DIR "${PROJECT_SOURCE_DIR}/../shared" CACHE PATH "the shared/ folder beside the checkout (test meshes)")
-
 add_executable(cloud_tests
     test_main.cpp
     test_params.cpp
@@ -23,18 +21,27 @@ add_executable(cloud_tests
 target_link_libraries(cloud_tests PRIVATE cloud_vdb cloud_backend cloud_fuzz_inputs Catch2::Catch2 cloud_warnings cloud_opt)
 target_compile_definitions(cloud_tests PRIVATE
     CLOUD_CLI="$<TARGET_FILE:cloudmorph>"
-    CLOUD_SHARED_DIR="${CLOUD_SHARED_DIR}"
     CLOUD_DATA_DIR="${PROJECT_SOURCE_DIR}/data"
     CLOUD_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(cloud_tests cloudmorph)
-catch_discover_tests(cloud_tests TEST_SPEC "~[stability]")
+catch_discover_tests(cloud_tests TEST_SPEC "~[stability]~[meshes]")
+
+# Tests of the optional public meshes ([meshes]: Stanford bunny, dragon, ...), found at run time
+# ($CLOUD_MESH_DIR, else ../shared/data/meshes beside the source tree): label "meshes", and a
+# skip (exit 77, "skipped: NAME not found (scripts/fetch_meshes.sh)") where a mesh is missing.
+catch_discover_tests(cloud_tests TEST_SPEC "[meshes]~[stability]" TEST_PREFIX "meshes: " TEST_LIST cloud_mesh_tests
+    PROPERTIES LABELS meshes SKIP_RETURN_CODE 77)
 
 # The stability suite: its own executable run and ctest label.
 add_executable(cloud_stability_tests test_main.cpp test_stability.cpp)
 target_link_libraries(cloud_stability_tests PRIVATE cloud_vdb cloud_backend Catch2::Catch2 cloud_warnings cloud_opt)
 target_compile_definitions(cloud_stability_tests PRIVATE CLOUD_CLI="$<TARGET_FILE:cloudmorph>"
-    CLOUD_SHARED_DIR="${CLOUD_SHARED_DIR}")
-catch_discover_tests(cloud_stability_tests TEST_PREFIX "stability: " PROPERTIES LABELS stability)
+    CLOUD_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+catch_discover_tests(cloud_stability_tests TEST_SPEC "~[meshes]" TEST_PREFIX "stability: " PROPERTIES LABELS stability)
+# Its [meshes] cases: one label that both `ctest -L stability` and `ctest -L meshes` match
+# (ctest matches labels as regular expressions; catch_discover_tests passes a single label).
+catch_discover_tests(cloud_stability_tests TEST_SPEC "[meshes]" TEST_PREFIX "stability: " TEST_LIST cloud_stability_mesh_tests
+    PROPERTIES LABELS stability-meshes SKIP_RETURN_CODE 77)
 
 if(CLOUD_HAVE_CUDA)
     # GPU tests: their own executable; exits 77 ("skipped: no CUDA device") without a GPU.

@@ -2,6 +2,8 @@
 #include <catch2/catch.hpp>
 
 #include <cmath>
+#include <cstdlib>
+#include <filesystem>
 #include <random>
 
 #include <tbb/parallel_for.h>
@@ -9,6 +11,7 @@
 
 #include "libcloud/mesh_query.h"
 #include "libcloud/shapes.h"
+#include "meshes.h"
 #include "testutil.h"
 #include "vdb/dense_field.h"
 #include "vdb/mesh_to_sdf.h"
@@ -45,6 +48,41 @@ double windingNumber(const TriMesh& m, const Vec3f& p) {
         w += 2.0 * std::atan2(det, den);
     }
     return w / (4.0 * M_PI);
+}
+
+// The SDF's sign at 3000 random voxels of the mesh's bounding box against the winding-number
+// reference: at least 99% agree (ray-parity voting ignores the holes of an open mesh).
+void checkSignAgainstWindingNumber(const TriMesh& mesh) {
+    SdfSettings s;
+    s.resolution = 64;
+    SdfResult r = meshToSdf(mesh, s);
+    // Sample voxels of the mesh's bounding box.
+    Vec3f lo = mesh.boundsMin(), hi = mesh.boundsMax();
+    std::mt19937 rng(7);
+    const int samples = 3000;
+    std::vector<openvdb::Coord> coords(samples);
+    for (auto& c : coords) {
+        openvdb::Vec3d p(std::uniform_real_distribution<float>(lo.x, hi.x)(rng),
+                         std::uniform_real_distribution<float>(lo.y, hi.y)(rng),
+                         std::uniform_real_distribution<float>(lo.z, hi.z)(rng));
+        c = r.sdf->transform().worldToIndexNodeCentered(p);
+    }
+    auto acc = r.sdf->getConstAccessor();
+    std::vector<float> phi(samples);
+    for (int i = 0; i < samples; ++i) phi[i] = acc.getValue(coords[i]);
+    const int agree = tbb::parallel_reduce(
+        tbb::blocked_range<int>(0, samples), 0,
+        [&](const tbb::blocked_range<int>& rr, int acc0) {
+            for (int i = rr.begin(); i < rr.end(); ++i) {
+                openvdb::Vec3d p = r.sdf->indexToWorld(coords[i]);
+                const bool ref = std::abs(windingNumber(mesh, Vec3f(float(p[0]), float(p[1]), float(p[2])))) > 0.5;
+                acc0 += ref == (phi[i] < 0);
+            }
+            return acc0;
+        },
+        std::plus<int>());
+    INFO(agree << " of " << samples << " voxels agree; " << r.fallbackVoxels << " needed the fallback");
+    CHECK(agree >= int(0.99 * samples));
 }
 
 }  // namespace
@@ -114,40 +152,78 @@ TEST_CASE("SDF of an analytic box: exact in the band, signed and filled everywhe
     CHECK(worstFar < 1.5 * vs);
 }
 
-TEST_CASE("The open Stanford bunny gets the interior of the winding-number reference", "[sdf][shared]") {
-    const std::string path = testutil::sharedMesh("stanford-bunny.obj");
-    REQUIRE(std::filesystem::exists(path));
-    TriMesh mesh = loadMesh(path);
+TEST_CASE("SDF of a torus (genus 1): the hole outside and distances within half a voxel of exact", "[sdf]") {
+    const float R = 0.6f, r = 0.2f;
+    const TriMesh mesh = makeTorus(R, r, 192, 64);
+    const auto topo = testutil::topology(mesh);
+    CHECK(topo.boundaryEdges == 0);
+    CHECK(topo.nonManifoldEdges == 0);
+    CHECK(topo.euler() == 0);  // V - E + F = 2 - 2g: genus 1
+    CHECK(mesh.signedVolume() == Approx(2 * M_PI * M_PI * R * r * r).epsilon(0.01));
+    // Faceting: the polygon rings lie inside the circles they approximate by at most this.
+    const double facet = r * (1 - std::cos(M_PI / 64)) + (R + r) * (1 - std::cos(M_PI / 192));
     SdfSettings s;
     s.resolution = 64;
-    SdfResult r = meshToSdf(mesh, s);
-    // Sample voxels of the mesh's bounding box.
-    Vec3f lo = mesh.boundsMin(), hi = mesh.boundsMax();
-    std::mt19937 rng(7);
-    const int samples = 3000;
-    std::vector<openvdb::Coord> coords(samples);
-    for (auto& c : coords) {
-        openvdb::Vec3d p(std::uniform_real_distribution<float>(lo.x, hi.x)(rng),
-                         std::uniform_real_distribution<float>(lo.y, hi.y)(rng),
-                         std::uniform_real_distribution<float>(lo.z, hi.z)(rng));
-        c = r.sdf->transform().worldToIndexNodeCentered(p);
+    SdfResult res = meshToSdf(mesh, s);
+    const double vs = res.sdf->voxelSize()[0], band = s.halfWidth * vs;
+    int inBand = 0, badDist = 0, wrongSign = 0;
+    for (auto it = res.sdf->cbeginValueOn(); it; ++it) {
+        const openvdb::Vec3d p = res.sdf->indexToWorld(it.getCoord());
+        const double exact = std::hypot(std::hypot(p[0], p[2]) - R, p[1]) - r;
+        if (std::abs(exact) > 0.5 * vs && (exact < 0) != (*it < 0)) ++wrongSign;
+        if (std::abs(exact) >= band) continue;
+        ++inBand;
+        if (std::abs(*it - exact) > 0.5 * vs + facet) ++badDist;
     }
-    auto acc = r.sdf->getConstAccessor();
-    std::vector<float> phi(samples);
-    for (int i = 0; i < samples; ++i) phi[i] = acc.getValue(coords[i]);
-    const int agree = tbb::parallel_reduce(
-        tbb::blocked_range<int>(0, samples), 0,
-        [&](const tbb::blocked_range<int>& rr, int acc0) {
-            for (int i = rr.begin(); i < rr.end(); ++i) {
-                openvdb::Vec3d p = r.sdf->indexToWorld(coords[i]);
-                const bool ref = std::abs(windingNumber(mesh, Vec3f(float(p[0]), float(p[1]), float(p[2])))) > 0.5;
-                acc0 += ref == (phi[i] < 0);
-            }
-            return acc0;
-        },
-        std::plus<int>());
-    INFO(agree << " of " << samples << " voxels agree; " << r.fallbackVoxels << " needed the fallback");
-    CHECK(agree >= int(0.99 * samples));
+    REQUIRE(inBand > 10000);
+    CHECK(badDist == 0);
+    CHECK(wrongSign == 0);
+    auto acc = res.sdf->getConstAccessor();
+    CHECK(acc.getValue(res.sdf->transform().worldToIndexNodeCentered(openvdb::Vec3d(0, 0, 0))) > 0);  // the hole
+    CHECK(acc.getValue(res.sdf->transform().worldToIndexNodeCentered(openvdb::Vec3d(R, 0, 0))) < 0);  // the tube
+}
+
+TEST_CASE("The open Stanford bunny gets the interior of the winding-number reference", "[sdf][meshes]") {
+    const std::string path = testutil::optionalMesh("stanford-bunny.obj");
+    if (path.empty()) return;
+    const TriMesh mesh = loadMesh(path);
+    CHECK(testutil::topology(mesh).boundaryLoops == 5);
+    checkSignAgainstWindingNumber(mesh);
+}
+
+TEST_CASE("The optional meshes are found at run time: $CLOUD_MESH_DIR first then ../shared beside the source tree",
+          "[sdf][lookup]") {
+    const char* saved = std::getenv("CLOUD_MESH_DIR");
+    const std::string before = saved ? saved : "";
+    testutil::TempDir dir("meshdir");
+    ::setenv("CLOUD_MESH_DIR", dir.path.c_str(), 1);
+    CHECK(testutil::meshDir() == dir.path.string());
+    CHECK(testutil::findMesh("m.obj").empty());
+    testutil::writeText(dir / "m.obj", "v 0 0 0\n");
+    CHECK(testutil::findMesh("m.obj") == dir / "m.obj");
+    ::unsetenv("CLOUD_MESH_DIR");
+    const std::filesystem::path beside = std::filesystem::path(CLOUD_SOURCE_DIR) / "../shared/data/meshes";
+    CHECK(testutil::meshDir() == (std::filesystem::is_directory(beside) ? beside.lexically_normal().string() : ""));
+    if (saved) ::setenv("CLOUD_MESH_DIR", before.c_str(), 1);
+}
+
+TEST_CASE("An open procedural mesh (five holes in its base) gets the interior of the winding-number reference",
+          "[sdf]") {
+    // A stand-in for the scanned bunny (five holes in its base): an icosphere with five holes cut.
+    const TriMesh closed = makeIcosphere(0.08f, 5, Vec3f(0, 0.11f, 0));
+    std::vector<Vec3f> holes;
+    for (int k = 0; k < 5; ++k) {
+        const float a = float(k) * 2.f * float(M_PI) / 5.f;
+        holes.push_back(Vec3f(0.04f * std::cos(a), 0.11f - 0.068f, 0.04f * std::sin(a)));
+    }
+    const TriMesh mesh = cutHoles(closed, holes, 0.012f);
+    const auto topo = testutil::topology(mesh);
+    INFO(topo.boundaryEdges << " boundary edges in " << topo.boundaryLoops << " loops");
+    REQUIRE(topo.boundaryEdges > 0);
+    CHECK(topo.boundaryLoops == 5);
+    CHECK(topo.nonManifoldEdges == 0);
+    CHECK(mesh.triangles.size() < closed.triangles.size());
+    checkSignAgainstWindingNumber(mesh);
 }
 
 TEST_CASE("The inside test agrees with parity on a closed mesh and ignores lattice alignment", "[sdf]") {

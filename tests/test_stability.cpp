@@ -3,11 +3,14 @@
 // energy; where the case converges, that it converges. Each case names its hazard.
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 
 #include "libcloud/error.h"
 #include "libcloud/simulation.h"
+#include "libcloud/shapes.h"
+#include "meshes.h"
 #include "scene_util.h"
 #include "testutil.h"
 #include "vdb/run_scene.h"
@@ -37,6 +40,19 @@ void checkBounded(const RunSummary& r, double maxSpeed = 50.0) {
         CHECK(f.metrics.kineticEnergy <= 0.5 * mass * maxSpeed * maxSpeed * 1.0001);
         CHECK(std::isfinite(f.metrics.meanDensity));
     }
+}
+
+// A sphere of cloud driven for 15 frames into a thin-featured target mesh (fit 1.2 m,
+// spacing 0.05 m, no phase transitions) stays bounded.
+void checkThinTarget(const std::string& mesh, const std::string& name) {
+    ShapeSpec t;
+    t.kind = ShapeSpec::Kind::Mesh, t.path = mesh, t.where = name;
+    t.placement.fit = 1.2;
+    Scene sc = scene({sphere(Vec3f(0, 0, 0), 0.35f)}, {at(0, t)}, 15, 0.05f);
+    sc.params.set("phase.condensation", "off");
+    sc.params.set("phase.evaporation", "off");
+    RunSummary r = runScene(sc, RunOptions());
+    checkBounded(r);
 }
 
 }  // namespace
@@ -99,17 +115,30 @@ TEST_CASE("Hazard: a target smaller than the kernel radius", "[stability]") {
     checkBounded(r);
 }
 
-TEST_CASE("Hazard: thin features (the dragon as the target)", "[stability][shared]") {
-    const std::string dragon = testutil::sharedMesh("stanford-dragon-100k.obj");
-    REQUIRE(std::filesystem::exists(dragon));
-    ShapeSpec t;
-    t.kind = ShapeSpec::Kind::Mesh, t.path = dragon, t.where = "dragon";
-    t.placement.fit = 1.2;
-    Scene sc = scene({sphere(Vec3f(0, 0, 0), 0.35f)}, {at(0, t)}, 15, 0.05f);
-    sc.params.set("phase.condensation", "off");
-    sc.params.set("phase.evaporation", "off");
-    RunSummary r = runScene(sc, RunOptions());
-    checkBounded(r);
+TEST_CASE("Hazard: thin features (the dragon as the target)", "[stability][meshes]") {
+    const std::string dragon = testutil::optionalMesh("stanford-dragon-100k.obj");
+    if (dragon.empty()) return;
+    checkThinTarget(dragon, "dragon");
+}
+
+TEST_CASE("Hazard: thin features (a 100K-triangle genus-1 trefoil tube as the target)", "[stability]") {
+    // The dragon's hard properties, made here: closed, genus 1, 100K triangles, and thin: at
+    // fit 1.2 the tube is about as wide as the kernel radius h = 2 x 0.05 m, so no particle
+    // in it has a full neighbourhood.
+    const TriMesh knot = makeTrefoilTube(0.3f, 1000, 50);
+    const auto topo = testutil::topology(knot);
+    CHECK(knot.triangles.size() >= 100000);
+    CHECK(topo.boundaryEdges == 0);
+    CHECK(topo.nonManifoldEdges == 0);
+    CHECK(topo.euler() == 0);  // V - E + F = 2 - 2g: genus 1
+    CHECK(knot.signedVolume() > 0);
+    const Vec3f ext = knot.boundsMax() - knot.boundsMin();
+    const float fitScale = 1.2f / std::max({ext.x, ext.y, ext.z});
+    INFO("tube diameter at fit 1.2: " << 2 * 0.3f * fitScale << " m");
+    CHECK(2 * 0.3f * fitScale < 1.25f * 0.1f);
+    testutil::TempDir dir("trefoil");
+    writeObj(knot, dir / "trefoil.obj");
+    checkThinTarget(dir / "trefoil.obj", "trefoil");
 }
 
 TEST_CASE("Hazard: the target switched every frame", "[stability]") {

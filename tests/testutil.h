@@ -1,4 +1,4 @@
-// tests/testutil.h - helpers shared by the tests: temp dirs, running the CLI, shared data.
+// tests/testutil.h - helpers shared by the tests: temp dirs, running the CLI.
 #pragma once
 
 #include <cstdlib>
@@ -63,11 +63,6 @@ inline RunResult runCli(const std::string& args) {
     fs::remove(base + ".out", ec);
     fs::remove(base + ".err", ec);
     return r;
-}
-
-/// A mesh from ../shared/data/meshes (tests may read them; they are not in the repo).
-inline std::string sharedMesh(const std::string& name) {
-    return std::string(CLOUD_SHARED_DIR) + "/data/meshes/" + name;
 }
 
 }  // namespace testutil
