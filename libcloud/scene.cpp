@@ -1,6 +1,7 @@
 #include "libcloud/scene.h"
 
 #include <algorithm>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -55,6 +56,34 @@ std::string resolve(const std::string& base, const std::string& p) {
     return (std::filesystem::path(base) / path).lexically_normal().string();
 }
 
+// `${NAME}` and `${NAME:-default}` in a shape's path: the environment variable's value
+// (made absolute against the current directory), else the default text (then resolved
+// against the scene's directory like any path). So scenes can name the optional test
+// meshes as "${CLOUD_MESH_DIR:-../shared/data/meshes}/bunny.obj".
+std::string expandEnv(const std::string& p, const std::string& where) {
+    std::string out;
+    std::size_t i = 0;
+    while (i < p.size()) {
+        const std::size_t open = p.find("${", i);
+        if (open == std::string::npos) break;
+        const std::size_t close = p.find('}', open);
+        if (close == std::string::npos) CLOUD_THROW(ValueError, where << ": '${' without '}' in " << qpath(p));
+        out += p.substr(i, open - i);
+        const std::string body = p.substr(open + 2, close - open - 2);
+        const std::size_t dash = body.find(":-");
+        const std::string name = body.substr(0, dash);
+        const char* value = std::getenv(name.c_str());
+        if (value && *value)
+            out += std::filesystem::absolute(value).lexically_normal().string();
+        else if (dash != std::string::npos)
+            out += body.substr(dash + 2);
+        else
+            CLOUD_THROW(ValueError, where << ": environment variable " << name << " is not set (in " << qpath(p) << ")");
+        i = close + 1;
+    }
+    return out + p.substr(std::min(i, p.size()));
+}
+
 ShapeSpec parseShape(const json& o, const std::string& baseDir, const std::string& where, bool target) {
     if (!o.is_object()) CLOUD_THROW(ValueError, where << ": expected an object, got " << typeName(o));
     static const std::vector<std::string> common = {"mesh",  "vdb",       "box",     "sphere",
@@ -75,7 +104,7 @@ ShapeSpec parseShape(const json& o, const std::string& baseDir, const std::strin
         if (!o[k].is_string() || o[k].get<std::string>().empty())
             CLOUD_THROW(ValueError, where << "." << k << ": expected a file path string");
         s.kind = o.contains("mesh") ? ShapeSpec::Kind::Mesh : ShapeSpec::Kind::Vdb;
-        s.path = resolve(baseDir, o[k].get<std::string>());
+        s.path = resolve(baseDir, expandEnv(o[k].get<std::string>(), where + "." + k));
     } else if (o.contains("box")) {
         s.kind = ShapeSpec::Kind::Box;
         const json& b = o["box"];

@@ -23,7 +23,7 @@ namespace cloud {
 struct ShapeSpec {
     enum class Kind { Mesh, Vdb, Box, Sphere };
     Kind kind = Kind::Box;
-    std::string path;                ///< Mesh, Vdb: resolved against the scene's directory
+    std::string path;                ///< Mesh, Vdb: ${VAR} expanded, relative to the scene's dir
     MeshPlacement placement;         ///< Mesh (up axis, fit, scale, translate); Vdb: translate only
     Vec3f lo{0, 0, 0}, hi{1, 1, 1};  ///< Box, m
     Vec3f centre{0, 0, 0};           ///< Sphere, m

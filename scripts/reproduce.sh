@@ -8,9 +8,21 @@
 #
 # Runs go to out/repro/CASE/CONTROLLER/ (metrics.csv, the first and last frames' VDBs, the
 # target SDF, coverage.csv, run.log); images to docs/images/repro/. Everything runs under `nice`.
+#
+# The scenes read optional public meshes that are not in the repository (the Stanford terms
+# forbid shipping them): from $CLOUD_MESH_DIR, else ../shared/data/meshes beside the clone.
+# `bash scripts/fetch_meshes.sh DIR` downloads them; without them this exits 77 ("skipped").
 set -euo pipefail
 cd "$(dirname "$0")/.."
 CLI="${CLOUDMORPH:-./build/tools/cloudmorph}"
+MESH_DIR="${CLOUD_MESH_DIR:-../shared/data/meshes}"
+for m in cumulus-humilis-procedural.obj cumulus-congestus-procedural.obj stanford-dragon-100k.obj \
+    stanford-bunny-watertight.obj; do
+    if [ ! -f "$MESH_DIR/$m" ]; then
+        echo "reproduce: skipped: $m not found in $MESH_DIR (scripts/fetch_meshes.sh)" >&2
+        exit 77
+    fi
+done
 bash scripts/setup.sh --with-python >/dev/null  # python3 writes the report
 [ -x "$CLI" ] || CLOUD_JOBS="${CLOUD_JOBS:-2}" bash scripts/build.sh
 OUT="${OUT:-out/repro}"

@@ -114,7 +114,8 @@ def main():
     p("The scenes are `bench/scenes/repro/*.json`, scaled down from the paper's ~100K particles to "
       "%d-%d source/target particles (spacing %g m, h = %g m) so that the whole report runs on two cores; "
       "the meshes are read " % (min(sizes), max(sizes), r0["spacing"], r0["h"]) +
-      "from `../shared/data/meshes`. All four controllers share the PBF solver (4 iterations, 2 substeps), "
+      "from the folder of the optional public meshes (`$CLOUD_MESH_DIR`, else `../shared/data/meshes`; "
+      "`scripts/fetch_meshes.sh` downloads them). All four controllers share the PBF solver (4 iterations, 2 substeps), "
       "the sources, the phase transitions (auto mode: condensation when the target holds 5 % more lattice "
       "points than the source, evaporation when 5 % fewer; the dragon scene turns evaporation on, as the paper "
       "says it ran there), the output and the metrics; only Algorithm 1's "
@@ -343,7 +344,7 @@ def main():
     p("- Scale: about a tenth of the paper's particles, so thin parts are 2-4 particles across; the feature "
       "coverages are coarse.")
     p("- The paper's cloud1/cloud2 were reconstructed from photographs; ours are the procedural cumulus "
-      "meshes in `../shared/data/meshes` (humilis -> congestus), scaled to the paper's volume ratio.")
+      "meshes that `scripts/fetch_meshes.sh` makes (humilis -> congestus), scaled to the paper's volume ratio.")
     p("- Madill & Mould's detail layer (vortex particles) and Yang et al.'s Eulerian grid are not part of "
       "the comparison, as in the paper, which reimplemented both in PBF; their exact force laws are our "
       "reading (see \"The controllers\").")

@@ -2,6 +2,8 @@
 // non-zero exit, and no output directory.
 #include <catch2/catch.hpp>
 
+#include <cstdlib>
+
 #include "libcloud/error.h"
 #include "libcloud/scene.h"
 #include "libcloud/shapes.h"
@@ -31,6 +33,31 @@ TEST_CASE("A scene parses into parameters, sources and a target timeline", "[sce
     CHECK(s.targets[1].frame == 30);
     CHECK(s.targets[1].shape.kind == ShapeSpec::Kind::Vdb);
     CHECK(s.targets[1].shape.path == "/scenes/c.vdb");
+}
+
+TEST_CASE("Shape paths expand ${VAR} and ${VAR:-default} from the environment at load time", "[scene]") {
+    const std::string text = R"({"sources": [{"mesh": "${CLOUD_TEST_MESHES:-../m}/a.obj"}],
+        "targets": [{"frame": 0, "vdb": "${CLOUD_TEST_MESHES}/b.vdb"}], "frames": 1})";
+    ::unsetenv("CLOUD_TEST_MESHES");
+    CHECK_THROWS_WITH(parseScene(text, "/scenes/x.json"),
+                      "/scenes/x.json: targets[0].vdb: environment variable CLOUD_TEST_MESHES is not set (in "
+                      "'${CLOUD_TEST_MESHES}/b.vdb')");
+    ::setenv("CLOUD_TEST_MESHES", "/data/meshes", 1);
+    Scene s = parseScene(text, "/scenes/x.json");
+    CHECK(s.sources[0].path == "/data/meshes/a.obj");
+    CHECK(s.targets[0].shape.path == "/data/meshes/b.vdb");
+    // Unset, the default is taken relative to the scene file like any path.
+    ::setenv("CLOUD_TEST_MESHES", "", 1);
+    CHECK(parseScene(R"({"sources": [{"mesh": "${CLOUD_TEST_MESHES:-../m}/a.obj"}],
+        "targets": [{"frame": 0, "box": {"min": [0,0,0], "max": [1,1,1]}}], "frames": 1})",
+                     "/scenes/x.json")
+              .sources[0]
+              .path == "/m/a.obj");
+    ::unsetenv("CLOUD_TEST_MESHES");
+    CHECK_THROWS_WITH(parseScene(R"({"sources": [{"mesh": "${CLOUD_TEST_MESHES/a.obj"}],
+        "targets": [{"frame": 0, "box": {"min": [0,0,0], "max": [1,1,1]}}], "frames": 1})",
+                                 "/scenes/x.json"),
+                      Catch::Contains("'${' without '}'"));
 }
 
 TEST_CASE("Bad scene text is rejected with the file, the key or the line", "[scene][bad-input]") {
