@@ -189,7 +189,7 @@ std::vector<ParamInfo> makeTable() {
          0,
          0,
          {"tanh", "logistic"},
-         "S(x): tanh = 2/(1+e^-x)-1 (0 at 0, METHOD.md); logistic = 1/(1+e^-x)"},
+         "S(x): tanh = 2/(1+e^-x)-1 (0 at 0, docs/METHOD.md); logistic = 1/(1+e^-x)"},
         {"control.flip",
          K::Choice,
          "1",

@@ -123,7 +123,7 @@ def main():
     p()
     p("## The controllers")
     p()
-    p("- **paper**: Eqs 12-17 with METHOD.md's readings (tanh sigmoid, flip inside only, alpha = 0.16, "
+    p("- **paper**: Eqs 12-17 with docs/METHOD.md's readings (tanh sigmoid, flip inside only, alpha = 0.16, "
       "beta = 0.76).")
     p("- **potential**: the drive from the SDF gradient alone, alpha S(|phi|) G, plus Eq 17's damping: the "
       "\"geometric potential\" of the paper's Fig 16.")

@@ -35,7 +35,8 @@ RunFn addParams(CLI::App& app) {
 int main(int argc, char** argv) {
     CLI::App app{"cloudmorph " CLOUD_VERSION
                  ": target-driven cloud evolution with position-based fluids.\n"
-                 "Meshes to signed distance VDBs, scenes to simulated VDB sequences, volumes for path tracers."};
+                 "Meshes to signed distance VDBs, scenes to simulated VDB sequences, volumes for path tracers.\n"
+                 "The equations as implemented, their readings and defaults: docs/METHOD.md."};
     app.require_subcommand(1);
     app.set_version_flag("--version", std::string("cloudmorph ") + CLOUD_VERSION);
     std::vector<std::pair<CLI::App*, cloudmorph::RunFn>> commands;
