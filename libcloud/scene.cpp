@@ -78,7 +78,8 @@ std::string expandEnv(const std::string& p, const std::string& where) {
         else if (dash != std::string::npos)
             out += body.substr(dash + 2);
         else
-            CLOUD_THROW(ValueError, where << ": environment variable " << name << " is not set (in " << qpath(p) << ")");
+            CLOUD_THROW(ValueError,
+                        where << ": environment variable " << name << " is not set (in " << qpath(p) << ")");
         i = close + 1;
     }
     return out + p.substr(std::min(i, p.size()));

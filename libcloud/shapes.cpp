@@ -59,7 +59,9 @@ struct Vec3d {
     Vec3d operator*(double s) const { return {x * s, y * s, z * s}; }
     Vec3d operator/(double s) const { return {x / s, y / s, z / s}; }
 };
-Vec3d cross(const Vec3d& a, const Vec3d& b) { return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x}; }
+Vec3d cross(const Vec3d& a, const Vec3d& b) {
+    return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
+}
 double length(const Vec3d& a) { return std::sqrt(a.x * a.x + a.y * a.y + a.z * a.z); }
 
 // A closed tube of `radius` around the closed curve `curve` (t in [0, 2 pi)): rings on the
@@ -104,16 +106,20 @@ void checkTubeCounts(const char* what, int segments, int sides) {
 
 TriMesh makeTorus(float majorRadius, float minorRadius, int segments, int sides, const Vec3f& centre) {
     if (!(minorRadius > 0 && minorRadius < majorRadius))
-        CLOUD_THROW(ValueError, "torus radii " << majorRadius << " and " << minorRadius
-                                               << " m: need 0 < minor < major");
+        CLOUD_THROW(ValueError,
+                    "torus radii " << majorRadius << " and " << minorRadius << " m: need 0 < minor < major");
     checkTubeCounts("torus", segments, sides);
     const Vec3d c0{centre.x, centre.y, centre.z};
-    return sweepTube([&](double t) { return c0 + Vec3d{std::cos(t), 0, std::sin(t)} * double(majorRadius); },
-                     minorRadius, segments, sides);
+    return sweepTube(
+        [&](double t) {
+            return c0 + Vec3d{std::cos(t), 0, std::sin(t)} * double(majorRadius);
+        },
+        minorRadius, segments, sides);
 }
 
 TriMesh makeTrefoilTube(float radius, int segments, int sides) {
-    if (!(radius > 0 && radius < 0.6f)) CLOUD_THROW(ValueError, "trefoil tube radius " << radius << " must be in (0, 0.6)");
+    if (!(radius > 0 && radius < 0.6f))
+        CLOUD_THROW(ValueError, "trefoil tube radius " << radius << " must be in (0, 0.6)");
     checkTubeCounts("trefoil tube", segments, sides);
     return sweepTube(
         [](double t) {
@@ -143,8 +149,8 @@ TriMesh cutHoles(const TriMesh& mesh, const std::vector<Vec3f>& centres, float h
         out.triangles.push_back(nt);
     }
     if (out.triangles.size() == mesh.triangles.size() || out.triangles.empty())
-        CLOUD_THROW(ValueError, "cutHoles: " << (out.triangles.empty() ? "every" : "no")
-                                             << " triangle lies within " << holeRadius << " m of a hole centre");
+        CLOUD_THROW(ValueError, "cutHoles: " << (out.triangles.empty() ? "every" : "no") << " triangle lies within "
+                                             << holeRadius << " m of a hole centre");
     return out;
 }
 

@@ -67,9 +67,9 @@ inline Topology topology(const cloud::TriMesh& m) {
     std::map<std::array<float, 3>, uint32_t> weld;
     std::vector<uint32_t> id(m.vertices.size());
     for (std::size_t i = 0; i < m.vertices.size(); ++i)
-        id[i] = weld.emplace(std::array<float, 3>{m.vertices[i].x, m.vertices[i].y, m.vertices[i].z},
-                             uint32_t(weld.size()))
-                    .first->second;
+        id[i] =
+            weld.emplace(std::array<float, 3>{m.vertices[i].x, m.vertices[i].y, m.vertices[i].z}, uint32_t(weld.size()))
+                .first->second;
     std::map<std::pair<uint32_t, uint32_t>, int> edgeFaces;
     std::map<uint32_t, int> used;
     for (const auto& t : m.triangles)

@@ -70,7 +70,8 @@ std::vector<std::vector<std::string>> splitAtHeader(const std::string& text, std
     while (std::getline(is, line)) {
         std::vector<std::string> cells;
         for (std::size_t c = 0; c < starts.size(); ++c) {
-            std::string cell = c + 1 < starts.size() ? line.substr(starts[c], starts[c + 1] - starts[c]) : line.substr(starts[c]);
+            std::string cell =
+                c + 1 < starts.size() ? line.substr(starts[c], starts[c + 1] - starts[c]) : line.substr(starts[c]);
             cell.erase(cell.find_last_not_of(' ') + 1);
             cells.push_back(cell);
         }
@@ -108,8 +109,7 @@ TEST_CASE("cloudmorph params: every column starts two spaces after the longest e
     // A prefix narrows the rows and the columns with them.
     auto c = testutil::runCli("params control.alpha");
     REQUIRE(c.exitCode == 0);
-    CHECK(c.out.substr(0, c.out.find('\n')) ==
-          "name           unit   default  range       help");
+    CHECK(c.out.substr(0, c.out.find('\n')) == "name           unit   default  range       help");
 }
 
 TEST_CASE("cloudmorph params --format json and markdown list the same table", "[params][cli]") {
@@ -145,7 +145,6 @@ TEST_CASE("cloudmorph params --format: an unknown format names the option and th
     CHECK(r.exitCode == 1);
     CHECK(r.out.empty());
     CHECK(r.err == "cloudmorph: error: --format: unknown format 'yaml' (expected text, json or markdown)\n");
-    CHECK_THROWS_WITH(parseParamFormat("Text"),
-                      "--format: unknown format 'Text' (expected text, json or markdown)");
+    CHECK_THROWS_WITH(parseParamFormat("Text"), "--format: unknown format 'Text' (expected text, json or markdown)");
     CHECK(parseParamFormat("markdown") == ParamFormat::Markdown);
 }
