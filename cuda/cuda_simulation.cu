@@ -110,6 +110,23 @@ public:
         SdfFieldView view;
     };
     std::map<const SdfField*, std::unique_ptr<DeviceSdf>> targets;
+    DeviceSdf guide;  // control.approach = arrive: the fill guide (view invalid: none)
+    /// `slot` holds `f` on the device from now on (f null: an invalid view, buffers kept).
+    void uploadField(DeviceSdf& slot, std::shared_ptr<const SdfField> f) {
+        slot.keep = std::move(f);
+        slot.view = SdfFieldView();
+        if (!slot.keep) return;
+        ensure(slot.phi, slot.keep->phi.size());
+        up(slot.phi, slot.keep->phi);
+        if (!slot.keep->grad.empty()) {
+            ensure(slot.grad, slot.keep->grad.size());
+            up(slot.grad, slot.keep->grad);
+        }
+        slot.view = slot.keep->view();
+        slot.view.phi = slot.phi.ptr;
+        slot.view.grad = slot.keep->grad.empty() ? nullptr : slot.grad.ptr;
+        CLOUD_CUDA_CHECK(cudaStreamSynchronize(ex.stream));
+    }
     std::shared_ptr<const SdfField> target;
     SdfFieldView targetView;
     /// The target as the control force and the cohesion profile read it (control.surface_offset
@@ -154,6 +171,7 @@ public:
                         cellStart.bytes() + candCount.bytes() + candIndex.bytes() + exactCount.bytes() +
                         exactIndex.bytes() + cubTemp.bytes() + theta.bytes();
         for (const auto& t : targets) b += t.second->phi.bytes() + t.second->grad.bytes();
+        b += guide.phi.bytes() + guide.grad.bytes();
         b += airX.bytes() + nextAirX.bytes() + airMass.bytes() + airVapor.bytes() + nextAirMass.bytes() +
              nextAirVapor.bytes() + airId.bytes() + nextAirId.bytes() + nx.bytes() + nv.bytes() + np.bytes() +
              nmass.bytes() + nwater.bytes() + nvapor.bytes() + ntheta.bytes() + nid.bytes();
@@ -501,7 +519,7 @@ public:
         {
             Stage t(this, control ? "control" : "predict");
             controlPredictPass(ex, view(), rho.ptr, normal.ptr, control ? controlView() : SdfFieldView(), S.control, dt,
-                               control);
+                               control, control ? guide.view : SdfFieldView());
         }
         refreshNeighbors(true);
         if (phaseOn && substep == 0) {
@@ -657,21 +675,17 @@ void CudaSimulation::setTarget(std::shared_ptr<const SdfField> target, std::size
     auto& slot = m->targets[m->target.get()];
     if (!slot) {
         slot.reset(new CudaSimImpl::DeviceSdf);
-        const SdfField& f = *m->target;
-        slot->keep = m->target;
-        m->ensure(slot->phi, f.phi.size());
-        m->up(slot->phi, f.phi);
-        if (!f.grad.empty()) {
-            m->ensure(slot->grad, f.grad.size());
-            m->up(slot->grad, f.grad);
-        }
-        slot->view = f.view();
-        slot->view.phi = slot->phi.ptr;
-        slot->view.grad = f.grad.empty() ? nullptr : slot->grad.ptr;
-        CLOUD_CUDA_CHECK(cudaStreamSynchronize(m->ex.stream));
+        m->uploadField(*slot, m->target);
     }
     m->targetView = slot->view;
 }
+
+void CudaSimulation::setArrival(std::shared_ptr<const SdfField> guide, const ArrivalSteer& steer) {
+    m->S.control.approachSpeed = steer.approachSpeed;
+    m->S.control.fillScale = steer.fillScale;
+    if (guide != m->guide.keep) m->uploadField(m->guide, std::move(guide));
+}
+const SdfField* CudaSimulation::fillGuide() const { return m->guide.keep.get(); }
 const SdfField* CudaSimulation::target() const { return m->target.get(); }
 
 void CudaSimulation::step() { m->step(); }
@@ -727,6 +741,8 @@ void CudaSimulation::saveState(std::ostream& os) {
     st.frame = m->frame;
     st.nextId = m->nextId;
     if (m->refValid) m->down(st.refPos, m->refPos, m->n);
+    st.steer = {m->S.control.approachSpeed, m->S.control.fillScale};
+    st.guide = m->guide.keep;
     CLOUD_CUDA_CHECK(cudaStreamSynchronize(m->ex.stream));  // download() may return at once
     const ParticleStore& P = m->download();
     writeSimState(os, st, P, m->downloadAir());
@@ -743,6 +759,7 @@ void CudaSimulation::loadState(std::istream& is) {
     m->frame = st.frame;
     m->nextId = st.nextId;
     m->substep = 0;
+    setArrival(std::move(st.guide), st.steer);
     m->upload(P);
     m->host = std::move(P);
     m->hostValid = true;

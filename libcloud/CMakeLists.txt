@@ -8,6 +8,7 @@ add_library(cloud_core STATIC
     shapes.cpp
     neighbor_grid.cpp
     simulation.cpp
+    arrival.cpp
     simulation_controllers.cpp
     controllers.cpp
     phase.cpp

@@ -6,6 +6,7 @@
 
 #include "libcloud/kernels.h"
 #include "libcloud/platform.h"
+#include "libcloud/sdf_field.h"
 #include "libcloud/vec.h"
 
 namespace cloud {
@@ -15,6 +16,20 @@ enum class FlipRule : int { Inside = 0, Printed = 1, None = 2 };
 /// paper (Eqs 12-17), potential (Fig 16), and the two published controls of Figs 13-14
 /// (libcloud/controllers.h): control-particles (Madill & Mould), sdf-medial (Yang et al.).
 enum class Controller : int { Paper = 0, Potential = 1, ControlParticles = 2, SdfMedial = 3 };
+/// How the paper's controller travels and comes to rest (control.approach): Arrive = a
+/// desired velocity u* (toward the target outside it, toward its unfilled parts inside) that
+/// the particle follows at `responseRate`, with Eq 16's drive inside the target; Printed =
+/// Eqs 15-17 alone.
+enum class Approach : int { Arrive = 0, Printed = 1 };
+
+/// What the frame loop sets for control.approach = arrive (vdb/run_scene.cpp): the travel
+/// speed when a target starts, and the fill speed's share with each fill guide (falling from
+/// 1 as the target's last unfilled parts fill, so that the cloud slows before it is formed
+/// instead of stopping all at once).
+struct ArrivalSteer {
+    float approachSpeed = 1.f;  ///< m/s
+    float fillScale = 1.f;      ///< [0, 1]
+};
 
 struct ControlParams {
     Controller controller = Controller::Paper;
@@ -42,6 +57,16 @@ struct ControlParams {
     /// centres to lies this far inside the target's (0 = as printed). The phase sites and the
     /// metrics read the target itself (sites on the shrunk target condense ~9% too few).
     float surfaceOffset = 0.f;
+
+    // --- control.approach = arrive (libcloud/arrival.h builds the fill guide) -------------
+    Approach approach = Approach::Arrive;
+    float approachSpeed = 1.f;  ///< m/s, the travel speed cap for the current target (ArrivalSteer)
+    float fillScale = 1.f;      ///< the fill speed's share while the target fills (ArrivalSteer)
+    float approachRate = 1.f;   ///< 1/s, u* = min(approachSpeed, approachRate phi) outside
+    float responseRate = 8.f;   ///< 1/s, a = responseRate (u* - u): at least 4 x approachRate, no overshoot
+    float fillSpeed = 0.3f;     ///< m/s, |u*| toward the nearest unfilled part of the target
+    float fillLength = 0.1f;    ///< m, u* toward a hole falls off linearly within this of it
+    float coastLength = 0.f;    ///< m, within this of a hole's cell centre the cloud coasts (no steering)
 };
 
 /// The density a target filled at rest density shows at signed distance phi (kg/m^3).
@@ -68,21 +93,57 @@ CLOUD_HD_INLINE Vec3f fixedDirection(const Vec3f& gHat, const Vec3f& n, float ph
     }
 }
 
-/// Eqs 15-17: the control acceleration (m/s^2) on a particle at signed distance `phi` (m)
-/// with unit gradient `grad`, density `rho`, colour-field normal `n` and velocity `u`.
-CLOUD_HD_INLINE Vec3f controlForce(const ControlParams& c, float phi, const Vec3f& grad, float rho, const Vec3f& n,
-                                   const Vec3f& u) {
-    const Vec3f gHat = targetDirection(phi, grad);
-    Vec3f f(0.f, 0.f, 0.f);
-    if (c.controller == Controller::Paper) {
-        const float rest = c.filledProfile ? filledDensity(phi, c.h, c.restDensity) : c.restDensity;
-        const float dev = fmaxf(0.f, fabsf(rho - rest) - c.deadZone * c.restDensity);
-        const float mag = c.alpha * sigmoid(fabsf(phi / c.lengthScale) * dev / c.densityUnit, c.sigmoid);
-        f = fixedDirection(gHat, n, phi, c.flip) * mag;  // Eq 16
-    } else {
-        // The geometric potential alone (the paper's Fig 16 comparison): no density term.
-        f = gHat * (c.alpha * sigmoid(fabsf(phi / c.lengthScale), c.sigmoid));
+/// The velocity a particle at signed distance `phi` (m, unit gradient `grad`) is steered to
+/// under control.approach = arrive. `fill` is the fill guide there (libcloud/arrival.h: the
+/// distance, m, to the nearest unfilled part of the target along the guide's paths, and its
+/// unit gradient; fill.phi < 0: the target has no unfilled part; fill.phi = kBeyondGuide: it
+/// has, but the particle is beyond the guide's box).
+///  * Outside the target: along -grad phi (or the guide's path where the guide reaches) at
+///    min(approachSpeed, approachRate phi), which falls to zero at the surface (no overshoot)
+///    when the target is full, and to no less than fillSpeed while it lacks cloud.
+///  * Inside: toward the nearest unfilled part at fillSpeed (falling off linearly within
+///    fillLength of it); zero (at rest) when the target is full.
+constexpr float kBeyondGuide = 1e30f;
+CLOUD_HD_INLINE Vec3f arrivalVelocity(const ControlParams& c, float phi, const Vec3f& grad, const SdfSample& fill) {
+    const bool lacking = fill.phi >= 0.f, reached = lacking && fill.phi < kBeyondGuide;
+    const float fillSpeed = c.fillSpeed * c.fillScale;
+    if (phi > 0.f) {
+        const float speed = fminf(c.approachSpeed, fmaxf(lacking ? fillSpeed : 0.f, c.approachRate * phi));
+        return (reached ? fill.grad : grad) * -speed;
     }
+    if (!reached) return Vec3f(0.f, 0.f, 0.f);
+    return fill.grad * -(fillSpeed * fminf(1.f, fill.phi / c.fillLength));
+}
+
+/// Eqs 15-16: the paper's drive on a particle at signed distance `phi` with target direction
+/// `gHat` (Eq 12), density `rho` and colour-field normal `n`.
+CLOUD_HD_INLINE Vec3f paperDrive(const ControlParams& c, float phi, const Vec3f& gHat, float rho, const Vec3f& n) {
+    const float rest = c.filledProfile ? filledDensity(phi, c.h, c.restDensity) : c.restDensity;
+    const float dev = fmaxf(0.f, fabsf(rho - rest) - c.deadZone * c.restDensity);
+    const float mag = c.alpha * sigmoid(fabsf(phi / c.lengthScale) * dev / c.densityUnit, c.sigmoid);
+    return fixedDirection(gHat, n, phi, c.flip) * mag;  // Eq 16
+}
+
+/// The control acceleration (m/s^2) on a particle at signed distance `phi` (m) with unit
+/// gradient `grad`, density `rho`, colour-field normal `n` and velocity `u`; `fill` is the fill
+/// guide sampled there (arrivalVelocity; fill.phi < 0: none).
+/// control.approach = arrive (controller paper): Eq 16's drive inside the target, and
+/// responseRate (u* - u) in place of Eq 15's travel outside and of Eq 17's damping.
+/// control.approach = printed: Eqs 15-17 (or the potential's drive), with the optional ramp.
+CLOUD_HD_INLINE Vec3f controlForce(const ControlParams& c, float phi, const Vec3f& grad, float rho, const Vec3f& n,
+                                   const Vec3f& u, const SdfSample& fill = SdfSample{-1.f, Vec3f(0.f, 0.f, 0.f)}) {
+    const Vec3f gHat = targetDirection(phi, grad);
+    if (c.controller == Controller::Paper && c.approach == Approach::Arrive) {
+        const Vec3f drive = phi <= 0.f ? paperDrive(c, phi, gHat, rho, n) : Vec3f(0.f, 0.f, 0.f);
+        // In an unfilled part of the target the cloud coasts on (steered to rest there, the
+        // front would stop at the hole's edge and the holes fill only as fast as pressure pushes).
+        if (phi <= 0.f && fill.phi >= 0.f && fill.phi < c.coastLength) return drive;
+        return drive + (arrivalVelocity(c, phi, grad, fill) - u) * c.responseRate;
+    }
+    Vec3f f = c.controller == Controller::Paper
+                  ? paperDrive(c, phi, gHat, rho, n)
+                  // The geometric potential alone (the paper's Fig 16 comparison): no density term.
+                  : gHat * (c.alpha * sigmoid(fabsf(phi / c.lengthScale), c.sigmoid));
     if (c.distanceRamp > 0.f && phi > c.rampStart)
         f += gHat * (c.distanceRamp * sigmoid((phi - c.rampStart) / c.lengthScale, Sigmoid::Tanh));
     // Eq 17: damping, zero at rest (never divides by zero).

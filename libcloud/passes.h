@@ -89,14 +89,19 @@ void filledRestPass(const Exec& ex, std::size_t n, const Vec3f* p, SdfFieldView 
 
 /// Algorithm 1 step 2: v += dt F_con (Eqs 15-17); predict p = x + dt v.
 /// Field: SdfFieldView (what the simulation uses) or NanoSdfView (libcloud/sdf_nano.h).
+/// `guide`: the fill guide of control.approach = arrive (libcloud/arrival.h); invalid: none.
 template <typename Exec, typename Field>
 void controlPredictPass(const Exec& ex, ParticlesView P, const float* rho, const Vec3f* normal, Field sdf,
-                        ControlParams c, float dt, bool haveTarget) {
+                        ControlParams c, float dt, bool haveTarget, SdfFieldView guide = SdfFieldView()) {
+    const bool useGuide = guide.valid();
     ex.parallelFor("control", P.n, [=] CLOUD_HD(std::size_t i) {
         Vec3f v = P.v[i];
         if (haveTarget) {
             const SdfSample s = sdf.sample(P.x[i]);
-            v += controlForce(c, s.phi, s.grad, rho[i], normal[i], v) * dt;
+            const SdfSample g = !useGuide                ? SdfSample{-1.f, Vec3f(0.f, 0.f, 0.f)}
+                                : guide.contains(P.x[i]) ? guide.sample(P.x[i])
+                                                         : SdfSample{kBeyondGuide, Vec3f(0.f, 0.f, 0.f)};
+            v += controlForce(c, s.phi, s.grad, rho[i], normal[i], v, g) * dt;
         }
         P.v[i] = v;
         P.p[i] = P.x[i] + v * dt;

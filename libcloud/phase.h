@@ -29,6 +29,7 @@
 #include <memory>
 #include <vector>
 
+#include "libcloud/control.h"
 #include "libcloud/neighbor_grid.h"
 #include "libcloud/particles.h"
 #include "libcloud/sdf_field.h"
@@ -43,11 +44,16 @@ struct AirParcels {
     std::size_t size() const { return x.size(); }
 };
 
+/// The water a condensed particle carries (phase.condensed_water).
+enum class CondensedWater : int { Site = 0, Eq18 = 1 };
+
 struct PhaseSettings {
     bool condense = false, evaporate = false;
     float eta = 0.1f, kc = 0.6f, kv = 0.8f;
     float h = 0.074f, spacing = 0.037f, restDensity = 1.f;
     float densityUnit = 1e-3f;  ///< unit of rho - rho0 inside S() of Eq 20 (as Eq 15)
+    Sigmoid sigmoid = Sigmoid::Tanh;  ///< S() of Eq 20 (control.sigmoid)
+    CondensedWater condensedWater = CondensedWater::Site;
     float minDistance = 0.f;    ///< m; condensed particles keep this from every cloud particle
     uint64_t seed = 1;
     /// Sites compare rho with the density a filled target shows at their depth (see

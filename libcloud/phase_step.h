@@ -262,6 +262,7 @@ PhaseStats phaseRound(Ops& ops, const PhaseSettings& s, const PhaseState& st, co
         const float* am = st.airMass;
         const float* aq = st.airVapor;
         const float kc = s.kc, md2 = s.minDistance * s.minDistance;
+        const bool siteWater = s.condensedWater == CondensedWater::Site;
         const bool withTheta = P.theta != nullptr;
         byColour(ops, c, made, budget, quota, "phase-condense", [=] CLOUD_HD(std::size_t g, long long q) -> uint32_t {
             NewCloud* out = rec + std::size_t(c.first[g]) * kMaxPerSite;
@@ -310,7 +311,9 @@ PhaseStats phaseRound(Ops& ops, const PhaseSettings& s, const PhaseState& st, co
                     const float wv = P.water[i] + P.vapor[i];
                     const float wr = wv > 0.f ? P.water[i] / wv : 0.f;
                     const float qv = aq[a];
-                    const float w = fminf(qv, kc * wr * qv);  // Eq 18 (M() factors hold at a site)
+                    // The parcel's vapor becomes the particle's w + v, split as its site's
+                    // (phase.condensed_water = site), or w = Eq 18's Kc w/(w+v) q_v (eq18).
+                    const float w = siteWater ? wr * qv : fminf(qv, kc * wr * qv);
                     out[m++] = {qa, P.v[i], am[a], w, qv - w, withTheta ? P.theta[i] : 0.f};
                     ++here;
                     added += am[a] * poly6(cd[t], h);
@@ -338,6 +341,7 @@ PhaseStats phaseRound(Ops& ops, const PhaseSettings& s, const PhaseState& st, co
         long long* quota = ops.template scratch<long long>(28, ce.count);
         const Cells c = ce;
         const float kv = s.kv, unit = s.densityUnit;
+        const Sigmoid sgm = s.sigmoid;
         const uint64_t seed = s.seed;
         const bool withTheta = P.theta != nullptr;
         const uint32_t* sid = st.id;
@@ -350,7 +354,7 @@ PhaseStats phaseRound(Ops& ops, const PhaseSettings& s, const PhaseState& st, co
                 const float phiI = target.valid() ? target.sample(P.p[i]).phi : 0.f;
                 const float excess = rho[i] - rule.surplusRest(phiI);
                 const bool outsideSite = rule.outside(phiI);
-                const float sg = fmaxf(0.f, sigmoid(excess / unit, Sigmoid::Tanh));
+                const float sg = fmaxf(0.f, sigmoid(excess / unit, sgm));  // Eq 20 with control.sigmoid
                 const float want = kv * sg * excess;  // Eq 21, scaled by Kv S()
                 float taken = 0.f;
                 uint32_t live[kMaxLive];

@@ -90,7 +90,7 @@ ShapeSpec parseShape(const json& o, const std::string& baseDir, const std::strin
     static const std::vector<std::string> common = {"mesh",  "vdb",       "box",     "sphere",
                                                     "scale", "translate", "up_axis", "fit"};
     std::vector<std::string> allowed = common;
-    if (target) allowed.push_back("frame");
+    if (target) allowed.push_back("frame"), allowed.push_back("arrive");
     for (auto it = o.begin(); it != o.end(); ++it)
         if (std::find(allowed.begin(), allowed.end(), it.key()) == allowed.end())
             CLOUD_THROW(ValueError, where << ": unknown key '" << it.key() << "' (did you mean '"
@@ -329,6 +329,13 @@ Scene parseScene(const std::string& text, const std::string& path) {
         } else if (i != 0) {
             CLOUD_THROW(ValueError, where << ": key 'frame' is required for every target but the first");
         }
+        if (t.contains("arrive")) {
+            if (!t["arrive"].is_number_integer() || t["arrive"].get<long long>() <= ts.frame ||
+                t["arrive"].get<long long>() > 100000000)
+                CLOUD_THROW(ValueError, where << ".arrive: expected an integer frame after the target's frame ("
+                                              << ts.frame << "), got " << t["arrive"].dump());
+            ts.arrive = t["arrive"].get<int>();
+        }
         s.targets.push_back(ts);
     }
     std::stable_sort(s.targets.begin(), s.targets.end(),
@@ -390,6 +397,7 @@ std::string sceneToJson(const Scene& sc) {
     for (const auto& t : sc.targets) {
         json j = shapeJson(t.shape);
         j["frame"] = t.frame;
+        if (t.arrive >= 0) j["arrive"] = t.arrive;
         o["targets"].push_back(j);
     }
     return o.dump();
@@ -404,7 +412,8 @@ Scene sceneFromJson(const std::string& text, const std::string& where) {
         for (auto it = o.at("params").begin(); it != o.at("params").end(); ++it)
             sc.params.set(it.key(), it.value().get<std::string>(), where);
         for (const auto& s : o.at("sources")) sc.sources.push_back(shapeFrom(s));
-        for (const auto& t : o.at("targets")) sc.targets.push_back({t.at("frame").get<int>(), shapeFrom(t)});
+        for (const auto& t : o.at("targets"))
+            sc.targets.push_back({t.at("frame").get<int>(), shapeFrom(t), t.value("arrive", -1)});
         return sc;
     } catch (const json::exception& e) {
         CLOUD_THROW(IoError, where << ": corrupt scene record (" << e.what() << ")");
@@ -425,6 +434,13 @@ void Scene::validate() const {
                                                            << " is beyond 'frames' = " << frames);
         if (i > 0 && targets[i].frame == targets[i - 1].frame)
             CLOUD_THROW(ValueError, targets[i].shape.where << ".frame: two targets at frame " << targets[i].frame);
+        if (targets[i].arrive > frames)
+            CLOUD_THROW(ValueError, targets[i].shape.where << ".arrive: arrival frame " << targets[i].arrive
+                                                           << " is beyond 'frames' = " << frames);
+        if (i + 1 < targets.size() && targets[i].arrive > targets[i + 1].frame)
+            CLOUD_THROW(ValueError, targets[i].shape.where << ".arrive: arrival frame " << targets[i].arrive
+                                                           << " is after the next target's frame "
+                                                           << targets[i + 1].frame);
     }
     if (sources.empty()) CLOUD_THROW(ValueError, where << ": no source");
 }

@@ -41,8 +41,11 @@ struct ShapeSpec {
 struct TargetSpec {
     int frame = 0;
     ShapeSpec shape;
+    /// control.approach = arrive: the frame by which the cloud is to have formed the target
+    /// (-1: the next target's frame, or the last frame).
+    int arrive = -1;
     /// The target `shape` from frame `frame` on.
-    static TargetSpec at(int frame, ShapeSpec shape) { return {frame, std::move(shape)}; }
+    static TargetSpec at(int frame, ShapeSpec shape) { return {frame, std::move(shape), -1}; }
 };
 
 struct Scene {

@@ -79,6 +79,11 @@ struct SdfFieldView {
     CLOUD_HD_INLINE Vec3f boxMax() const {
         return origin + Vec3f(float(n[0] - 1), float(n[1] - 1), float(n[2] - 1)) * voxel;
     }
+    /// Whether p (m) lies within the box of voxels.
+    CLOUD_HD_INLINE bool contains(const Vec3f& p) const {
+        const Vec3f lo = boxMin(), hi = boxMax();
+        return p.x >= lo.x && p.y >= lo.y && p.z >= lo.z && p.x <= hi.x && p.y <= hi.y && p.z <= hi.z;
+    }
     CLOUD_HD_INLINE std::size_t index(int i, int j, int k) const {
         return std::size_t(i) + std::size_t(n[0]) * (std::size_t(j) + std::size_t(n[1]) * std::size_t(k));
     }

@@ -51,18 +51,11 @@ TriMesh makeIcosphere(float radius, int subdivisions, const Vec3f& centre) {
 
 namespace {
 
-// Double-precision points for the sweeps below (curve derivatives by central differences).
-struct Vec3d {
-    double x, y, z;
-    Vec3d operator+(const Vec3d& o) const { return {x + o.x, y + o.y, z + o.z}; }
-    Vec3d operator-(const Vec3d& o) const { return {x - o.x, y - o.y, z - o.z}; }
-    Vec3d operator*(double s) const { return {x * s, y * s, z * s}; }
-    Vec3d operator/(double s) const { return {x / s, y / s, z / s}; }
-};
-Vec3d cross(const Vec3d& a, const Vec3d& b) {
+// The sweeps below use double-precision points (curve derivatives by central differences).
+DVec3 cross(const DVec3& a, const DVec3& b) {
     return {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
 }
-double length(const Vec3d& a) { return std::sqrt(a.x * a.x + a.y * a.y + a.z * a.z); }
+double length(const DVec3& a) { return std::sqrt(a.x * a.x + a.y * a.y + a.z * a.z); }
 
 // A closed tube of `radius` around the closed curve `curve` (t in [0, 2 pi)): rings on the
 // curve's Frenet frame (periodic, so the tube closes without a seam twist), faces turned
@@ -74,15 +67,15 @@ TriMesh sweepTube(Curve curve, float radius, int segments, int sides) {
     m.vertices.reserve(std::size_t(segments) * sides);
     for (int i = 0; i < segments; ++i) {
         const double t = twoPi * i / segments;
-        const Vec3d c = curve(t), cp = curve(t + dt), cm = curve(t - dt);
-        const Vec3d d1 = (cp - cm) / (2 * dt), d2 = (cp - c * 2.0 + cm) / (dt * dt);
-        const Vec3d T = d1 / length(d1);
-        Vec3d B = cross(d1, d2);
+        const DVec3 c = curve(t), cp = curve(t + dt), cm = curve(t - dt);
+        const DVec3 d1 = (cp - cm) / (2 * dt), d2 = (cp - c * 2.0 + cm) / (dt * dt);
+        const DVec3 T = d1 / length(d1);
+        DVec3 B = cross(d1, d2);
         B = B / length(B);
-        const Vec3d N = cross(B, T);
+        const DVec3 N = cross(B, T);
         for (int j = 0; j < sides; ++j) {
             const double a = twoPi * j / sides;
-            const Vec3d p = c + (N * std::cos(a) + B * std::sin(a)) * double(radius);
+            const DVec3 p = c + (N * std::cos(a) + B * std::sin(a)) * double(radius);
             m.vertices.emplace_back(float(p.x), float(p.y), float(p.z));
         }
     }
@@ -109,10 +102,10 @@ TriMesh makeTorus(float majorRadius, float minorRadius, int segments, int sides,
         CLOUD_THROW(ValueError,
                     "torus radii " << majorRadius << " and " << minorRadius << " m: need 0 < minor < major");
     checkTubeCounts("torus", segments, sides);
-    const Vec3d c0{centre.x, centre.y, centre.z};
+    const DVec3 c0{centre.x, centre.y, centre.z};
     return sweepTube(
         [&](double t) {
-            return c0 + Vec3d{std::cos(t), 0, std::sin(t)} * double(majorRadius);
+            return c0 + DVec3{std::cos(t), 0, std::sin(t)} * double(majorRadius);
         },
         minorRadius, segments, sides);
 }
@@ -123,7 +116,7 @@ TriMesh makeTrefoilTube(float radius, int segments, int sides) {
     checkTubeCounts("trefoil tube", segments, sides);
     return sweepTube(
         [](double t) {
-            return Vec3d{std::sin(t) + 2 * std::sin(2 * t), std::cos(t) - 2 * std::cos(2 * t), -std::sin(3 * t)};
+            return DVec3{std::sin(t) + 2 * std::sin(2 * t), std::cos(t) - 2 * std::cos(2 * t), -std::sin(3 * t)};
         },
         radius, segments, sides);
 }

@@ -95,6 +95,13 @@ SimSettings SimSettings::fromParams(const ParamSet& p) {
     c.deadZone = float(p.getFloat("control.dead_zone"));
     c.surfaceOffset = float(p.getFloat("control.surface_offset")) * s.spacing;
     c.linearDamping = p.getString("control.damping_speed") == "linear";
+    c.approach = p.getString("control.approach") == "printed" ? Approach::Printed : Approach::Arrive;
+    c.approachSpeed = float(p.getFloat("control.min_approach_speed"));
+    c.approachRate = float(p.getFloat("control.approach_rate"));
+    c.responseRate = float(p.getFloat("control.response_rate"));
+    c.fillSpeed = float(p.getFloat("control.fill_speed"));
+    c.fillLength = float(p.getFloat("control.fill_length")) * s.h;
+    c.coastLength = 0.5f * s.spacing;  // half a fill-guide cell (libcloud/arrival.h)
     if (!(s.spacing > 0) || !std::isfinite(s.spacing))
         CLOUD_THROW(ValueError, "particles.spacing/particles.mass give a spacing of " << s.spacing << " m");
     return s;
@@ -135,6 +142,12 @@ void Simulation::setTarget(std::shared_ptr<const SdfField> target, std::size_t f
     mTarget = std::move(target);
     mPhaseSettings.fillCount = fillCount;
     setComparisonTarget();
+}
+
+void Simulation::setArrival(std::shared_ptr<const SdfField> guide, const ArrivalSteer& steer) {
+    mGuide = std::move(guide);
+    mS.control.approachSpeed = steer.approachSpeed;
+    mS.control.fillScale = steer.fillScale;
 }
 
 template <typename T>
@@ -237,7 +250,8 @@ void Simulation::step() {
         ScopedStage t(&mTimes, control ? "control" : "predict");
         SdfFieldView sdf = control ? controlView() : SdfFieldView();
         if (!needNormal) mNormal.resize(n);  // read by the kernel only when the flip rule needs it
-        controlPredictPass(ex, mP.view(), mRho.data(), mNormal.data(), sdf, mS.control, dt, control);
+        controlPredictPass(ex, mP.view(), mRho.data(), mNormal.data(), sdf, mS.control, dt, control,
+                           control && mGuide ? mGuide->view() : SdfFieldView());
     }
     // 3. neighbours again at the predicted positions
     refreshNeighbors(true);
@@ -382,7 +396,9 @@ Metrics metricsOf(const ParticleStore& P, const float* rho, const AirParcels& ai
 
 namespace {
 constexpr uint32_t kStateMagic = 0x4B434D43;  // "CMCK"
-constexpr uint32_t kStateVersion = 3;  // 2: theta (empty unless microphysics.kessler); 3: the control-particle set
+// 2: theta (empty unless microphysics.kessler); 3: the control-particle set; 4: the arrival
+// control's speed and fill guide
+constexpr uint32_t kStateVersion = 4;
 
 template <typename T>
 void putVec(std::ostream& os, const std::vector<T>& v) {
@@ -421,6 +437,10 @@ void writeSimState(std::ostream& os, const SimState& st, const ParticleStore& P,
     putVec(os, air.x), putVec(os, air.mass), putVec(os, air.vapor), putVec(os, air.id);
     putVec(os, st.cpFrom), putVec(os, st.cpTo);
     putPod(os, st.cpSpacing), putPod(os, st.cpTravelTime), putPod(os, st.cpElapsed);
+    putPod(os, st.steer);
+    const SdfField empty;
+    const SdfField& g = st.guide ? *st.guide : empty;
+    putPod(os, g.origin), putPod(os, g.voxel), putPod(os, g.n), putVec(os, g.phi), putVec(os, g.grad);
 }
 
 void readSimState(std::istream& is, SimState& st, ParticleStore& P, AirParcels& air, bool theta) {
@@ -439,6 +459,15 @@ void readSimState(std::istream& is, SimState& st, ParticleStore& P, AirParcels& 
     getVec(is, air.x), getVec(is, air.mass), getVec(is, air.vapor), getVec(is, air.id);
     getVec(is, st.cpFrom), getVec(is, st.cpTo);
     getPod(is, st.cpSpacing), getPod(is, st.cpTravelTime), getPod(is, st.cpElapsed);
+    getPod(is, st.steer);
+    auto g = std::make_shared<SdfField>();
+    getPod(is, g->origin), getPod(is, g->voxel), getPod(is, g->n), getVec(is, g->phi), getVec(is, g->grad);
+    if (!g->phi.empty()) {
+        const std::size_t cells = std::size_t(std::max(g->n[0], 0)) * std::max(g->n[1], 0) * std::max(g->n[2], 0);
+        if (g->phi.size() != cells || g->grad.size() != cells || !g->view().valid())
+            CLOUD_THROW(IoError, "checkpoint: inconsistent fill guide");
+        st.guide = std::move(g);
+    }
     const std::size_t n = P.x.size();
     if (P.v.size() != n || P.p.size() != n || P.mass.size() != n || P.water.size() != n || P.vapor.size() != n ||
         P.id.size() != n || (P.hasTheta() && P.theta.size() != n) || (!st.refPos.empty() && st.refPos.size() != n) ||
@@ -456,6 +485,8 @@ void Simulation::saveState(std::ostream& os) const {
     st.frame = mFrame;
     st.nextId = mNextId;
     st.refPos = mRefPos;
+    st.steer = {mS.control.approachSpeed, mS.control.fillScale};
+    st.guide = mGuide;
     if (mCp && !mCpStale) {
         st.cpFrom = mCp->from, st.cpTo = mCp->to;
         st.cpSpacing = mCp->spacing, st.cpTravelTime = mCp->travelTime, st.cpElapsed = mCp->elapsed;
@@ -473,6 +504,7 @@ void Simulation::loadState(std::istream& is) {
     mNextId = st.nextId;
     mRefPos = std::move(st.refPos);
     mSubstep = 0;
+    setArrival(std::move(st.guide), st.steer);
     if (!st.cpFrom.empty() && mS.control.controller == Controller::ControlParticles) {
         // The control set as it was (built once per target from the cloud of that time), not
         // one sampled again from the resumed cloud.
@@ -499,7 +531,8 @@ std::size_t Simulation::bytes() const {
     return v3(mP.x) + v3(mP.v) + v3(mP.p) + f(mP.mass) + f(mP.water) + f(mP.vapor) + f(mP.theta) + f(mRho) +
            f(mLambda) + f(mTmpF) + v3(mRefPos) + v3(mAir.x) + f(mAir.mass) + f(mAir.vapor) + mAir.id.capacity() * 4 +
            mP.id.capacity() * 4 + mTmpU.capacity() * 4 + v3(mNormal) + v3(mDp) + v3(mTmpV) + v3(mOmega) + v3(mVTmp) +
-           f(mRest) + mGrid.bytes() + comparisonBytes() + (mPhaseWs ? mPhaseWs->bytes() : 0);
+           f(mRest) + mGrid.bytes() + comparisonBytes() + (mPhaseWs ? mPhaseWs->bytes() : 0) +
+           (mGuide ? mGuide->phi.size() * (sizeof(float) + sizeof(Vec3f)) : 0);
 }
 
 }  // namespace cloud

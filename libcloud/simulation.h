@@ -103,6 +103,10 @@ struct SimState {
     /// are a function of these and `cpElapsed`, rebuilt on load.
     std::vector<Vec3f> cpFrom, cpTo;
     float cpSpacing = 0.f, cpTravelTime = 1.f, cpElapsed = 0.f;
+    /// control.approach = arrive: the travel speed for the current target (m/s) and the fill
+    /// guide last built (null: none), so that a resumed run steers as the straight one did.
+    ArrivalSteer steer;
+    std::shared_ptr<const SdfField> guide;
 };
 void writeSimState(std::ostream& os, const SimState& s, const ParticleStore& P, const AirParcels& air);
 /// @throw IoError on a truncated, foreign or inconsistent stream.
@@ -126,6 +130,10 @@ public:
     /// `fillCount` is the number of particles that fill it at spacing d (0 = unknown), the
     /// phase-transition budget (PhaseSettings::budget).
     void setTarget(std::shared_ptr<const SdfField> target, std::size_t fillCount = 0);
+    /// control.approach = arrive: the fill guide (libcloud/arrival.h; null: none) and the travel
+    /// speed (m/s) the control force reads from the next step on.
+    void setArrival(std::shared_ptr<const SdfField> guide, const ArrivalSteer& steer);
+    const SdfField* fillGuide() const { return mGuide.get(); }
     const SdfField* target() const { return mTarget.get(); }
 
     /// One time step of dt (Algorithm 1).
@@ -187,6 +195,7 @@ private:
     SimSettings mS;
     ParticleStore mP;
     std::shared_ptr<const SdfField> mTarget;
+    std::shared_ptr<const SdfField> mGuide;  // control.approach = arrive (setArrival)
     /// The target as the control force and the cohesion profile read it (control.surface_offset
     /// added to phi); the phase round and the metrics read mTarget itself.
     SdfFieldView controlView() const { return mTarget->view().offsetBy(mS.control.surfaceOffset); }

@@ -61,4 +61,16 @@ CLOUD_HD_INLINE bool isFinite(float a) {
 }
 CLOUD_HD_INLINE bool isFinite(const Vec3f& a) { return isFinite(a.x) && isFinite(a.y) && isFinite(a.z); }
 
+/// A point in double precision (host code: scene origins and world positions far from 0, m).
+struct DVec3 {
+    double x = 0, y = 0, z = 0;
+    DVec3() = default;
+    DVec3(double x_, double y_, double z_) : x(x_), y(y_), z(z_) {}
+    explicit DVec3(const Vec3f& v) : x(v.x), y(v.y), z(v.z) {}
+    DVec3 operator+(const DVec3& o) const { return {x + o.x, y + o.y, z + o.z}; }
+    DVec3 operator-(const DVec3& o) const { return {x - o.x, y - o.y, z - o.z}; }
+    DVec3 operator*(double s) const { return {x * s, y * s, z * s}; }
+    DVec3 operator/(double s) const { return {x / s, y / s, z / s}; }
+};
+
 }  // namespace cloud

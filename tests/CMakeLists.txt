@@ -17,6 +17,7 @@ add_executable(cloud_tests
     test_corpus.cpp
     test_controllers.cpp
     test_microphysics.cpp
+    test_arrival.cpp
 )
 target_link_libraries(cloud_tests PRIVATE cloud_vdb cloud_backend cloud_fuzz_inputs Catch2::Catch2 cloud_warnings cloud_opt)
 target_compile_definitions(cloud_tests PRIVATE

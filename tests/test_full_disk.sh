@@ -15,7 +15,7 @@ cleanup() { umount "$work/disk" 2>/dev/null; rm -rf "$work"; }
 trap cleanup EXIT
 fail() { echo "FAILED: $*"; exit 1; }
 mkdir -p "$work/disk"
-mount -t tmpfs -o size=400k tmpfs "$work/disk" 2>/dev/null || { echo "skipped: cannot mount a tmpfs"; exit 77; }
+mount -t tmpfs -o size=640k tmpfs "$work/disk" 2>/dev/null || { echo "skipped: cannot mount a tmpfs"; exit 77; }
 common=(--source '{"sphere": {"center": [0, 0, 0], "radius": 0.3}}'
         --target '{"box": {"min": [-0.25, -0.25, -0.25], "max": [0.25, 0.25, 0.25]}}'
         --spacing 0.04 -q --set sdf.resolution=32 --set output.checkpoint_every=2)

@@ -228,6 +228,7 @@ TEST_CASE("Growth with control.surface_offset 0.5: the filled cloud within 5% of
     // surface as printed (offset 0) the cloud spreads past the surface and thins: mean ~0.87.
     Scene sc = growthScene(150);
     sc.params.set("control.surface_offset", "0.5");
+    sc.params.set("control.approach", "printed");  // the Table 1 reading, with Eqs 15-17
     RunSummary r = runScene(sc, RunOptions());
     checkConserved(r);
     const double target = double(r.targetParticles.at(0));

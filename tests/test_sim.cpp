@@ -100,6 +100,7 @@ TEST_CASE("Sphere to cube of equal volume: the paper's control reaches IoU 0.9 a
         Scene sc =
             makeScene({sphere(Vec3f(0, 0, 0), R)}, {at(0, box(Vec3f(-a, -a, -a), Vec3f(a, a, a)))}, frames, 0.04f);
         sc.params.set("control.controller", controller);
+        sc.params.set("control.approach", "printed");  // Eqs 15-17 as the paper prints them
         return runScene(sc, RunOptions());
     };
     // Mean momentum over the last 40 frames, over its peak (the paper's Fig 16).
@@ -136,6 +137,7 @@ TEST_CASE("Sphere to cube with XSPH 0.2 and alpha 0.24: IoU 0.9, then the moment
     // motion, and a 1.5x drive keeps the fill above IoU 0.9 despite it. Measured on
     // 2026-12-15: IoU 0.9 at frame 127 (best 0.904), below 2% from frame 505 to 1200.
     Scene sc = loadScene(std::string(CLOUD_SOURCE_DIR) + "/bench/scenes/sphere_to_cube_rest.json");
+    sc.params.set("control.approach", "printed");  // the paper's Eqs 15-17 (Fig 16)
     sc.params.set("output.vdb", "false");
     sc.params.set("output.metrics", "false");
     testutil::TempDir dir("rest");
@@ -356,6 +358,7 @@ TEST_CASE("Device cuda without a device is a typed error; device auto says it pi
 TEST_CASE("Eq 17's damping: zero at rest, quadratic at low speed as printed, linear with damping_speed=linear",
           "[control]") {
     ControlParams c;
+    c.approach = Approach::Printed;
     c.velocityUnit = 0.1f;
     const Vec3f g(1, 0, 0), n(0, 0, 0);
     // Far from any drive: phi = 0 gives zero drive, so only the damping acts.

@@ -35,7 +35,7 @@ SdfField toDenseField(const openvdb::FloatGrid& sdfIn, const openvdb::Vec3fGrid*
     }
     SdfField f;
     f.voxel = float(sdf->voxelSize()[0]);
-    Vec3d o = sdf->indexToWorld(bb.min());
+    openvdb::Vec3d o = sdf->indexToWorld(bb.min());
     f.origin = cloud::Vec3f(float(o[0]), float(o[1]), float(o[2]));
     for (int a = 0; a < 3; ++a) f.n[a] = bb.dim()[a];
     const std::size_t total = std::size_t(f.n[0]) * f.n[1] * f.n[2];
@@ -65,13 +65,14 @@ SdfField loadSdfField(const std::string& path, double maxBytes) {
     return toDenseField(*sdf, grad.get(), maxBytes);
 }
 
-openvdb::GridPtrVec toLevelSetGrids(const SdfField& f) {
+openvdb::GridPtrVec toLevelSetGrids(const SdfField& f, const DVec3& offset) {
     using namespace openvdb;
     initialize();
     auto sdf = FloatGrid::create(3.f * f.voxel);
     // Voxel (i, j, k) of the field sits at origin + (i, j, k) * voxel, on or off the lattice.
     math::Transform::Ptr xf = math::Transform::createLinearTransform(f.voxel);
-    xf->postTranslate(Vec3d(f.origin.x, f.origin.y, f.origin.z));
+    xf->postTranslate(
+        openvdb::Vec3d(double(f.origin.x) + offset.x, double(f.origin.y) + offset.y, double(f.origin.z) + offset.z));
     sdf->setTransform(xf);
     sdf->setName("sdf");
     sdf->setGridClass(GRID_LEVEL_SET);

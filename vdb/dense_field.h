@@ -22,6 +22,7 @@ SdfField loadSdfField(const std::string& path, double maxBytes = 8.0 * (1ull << 
 /// The inverse of toDenseField: grid "sdf" (level set, every box voxel active, metres) and
 /// "sdf_gradient", voxel (0,0,0) at the field's origin, as mesh2sdf writes them (what
 /// `render --target` and `coverage --target` read).
-openvdb::GridPtrVec toLevelSetGrids(const SdfField& field);
+/// `offset` (m) is added to the field's position (the scene's origin, vdb/run_scene.h).
+openvdb::GridPtrVec toLevelSetGrids(const SdfField& field, const DVec3& offset = DVec3(0, 0, 0));
 
 }  // namespace cloud

@@ -10,6 +10,7 @@
 #include <sstream>
 #include <thread>
 
+#include "libcloud/arrival.h"
 #include "libcloud/cuda_simulation.h"
 #include "libcloud/device.h"
 #include "libcloud/error.h"
@@ -178,10 +179,12 @@ std::string framePath(const std::string& dir, const std::string& name, int frame
     return (std::filesystem::path(dir) / (name + buf)).string();
 }
 
-openvdb::FloatGrid::Ptr densityGrid(const SparseVoxels& v, const std::string& name) {
+openvdb::FloatGrid::Ptr densityGrid(const SparseVoxels& v, const std::string& name, const DVec3& origin) {
     openvdb::initialize();
     auto g = openvdb::FloatGrid::create(0.f);
-    g->setTransform(openvdb::math::Transform::createLinearTransform(v.voxelSize));
+    auto xf = openvdb::math::Transform::createLinearTransform(v.voxelSize);
+    xf->postTranslate(openvdb::Vec3d(origin.x, origin.y, origin.z));
+    g->setTransform(xf);
     g->setName(name);
     g->setGridClass(openvdb::GRID_FOG_VOLUME);
     auto acc = g->getAccessor();
@@ -300,6 +303,39 @@ private:
 
 }  // namespace
 
+DVec3 sceneOrigin(const Scene& scene) {
+    if (scene.sources.empty()) return DVec3(0, 0, 0);
+    const ShapeSpec& s = scene.sources.front();
+    DVec3 c(0, 0, 0);
+    switch (s.kind) {
+        case ShapeSpec::Kind::Box:
+            c = (DVec3(s.lo) + DVec3(s.hi)) * 0.5;
+            break;
+        case ShapeSpec::Kind::Sphere:
+            c = DVec3(s.centre);
+            break;
+        case ShapeSpec::Kind::Mesh: {
+            const TriMesh m = loadMesh(s.path, s.placement);
+            c = (DVec3(m.boundsMin()) + DVec3(m.boundsMax())) * 0.5;
+            break;
+        }
+        default:
+            c = DVec3(s.placement.translate);
+    }
+    // Whole metres (the lattice and the splat's voxels keep their place relative to the
+    // shapes), and altitude kept where the microphysics reads it.
+    DVec3 o(std::round(c.x), std::round(c.y), std::round(c.z));
+    if (scene.params.getBool("microphysics.kessler")) o.y = 0;
+    return o;
+}
+
+ShapeSpec shifted(ShapeSpec s, const DVec3& origin) {
+    const Vec3f o(float(origin.x), float(origin.y), float(origin.z));
+    s.lo -= o, s.hi -= o, s.centre -= o;  // Box, Sphere
+    s.placement.translate -= o;           // Mesh, Vdb
+    return s;
+}
+
 RunSummary runScene(const Scene& scene, const RunOptions& opt) {
     using clock = std::chrono::steady_clock;
     scene.validate();
@@ -325,10 +361,16 @@ RunSummary runScene(const Scene& scene, const RunOptions& opt) {
     }
     sum.outDir = outDir;
 
+    // The simulation runs about the scene's origin (sceneOrigin): sources and targets are
+    // moved by -origin, the frames written at +origin.
+    const DVec3 origin = sceneOrigin(scene);
+    sum.origin = origin;
+    std::vector<ShapeSpec> sources = scene.sources;
+    for (auto& s : sources) s = shifted(s, origin);
     // Everything that reads input first: targets (SDFs) and sources.
     TargetCache targets(sdfSettingsFromParams(P));
     std::vector<std::shared_ptr<const SdfField>> fields;
-    for (const auto& t : scene.targets) fields.push_back(targets.get(t.shape));
+    for (const auto& t : scene.targets) fields.push_back(targets.get(shifted(t.shape, origin)));
     // Resuming: the checkpoint must come from this scene and this version.
     std::unique_ptr<std::ifstream> resumeStream;
     CheckpointInfo resumed;
@@ -347,7 +389,7 @@ RunSummary runScene(const Scene& scene, const RunOptions& opt) {
     }
     ParticleStore particles;
     if (!opt.resume)
-        particles = sampleSources(scene.sources, S.spacing, float(P.getFloat("particles.jitter")),
+        particles = sampleSources(sources, S.spacing, float(P.getFloat("particles.jitter")),
                                   uint64_t(P.getInt("particles.seed")));
     if (!opt.resume && particles.size() == 0)
         CLOUD_THROW(ValueError, (scene.file.empty() ? std::string("command line") : scene.file)
@@ -376,6 +418,8 @@ RunSummary runScene(const Scene& scene, const RunOptions& opt) {
     ph.spacing = S.spacing;
     ph.restDensity = S.fluid.restDensity;
     ph.densityUnit = S.control.densityUnit;
+    ph.sigmoid = S.control.sigmoid;
+    ph.condensedWater = P.getString("phase.condensed_water") == "eq18" ? CondensedWater::Eq18 : CondensedWater::Site;
     ph.minDistance = float(P.getFloat("phase.min_distance")) * S.spacing;
     ph.seed = uint64_t(P.getInt("particles.seed"));
     ph.filledProfile = P.getString("phase.rest_profile") == "filled";
@@ -440,7 +484,14 @@ RunSummary runScene(const Scene& scene, const RunOptions& opt) {
     if (P.getBool("output.target_sdf"))
         for (std::size_t t = 0; t < fields.size(); ++t)
             writeGrids((std::filesystem::path(outDir) / ("target." + std::to_string(t) + ".vdb")).string(),
-                       toLevelSetGrids(*fields[t]));
+                       toLevelSetGrids(*fields[t], origin));
+    const bool arrive = S.control.controller == Controller::Paper && S.control.approach == Approach::Arrive;
+    const int fillEvery = P.getInt("control.fill_every");
+    const float minApproach = float(P.getFloat("control.min_approach_speed"));
+    const float maxApproach = float(P.getFloat("control.max_approach_speed"));
+    FillGuideSettings guideSettings;
+    guideSettings.spacing = S.spacing;
+    guideSettings.holeFraction = float(P.getFloat("control.fill_threshold"));
     // The same frame loop over either backend (Simulation or CudaSimulation).
     auto run = [&](auto& sim) {
         if (ph.condense || ph.evaporate) sim.enablePhaseTransitions(ph, opt.resume ? AirParcels() : std::move(air));
@@ -449,6 +500,34 @@ RunSummary runScene(const Scene& scene, const RunOptions& opt) {
         sum.condensation = ph.condense;
         sum.evaporation = ph.evaporate;
         std::size_t nextTarget = 0;
+        // control.approach = arrive: the travel speed is set when a target starts (from how far
+        // the cloud is and how many frames it has), the fill guide rebuilt every fillEvery frames
+        // and at a target's start; a resumed run has both from its checkpoint.
+        std::shared_ptr<const SdfField> guideOf;  // the target the guide was built for
+        auto rebuildGuide = [&](float speed) {
+            ScopedStage t(&sim.stageTimes(), "fill-guide");
+            const ParticleStore& ps = sim.particles();
+            FillGuide g = buildFillGuide(sim.target()->view(), ps.x.data(), ps.size(), guideSettings);
+            sim.setArrival(std::move(g.field), ArrivalSteer{speed, fillScaleFor(g, guideSettings)});
+        };
+        auto startTarget = [&](std::size_t k, int frame) {
+            sim.setTarget(fields[k], nTarget[k]);
+            if (!arrive) return;
+            const ParticleStore& ps = sim.particles();
+            ArrivalPlan a;
+            a.target = int(k);
+            a.frame = frame;
+            a.arriveFrame = scene.targets[k].arrive >= 0   ? scene.targets[k].arrive
+                            : k + 1 < scene.targets.size() ? scene.targets[k + 1].frame
+                                                           : frames;
+            a.distance = farthestFrom(fields[k]->view(), ps.x.data(), ps.size());
+            const float seconds = float(a.arriveFrame - frame) / S.fps;
+            a.speed = approachSpeedFor(a.distance, seconds, minApproach, maxApproach, &a.late);
+            a.travelFrames = int(std::ceil(a.distance / a.speed * S.fps));
+            sum.arrivals.push_back(a);
+            if (opt.onArrival) opt.onArrival(a);
+            rebuildGuide(a.speed);
+        };
         const SdfField* interiorOf = nullptr;
         std::size_t interiorVoxels = 0;
         FrameWriter writer;
@@ -484,7 +563,7 @@ RunSummary runScene(const Scene& scene, const RunOptions& opt) {
                     const int64_t count = int64_t(r.metrics.count);
                     writer.wait(sim.stageTimes());  // one frame in flight at most
                     writer.start([=] {
-                        auto g = densityGrid(*density);
+                        auto g = densityGrid(*density, "density", origin);
                         g->insertMeta("frame", openvdb::Int32Metadata(frame));
                         g->insertMeta("time_s", openvdb::DoubleMetadata(time));
                         g->insertMeta("particles", openvdb::Int64Metadata(count));
@@ -495,8 +574,8 @@ RunSummary runScene(const Scene& scene, const RunOptions& opt) {
                         if (writeVdb) {
                             openvdb::GridPtrVec grids{g};
                             if (wv) {
-                                auto w = densityGrid(*wv, "liquid");
-                                auto v = densityGrid(*vv, "vapor");
+                                auto w = densityGrid(*wv, "liquid", origin);
+                                auto v = densityGrid(*vv, "vapor", origin);
                                 w->insertMeta("units", openvdb::StringMetadata("liquid water density w, kg/m^3"));
                                 v->insertMeta("units", openvdb::StringMetadata("vapor density v, kg/m^3"));
                                 grids.push_back(w), grids.push_back(v);
@@ -529,7 +608,7 @@ RunSummary runScene(const Scene& scene, const RunOptions& opt) {
             const auto t0 = clock::now();
             StageTimes before = sim.stageTimes();
             while (nextTarget < scene.targets.size() && scene.targets[nextTarget].frame <= 0) {
-                sim.setTarget(fields[nextTarget], nTarget[nextTarget]);
+                startTarget(nextTarget, 0);
                 ++nextTarget;
             }
             emit(0, t0, before);
@@ -546,10 +625,14 @@ RunSummary runScene(const Scene& scene, const RunOptions& opt) {
             const auto t0 = clock::now();
             StageTimes before = sim.stageTimes();
             // A target listed at frame k drives the simulation from frame k on.
+            bool started = false;
             while (nextTarget < scene.targets.size() && scene.targets[nextTarget].frame < f) {
-                sim.setTarget(fields[nextTarget], nTarget[nextTarget]);
+                startTarget(nextTarget, f - 1);
                 ++nextTarget;
+                started = true;
             }
+            if (arrive && !started && sim.target() && f > 1 && (f - 1) % fillEvery == 0)
+                rebuildGuide(sim.settings().control.approachSpeed);
             sim.advanceFrame();
             emit(f, t0, before);
             const bool stop = stopRequested() || f == opt.stopAfterFrame;

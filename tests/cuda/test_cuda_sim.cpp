@@ -236,6 +236,26 @@ TEST_CASE("CUDA: per-frame metrics agree with the CPU over 30 frames of a scene"
     CHECK(d.iou < 1e-2);
 }
 
+TEST_CASE("CUDA: the arrival control (travel, fill guide, rest) tracks the CPU", "[cuda][sim][arrival]") {
+    // A sphere beside a box target (control.approach = arrive, the default): the travel speed
+    // and the fill guide are set by the shared frame loop from the downloaded particles; the
+    // steering runs in the control pass of each backend.
+    Scene sc = sceneOf({ShapeSpec::sphere(Vec3f(0, 0, 0), 0.3f)},
+                       ShapeSpec::box(Vec3f(0.36f, -0.25f, -0.25f), Vec3f(0.84f, 0.25f, 0.25f)), 40, 0.05f);
+    const RunSummary a = runOn(sc, Backend::Cpu), b = runOn(sc, Backend::Cuda);
+    REQUIRE(a.arrivals.size() == 1);
+    REQUIRE(b.arrivals.size() == 1);
+    CHECK(a.arrivals[0].speed == b.arrivals[0].speed);
+    const FrameDiffs d = compareFrames(a, b);
+    std::printf("arrival, %zu particles, 40 frames: worst mean-density rel diff %.3g, momentum %.3g, IoU %.3g\n",
+                a.particles, d.rho, d.mom, d.iou);
+    // The tolerances of the plain scene above: the guide is built on the host from positions
+    // that agree to those tolerances (cell counts can differ where a particle sits on a face).
+    CHECK(d.rho < 1e-3);
+    CHECK(d.mom < 1e-2);
+    CHECK(d.iou < 1e-2);
+}
+
 TEST_CASE("CUDA: partial cohesion toward the filled profile tracks the CPU", "[cuda][sim]") {
     // fluid.cohesion corrects under-density against the filled-target profile (the
     // "filled-rest" pass, one SDF sample a particle): the same pass bodies on both backends.

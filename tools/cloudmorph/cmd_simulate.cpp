@@ -129,6 +129,17 @@ RunFn addSimulate(CLI::App& app) {
                              total, r.msFrame, per * (total - r.frame) / 1000.0, r.metrics.count, r.metrics.iou);
                 if (r.frame == total) std::fprintf(stderr, "\n");
             };
+        ro.onArrival = [quiet = o->quiet](const cloud::ArrivalPlan& a) {
+            if (quiet && !a.late) return;
+            std::fprintf(
+                stderr,
+                "%starget %d (frame %d): the cloud is up to %.3g m away; travel at %.3g m/s, %d frames, to "
+                "form it by frame %d%s\n",
+                a.late ? "warning: " : "", a.target, a.frame, a.distance, a.speed, a.travelFrames, a.arriveFrame,
+                a.late ? " is not possible at control.max_approach_speed: raise it, or give the target a later "
+                         "\"arrive\" frame"
+                       : "");
+        };
         cloud::RunSummary sum = cloud::runScene(scene, ro);
         if (!o->quiet) {
             const auto& S = sum.settings;

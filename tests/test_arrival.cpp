@@ -1,0 +1,248 @@
+// Arrival (control.approach = arrive, libcloud/arrival.h): a displaced pair formed by its
+// arrival frame without overshoot, the same pair far from the origin, a thin limb filled by
+// growth, the fill guide's holes and directions, the water a condensed particle carries, and
+// the readings' determinism.
+#include <catch2/catch.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+#include <sstream>
+
+#include "libcloud/arrival.h"
+#include "libcloud/params.h"
+#include "libcloud/passes.h"
+#include "libcloud/phase.h"
+#include "libcloud/shapes.h"
+#include "libcloud/simulation.h"
+#include "tests/scene_util.h"
+#include "vdb/mesh_to_sdf.h"
+#include "vdb/run_scene.h"
+#include "vdb/shapes_io.h"
+
+using namespace cloud;
+
+namespace {
+
+constexpr float kSpacing = 0.06f;
+
+/// A sphere of radius 0.3 m beside a box of about its volume (0.45 m apart at their nearest),
+/// both moved by `offset`; the box is to be formed by frame `arrive`.
+Scene besidePair(const Vec3f& offset, int frames, int arrive) {
+    TargetSpec t =
+        TargetSpec::at(0, ShapeSpec::box(offset + Vec3f(0.76f, -0.25f, -0.25f), offset + Vec3f(1.24f, 0.25f, 0.25f)));
+    t.arrive = arrive;
+    return testutil::quietScene({ShapeSpec::sphere(offset, 0.3f)}, {t}, frames, kSpacing);
+}
+
+/// IoU of the target filled on the lattice at the scene's spacing (the source is the target).
+double ceilingOf(const Scene& sc) {
+    Scene c = sc;
+    c.sources = {sc.targets.front().shape};
+    c.targets = {TargetSpec::at(0, sc.targets.front().shape)};
+    c.params.set("frames", "0");
+    return runScene(c, RunOptions()).frames.front().metrics.iou;
+}
+
+std::vector<double> iouOf(const RunSummary& r) {
+    std::vector<double> v;
+    for (const auto& f : r.frames) v.push_back(f.metrics.iou);
+    return v;
+}
+
+/// The largest IoU drop after the first frame within 2% of the run's best.
+double overshoot(const std::vector<double>& iou) {
+    const double top = *std::max_element(iou.begin(), iou.end());
+    std::size_t k = 0;
+    while (iou[k] < 0.98 * top) ++k;
+    double run = 0, drop = 0;
+    for (; k < iou.size(); ++k) run = std::max(run, iou[k]), drop = std::max(drop, run - iou[k]);
+    return drop;
+}
+
+}  // namespace
+
+TEST_CASE("Arrival: a displaced pair is formed by its arrival frame, without overshoot, and comes to rest",
+          "[arrival]") {
+    const Scene sc = besidePair(Vec3f(0, 0, 0), 150, 100);
+    const double ceiling = ceilingOf(sc);
+    const RunSummary r = runScene(sc, RunOptions());
+    REQUIRE(r.arrivals.size() == 1);
+    CHECK(r.arrivals[0].arriveFrame == 100);
+    CHECK_FALSE(r.arrivals[0].late);
+    const auto iou = iouOf(r);
+    std::ostringstream trace;
+    for (int k = 0; k <= 150; k += 10) trace << " " << k << ":" << iou[k];
+    INFO("ceiling " << ceiling << ", IoU" << trace.str());
+    CHECK(iou[100] >= 0.9 * ceiling);
+    CHECK(overshoot(iou) <= 0.02);
+    double peak = 0, tail = 0;
+    for (const auto& f : r.frames) peak = std::max(peak, f.metrics.meanMomentum);
+    for (int k = 121; k <= 150; ++k) tail += r.frames[k].metrics.meanMomentum / 30;
+    CHECK(tail <= 0.02 * peak);
+
+    // The printed Eqs 15-17 crawl: the same pair is far from formed by then.
+    Scene printed = sc;
+    printed.params.set("control.approach", "printed");
+    const RunSummary p = runScene(printed, RunOptions());
+    CHECK(p.frames[100].metrics.iou < 0.6 * ceiling);
+}
+
+TEST_CASE("Arrival: the same pair 1e4 m from the origin behaves as at the origin", "[arrival]") {
+    const RunSummary a = runScene(besidePair(Vec3f(0, 0, 0), 150, 100), RunOptions());
+    const RunSummary b = runScene(besidePair(Vec3f(1e4f, 0, -1e4f), 150, 100), RunOptions());
+    CHECK(b.origin.x == 1e4);
+    CHECK(b.origin.z == -1e4);
+    // Formed, both runs agree (on the way they differ by what sub-millimetre differences of the
+    // target's corners, rounded at 1e4 m, make of the flow).
+    for (int k : {100, 125, 150}) {
+        INFO("frame " << k << ": " << a.frames[k].metrics.iou << " at the origin, " << b.frames[k].metrics.iou
+                      << " far away");
+        CHECK(std::abs(a.frames[k].metrics.iou - b.frames[k].metrics.iou) <= 0.01);
+    }
+    CHECK(a.frames.back().metrics.iou > 0.5);
+}
+
+TEST_CASE("Arrival: growth fills a thin limb to its far end", "[arrival][phase]") {
+    // A limb 1.2 m long and 0.24 m thick, the source a cube at one end: the cloud must grow
+    // and travel along it.
+    TargetSpec t = TargetSpec::at(0, ShapeSpec::box(Vec3f(-0.12f, -0.12f, -0.12f), Vec3f(1.08f, 0.12f, 0.12f)));
+    Scene sc = testutil::quietScene({ShapeSpec::box(Vec3f(-0.12f, -0.12f, -0.12f), Vec3f(0.18f, 0.12f, 0.12f))}, {t},
+                                    150, kSpacing);
+    sc.params.set("output.metrics", "false");
+    RunOptions o;
+    std::vector<Vec3f> last;
+    // The far third of the limb against what its lattice fill holds there.
+    const RunSummary r = runScene(sc, o);
+    REQUIRE(r.condensation);
+    const Metrics& m = r.frames.back().metrics;
+    const std::size_t fill = r.targetParticles.front();
+    INFO("count " << m.count << " of " << fill << ", IoU " << m.iou << ", coverage " << m.coverage);
+    CHECK(std::abs(double(m.count) - double(fill)) <= 0.05 * double(fill));
+    CHECK(m.coverage >= 0.8);
+
+    Scene printed = sc;
+    printed.params.set("control.approach", "printed");
+    const RunSummary p = runScene(printed, o);
+    CHECK(p.frames.back().metrics.coverage < m.coverage - 0.1);
+}
+
+TEST_CASE("The fill guide finds the unfilled part of a target and points the cloud at it", "[arrival]") {
+    // A box target whose lower half holds a lattice fill; the upper half is empty.
+    ParamSet sdf;
+    sdf.set("sdf.resolution", "40");
+    const auto box =
+        buildTargetField(ShapeSpec::box(Vec3f(0, 0, 0), Vec3f(0.6f, 0.6f, 0.6f)), sdfSettingsFromParams(sdf));
+    std::vector<Vec3f> x;
+    const float d = 0.05f;
+    for (int k = 0; k < 12; ++k)
+        for (int j = 0; j < 6; ++j)
+            for (int i = 0; i < 12; ++i) x.push_back(Vec3f(float(i) + 0.5f, float(j) + 0.5f, float(k) + 0.5f) * d);
+    FillGuideSettings s;
+    s.spacing = d;
+    const FillGuide g = buildFillGuide(box->view(), x.data(), x.size(), s);
+    REQUIRE(g.field);
+    CHECK(g.holeCells > 0);
+    CHECK(g.holeCells < g.insideCells);
+    // In the filled half the way to the holes is up (+y); in the holes the distance is 0.
+    const SdfSample low = g.field->view().sample(Vec3f(0.3f, 0.1f, 0.3f));
+    CHECK(low.phi > 0.f);
+    CHECK(-low.grad.y > 0.9f);
+    CHECK(g.field->view().sample(Vec3f(0.3f, 0.5f, 0.3f)).phi == Approx(0.f).margin(1e-6));
+    // Filled whole: no guide (the cloud is steered to rest).
+    for (int k = 0; k < 12; ++k)
+        for (int j = 6; j < 12; ++j)
+            for (int i = 0; i < 12; ++i) x.push_back(Vec3f(float(i) + 0.5f, float(j) + 0.5f, float(k) + 0.5f) * d);
+    const FillGuide full = buildFillGuide(box->view(), x.data(), x.size(), s);
+    CHECK_FALSE(full.field);
+    CHECK(full.holeCells * 100 <= full.insideCells);
+}
+
+TEST_CASE("The arrival velocity falls to zero at a full target's surface and steers inside toward holes", "[arrival]") {
+    ParamSet p;
+    const SimSettings s = SimSettings::fromParams(p);
+    ControlParams c = s.control;
+    c.approachSpeed = 1.f;
+    const Vec3f up(0, 1, 0);
+    const SdfSample none{-1.f, Vec3f(0, 0, 0)};
+    // Outside, no guide: min(speed, rate phi) along -grad phi; zero at the surface.
+    CHECK(arrivalVelocity(c, 5.f, up, none).y == Approx(-1.f));
+    CHECK(arrivalVelocity(c, 0.1f, up, none).y == Approx(-0.1f * c.approachRate));
+    CHECK(length(arrivalVelocity(c, 0.f, up, none)) == 0.f);
+    CHECK(length(arrivalVelocity(c, -0.2f, up, none)) == 0.f);
+    // A target that lacks cloud: no slower than the fill speed at its surface, and inside
+    // toward the holes (against the guide's gradient).
+    const SdfSample beyond{kBeyondGuide, Vec3f(0, 0, 0)};
+    CHECK(arrivalVelocity(c, 0.01f, up, beyond).y == Approx(-c.fillSpeed));
+    const SdfSample toHole{1.f, Vec3f(1, 0, 0)};
+    CHECK(arrivalVelocity(c, -0.2f, up, toHole).x == Approx(-c.fillSpeed));
+    // The steering never overshoots with the defaults (response >= 4 x approach rate).
+    CHECK(c.responseRate >= 4.f * c.approachRate);
+}
+
+TEST_CASE("A condensed particle carries its site's water fraction of the parcel's vapor", "[arrival][phase]") {
+    ParamSet p;
+    p.set("particles.spacing", "0.05");
+    const SimSettings s = SimSettings::fromParams(p);
+    // A sparse cloud (every other lattice point) inside a sphere target, air on the others.
+    const auto target = std::make_shared<SdfField>(sphereSdfField(Vec3f(0, 0, 0), 0.4f, 0.15f, 40));
+    ParticleStore P;
+    AirParcels air;
+    const float d = s.spacing;
+    for (int k = -5; k <= 5; ++k)
+        for (int j = -5; j <= 5; ++j)
+            for (int i = -5; i <= 5; ++i) {
+                const Vec3f q = Vec3f(float(i), float(j), float(k)) * d;
+                if (length(q) > 0.3f) continue;
+                if ((i + j + k) % 2 == 0) {
+                    P.x.push_back(q);
+                } else {
+                    air.x.push_back(q), air.mass.push_back(s.mass), air.vapor.push_back(0.5f);
+                    air.id.push_back(uint32_t(100000 + air.x.size()));
+                }
+            }
+    const std::size_t n = P.x.size();
+    P.p = P.x;
+    P.v.assign(n, Vec3f(0, 0, 0));
+    P.mass.assign(n, s.mass), P.water.assign(n, 0.8f), P.vapor.assign(n, 0.2f);
+    P.id.resize(n);
+    std::iota(P.id.begin(), P.id.end(), 0u);
+    NeighborGrid g;
+    g.build(P.p.data(), n, s.h);
+    g.buildNeighbors(P.p.data(), n, s.h);
+    g.filterNeighbors(P.p.data(), n, s.h);
+    std::vector<float> rho(n);
+    densityPass(TbbExec{}, n, P.p.data(), P.mass.data(), g.neighbors(), s.h, rho.data());
+    for (CondensedWater mode : {CondensedWater::Site, CondensedWater::Eq18}) {
+        PhaseSettings ph;
+        ph.condense = true;
+        ph.h = s.h, ph.spacing = s.spacing, ph.restDensity = s.fluid.restDensity;
+        ph.condensedWater = mode;
+        PhaseWorkspace ws;
+        ParticleStore Q = P;
+        AirParcels A = air;
+        uint32_t nextId = 200000;
+        const PhaseStats st =
+            applyPhaseTransitions(ws, ph, Q, A, rho.data(), g.neighbors(), target->view(), s.dt(), 0, nextId);
+        REQUIRE(st.condensed > 0);
+        std::size_t checked = 0;
+        for (std::size_t i = 0; i < Q.size(); ++i) {
+            if (Q.id[i] < 100000) continue;  // a particle of the sparse cloud
+            ++checked;
+            CHECK(Q.water[i] + Q.vapor[i] == Approx(0.5f));  // the parcel's vapor, whole
+            CHECK(Q.water[i] / (Q.water[i] + Q.vapor[i]) == Approx(mode == CondensedWater::Site ? 0.8f : 0.6f * 0.8f));
+        }
+        CHECK(checked == st.condensed);
+    }
+}
+
+TEST_CASE("Arrival runs are deterministic", "[arrival][determinism]") {
+    const Scene sc = besidePair(Vec3f(0, 0, 0), 40, 30);
+    const RunSummary a = runScene(sc, RunOptions()), b = runScene(sc, RunOptions());
+    for (std::size_t k = 0; k < a.frames.size(); ++k) {
+        INFO("frame " << k);
+        CHECK(a.frames[k].metrics.iou == b.frames[k].metrics.iou);
+        CHECK(a.frames[k].metrics.meanMomentum == b.frames[k].metrics.meanMomentum);
+        CHECK(a.frames[k].metrics.count == b.frames[k].metrics.count);
+    }
+}
