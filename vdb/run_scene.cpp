@@ -409,8 +409,16 @@ RunSummary runScene(const Scene& scene, const RunOptions& opt) {
     auto decide = [&](const std::string& mode, bool needed) { return mode == "on" || (mode == "auto" && needed); };
     PhaseSettings ph;
     const double tol = P.getFloat("phase.auto_tolerance");
-    ph.condense = decide(P.getString("phase.condensation"), double(nMax) > (1 + tol) * double(nSource));
-    ph.evaporate = decide(P.getString("phase.evaporation"), double(nMin) < (1 - tol) * double(nSource));
+    // Each target against the count the cloud has when it starts: the source's, then the
+    // previous target's (a target switched after a shrink may need growth again).
+    std::vector<bool> grows(fields.size(), false);
+    bool shrinks = false;
+    for (std::size_t t = 0, have = nSource; t < fields.size(); have = nTarget[t++]) {
+        grows[t] = double(nTarget[t]) > (1 + tol) * double(have);
+        shrinks = shrinks || double(nTarget[t]) < (1 - tol) * double(have);
+    }
+    ph.condense = decide(P.getString("phase.condensation"), std::find(grows.begin(), grows.end(), true) != grows.end());
+    ph.evaporate = decide(P.getString("phase.evaporation"), shrinks);
     ph.eta = eta;
     ph.kc = float(P.getFloat("phase.kc"));
     ph.kv = float(P.getFloat("phase.kv"));
@@ -431,7 +439,7 @@ RunSummary runScene(const Scene& scene, const RunOptions& opt) {
         // condensation can take place: M(-phi)); each carries the particle mass and q_v.
         std::vector<Vec3f> pts;
         for (std::size_t t = 0; t < fields.size(); ++t)
-            if (nTarget[t] > nSource || P.getString("phase.condensation") == "on") {
+            if (grows[t] || P.getString("phase.condensation") == "on") {
                 auto in = latticeInside(fields[t]->view(), S.spacing);
                 pts.insert(pts.end(), in.begin(), in.end());
             }
