@@ -29,12 +29,12 @@ FillGuide buildFillGuide(const SdfFieldView& target, const Vec3f* x, std::size_t
     const Vec3f origin = lo + Vec3f(0.5f, 0.5f, 0.5f) * c;
 
     // Particles per cell (a lattice fill at spacing d puts (c/d)^3 in each).
-    std::vector<uint32_t> count(cells, 0);
+    std::vector<float> count(cells, 0.f);
     for (std::size_t p = 0; p < n; ++p) {
         const Vec3f q = (x[p] - lo) / c;
         const int i = int(std::floor(q.x)), j = int(std::floor(q.y)), k = int(std::floor(q.z));
         if (i < 0 || j < 0 || k < 0 || i >= dim[0] || j >= dim[1] || k >= dim[2]) continue;
-        ++count[index(i, j, k)];
+        count[index(i, j, k)] += 1.f;
     }
     // Which cells lie in the target (centre inside) and well inside (half a cell deep).
     std::vector<float> phi(cells);
@@ -50,11 +50,10 @@ FillGuide buildFillGuide(const SdfFieldView& target, const Vec3f* x, std::size_t
         for (std::size_t j = 0; j < ny; ++j)
             for (std::size_t i = 0; i < nx; ++i) {
                 const std::size_t id = index(int(i), int(j), int(k));
-                if (!(phi[id] < -0.5f * c)) continue;
+                if (!(phi[id] < -s.depth * c)) continue;
                 // Particles around the cell against what a fill puts in the target's part of it
                 // (a cell's part inside estimated from its centre's distance, 1/2 on the surface).
-                uint32_t have = 0;
-                float room = 0.f;
+                float have = 0.f, room = 0.f;
                 for (int dk = -1; dk <= 1; ++dk)
                     for (int dj = -1; dj <= 1; ++dj)
                         for (int di = -1; di <= 1; ++di) {
@@ -64,11 +63,11 @@ FillGuide buildFillGuide(const SdfFieldView& target, const Vec3f* x, std::size_t
                             have += count[m];
                             room += std::clamp(0.5f - phi[m] / c, 0.f, 1.f);
                         }
-                hole[id] = float(have) < s.holeFraction * perCell * room;
+                hole[id] = have < s.holeFraction * perCell * room;
             }
     });
     for (std::size_t id = 0; id < cells; ++id) {
-        out.insideCells += phi[id] < -0.5f * c;
+        out.insideCells += phi[id] < -s.depth * c;
         out.holeCells += hole[id];
     }
     if (out.holeCells == 0 || double(out.holeCells) <= double(s.formedFraction) * double(out.insideCells)) return out;

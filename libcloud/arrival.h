@@ -17,9 +17,11 @@ namespace cloud {
 
 struct FillGuideSettings {
     float spacing = 0.037f;  ///< particle lattice spacing d, m: the guide's cell size
-    /// A cell well inside the target (phi < -cell/2) is unfilled where its 3x3x3 neighbourhood
+    /// A cell inside the target (at least `depth` cells deep) is unfilled where its 3x3x3 neighbourhood
     /// holds less than this fraction of the particles a lattice fill puts there.
     float holeFraction = 0.5f;
+    /// Cells whose centre lies at least this many cells inside the target can be unfilled.
+    float depth = 0.5f;
     /// Paths through cells outside the target cost this many times their length, so that the
     /// guide leads through the target (along a limb) rather than across free space.
     float outsideCost = 3.f;

@@ -26,11 +26,13 @@ namespace {
 
 constexpr float kSpacing = 0.06f;
 
-/// A sphere of radius 0.3 m beside a box of about its volume (0.45 m apart at their nearest),
-/// both moved by `offset`; the box is to be formed by frame `arrive`.
+/// A sphere of radius 0.3 m beside a box of about its volume (0.47 m apart at their nearest),
+/// both moved by `offset`; the box is to be formed by frame `arrive`. The coordinates are
+/// multiples of 1/64 m, exact in float32 at 1e4 m too, and the box's faces lie off the
+/// particle lattice's planes.
 Scene besidePair(const Vec3f& offset, int frames, int arrive) {
-    TargetSpec t =
-        TargetSpec::at(0, ShapeSpec::box(offset + Vec3f(0.76f, -0.25f, -0.25f), offset + Vec3f(1.24f, 0.25f, 0.25f)));
+    TargetSpec t = TargetSpec::at(
+        0, ShapeSpec::box(offset + Vec3f(0.765625f, -0.25f, -0.25f), offset + Vec3f(1.25f, 0.25f, 0.25f)));
     t.arrive = arrive;
     return testutil::quietScene({ShapeSpec::sphere(offset, 0.3f)}, {t}, frames, kSpacing);
 }
@@ -93,9 +95,9 @@ TEST_CASE("Arrival: the same pair 1e4 m from the origin behaves as at the origin
     const RunSummary b = runScene(besidePair(Vec3f(1e4f, 0, -1e4f), 150, 100), RunOptions());
     CHECK(b.origin.x == 1e4);
     CHECK(b.origin.z == -1e4);
-    // Formed, both runs agree (on the way they differ by what sub-millimetre differences of the
-    // target's corners, rounded at 1e4 m, make of the flow).
-    for (int k : {100, 125, 150}) {
+    // Relative to the scene's origin both runs are the same run (without the origin the far
+    // one gains almost nothing: a step's displacement is below float32's spacing there).
+    for (int k : {30, 60, 100, 150}) {
         INFO("frame " << k << ": " << a.frames[k].metrics.iou << " at the origin, " << b.frames[k].metrics.iou
                       << " far away");
         CHECK(std::abs(a.frames[k].metrics.iou - b.frames[k].metrics.iou) <= 0.01);
@@ -128,7 +130,8 @@ TEST_CASE("Arrival: growth fills a thin limb to its far end", "[arrival][phase]"
 }
 
 TEST_CASE("The fill guide finds the unfilled part of a target and points the cloud at it", "[arrival]") {
-    // A box target whose lower half holds a lattice fill; the upper half is empty.
+    // A box target whose lower half holds a lattice fill (off the guide's cell faces, as a
+    // jittered cloud is); the upper half is empty.
     ParamSet sdf;
     sdf.set("sdf.resolution", "40");
     const auto box =
@@ -137,7 +140,7 @@ TEST_CASE("The fill guide finds the unfilled part of a target and points the clo
     const float d = 0.05f;
     for (int k = 0; k < 12; ++k)
         for (int j = 0; j < 6; ++j)
-            for (int i = 0; i < 12; ++i) x.push_back(Vec3f(float(i) + 0.5f, float(j) + 0.5f, float(k) + 0.5f) * d);
+            for (int i = 0; i < 12; ++i) x.push_back(Vec3f(float(i) + 0.6f, float(j) + 0.6f, float(k) + 0.6f) * d);
     FillGuideSettings s;
     s.spacing = d;
     const FillGuide g = buildFillGuide(box->view(), x.data(), x.size(), s);
@@ -152,7 +155,7 @@ TEST_CASE("The fill guide finds the unfilled part of a target and points the clo
     // Filled whole: no guide (the cloud is steered to rest).
     for (int k = 0; k < 12; ++k)
         for (int j = 6; j < 12; ++j)
-            for (int i = 0; i < 12; ++i) x.push_back(Vec3f(float(i) + 0.5f, float(j) + 0.5f, float(k) + 0.5f) * d);
+            for (int i = 0; i < 12; ++i) x.push_back(Vec3f(float(i) + 0.6f, float(j) + 0.6f, float(k) + 0.6f) * d);
     const FillGuide full = buildFillGuide(box->view(), x.data(), x.size(), s);
     CHECK_FALSE(full.field);
     CHECK(full.holeCells * 100 <= full.insideCells);
