@@ -13,6 +13,7 @@
 #include "libcloud/params.h"
 #include "libcloud/passes.h"
 #include "libcloud/phase.h"
+#include "libcloud/scene.h"
 #include "libcloud/shapes.h"
 #include "libcloud/simulation.h"
 #include "tests/scene_util.h"
@@ -248,4 +249,25 @@ TEST_CASE("Arrival runs are deterministic", "[arrival][determinism]") {
         CHECK(a.frames[k].metrics.meanMomentum == b.frames[k].metrics.meanMomentum);
         CHECK(a.frames[k].metrics.count == b.frames[k].metrics.count);
     }
+}
+
+TEST_CASE("A target's arrival frame is checked where the scene gives it", "[arrival][bad-input]") {
+    const std::string src = R"("sources": [{"sphere": {"center": [0, 0, 0], "radius": 0.3}}], "frames": 100)";
+    auto scene = [&](const std::string& targets) { return "{" + src + ", \"targets\": [" + targets + "]}"; };
+    CHECK_THROWS_WITH(
+        parseScene(scene(R"({"frame": 0, "arrive": 0, "sphere": {"center": [1, 0, 0], "radius": 0.3}})"), "s.json"),
+        "s.json: targets[0].arrive: expected an integer frame after the target's frame (0), got 0");
+    CHECK_THROWS_WITH(
+        parseScene(scene(R"({"frame": 0, "arrive": 120, "sphere": {"center": [1, 0, 0], "radius": 0.3}})"), "s.json")
+            .validate(),
+        "s.json: targets[0].arrive: arrival frame 120 is beyond 'frames' = 100");
+    CHECK_THROWS_WITH(parseScene(scene(R"({"frame": 0, "arrive": 60, "sphere": {"center": [1, 0, 0], "radius": 0.3}},
+                       {"frame": 50, "sphere": {"center": [2, 0, 0], "radius": 0.3}})"),
+                                 "s.json")
+                          .validate(),
+                      "s.json: targets[0].arrive: arrival frame 60 is after the next target's frame 50");
+    const Scene ok =
+        parseScene(scene(R"({"frame": 0, "arrive": 60, "sphere": {"center": [1, 0, 0], "radius": 0.3}})"), "s.json");
+    CHECK(ok.targets.front().arrive == 60);
+    CHECK(sceneFromJson(sceneToJson(ok), "record").targets.front().arrive == 60);  // checkpoints keep it
 }
