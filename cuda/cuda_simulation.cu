@@ -685,7 +685,7 @@ void CudaSimulation::setArrival(std::shared_ptr<const SdfField> guide, const Arr
     m->S.control.fillScale = steer.fillScale;
     if (guide != m->guide.keep) m->uploadField(m->guide, std::move(guide));
 }
-const SdfField* CudaSimulation::fillGuide() const { return m->guide.keep.get(); }
+
 const SdfField* CudaSimulation::target() const { return m->target.get(); }
 
 void CudaSimulation::step() { m->step(); }

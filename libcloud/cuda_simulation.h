@@ -64,7 +64,6 @@ public:
     void setTarget(std::shared_ptr<const SdfField> target, std::size_t fillCount = 0);
     /// control.approach = arrive: as Simulation::setArrival (the guide is uploaded when new).
     void setArrival(std::shared_ptr<const SdfField> guide, const ArrivalSteer& steer);
-    const SdfField* fillGuide() const;
     const SdfField* target() const;
 
     void step();

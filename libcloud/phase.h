@@ -51,10 +51,10 @@ struct PhaseSettings {
     bool condense = false, evaporate = false;
     float eta = 0.1f, kc = 0.6f, kv = 0.8f;
     float h = 0.074f, spacing = 0.037f, restDensity = 1.f;
-    float densityUnit = 1e-3f;  ///< unit of rho - rho0 inside S() of Eq 20 (as Eq 15)
+    float densityUnit = 1e-3f;        ///< unit of rho - rho0 inside S() of Eq 20 (as Eq 15)
     Sigmoid sigmoid = Sigmoid::Tanh;  ///< S() of Eq 20 (control.sigmoid)
     CondensedWater condensedWater = CondensedWater::Site;
-    float minDistance = 0.f;    ///< m; condensed particles keep this from every cloud particle
+    float minDistance = 0.f;  ///< m; condensed particles keep this from every cloud particle
     uint64_t seed = 1;
     /// Sites compare rho with the density a filled target shows at their depth (see
     /// filledDensity in control.h) instead of rho0: the surface layer of a filled target is

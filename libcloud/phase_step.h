@@ -355,7 +355,7 @@ PhaseStats phaseRound(Ops& ops, const PhaseSettings& s, const PhaseState& st, co
                 const float excess = rho[i] - rule.surplusRest(phiI);
                 const bool outsideSite = rule.outside(phiI);
                 const float sg = fmaxf(0.f, sigmoid(excess / unit, sgm));  // Eq 20 with control.sigmoid
-                const float want = kv * sg * excess;  // Eq 21, scaled by Kv S()
+                const float want = kv * sg * excess;                       // Eq 21, scaled by Kv S()
                 float taken = 0.f;
                 uint32_t live[kMaxLive];
                 for (int attempt = 0; attempt < kMaxPerSite && taken < want && m < q; ++attempt) {

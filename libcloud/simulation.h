@@ -133,7 +133,6 @@ public:
     /// control.approach = arrive: the fill guide (libcloud/arrival.h; null: none) and the travel
     /// speed (m/s) the control force reads from the next step on.
     void setArrival(std::shared_ptr<const SdfField> guide, const ArrivalSteer& steer);
-    const SdfField* fillGuide() const { return mGuide.get(); }
     const SdfField* target() const { return mTarget.get(); }
 
     /// One time step of dt (Algorithm 1).

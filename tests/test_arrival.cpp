@@ -18,6 +18,7 @@
 #include "libcloud/simulation.h"
 #include "tests/scene_util.h"
 #include "vdb/mesh_to_sdf.h"
+#include "tests/phase_util.h"
 #include "vdb/run_scene.h"
 #include "vdb/shapes_io.h"
 
@@ -212,11 +213,7 @@ TEST_CASE("A condensed particle carries its site's water fraction of the parcel'
     P.id.resize(n);
     std::iota(P.id.begin(), P.id.end(), 0u);
     NeighborGrid g;
-    g.build(P.p.data(), n, s.h);
-    g.buildNeighbors(P.p.data(), n, s.h);
-    g.filterNeighbors(P.p.data(), n, s.h);
-    std::vector<float> rho(n);
-    densityPass(TbbExec{}, n, P.p.data(), P.mass.data(), g.neighbors(), s.h, rho.data());
+    const std::vector<float> rho = testutil::exactDensities(g, P, s.h);
     for (CondensedWater mode : {CondensedWater::Site, CondensedWater::Eq18}) {
         PhaseSettings ph;
         ph.condense = true;

@@ -11,6 +11,7 @@
 #include "libcloud/passes.h"
 #include "libcloud/phase.h"
 #include "libcloud/simulation.h"
+#include "tests/phase_util.h"
 #include "vdb/run_scene.h"
 #include "vdb/shapes_io.h"
 
@@ -119,11 +120,7 @@ TEST_CASE("A phase round reuses its workspace: rounds of the same size allocate 
     P0.mass.assign(n, s.mass), P0.water.assign(n, s.mass), P0.vapor.assign(n, 0.f);
     for (uint32_t i = 0; i < n; ++i) P0.id.push_back(i);
     NeighborGrid g;
-    g.build(P0.p.data(), n, s.h);
-    g.buildNeighbors(P0.p.data(), n, s.h);
-    g.filterNeighbors(P0.p.data(), n, s.h);
-    std::vector<float> rho(n);
-    densityPass(TbbExec{}, n, P0.p.data(), P0.mass.data(), g.neighbors(), s.h, rho.data());
+    const std::vector<float> rho = testutil::exactDensities(g, P0, s.h);
     PhaseSettings ph;
     ph.evaporate = true;
     ph.h = s.h, ph.spacing = s.spacing, ph.restDensity = s.fluid.restDensity;

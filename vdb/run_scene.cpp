@@ -511,7 +511,6 @@ RunSummary runScene(const Scene& scene, const RunOptions& opt) {
         // control.approach = arrive: the travel speed is set when a target starts (from how far
         // the cloud is and how many frames it has), the fill guide rebuilt every fillEvery frames
         // and at a target's start; a resumed run has both from its checkpoint.
-        std::shared_ptr<const SdfField> guideOf;  // the target the guide was built for
         auto rebuildGuide = [&](float speed) {
             ScopedStage t(&sim.stageTimes(), "fill-guide");
             const ParticleStore& ps = sim.particles();
