@@ -44,6 +44,11 @@ catch_discover_tests(cloud_stability_tests TEST_SPEC "~[meshes]" TEST_PREFIX "st
 catch_discover_tests(cloud_stability_tests TEST_SPEC "[meshes]" TEST_PREFIX "stability: " TEST_LIST cloud_stability_mesh_tests
     PROPERTIES LABELS stability-meshes SKIP_RETURN_CODE 77)
 
+# The same [meshes] cases without their meshes (an empty CLOUD_MESH_DIR): each must skip by name.
+add_test(NAME meshes_absent COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_meshes_absent.sh
+    $<TARGET_FILE:cloud_tests> $<TARGET_FILE:cloud_stability_tests>)
+set_tests_properties(meshes_absent PROPERTIES LABELS meshes-absent)
+
 if(CLOUD_HAVE_CUDA)
     # GPU tests: their own executable; exits 77 ("skipped: no CUDA device") without a GPU.
     # CPU vs GPU: kernels, the first steps, per-frame metrics of scenes, phase invariants.
