@@ -18,12 +18,15 @@ add_executable(cloud_tests
     test_controllers.cpp
     test_microphysics.cpp
     test_arrival.cpp
+    test_golden.cpp
 )
 target_link_libraries(cloud_tests PRIVATE cloud_vdb cloud_backend cloud_fuzz_inputs Catch2::Catch2 cloud_warnings cloud_opt)
 target_compile_definitions(cloud_tests PRIVATE
     CLOUD_CLI="$<TARGET_FILE:cloudmorph>"
     CLOUD_DATA_DIR="${PROJECT_SOURCE_DIR}/data"
-    CLOUD_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+    CLOUD_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    # the golden checksums (test_golden.cpp) hold for this build only
+    CLOUD_GOLDEN_REFERENCE_BUILD=$<AND:$<CONFIG:Release>,$<STREQUAL:${CLOUD_MARCH},x86-64-v3>,$<CXX_COMPILER_ID:GNU>>)
 add_dependencies(cloud_tests cloudmorph)
 catch_discover_tests(cloud_tests TEST_SPEC "~[stability]~[meshes]")
 
