@@ -33,6 +33,7 @@
 #include "libcloud/metrics_step.h"
 #include "libcloud/phase_step.h"
 #include "libcloud/splat_step.h"
+#include "libcloud/step.h"
 
 namespace cloud {
 
@@ -52,7 +53,7 @@ struct DevicePhaseOps : DeviceOps {
 /// Public members and methods only: nvcc's extended lambdas may not live in private members.
 class CudaSimImpl {
 public:
-    SimSettings S;
+    StepState core;  // settings, targets, phase settings, counters (libcloud/step.h)
     CudaExec ex;
     std::size_t n = 0;
     uint32_t stride = 64;
@@ -75,8 +76,6 @@ public:
     // host side
     ParticleStore host;
     bool hostValid = false;
-    bool phaseOn = false;
-    PhaseSettings phase;
     // Phase transitions on the device (libcloud/phase_step.h through DevicePhaseOps): the
     // air parcels live here, `air` is a host copy refreshed when read (airHostValid).
     AirParcels air;
@@ -98,10 +97,6 @@ public:
     const void* pbfKey[kGraphKey] = {};
     bool pbfLaunched = false;  // the first step launches (block sizes are chosen outside a capture)
     long graphCaptures = 0;
-    PhaseStats framePhase;
-    uint32_t nextId = 0;
-    long frame = 0, steps = 0, rebuilds = 0;
-    int substep = 0;
     // targets, uploaded once each
     struct DeviceSdf {
         std::shared_ptr<const SdfField> keep;
@@ -127,11 +122,7 @@ public:
         slot.view.grad = slot.keep->grad.empty() ? nullptr : slot.grad.ptr;
         CLOUD_CUDA_CHECK(cudaStreamSynchronize(ex.stream));
     }
-    std::shared_ptr<const SdfField> target;
-    SdfFieldView targetView;
-    /// The target as the control force and the cohesion profile read it (control.surface_offset
-    /// added; Simulation::controlView); the phase round and the metrics read targetView.
-    SdfFieldView controlView() const { return targetView.offsetBy(S.control.surfaceOffset); }
+    SdfFieldView targetView;  // core.target on the device
     // stage timing with events
     bool timing = true;
     struct Mark {
@@ -193,12 +184,12 @@ public:
         for (auto* b : {&x, &v, &p}) ensure(*b, m, true, m);
         for (auto* b : {&mass, &water, &vapor}) ensure(*b, m, true, m);
         ensure(id, m, true, m);
-        if (S.kessler.on) ensure(theta, m, true, m);
+        if (core.S.kessler.on) ensure(theta, m, true, m);
         for (auto* b : {&refPos, &normal, &dp, &tmpV}) ensure(*b, m, false, m);
         for (auto* b : {&rho, &lambda, &tmpF}) ensure(*b, m, false, m);
         ensure(tmpU, m, false, m);
-        if (S.vorticity > 0) ensure(omega, m, false, m);
-        if (S.xsph > 0) ensure(vtmp, m, false, m);
+        if (core.S.vorticity > 0) ensure(omega, m, false, m);
+        if (core.S.xsph > 0) ensure(vtmp, m, false, m);
         for (auto* b : {&morton, &mortonAlt}) ensure(*b, m, false, m);
         for (auto* b : {&sortVal, &sortValAlt, &bucket, &bucketAlt, &candCount, &exactCount}) ensure(*b, m, false, m);
         ensure(cellStart, CellKey::tableSize(m) + 1, false, m);
@@ -225,14 +216,14 @@ public:
         n = P.size();
         ensureParticles(n);
         up(x, P.x), up(v, P.v), up(p, P.p), up(mass, P.mass), up(water, P.water), up(vapor, P.vapor), up(id, P.id);
-        if (S.kessler.on) up(theta, P.theta);
+        if (core.S.kessler.on) up(theta, P.theta);
         CLOUD_CUDA_CHECK(cudaStreamSynchronize(ex.stream));  // the host vectors may go away
     }
     const ParticleStore& download() {
         if (hostValid) return host;
         down(host.x, x, n), down(host.v, v, n), down(host.p, p, n), down(host.mass, mass, n);
         down(host.water, water, n), down(host.vapor, vapor, n), down(host.id, id, n);
-        if (S.kessler.on) down(host.theta, theta, n);
+        if (core.S.kessler.on) down(host.theta, theta, n);
         CLOUD_CUDA_CHECK(cudaStreamSynchronize(ex.stream));
         hostValid = true;
         return host;
@@ -314,7 +305,7 @@ public:
         uint32_t* out = exactIndex.ptr;
         uint32_t* ocount = exactCount.ptr;
         const std::size_t s = stride;
-        const float h2 = S.h * S.h;
+        const float h2 = core.S.h * core.S.h;
         ex.parallelFor("neighbors-filter", n, [=] CLOUD_HD(std::size_t i) {
             ocount[i] = NeighborBodies::filter(pos, i, cand + i * s, ccount[i], h2, out + i * s);
         });
@@ -337,7 +328,7 @@ public:
         // so that the graph's buffers survive a re-sort; the others swap with the spare.
         gather3(o, x), gather3(o, p, true), gather3(o, v);
         gatherF(o, mass, true), gatherF(o, water), gatherF(o, vapor);
-        if (S.kessler.on) gatherF(o, theta);
+        if (core.S.kessler.on) gatherF(o, theta);
         const uint32_t* src = id.ptr;
         uint32_t* dst = tmpU.ptr;
         ex.parallelFor("reorder", n, [=] CLOUD_HD(std::size_t k) { dst[k] = src[o[k]]; });
@@ -384,38 +375,24 @@ public:
         }
     }
 
-    bool refreshNeighbors(bool predicted) {
-        const float skin = S.skin * S.h;
-        Vec3f* pos = predicted ? p.ptr : x.ptr;
-        bool rebuild = !refValid || skin <= 0.f;
-        if (!rebuild) {
-            const float worst = worstDisplacement2(pos);
-            rebuild = !(worst <= 0.25f * skin * skin);
-        }
-        if (!rebuild) {
-            Stage t(this, "neighbors-filter");
-            filter(pos);
-            return false;
-        }
-        Stage t(this, "neighbors");
-        const float radius = S.h + skin;
-        resortByMorton(pos, radius);
-        pos = predicted ? p.ptr : x.ptr;  // the arrays were swapped
+    /// Morton re-sort, cell grid, candidates within `radius` and exact lists at x or p (the
+    /// rebuild of libcloud/step.h refreshNeighbors).
+    void rebuildLists(bool predicted, float radius) {
+        resortByMorton(predicted ? p.ptr : x.ptr, radius);
+        const Vec3f* pos = predicted ? p.ptr : x.ptr;  // the arrays were swapped
         buildGrid(pos, radius);
         buildCandidates(pos, radius);
         filter(pos);
         CLOUD_CUDA_CHECK(cudaMemcpyAsync(refPos.ptr, pos, n * sizeof(Vec3f), cudaMemcpyDeviceToDevice, ex.stream));
         refValid = true;
-        ++rebuilds;
-        return true;
     }
 
     ParticlesView view() {
-        return {n, x.ptr, v.ptr, p.ptr, mass.ptr, water.ptr, vapor.ptr, S.kessler.on ? theta.ptr : nullptr};
+        return {n, x.ptr, v.ptr, p.ptr, mass.ptr, water.ptr, vapor.ptr, core.S.kessler.on ? theta.ptr : nullptr};
     }
 
     // ---- phase transitions (on the device, once per frame; DevicePhaseOps below) ----------
-    void phaseOnDevice(float dt);
+    PhaseStats phaseOnDevice(float dt);
     void uploadAir(const AirParcels& a) {
         airCount = a.size();
         ensure(airX, airCount), ensure(airMass, airCount), ensure(airVapor, airCount), ensure(airId, airCount);
@@ -432,31 +409,13 @@ public:
     }
 
     // ---- the PBF iterations, launched or replayed as a CUDA graph (cuda.graphs) ----------
-    /// fluid.cohesion measured against the filled-target profile (as Simulation::step).
-    bool cohesionProfile() const {
-        return S.fluid.unilateral && S.fluid.cohesion > 0.f && target && S.control.filledProfile;
-    }
-    FluidParams fluidParams() const {
-        FluidParams f = S.fluid;
-        if (cohesionProfile()) f.cohesionRest = rest.ptr;
-        return f;
-    }
-    void pbfIterations() {
-        const FluidParams fluid = fluidParams();
-        for (int it = 0; it < S.iterations; ++it) {
-            lambdaPass(ex, n, p.ptr, mass.ptr, lists(), fluid, rho.ptr, lambda.ptr);
-            if (S.scorr)
-                deltaPass<true>(ex, n, p.ptr, mass.ptr, lambda.ptr, lists(), S.fluid, dp.ptr);
-            else
-                deltaPass<false>(ex, n, p.ptr, mass.ptr, lambda.ptr, lists(), S.fluid, dp.ptr);
-            applyDeltaPass(ex, n, dp.ptr, p.ptr);
-        }
+    void pbfIterations(const FluidParams& fluid) {
+        cloud::pbfIterations(ex, core.S, n, p.ptr, mass.ptr, lists(), fluid, rho.ptr, lambda.ptr, dp.ptr);
     }
     /// The graph reads the buffers it was captured with: a step replays it while its key
     /// holds; otherwise (a phase round changed n, a buffer grew) it is captured again and
     /// the executable updated in place where CUDA allows.
-    void pbfGraph() {
-        const FluidParams fluid = fluidParams();
+    void pbfGraph(const FluidParams& fluid) {
         const void* key[kGraphKey] = {p.ptr,
                                       mass.ptr,
                                       exactCount.ptr,
@@ -471,7 +430,7 @@ public:
             cudaGraph_t g = nullptr;
             CLOUD_CUDA_CHECK(cudaStreamBeginCapture(ex.stream, cudaStreamCaptureModeThreadLocal));
             try {
-                pbfIterations();
+                pbfIterations(fluid);
             } catch (...) {
                 cudaStreamEndCapture(ex.stream, &g);
                 if (g) cudaGraphDestroy(g);
@@ -494,81 +453,13 @@ public:
         }
         CLOUD_CUDA_CHECK(cudaGraphLaunch(pbfExec, ex.stream));
     }
-
-    void step() {
-        const float h = S.h, dt = S.dt();
-        ++steps;
-        if (n == 0) return;
-        hostValid = false;
-        refreshNeighbors(false);
-        const bool control = target != nullptr;
-        const bool needNormal =
-            control && S.control.controller == Controller::Paper && S.control.flip != FlipRule::None;
-        {
-            Stage t(this, "density");
-            densityPass(ex, n, x.ptr, mass.ptr, lists(), h, rho.ptr);
-        }
-        if (needNormal) {
-            Stage t(this, "color-normal");
-            colorNormalPass(ex, n, x.ptr, mass.ptr, rho.ptr, lists(), h, normal.ptr);
-        }
-        if (S.kessler.on) {
-            Stage t(this, "microphysics");
-            microphysicsPass(ex, view(), S.kessler, dt);
-        }
-        {
-            Stage t(this, control ? "control" : "predict");
-            controlPredictPass(ex, view(), rho.ptr, normal.ptr, control ? controlView() : SdfFieldView(), S.control, dt,
-                               control, control ? guide.view : SdfFieldView());
-        }
-        refreshNeighbors(true);
-        if (phaseOn && substep == 0) {
-            Stage t(this, "phase");
-            densityPass(ex, n, p.ptr, mass.ptr, lists(), h, rho.ptr);
-            phaseOnDevice(dt);
-        }
-        if (!refValid) refreshNeighbors(true);
-        if (cohesionProfile()) {
-            Stage t(this, "filled-rest");
-            ensure(rest, n, false, n);
-            filledRestPass(ex, n, p.ptr, controlView(), h, S.fluid.restDensity, rest.ptr);
-        }
-        {
-            Stage t(this, "pbf");
-            if (S.cudaGraphs && !ex.debugSync && pbfLaunched)
-                pbfGraph();
-            else
-                pbfIterations();
-            pbfLaunched = true;
-        }
-        {
-            Stage t(this, "velocity");
-            velocityPass(ex, view(), 1.f / dt, S.maxSpeed);
-        }
-        if (S.xsph > 0 || S.vorticity > 0) densityPass(ex, n, p.ptr, mass.ptr, lists(), h, rho.ptr);
-        if (S.xsph > 0) {
-            Stage t(this, "xsph");
-            xsphPass(ex, n, p.ptr, v.ptr, mass.ptr, rho.ptr, lists(), h, S.xsph, vtmp.ptr);
-            v.swap(vtmp);
-        }
-        if (S.vorticity > 0) {
-            Stage t(this, "vorticity");
-            vorticityPass(ex, n, p.ptr, v.ptr, mass.ptr, rho.ptr, lists(), h, omega.ptr);
-            confinementPass(ex, n, p.ptr, omega.ptr, mass.ptr, rho.ptr, lists(), h, S.vorticity, dt, v.ptr);
-        }
-        {
-            Stage t(this, "commit");
-            commitPositionsPass(ex, view());
-        }
-        hostValid = false;
-    }
 };
 
 ParticlesView DevicePhaseOps::cloudOut(std::size_t c, uint32_t*& id) {
     for (auto* b : {&m->nx, &m->nv, &m->np}) m->ensure(*b, c, false, c);
     for (auto* b : {&m->nmass, &m->nwater, &m->nvapor}) m->ensure(*b, c, false, c);
     m->ensure(m->nid, c, false, c);
-    if (m->S.kessler.on) m->ensure(m->ntheta, c, false, c);
+    if (m->core.S.kessler.on) m->ensure(m->ntheta, c, false, c);
     id = m->nid.ptr;
     return {c,
             m->nx.ptr,
@@ -577,7 +468,7 @@ ParticlesView DevicePhaseOps::cloudOut(std::size_t c, uint32_t*& id) {
             m->nmass.ptr,
             m->nwater.ptr,
             m->nvapor.ptr,
-            m->S.kessler.on ? m->ntheta.ptr : nullptr};
+            m->core.S.kessler.on ? m->ntheta.ptr : nullptr};
 }
 void DevicePhaseOps::airOut(std::size_t a, Vec3f*& x, float*& mass, float*& vapor, uint32_t*& id) {
     m->ensure(m->nextAirX, a), m->ensure(m->nextAirMass, a), m->ensure(m->nextAirVapor, a), m->ensure(m->nextAirId, a);
@@ -586,7 +477,7 @@ void DevicePhaseOps::airOut(std::size_t a, Vec3f*& x, float*& mass, float*& vapo
 void DevicePhaseOps::commit(std::size_t cloud, std::size_t airN) {
     m->x.swap(m->nx), m->v.swap(m->nv), m->p.swap(m->np);
     m->mass.swap(m->nmass), m->water.swap(m->nwater), m->vapor.swap(m->nvapor), m->id.swap(m->nid);
-    if (m->S.kessler.on) m->theta.swap(m->ntheta);
+    if (m->core.S.kessler.on) m->theta.swap(m->ntheta);
     m->airX.swap(m->nextAirX), m->airMass.swap(m->nextAirMass), m->airVapor.swap(m->nextAirVapor);
     m->airId.swap(m->nextAirId);
     m->n = cloud;
@@ -594,22 +485,63 @@ void DevicePhaseOps::commit(std::size_t cloud, std::size_t airN) {
     m->ensureParticles(cloud);  // the scratch and lists follow the new count (state kept)
 }
 
-void CudaSimImpl::phaseOnDevice(float dt) {
+PhaseStats CudaSimImpl::phaseOnDevice(float dt) {
     PhaseState st;
     st.P = view();
     st.id = id.ptr;
     st.airCount = airCount;
     st.airX = airX.ptr, st.airMass = airMass.ptr, st.airVapor = airVapor.ptr, st.airId = airId.ptr;
-    const SdfFieldView sdf = target ? targetView : SdfFieldView();
-    const PhaseStats ps = phaseRound(ops, phase, st, rho.ptr, lists(), sdf, dt, frame, nextId);
-    framePhase.condensed += ps.condensed;
-    framePhase.evaporated += ps.evaporated;
+    const SdfFieldView sdf = core.target ? targetView : SdfFieldView();
+    const PhaseStats ps = phaseRound(ops, core.phase, st, rho.ptr, lists(), sdf, dt, core.frame, core.nextId);
     if (ps.condensed || ps.evaporated) {
         refValid = false;  // the lists no longer match the particles
         hostValid = false;
         airHostValid = false;
     }
+    return ps;
 }
+
+/// The device backend of Algorithm 1 (libcloud/step.h): CudaSimImpl's buffers, CudaExec.
+struct DeviceStep {
+    CudaSimImpl& m;
+
+    CudaExec ex() const { return m.ex; }
+    StepState& state() { return m.core; }
+    std::size_t count() const { return m.n; }
+    void prepareStep() { m.hostValid = false; }  // the buffers follow n (ensureParticles)
+    ParticlesView view() { return m.view(); }
+    float* rho() { return m.rho.ptr; }
+    float* lambda() { return m.lambda.ptr; }
+    Vec3f* dp() { return m.dp.ptr; }
+    Vec3f* normal() { return m.normal.ptr; }
+    float* rest() {
+        m.ensure(m.rest, m.n, false, m.n);
+        return m.rest.ptr;
+    }
+    Vec3f* omega() { return m.omega.ptr; }
+    Vec3f* vtmp() { return m.vtmp.ptr; }
+    void swapVelocity() { m.v.swap(m.vtmp); }
+    NeighborView lists() const { return m.lists(); }
+    CudaSimImpl::Stage stage(const char* name) { return CudaSimImpl::Stage(&m, name); }
+
+    bool listsValid() const { return m.refValid; }
+    float worstDisplacement2(const Vec3f* pos) { return m.worstDisplacement2(pos); }
+    void filterLists(const Vec3f* pos) { m.filter(pos); }
+    void rebuildLists(bool predicted, float radius) { m.rebuildLists(predicted, radius); }
+
+    bool comparisonControl(float) { return false; }  // refused at construction
+    SdfFieldView targetView() const { return m.core.target ? m.targetView : SdfFieldView(); }
+    SdfFieldView guideView() const { return m.guide.view; }
+    PhaseStats phaseRound(float dt) { return m.phaseOnDevice(dt); }
+    void pbf(const FluidParams& fluid) {
+        if (m.core.S.cudaGraphs && !m.ex.debugSync && m.pbfLaunched)
+            m.pbfGraph(fluid);
+        else
+            m.pbfIterations(fluid);
+        m.pbfLaunched = true;
+    }
+    void frameDone() { m.resolveTimes(); }
+};
 
 /// sumMetrics' read-back: the last block sums of the cloud and the air, one synchronisation.
 struct ReadSums {
@@ -625,6 +557,7 @@ struct ReadSums {
 }  // namespace detail
 
 using detail::CudaSimImpl;
+using detail::DeviceStep;
 using detail::ReadSums;
 
 CudaSimulation::CudaSimulation(const SimSettings& s, ParticleStore particles) : m(new CudaSimImpl) {
@@ -633,7 +566,7 @@ CudaSimulation::CudaSimulation(const SimSettings& s, ParticleStore particles) : 
     if (s.control.controller != Controller::Paper && s.control.controller != Controller::Potential)
         CLOUD_THROW(ValueError,
                     "control.controller: the comparison controllers run on the CPU backend only (--device cpu)");
-    m->S = s;
+    m->core.S = s;
     CLOUD_CUDA_CHECK(cudaSetDevice(0));
     CLOUD_CUDA_CHECK(cudaStreamCreateWithFlags(&m->ex.stream, cudaStreamNonBlocking));
     // CLOUD_CUDA_SYNC=1: synchronise and check after every launch (names the failing pass).
@@ -646,7 +579,7 @@ CudaSimulation::CudaSimulation(const SimSettings& s, ParticleStore particles) : 
     const std::size_t want = particles.size();
     if (want * bytesPerParticle(m->stride) + kFixedBytes > dev.freeMemory)
         CLOUD_THROW(ResourceError, m->fitMessage(want));
-    m->nextId = prepareParticles(s, particles);
+    m->core.nextId = prepareParticles(s, particles);
     m->upload(particles);
     m->host = std::move(particles);
     m->hostValid = true;
@@ -655,60 +588,54 @@ CudaSimulation::CudaSimulation(const SimSettings& s, ParticleStore particles) : 
 CudaSimulation::~CudaSimulation() = default;
 
 void CudaSimulation::enablePhaseTransitions(const PhaseSettings& s, AirParcels air) {
-    m->phaseOn = s.condense || s.evaporate;
-    const std::size_t fillCount = m->phase.fillCount;  // set by setTarget, kept
-    m->phase = s;
-    m->phase.fillCount = fillCount;
+    enablePhase(m->core, s, air);
     m->air = std::move(air);
-    for (auto& i : m->air.id) i = m->nextId++;
     m->uploadAir(m->air);
     m->airHostValid = true;
 }
-bool CudaSimulation::phaseTransitionsOn() const { return m->phaseOn; }
+bool CudaSimulation::phaseTransitionsOn() const { return m->core.phaseOn; }
 const AirParcels& CudaSimulation::air() const { return m->downloadAir(); }
 
 void CudaSimulation::setTarget(std::shared_ptr<const SdfField> target, std::size_t fillCount) {
-    m->phase.fillCount = fillCount;
-    m->target = std::move(target);
+    m->core.phase.fillCount = fillCount;
+    m->core.target = std::move(target);
     m->targetView = SdfFieldView();
-    if (!m->target) return;
-    auto& slot = m->targets[m->target.get()];
+    if (!m->core.target) return;
+    auto& slot = m->targets[m->core.target.get()];
     if (!slot) {
         slot.reset(new CudaSimImpl::DeviceSdf);
-        m->uploadField(*slot, m->target);
+        m->uploadField(*slot, m->core.target);
     }
     m->targetView = slot->view;
 }
 
 void CudaSimulation::setArrival(std::shared_ptr<const SdfField> guide, const ArrivalSteer& steer) {
-    m->S.control.approachSpeed = steer.approachSpeed;
-    m->S.control.fillScale = steer.fillScale;
-    if (guide != m->guide.keep) m->uploadField(m->guide, std::move(guide));
+    setSteer(m->core, steer);
+    if (guide != m->core.guide) m->uploadField(m->guide, guide);
+    m->core.guide = std::move(guide);
 }
 
-const SdfField* CudaSimulation::target() const { return m->target.get(); }
+const SdfField* CudaSimulation::target() const { return m->core.target.get(); }
 
-void CudaSimulation::step() { m->step(); }
+void CudaSimulation::step() {
+    DeviceStep b{*m};
+    algorithm1Step(b);
+}
 
 void CudaSimulation::advanceFrame() {
-    m->framePhase = PhaseStats();
-    for (int s = 0; s < m->S.substeps; ++s) {
-        m->substep = s;
-        m->step();
-    }
-    m->substep = 0;
-    ++m->frame;
-    m->resolveTimes();
+    DeviceStep b{*m};
+    cloud::advanceFrame(b);
 }
 
 const ParticleStore& CudaSimulation::particles() { return m->download(); }
-const SimSettings& CudaSimulation::settings() const { return m->S; }
+const SimSettings& CudaSimulation::settings() const { return m->core.S; }
 StageTimes& CudaSimulation::stageTimes() { return m->times; }
 void CudaSimulation::setStageTiming(bool on) { m->timing = on; }
 
 Metrics CudaSimulation::metrics(float eta) {
     CudaSimImpl& s = *m;
-    if (s.n > 0 && s.refreshNeighbors(false)) s.hostValid = false;  // a rebuild re-sorts the particles
+    DeviceStep b{s};
+    if (s.n > 0 && refreshNeighbors(b, false)) s.hostValid = false;  // a rebuild re-sorts the particles
     MetricsSums sums;
     {
         CudaSimImpl::Stage t(&s, "metrics");
@@ -717,32 +644,28 @@ Metrics CudaSimulation::metrics(float eta) {
         MetricsInput in;
         in.n = s.n;
         in.x = s.x.ptr, in.v = s.v.ptr, in.mass = s.mass.ptr, in.water = s.water.ptr, in.vapor = s.vapor.ptr;
-        in.theta = s.S.kessler.on ? s.theta.ptr : nullptr, in.rho = s.rho.ptr;
-        in.target = s.target ? s.targetView : SdfFieldView();
-        in.h = s.S.h, in.rho0 = s.S.fluid.restDensity, in.eta = eta;
-        if (s.n > 0) densityPass(s.ex, s.n, s.x.ptr, s.mass.ptr, s.lists(), s.S.h, s.rho.ptr);
+        in.theta = s.core.S.kessler.on ? s.theta.ptr : nullptr, in.rho = s.rho.ptr;
+        in.target = b.targetView();
+        in.h = s.core.S.h, in.rho0 = s.core.S.fluid.restDensity, in.eta = eta;
+        if (s.n > 0) densityPass(s.ex, s.n, s.x.ptr, s.mass.ptr, s.lists(), s.core.S.h, s.rho.ptr);
         s.ensure(s.metricSums, metricsRoom(s.n, s.airCount));
         sums = sumMetrics(s.ex, in, s.airCount, s.airMass.ptr, s.airVapor.ptr, s.metricSums.ptr, ReadSums{s.ex.stream});
     }
     s.resolveTimes();
-    return metricsFromSums(sums, s.n, s.airCount, s.S.kessler.on, s.framePhase);
+    return metricsFromSums(sums, s.n, s.airCount, s.core.S.kessler.on, s.core.framePhase);
 }
 
 SparseVoxels CudaSimulation::splat(SplatField field, float voxelSize) {
     CudaSimImpl& s = *m;
     SparseVoxels out;
     const float* q = field == SplatField::Density ? nullptr : field == SplatField::Liquid ? s.water.ptr : s.vapor.ptr;
-    splatRound(s.ops, s.x.ptr, s.mass.ptr, q, s.n, s.S.h, voxelSize, s.S.fluid.restDensity, out);
+    splatRound(s.ops, s.x.ptr, s.mass.ptr, q, s.n, s.core.S.h, voxelSize, s.core.S.fluid.restDensity, out);
     return out;
 }
 
 void CudaSimulation::saveState(std::ostream& os) {
-    SimState st;
-    st.frame = m->frame;
-    st.nextId = m->nextId;
+    SimState st = stateRecord(m->core);
     if (m->refValid) m->down(st.refPos, m->refPos, m->n);
-    st.steer = {m->S.control.approachSpeed, m->S.control.fillScale};
-    st.guide = m->guide.keep;
     CLOUD_CUDA_CHECK(cudaStreamSynchronize(m->ex.stream));  // download() may return at once
     const ParticleStore& P = m->download();
     writeSimState(os, st, P, m->downloadAir());
@@ -752,13 +675,11 @@ void CudaSimulation::loadState(std::istream& is) {
     SimState st;
     ParticleStore P;
     AirParcels air;
-    readSimState(is, st, P, air, m->S.kessler.on);  // the state is replaced only once it has been read whole
+    readSimState(is, st, P, air, m->core.S.kessler.on);  // the state is replaced only once it has been read whole
     m->air = std::move(air);
     m->uploadAir(m->air);
     m->airHostValid = true;
-    m->frame = st.frame;
-    m->nextId = st.nextId;
-    m->substep = 0;
+    restoreRecord(m->core, st);
     setArrival(std::move(st.guide), st.steer);
     m->upload(P);
     m->host = std::move(P);
@@ -768,7 +689,7 @@ void CudaSimulation::loadState(std::istream& is) {
         // Rebuild the candidate lists at the recorded positions, particles in their order
         // (like Simulation::loadState): the next steps then filter or rebuild as the CPU does.
         m->up(m->refPos, st.refPos);
-        const float radius = m->S.h + m->S.skin * m->S.h;
+        const float radius = m->core.S.h + m->core.S.skin * m->core.S.h;
         m->buildGrid(m->refPos.ptr, radius);
         m->buildCandidates(m->refPos.ptr, radius);
         m->refValid = true;
@@ -776,9 +697,9 @@ void CudaSimulation::loadState(std::istream& is) {
     }
 }
 
-long CudaSimulation::frame() const { return m->frame; }
-long CudaSimulation::stepCount() const { return m->steps; }
-long CudaSimulation::neighborRebuilds() const { return m->rebuilds; }
+long CudaSimulation::frame() const { return m->core.frame; }
+long CudaSimulation::stepCount() const { return m->core.steps; }
+long CudaSimulation::neighborRebuilds() const { return m->core.rebuilds; }
 long CudaSimulation::graphCaptures() const { return m->graphCaptures; }
 std::size_t CudaSimulation::bytes() const { return m->bytes(); }
 void CudaSimulation::synchronize() { m->ex.synchronize(); }
@@ -812,12 +733,12 @@ std::vector<KernelProfile> CudaSimulation::profileKernels(int reps) {
     const double listB = 4.0 * entries + 4.0 * n;
     std::vector<KernelProfile> out;
     out.push_back(time("density", 12.0 * n + 4.0 * n + listB + 4.0 * n,
-                       [&] { densityPass(s.ex, n, s.x.ptr, s.mass.ptr, s.lists(), s.S.h, s.tmpF.ptr); }));
+                       [&] { densityPass(s.ex, n, s.x.ptr, s.mass.ptr, s.lists(), s.core.S.h, s.tmpF.ptr); }));
     out.push_back(time("pbf-lambda", 12.0 * n + 4.0 * n + listB + 8.0 * n, [&] {
-        lambdaPass(s.ex, n, s.p.ptr, s.mass.ptr, s.lists(), s.S.fluid, s.tmpF.ptr, s.lambda.ptr);
+        lambdaPass(s.ex, n, s.p.ptr, s.mass.ptr, s.lists(), s.core.S.fluid, s.tmpF.ptr, s.lambda.ptr);
     }));
     out.push_back(time("pbf-delta", 12.0 * n + 8.0 * n + listB + 12.0 * n, [&] {
-        deltaPass<false>(s.ex, n, s.p.ptr, s.mass.ptr, s.lambda.ptr, s.lists(), s.S.fluid, s.dp.ptr);
+        deltaPass<false>(s.ex, n, s.p.ptr, s.mass.ptr, s.lambda.ptr, s.lists(), s.core.S.fluid, s.dp.ptr);
     }));
     std::vector<uint32_t> cc;
     s.down(cc, s.candCount, n);

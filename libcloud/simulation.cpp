@@ -9,6 +9,7 @@
 #include "libcloud/error.h"
 #include "libcloud/metrics_step.h"
 #include "libcloud/params.h"
+#include "libcloud/step.h"
 
 #include <istream>
 #include <ostream>
@@ -125,29 +126,25 @@ uint32_t prepareParticles(const SimSettings& s, ParticleStore& P) {
     return n ? *std::max_element(P.id.begin(), P.id.end()) + 1 : 0;
 }
 
-Simulation::Simulation(const SimSettings& s, ParticleStore particles) : mS(s), mP(std::move(particles)) {
-    mNextId = prepareParticles(mS, mP);
+Simulation::Simulation(const SimSettings& s, ParticleStore particles) : mP(std::move(particles)) {
+    mC.S = s;
+    mC.nextId = prepareParticles(mC.S, mP);
 }
 
 void Simulation::enablePhaseTransitions(const PhaseSettings& s, AirParcels air) {
-    mPhaseOn = s.condense || s.evaporate;
-    const std::size_t fillCount = mPhaseSettings.fillCount;  // set by setTarget, kept
-    mPhaseSettings = s;
-    mPhaseSettings.fillCount = fillCount;
+    enablePhase(mC, s, air);
     mAir = std::move(air);
-    for (auto& id : mAir.id) id = mNextId++;
 }
 
 void Simulation::setTarget(std::shared_ptr<const SdfField> target, std::size_t fillCount) {
-    mTarget = std::move(target);
-    mPhaseSettings.fillCount = fillCount;
+    mC.target = std::move(target);
+    mC.phase.fillCount = fillCount;
     setComparisonTarget();
 }
 
 void Simulation::setArrival(std::shared_ptr<const SdfField> guide, const ArrivalSteer& steer) {
-    mGuide = std::move(guide);
-    mS.control.approachSpeed = steer.approachSpeed;
-    mS.control.fillScale = steer.fillScale;
+    mC.guide = std::move(guide);
+    setSteer(mC, steer);
 }
 
 template <typename T>
@@ -171,183 +168,119 @@ void Simulation::reorder(const std::vector<uint32_t>& order) {
     gather(mP.id, order, mTmpU);
 }
 
-bool Simulation::refreshNeighbors(bool predicted) {
-    const std::size_t n = mP.size();
-    const float skin = mS.skin * mS.h;
-    bool rebuild = mRefPos.size() != n || skin <= 0.f;
-    if (!rebuild) {
-        const Vec3f* pos = predicted ? mP.p.data() : mP.x.data();
-        const Vec3f* ref = mRefPos.data();
-        const float worst = tbb::parallel_reduce(
-            tbb::blocked_range<std::size_t>(0, n), 0.f,
+/// The host backend of Algorithm 1 (libcloud/step.h): the simulation's vectors, TBB and
+/// NeighborGrid.
+struct HostStep {
+    Simulation& s;
+
+    TbbExec ex() const { return {}; }
+    StepState& state() { return s.mC; }
+    std::size_t count() const { return s.mP.size(); }
+    void prepareStep() {
+        const std::size_t n = count();
+        s.mP.p.resize(n), s.mRho.resize(n), s.mLambda.resize(n), s.mDp.resize(n);
+    }
+    ParticlesView view() { return s.mP.view(); }
+    float* rho() { return s.mRho.data(); }
+    float* lambda() { return s.mLambda.data(); }
+    Vec3f* dp() { return s.mDp.data(); }
+    Vec3f* normal() { return sized(s.mNormal); }
+    float* rest() { return sized(s.mRest); }
+    Vec3f* omega() { return sized(s.mOmega); }
+    Vec3f* vtmp() { return sized(s.mVTmp); }
+    void swapVelocity() { s.mP.v.swap(s.mVTmp); }
+    NeighborView lists() const { return s.mGrid.neighbors(); }
+    ScopedStage stage(const char* name) { return ScopedStage(&s.mTimes, name); }
+
+    bool listsValid() const { return s.mRefPos.size() == count(); }
+    float worstDisplacement2(const Vec3f* pos) const {
+        const Vec3f* ref = s.mRefPos.data();
+        return tbb::parallel_reduce(
+            tbb::blocked_range<std::size_t>(0, count()), 0.f,
             [&](const tbb::blocked_range<std::size_t>& r, float m) {
                 for (std::size_t i = r.begin(); i < r.end(); ++i) m = std::max(m, length2(pos[i] - ref[i]));
                 return m;
             },
             [](float a, float b) { return std::max(a, b); });
-        rebuild = !(worst <= 0.25f * skin * skin);  // NaN positions rebuild too
     }
-    if (!rebuild) {
-        ScopedStage t(&mTimes, "neighbors-filter");
-        mGrid.filterNeighbors(predicted ? mP.p.data() : mP.x.data(), n, mS.h);
-        return false;
+    void filterLists(const Vec3f* pos) { s.mGrid.filterNeighbors(pos, count(), s.mC.S.h); }
+    void rebuildLists(bool predicted, float radius) {
+        const std::size_t n = count();
+        // Re-sort the particles along a Morton curve of their cells, so that neighbours (in
+        // adjacent cells too) sit close in memory for every pass; ties keep index order.
+        {
+            const Vec3f* pos = predicted ? s.mP.p.data() : s.mP.x.data();
+            s.mMorton.resize(n);
+            const float inv = 1.f / radius;
+            uint64_t* key = s.mMorton.data();
+            ex().parallelFor("morton", n, [=](std::size_t i) { key[i] = NeighborBodies::mortonKey(pos[i], inv); });
+            s.mSortOrder.resize(n);
+            std::iota(s.mSortOrder.begin(), s.mSortOrder.end(), 0u);
+            std::stable_sort(s.mSortOrder.begin(), s.mSortOrder.end(),
+                             [&](uint32_t a, uint32_t b) { return s.mMorton[a] < s.mMorton[b]; });
+            s.reorder(s.mSortOrder);
+        }
+        const std::vector<Vec3f>& pos = predicted ? s.mP.p : s.mP.x;
+        s.mGrid.build(pos.data(), n, radius);
+        s.mGrid.buildNeighbors(pos.data(), n, radius);
+        s.mGrid.filterNeighbors(pos.data(), n, s.mC.S.h);
+        s.mRefPos = pos;
     }
-    ScopedStage t(&mTimes, "neighbors");
-    const float radius = mS.h + skin;
-    // Re-sort the particles along a Morton curve of their cells, so that neighbours (in
-    // adjacent cells too) sit close in memory for every pass; ties keep index order.
-    {
-        const Vec3f* pos = predicted ? mP.p.data() : mP.x.data();
-        mMorton.resize(n);
-        const float inv = 1.f / radius;
-        uint64_t* key = mMorton.data();
-        TbbExec{}.parallelFor("morton", n, [=](std::size_t i) { key[i] = NeighborBodies::mortonKey(pos[i], inv); });
-        mSortOrder.resize(n);
-        std::iota(mSortOrder.begin(), mSortOrder.end(), 0u);
-        std::stable_sort(mSortOrder.begin(), mSortOrder.end(),
-                         [&](uint32_t a, uint32_t b) { return mMorton[a] < mMorton[b]; });
-        reorder(mSortOrder);
+
+    bool comparisonControl(float dt) { return s.comparisonControlPredict(dt); }
+    SdfFieldView targetView() const { return s.mC.target ? s.mC.target->view() : SdfFieldView(); }
+    SdfFieldView guideView() const { return s.mC.guide ? s.mC.guide->view() : SdfFieldView(); }
+    PhaseStats phaseRound(float dt) {
+        if (!s.mPhaseWs) s.mPhaseWs = std::make_unique<PhaseWorkspace>();
+        const PhaseStats ps = applyPhaseTransitions(*s.mPhaseWs, s.mC.phase, s.mP, s.mAir, rho(), lists(), targetView(),
+                                                    dt, s.mC.frame, s.mC.nextId);
+        if (ps.condensed || ps.evaporated) {
+            prepareStep();
+            s.mRefPos.clear();  // the lists no longer match the particles
+        }
+        return ps;
     }
-    const std::vector<Vec3f>& pos = predicted ? mP.p : mP.x;
-    mGrid.build(pos.data(), n, radius);
-    mGrid.buildNeighbors(pos.data(), n, radius);
-    mGrid.filterNeighbors(pos.data(), n, mS.h);
-    mRefPos = pos;
-    ++mRebuilds;
-    return true;
-}
+    void pbf(const FluidParams& fluid) {
+        pbfIterations(ex(), s.mC.S, count(), s.mP.p.data(), s.mP.mass.data(), lists(), fluid, rho(), lambda(), dp());
+    }
+    void frameDone() {}
+
+private:
+    template <typename T>
+    T* sized(std::vector<T>& a) const {
+        a.resize(count());
+        return a.data();
+    }
+};
 
 void Simulation::step() {
-    const TbbExec ex;
-    const std::size_t n = mP.size();
-    const float h = mS.h, dt = mS.dt();
-    mP.p.resize(n);
-    mRho.resize(n);
-    mLambda.resize(n);
-    mDp.resize(n);
-    ++mSteps;
-    if (n == 0) return;
-    // 1. neighbours and rho_i at x (particles sorted by cell for memory locality)
-    refreshNeighbors(false);
-    const bool control = mTarget != nullptr;
-    const bool needNormal = control && mS.control.controller == Controller::Paper && mS.control.flip != FlipRule::None;
-    {
-        ScopedStage t(&mTimes, "density");
-        densityPass(ex, n, mP.x.data(), mP.mass.data(), mGrid.neighbors(), h, mRho.data());
-    }
-    if (needNormal) {
-        ScopedStage t(&mTimes, "color-normal");
-        mNormal.resize(n);
-        colorNormalPass(ex, n, mP.x.data(), mP.mass.data(), mRho.data(), mGrid.neighbors(), h, mNormal.data());
-    }
-    // Natural microphysics (optional): Eqs 4-6 at x, latent heat, v += dt B (the buoyancy).
-    if (mS.kessler.on) {
-        ScopedStage t(&mTimes, "microphysics");
-        microphysicsPass(ex, mP.view(), mS.kessler, dt);
-    }
-    // 2. F_con = F_drv + F_dam; v += dt F; predict (or a comparison controller's force)
-    if (!(control && comparisonControlPredict(dt))) {
-        ScopedStage t(&mTimes, control ? "control" : "predict");
-        SdfFieldView sdf = control ? controlView() : SdfFieldView();
-        if (!needNormal) mNormal.resize(n);  // read by the kernel only when the flip rule needs it
-        controlPredictPass(ex, mP.view(), mRho.data(), mNormal.data(), sdf, mS.control, dt, control,
-                           control && mGuide ? mGuide->view() : SdfFieldView());
-    }
-    // 3. neighbours again at the predicted positions
-    refreshNeighbors(true);
-    // 4. phase transitions, once per frame (Kc, Kv are per frame), at the predicted positions
-    if (mPhaseOn && mSubstep == 0) {
-        ScopedStage t(&mTimes, "phase");
-        densityPass(ex, n, mP.p.data(), mP.mass.data(), mGrid.neighbors(), h, mRho.data());
-        if (!mPhaseWs) mPhaseWs = std::make_unique<PhaseWorkspace>();
-        const PhaseStats ps = applyPhaseTransitions(*mPhaseWs, mPhaseSettings, mP, mAir, mRho.data(), mGrid.neighbors(),
-                                                    mTarget ? mTarget->view() : SdfFieldView(), dt, mFrame, mNextId);
-        mFramePhase.condensed += ps.condensed;
-        mFramePhase.evaporated += ps.evaporated;
-        if (ps.condensed || ps.evaporated) {
-            const std::size_t m = mP.size();
-            mRho.resize(m), mLambda.resize(m), mDp.resize(m), mNormal.resize(m);
-            mRefPos.clear();  // the lists no longer match the particles
-        }
-    }
-    const std::size_t nAfter = mP.size();
-    if (mRefPos.size() != nAfter) refreshNeighbors(true);
-    // 5. PBF density constraint iterations
-    FluidParams fluid = mS.fluid;
-    if (fluid.unilateral && fluid.cohesion > 0.f && mTarget && mS.control.filledProfile) {
-        ScopedStage t(&mTimes, "filled-rest");
-        mRest.resize(nAfter);
-        filledRestPass(ex, nAfter, mP.p.data(), controlView(), h, mS.fluid.restDensity, mRest.data());
-        fluid.cohesionRest = mRest.data();
-    }
-    {
-        ScopedStage t(&mTimes, "pbf");
-        for (int it = 0; it < mS.iterations; ++it) {
-            lambdaPass(ex, nAfter, mP.p.data(), mP.mass.data(), mGrid.neighbors(), fluid, mRho.data(), mLambda.data());
-            if (mS.scorr)
-                deltaPass<true>(ex, nAfter, mP.p.data(), mP.mass.data(), mLambda.data(), mGrid.neighbors(), mS.fluid,
-                                mDp.data());
-            else
-                deltaPass<false>(ex, nAfter, mP.p.data(), mP.mass.data(), mLambda.data(), mGrid.neighbors(), mS.fluid,
-                                 mDp.data());
-            applyDeltaPass(ex, nAfter, mDp.data(), mP.p.data());
-        }
-    }
-    {
-        ScopedStage t(&mTimes, "velocity");
-        velocityPass(ex, mP.view(), 1.f / dt, mS.maxSpeed);
-    }
-    if (mS.xsph > 0 || mS.vorticity > 0) {
-        // Densities at the corrected positions for the optional velocity filters.
-        densityPass(ex, nAfter, mP.p.data(), mP.mass.data(), mGrid.neighbors(), h, mRho.data());
-    }
-    if (mS.xsph > 0) {
-        ScopedStage t(&mTimes, "xsph");
-        mVTmp.resize(nAfter);
-        xsphPass(ex, nAfter, mP.p.data(), mP.v.data(), mP.mass.data(), mRho.data(), mGrid.neighbors(), h, mS.xsph,
-                 mVTmp.data());
-        mP.v.swap(mVTmp);
-    }
-    if (mS.vorticity > 0) {
-        ScopedStage t(&mTimes, "vorticity");
-        mOmega.resize(nAfter);
-        vorticityPass(ex, nAfter, mP.p.data(), mP.v.data(), mP.mass.data(), mRho.data(), mGrid.neighbors(), h,
-                      mOmega.data());
-        confinementPass(ex, nAfter, mP.p.data(), mOmega.data(), mP.mass.data(), mRho.data(), mGrid.neighbors(), h,
-                        mS.vorticity, dt, mP.v.data());
-    }
-    {
-        ScopedStage t(&mTimes, "commit");
-        commitPositionsPass(ex, mP.view());
-    }
+    HostStep b{*this};
+    algorithm1Step(b);
 }
 
 void Simulation::advanceFrame() {
-    mFramePhase = PhaseStats();
-    for (int s = 0; s < mS.substeps; ++s) {
-        mSubstep = s;
-        step();
-    }
-    mSubstep = 0;
-    ++mFrame;
+    HostStep b{*this};
+    cloud::advanceFrame(b);
 }
 
 SparseVoxels Simulation::splat(SplatField field, float voxelSize) const {
     const ParticleStore& P = mP;
-    const float rho0 = mS.fluid.restDensity;
-    if (field == SplatField::Density) return splatDensity(P.x.data(), P.mass.data(), P.size(), mS.h, voxelSize, rho0);
+    const float rho0 = mC.S.fluid.restDensity;
+    if (field == SplatField::Density) return splatDensity(P.x.data(), P.mass.data(), P.size(), mC.S.h, voxelSize, rho0);
     const float* q = field == SplatField::Liquid ? P.water.data() : P.vapor.data();
-    return splatQuantity(P.x.data(), P.mass.data(), q, P.size(), mS.h, voxelSize, rho0);
+    return splatQuantity(P.x.data(), P.mass.data(), q, P.size(), mC.S.h, voxelSize, rho0);
 }
 
 Metrics Simulation::metrics(float eta) {
     const std::size_t n = mP.size();
-    if (n == 0) return metricsOf(mP, nullptr, mAir, mFramePhase, mTarget.get(), mS.h, mS.fluid.restDensity, eta);
-    refreshNeighbors(false);
+    if (n == 0)
+        return metricsOf(mP, nullptr, mAir, mC.framePhase, mC.target.get(), mC.S.h, mC.S.fluid.restDensity, eta);
+    HostStep b{*this};
+    refreshNeighbors(b, false);
     ScopedStage t(&mTimes, "metrics");
     mRho.resize(n);
-    densityPass(TbbExec{}, n, mP.x.data(), mP.mass.data(), mGrid.neighbors(), mS.h, mRho.data());
-    return metricsOf(mP, mRho.data(), mAir, mFramePhase, mTarget.get(), mS.h, mS.fluid.restDensity, eta);
+    densityPass(TbbExec{}, n, mP.x.data(), mP.mass.data(), mGrid.neighbors(), mC.S.h, mRho.data());
+    return metricsOf(mP, mRho.data(), mAir, mC.framePhase, mC.target.get(), mC.S.h, mC.S.fluid.restDensity, eta);
 }
 
 Metrics metricsFromSums(const MetricsSums& a, std::size_t n, std::size_t air, bool hasTheta, const PhaseStats& frame) {
@@ -481,12 +414,8 @@ void readSimState(std::istream& is, SimState& st, ParticleStore& P, AirParcels& 
 }
 
 void Simulation::saveState(std::ostream& os) const {
-    SimState st;
-    st.frame = mFrame;
-    st.nextId = mNextId;
+    SimState st = stateRecord(mC);
     st.refPos = mRefPos;
-    st.steer = {mS.control.approachSpeed, mS.control.fillScale};
-    st.guide = mGuide;
     if (mCp && !mCpStale) {
         st.cpFrom = mCp->from, st.cpTo = mCp->to;
         st.cpSpacing = mCp->spacing, st.cpTravelTime = mCp->travelTime, st.cpElapsed = mCp->elapsed;
@@ -498,20 +427,18 @@ void Simulation::loadState(std::istream& is) {
     SimState st;
     ParticleStore P;
     AirParcels air;
-    readSimState(is, st, P, air, mS.kessler.on);  // the state is replaced only once it has been read whole
+    readSimState(is, st, P, air, mC.S.kessler.on);  // the state is replaced only once it has been read whole
     mP = std::move(P), mAir = std::move(air);
-    mFrame = st.frame;
-    mNextId = st.nextId;
+    restoreRecord(mC, st);
+    mC.guide = std::move(st.guide);
     mRefPos = std::move(st.refPos);
-    mSubstep = 0;
-    setArrival(std::move(st.guide), st.steer);
-    if (!st.cpFrom.empty() && mS.control.controller == Controller::ControlParticles) {
+    if (!st.cpFrom.empty() && mC.S.control.controller == Controller::ControlParticles) {
         // The control set as it was (built once per target from the cloud of that time), not
         // one sampled again from the resumed cloud.
         mCp = std::make_unique<ControlParticleSet>();
         mCp->from = std::move(st.cpFrom), mCp->to = std::move(st.cpTo);
         mCp->spacing = st.cpSpacing, mCp->travelTime = st.cpTravelTime;
-        mCp->update(st.cpElapsed, mS.shape.cpRadius * mCp->spacing);
+        mCp->update(st.cpElapsed, mC.S.shape.cpRadius * mCp->spacing);
         mCpStale = false;
         mCpRestored = true;
     }
@@ -519,7 +446,7 @@ void Simulation::loadState(std::istream& is) {
     // there (the particles are already in that build's order).
     const std::size_t n = mP.size();
     if (!mRefPos.empty()) {
-        const float radius = mS.h + mS.skin * mS.h;
+        const float radius = mC.S.h + mC.S.skin * mC.S.h;
         mGrid.build(mRefPos.data(), n, radius);
         mGrid.buildNeighbors(mRefPos.data(), n, radius);
     }
@@ -532,7 +459,7 @@ std::size_t Simulation::bytes() const {
            f(mLambda) + f(mTmpF) + v3(mRefPos) + v3(mAir.x) + f(mAir.mass) + f(mAir.vapor) + mAir.id.capacity() * 4 +
            mP.id.capacity() * 4 + mTmpU.capacity() * 4 + v3(mNormal) + v3(mDp) + v3(mTmpV) + v3(mOmega) + v3(mVTmp) +
            f(mRest) + mGrid.bytes() + comparisonBytes() + (mPhaseWs ? mPhaseWs->bytes() : 0) +
-           (mGuide ? mGuide->phi.size() * (sizeof(float) + sizeof(Vec3f)) : 0);
+           (mC.guide ? mC.guide->phi.size() * (sizeof(float) + sizeof(Vec3f)) : 0);
 }
 
 }  // namespace cloud

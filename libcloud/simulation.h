@@ -114,6 +114,20 @@ void writeSimState(std::ostream& os, const SimState& s, const ParticleStore& P, 
 /// and must not otherwise).
 void readSimState(std::istream& is, SimState& s, ParticleStore& P, AirParcels& air, bool theta);
 
+/// What both backends keep besides their buffers: Algorithm 1 (libcloud/step.h) reads and
+/// advances it.
+struct StepState {
+    SimSettings S;
+    std::shared_ptr<const SdfField> target;  ///< null: no control force
+    std::shared_ptr<const SdfField> guide;   ///< control.approach = arrive: the fill guide (null: none)
+    bool phaseOn = false;
+    PhaseSettings phase;
+    PhaseStats framePhase;  ///< this frame's transitions
+    uint32_t nextId = 0;
+    long frame = 0, steps = 0, rebuilds = 0;
+    int substep = 0;
+};
+
 class Simulation {
 public:
     /// Takes the initial particles (positions; velocities zero unless set). Masses, w and v
@@ -123,7 +137,7 @@ public:
     /// Turn the phase-transition control on (call before the first step). `air` are the
     /// parcels condensation may draw on (empty when only evaporation is on).
     void enablePhaseTransitions(const PhaseSettings& s, AirParcels air);
-    bool phaseTransitionsOn() const { return mPhaseOn; }
+    bool phaseTransitionsOn() const { return mC.phaseOn; }
     const AirParcels& air() const { return mAir; }
 
     /// Replace the target (nullptr = none: no control force). Takes effect at the next step.
@@ -133,7 +147,7 @@ public:
     /// control.approach = arrive: the fill guide (libcloud/arrival.h; null: none) and the travel
     /// speed (m/s) the control force reads from the next step on.
     void setArrival(std::shared_ptr<const SdfField> guide, const ArrivalSteer& steer);
-    const SdfField* target() const { return mTarget.get(); }
+    const SdfField* target() const { return mC.target.get(); }
 
     /// One time step of dt (Algorithm 1).
     void step();
@@ -142,7 +156,7 @@ public:
 
     const ParticleStore& particles() const { return mP; }
     ParticleStore& particles() { return mP; }
-    const SimSettings& settings() const { return mS; }
+    const SimSettings& settings() const { return mC.S; }
     StageTimes& stageTimes() { return mTimes; }
     const NeighborGrid& grid() const { return mGrid; }
 
@@ -158,7 +172,7 @@ public:
     /// same bits as one that never stopped. Binary, versioned. @throw IoError on a bad stream.
     void saveState(std::ostream& os) const;
     void loadState(std::istream& is);
-    long frame() const { return mFrame; }
+    long frame() const { return mC.frame; }
 
     /// Bytes held by the solver's buffers (particles, scratch, grid), for the effects table.
     std::size_t bytes() const;
@@ -166,17 +180,16 @@ public:
     bool hasVorticityBuffers() const { return !mOmega.empty(); }
     bool hasXsphBuffers() const { return !mVTmp.empty(); }
     bool hasThetaBuffer() const { return mP.hasTheta(); }
-    /// Whether the phase round's workspace exists (made at the first round).
-    bool hasPhaseWorkspace() const { return mPhaseWs != nullptr; }
-    long stepCount() const { return mSteps; }
+    long stepCount() const { return mC.steps; }
     /// How often the neighbour lists were rebuilt (a skin > 0 lets steps reuse them).
-    long neighborRebuilds() const { return mRebuilds; }
+    long neighborRebuilds() const { return mC.rebuilds; }
     /// The comparison controllers' data: null unless that controller is selected and a
     /// target is set (control particles: built at the first step under a new target).
     const ControlParticleSet* controlParticles() const { return mCp.get(); }
     const MedialAxis* medialAxis() const { return mMedial.get(); }
 
 private:
+    friend struct HostStep;  // the host backend of libcloud/step.h (simulation.cpp)
     /// Algorithm 1 step 2 for control-particles / sdf-medial (controllers.h); false when the
     /// selected controller is the paper's or potential (controlPredictPass does those).
     bool comparisonControlPredict(float dt);
@@ -184,20 +197,11 @@ private:
     void setComparisonTarget();
     std::size_t comparisonBytes() const;
     void reorder(const std::vector<uint32_t>& order);
-    /// Make the neighbour lists valid for the current x (predicted = false) or p (true):
-    /// rebuilt (and particles re-sorted by cell) only when some particle moved more than
-    /// skin*h/2 since the last build, so every pair closer than h is always in the lists.
-    bool refreshNeighbors(bool predicted);
     template <typename T>
     void gather(std::vector<T>& a, const std::vector<uint32_t>& order, std::vector<T>& tmp);
 
-    SimSettings mS;
+    StepState mC;  // settings, targets, phase settings, counters (libcloud/step.h)
     ParticleStore mP;
-    std::shared_ptr<const SdfField> mTarget;
-    std::shared_ptr<const SdfField> mGuide;  // control.approach = arrive (setArrival)
-    /// The target as the control force and the cohesion profile read it (control.surface_offset
-    /// added to phi); the phase round and the metrics read mTarget itself.
-    SdfFieldView controlView() const { return mTarget->view().offsetBy(mS.control.surfaceOffset); }
     NeighborGrid mGrid;
     std::vector<float> mRho, mLambda, mTmpF;
     std::vector<uint32_t> mTmpU, mSortOrder;
@@ -212,17 +216,9 @@ private:
     bool mCpRestored = false;  // loadState restored the set: kept through setTarget until a step
     std::shared_ptr<const MedialAxis> mMedial;
     std::vector<std::pair<std::shared_ptr<const SdfField>, std::shared_ptr<const MedialAxis>>> mMedialCache;
-    bool mPhaseOn = false;
-    PhaseSettings mPhaseSettings;
     std::unique_ptr<PhaseWorkspace> mPhaseWs;  // made at the first phase round
     AirParcels mAir;                           // only with condensation
-    PhaseStats mFramePhase;                    // this frame's transitions
-    uint32_t mNextId = 0;
-    long mFrame = 0;
-    int mSubstep = 0;
-    long mRebuilds = 0;
     StageTimes mTimes;
-    long mSteps = 0;
 };
 
 /// Poly6 summed over a full cubic lattice of spacing d around one point (the point itself

@@ -8,38 +8,38 @@
 namespace cloud {
 
 void Simulation::setComparisonTarget() {
-    const Controller c = mS.control.controller;
+    const Controller c = mC.S.control.controller;
     if (c == Controller::ControlParticles) {
         // Sampled from the cloud as it is at the next step; but a resumed run replays its
         // targets before its first step, and keeps the set its checkpoint holds.
-        if (mCpRestored && mTarget) return;
-        mCpStale = mTarget != nullptr;
-        if (!mTarget) mCp.reset();
+        if (mCpRestored && mC.target) return;
+        mCpStale = mC.target != nullptr;
+        if (!mC.target) mCp.reset();
     }
     if (c != Controller::SdfMedial) return;
     mMedial.reset();
-    if (!mTarget) return;
+    if (!mC.target) return;
     for (const auto& kv : mMedialCache)
-        if (kv.first == mTarget) {
+        if (kv.first == mC.target) {
             mMedial = kv.second;
             return;
         }
-    const ShapeControlParams& p = mS.shape;
+    const ShapeControlParams& p = mC.S.shape;
     mMedial = std::make_shared<const MedialAxis>(
-        extractMedialAxis(*mTarget, p.medialThreshold, p.medialMinDepth, p.medialCell));
-    mMedialCache.emplace_back(mTarget, mMedial);
+        extractMedialAxis(*mC.target, p.medialThreshold, p.medialMinDepth, p.medialCell));
+    mMedialCache.emplace_back(mC.target, mMedial);
 }
 
 bool Simulation::comparisonControlPredict(float dt) {
     const TbbExec ex;
-    const Controller c = mS.control.controller;
+    const Controller c = mC.S.control.controller;
     if (c == Controller::ControlParticles) {
         ScopedStage t(&mTimes, "control-particles");
-        const ShapeControlParams& p = mS.shape;
+        const ShapeControlParams& p = mC.S.shape;
         mCpRestored = false;
         if (mCpStale || !mCp) {
             // Target particles: the target's interior SDF voxel centres (the field's own lattice).
-            const SdfField& f = *mTarget;
+            const SdfField& f = *mC.target;
             std::vector<Vec3f> inside;
             for (int k = 0; k < f.n[2]; ++k)
                 for (int j = 0; j < f.n[1]; ++j)
@@ -56,9 +56,9 @@ bool Simulation::comparisonControlPredict(float dt) {
     }
     if (c == Controller::SdfMedial) {
         ScopedStage t(&mTimes, "sdf-medial");
-        const ShapeControlParams& p = mS.shape;
-        sdfMedialPredictPass(ex, mP.view(), mTarget->view(), mMedial->view(), mS.control, p.medialShapeGain,
-                             p.medialBoundaryGain, mS.h, dt);
+        const ShapeControlParams& p = mC.S.shape;
+        sdfMedialPredictPass(ex, mP.view(), mC.target->view(), mMedial->view(), mC.S.control, p.medialShapeGain,
+                             p.medialBoundaryGain, mC.S.h, dt);
         return true;
     }
     return false;

@@ -104,7 +104,6 @@ TEST_CASE("Evaporation merges an over-dense cloud toward rest density, conservin
     CHECK(m.count < m0.count);
     CHECK(m.air == m0.count - m.count);
     CHECK(m.fracAbove < 0.5 * above0);
-    REQUIRE(sim.hasPhaseWorkspace());
 }
 
 TEST_CASE("A phase round reuses its workspace: rounds of the same size allocate nothing", "[phase][effects]") {
