@@ -51,23 +51,26 @@ struct DevicePhaseOps : DeviceOps {
 };
 
 /// Public members and methods only: nvcc's extended lambdas may not live in private members.
-class CudaSimImpl {
+/// The per-particle arrays are the tables of libcloud/particles.h, libcloud/simulation.h and
+/// libcloud/cuda_simulation.h, inherited so that the passes name them directly (x.ptr, rho.ptr).
+class CudaSimImpl : public ParticleArrays<DeviceBuffer>,
+                    public StepScratch<DeviceBuffer>,
+                    public DeviceGridArrays<DeviceBuffer> {
 public:
+    using Cloud = ParticleArrays<DeviceBuffer>;
+    using Scratch = StepScratch<DeviceBuffer>;
+    using Grid = DeviceGridArrays<DeviceBuffer>;
+    Cloud& cloud() { return *this; }
+    const Cloud& cloud() const { return *this; }
+    WithTheta withTheta() const { return WithTheta(core.S.kessler.on); }
+
     StepState core;  // settings, targets, phase settings, counters (libcloud/step.h)
     CudaExec ex;
     std::size_t n = 0;
     uint32_t stride = 64;
-    // particle state and scratch
-    DeviceBuffer<Vec3f> x, v, p, refPos, normal, dp, tmpV, omega, vtmp;
-    DeviceBuffer<float> mass, water, vapor, rho, lambda, tmpF;
-    DeviceBuffer<uint32_t> id, tmpU;
-    DeviceBuffer<float> theta;             // only with microphysics.kessler
-    DeviceBuffer<float> rest;              // only with fluid.cohesion toward the filled profile
     DeviceBuffer<MetricsSums> metricSums;  // metrics(): block sums of the cloud, then the air
-    // neighbour grid and lists
-    DeviceBuffer<uint64_t> morton, mortonAlt;
-    DeviceBuffer<uint32_t> sortVal, sortValAlt, bucket, bucketAlt, cellStart;
-    DeviceBuffer<uint32_t> candCount, candIndex, exactCount, exactIndex;
+    // neighbour grid and lists besides the per-particle ones
+    DeviceBuffer<uint32_t> cellStart, candIndex, exactIndex;
     DeviceBuffer<uint8_t> cubTemp;
     GridView cellGrid;  // the last grid build (its order is in sortVal or sortValAlt)
     bool refValid = false;
@@ -81,13 +84,8 @@ public:
     AirParcels air;
     bool airHostValid = true;
     std::size_t airCount = 0;
-    DeviceBuffer<Vec3f> airX, nextAirX;
-    DeviceBuffer<float> airMass, airVapor, nextAirMass, nextAirVapor;
-    DeviceBuffer<uint32_t> airId, nextAirId;
-    // the next cloud (written by a round's compaction, swapped in at its commit)
-    DeviceBuffer<Vec3f> nx, nv, np;
-    DeviceBuffer<float> nmass, nwater, nvapor, ntheta;
-    DeviceBuffer<uint32_t> nid;
+    AirArrays<DeviceBuffer> dAir, dNextAir;  // the parcels, and the next ones a round writes
+    Cloud next;          // the next cloud (written by a round's compaction, swapped in at its commit)
     DevicePhaseOps ops;  // scratch of the phase round and the splat, kept between frames
     // cuda.graphs: the PBF iterations' executable graph and the buffers and sizes it was
     // captured with (p and mass stay in place through a re-sort, so the key changes only when
@@ -155,19 +153,15 @@ public:
         return os.str();
     }
     std::size_t bytes() const {
-        std::size_t b = x.bytes() + v.bytes() + p.bytes() + refPos.bytes() + normal.bytes() + dp.bytes() +
-                        tmpV.bytes() + omega.bytes() + vtmp.bytes() + mass.bytes() + water.bytes() + vapor.bytes() +
-                        rho.bytes() + lambda.bytes() + tmpF.bytes() + id.bytes() + tmpU.bytes() + morton.bytes() +
-                        mortonAlt.bytes() + sortVal.bytes() + sortValAlt.bytes() + bucket.bytes() + bucketAlt.bytes() +
-                        cellStart.bytes() + candCount.bytes() + candIndex.bytes() + exactCount.bytes() +
-                        exactIndex.bytes() + cubTemp.bytes() + theta.bytes();
+        std::size_t b = cellStart.bytes() + candIndex.bytes() + exactIndex.bytes() + cubTemp.bytes();
+        auto add = [&](const char*, const auto& a) { b += a.bytes(); };
+        cloud().forEach(WithTheta::Yes, add), next.forEach(WithTheta::Yes, add);
+        static_cast<const Scratch&>(*this).forEach(nullptr, add);
+        static_cast<const Grid&>(*this).forEach(add);
+        dAir.forEach(add), dNextAir.forEach(add);
         for (const auto& t : targets) b += t.second->phi.bytes() + t.second->grad.bytes();
         b += guide.phi.bytes() + guide.grad.bytes();
-        b += airX.bytes() + nextAirX.bytes() + airMass.bytes() + airVapor.bytes() + nextAirMass.bytes() +
-             nextAirVapor.bytes() + airId.bytes() + nextAirId.bytes() + nx.bytes() + nv.bytes() + np.bytes() +
-             nmass.bytes() + nwater.bytes() + nvapor.bytes() + ntheta.bytes() + nid.bytes();
-        b += ops.bytes();
-        return b;
+        return b + ops.bytes();
     }
     /// Grow `b` to hold `count` (1.5x geometric growth: no reallocation every frame when the
     /// cloud grows); `keep` copies the old contents.
@@ -181,17 +175,9 @@ public:
     }
     /// Every per-particle buffer for m particles (state kept).
     void ensureParticles(std::size_t m) {
-        for (auto* b : {&x, &v, &p}) ensure(*b, m, true, m);
-        for (auto* b : {&mass, &water, &vapor}) ensure(*b, m, true, m);
-        ensure(id, m, true, m);
-        if (core.S.kessler.on) ensure(theta, m, true, m);
-        for (auto* b : {&refPos, &normal, &dp, &tmpV}) ensure(*b, m, false, m);
-        for (auto* b : {&rho, &lambda, &tmpF}) ensure(*b, m, false, m);
-        ensure(tmpU, m, false, m);
-        if (core.S.vorticity > 0) ensure(omega, m, false, m);
-        if (core.S.xsph > 0) ensure(vtmp, m, false, m);
-        for (auto* b : {&morton, &mortonAlt}) ensure(*b, m, false, m);
-        for (auto* b : {&sortVal, &sortValAlt, &bucket, &bucketAlt, &candCount, &exactCount}) ensure(*b, m, false, m);
+        cloud().forEach(withTheta(), [&](const char*, auto& a) { ensure(a, m, true, m); });  // state kept
+        static_cast<Scratch&>(*this).forEach(&core.S, [&](const char*, auto& a) { ensure(a, m, false, m); });
+        static_cast<Grid&>(*this).forEach([&](const char*, auto& a) { ensure(a, m, false, m); });
         ensure(cellStart, CellKey::tableSize(m) + 1, false, m);
         ensureLists(m);
     }
@@ -215,15 +201,12 @@ public:
     void upload(const ParticleStore& P) {
         n = P.size();
         ensureParticles(n);
-        up(x, P.x), up(v, P.v), up(p, P.p), up(mass, P.mass), up(water, P.water), up(vapor, P.vapor), up(id, P.id);
-        if (core.S.kessler.on) up(theta, P.theta);
+        cloud().zip(P, withTheta(), [&](const char*, auto& d, const auto& h) { up(d, h); });
         CLOUD_CUDA_CHECK(cudaStreamSynchronize(ex.stream));  // the host vectors may go away
     }
     const ParticleStore& download() {
         if (hostValid) return host;
-        down(host.x, x, n), down(host.v, v, n), down(host.p, p, n), down(host.mass, mass, n);
-        down(host.water, water, n), down(host.vapor, vapor, n), down(host.id, id, n);
-        if (core.S.kessler.on) down(host.theta, theta, n);
+        cloud().zip(host, withTheta(), [&](const char*, const auto& d, auto& h) { down(h, d, n); });
         CLOUD_CUDA_CHECK(cudaStreamSynchronize(ex.stream));
         hostValid = true;
         return host;
@@ -326,14 +309,13 @@ public:
         const uint32_t* o = vals.Current();
         // p and mass, which the PBF graph reads, are copied back into place (24 B a particle)
         // so that the graph's buffers survive a re-sort; the others swap with the spare.
-        gather3(o, x), gather3(o, p, true), gather3(o, v);
-        gatherF(o, mass, true), gatherF(o, water), gatherF(o, vapor);
-        if (core.S.kessler.on) gatherF(o, theta);
-        const uint32_t* src = id.ptr;
-        uint32_t* dst = tmpU.ptr;
-        ex.parallelFor("reorder", n, [=] CLOUD_HD(std::size_t k) { dst[k] = src[o[k]]; });
-        id.swap(tmpU);
+        cloud().forEach(withTheta(), [&](const char*, auto& a) {
+            gatherVia(o, a, spareFor(a), static_cast<void*>(&a) == &p || static_cast<void*>(&a) == &mass);
+        });
     }
+    DeviceBuffer<Vec3f>& spareFor(const DeviceBuffer<Vec3f>&) { return tmpV; }
+    DeviceBuffer<float>& spareFor(const DeviceBuffer<float>&) { return tmpF; }
+    DeviceBuffer<uint32_t>& spareFor(const DeviceBuffer<uint32_t>&) { return tmpU; }
     /// a = a[o] through the spare buffer: swapped with it, or copied back (inPlace).
     template <typename T>
     void gatherVia(const uint32_t* o, DeviceBuffer<T>& a, DeviceBuffer<T>& spare, bool inPlace) {
@@ -345,8 +327,6 @@ public:
         else
             a.swap(spare);
     }
-    void gather3(const uint32_t* o, DeviceBuffer<Vec3f>& a, bool inPlace = false) { gatherVia(o, a, tmpV, inPlace); }
-    void gatherF(const uint32_t* o, DeviceBuffer<float>& a, bool inPlace = false) { gatherVia(o, a, tmpF, inPlace); }
 
     /// The hashed cell table over pos (NeighborGrid::build on the device, cuda/device_ops.cuh).
     void buildGrid(const Vec3f* pos, float cell) {
@@ -387,22 +367,18 @@ public:
         refValid = true;
     }
 
-    ParticlesView view() {
-        return {n, x.ptr, v.ptr, p.ptr, mass.ptr, water.ptr, vapor.ptr, core.S.kessler.on ? theta.ptr : nullptr};
-    }
+    ParticlesView view() { return viewOf(cloud(), n, withTheta()); }
 
     // ---- phase transitions (on the device, once per frame; DevicePhaseOps below) ----------
     PhaseStats phaseOnDevice(float dt);
     void uploadAir(const AirParcels& a) {
         airCount = a.size();
-        ensure(airX, airCount), ensure(airMass, airCount), ensure(airVapor, airCount), ensure(airId, airCount);
-        up(airX, a.x), up(airMass, a.mass), up(airVapor, a.vapor), up(airId, a.id);
+        dAir.zip(a, [&](const char*, auto& d, const auto& h) { ensure(d, airCount), up(d, h); });
         CLOUD_CUDA_CHECK(cudaStreamSynchronize(ex.stream));
     }
     const AirParcels& downloadAir() {
         if (airHostValid) return air;
-        down(air.x, airX, airCount), down(air.mass, airMass, airCount), down(air.vapor, airVapor, airCount);
-        down(air.id, airId, airCount);
+        dAir.zip(air, [&](const char*, const auto& d, auto& h) { down(h, d, airCount); });
         CLOUD_CUDA_CHECK(cudaStreamSynchronize(ex.stream));
         airHostValid = true;
         return air;
@@ -456,30 +432,17 @@ public:
 };
 
 ParticlesView DevicePhaseOps::cloudOut(std::size_t c, uint32_t*& id) {
-    for (auto* b : {&m->nx, &m->nv, &m->np}) m->ensure(*b, c, false, c);
-    for (auto* b : {&m->nmass, &m->nwater, &m->nvapor}) m->ensure(*b, c, false, c);
-    m->ensure(m->nid, c, false, c);
-    if (m->core.S.kessler.on) m->ensure(m->ntheta, c, false, c);
-    id = m->nid.ptr;
-    return {c,
-            m->nx.ptr,
-            m->nv.ptr,
-            m->np.ptr,
-            m->nmass.ptr,
-            m->nwater.ptr,
-            m->nvapor.ptr,
-            m->core.S.kessler.on ? m->ntheta.ptr : nullptr};
+    m->next.forEach(m->withTheta(), [&](const char*, auto& a) { m->ensure(a, c, false, c); });
+    id = m->next.id.ptr;
+    return viewOf(m->next, c, m->withTheta());
 }
 void DevicePhaseOps::airOut(std::size_t a, Vec3f*& x, float*& mass, float*& vapor, uint32_t*& id) {
-    m->ensure(m->nextAirX, a), m->ensure(m->nextAirMass, a), m->ensure(m->nextAirVapor, a), m->ensure(m->nextAirId, a);
-    x = m->nextAirX.ptr, mass = m->nextAirMass.ptr, vapor = m->nextAirVapor.ptr, id = m->nextAirId.ptr;
+    m->dNextAir.forEach([&](const char*, auto& b) { m->ensure(b, a); });
+    x = m->dNextAir.x.ptr, mass = m->dNextAir.mass.ptr, vapor = m->dNextAir.vapor.ptr, id = m->dNextAir.id.ptr;
 }
 void DevicePhaseOps::commit(std::size_t cloud, std::size_t airN) {
-    m->x.swap(m->nx), m->v.swap(m->nv), m->p.swap(m->np);
-    m->mass.swap(m->nmass), m->water.swap(m->nwater), m->vapor.swap(m->nvapor), m->id.swap(m->nid);
-    if (m->core.S.kessler.on) m->theta.swap(m->ntheta);
-    m->airX.swap(m->nextAirX), m->airMass.swap(m->nextAirMass), m->airVapor.swap(m->nextAirVapor);
-    m->airId.swap(m->nextAirId);
+    m->cloud().zip(m->next, m->withTheta(), [](const char*, auto& a, auto& b) { a.swap(b); });
+    m->dAir.zip(m->dNextAir, [](const char*, auto& a, auto& b) { a.swap(b); });
     m->n = cloud;
     m->airCount = airN;
     m->ensureParticles(cloud);  // the scratch and lists follow the new count (state kept)
@@ -490,7 +453,7 @@ PhaseStats CudaSimImpl::phaseOnDevice(float dt) {
     st.P = view();
     st.id = id.ptr;
     st.airCount = airCount;
-    st.airX = airX.ptr, st.airMass = airMass.ptr, st.airVapor = airVapor.ptr, st.airId = airId.ptr;
+    st.airX = dAir.x.ptr, st.airMass = dAir.mass.ptr, st.airVapor = dAir.vapor.ptr, st.airId = dAir.id.ptr;
     const SdfFieldView sdf = core.target ? targetView : SdfFieldView();
     const PhaseStats ps = phaseRound(ops, core.phase, st, rho.ptr, lists(), sdf, dt, core.frame, core.nextId);
     if (ps.condensed || ps.evaporated) {
@@ -649,7 +612,8 @@ Metrics CudaSimulation::metrics(float eta) {
         in.h = s.core.S.h, in.rho0 = s.core.S.fluid.restDensity, in.eta = eta;
         if (s.n > 0) densityPass(s.ex, s.n, s.x.ptr, s.mass.ptr, s.lists(), s.core.S.h, s.rho.ptr);
         s.ensure(s.metricSums, metricsRoom(s.n, s.airCount));
-        sums = sumMetrics(s.ex, in, s.airCount, s.airMass.ptr, s.airVapor.ptr, s.metricSums.ptr, ReadSums{s.ex.stream});
+        sums = sumMetrics(s.ex, in, s.airCount, s.dAir.mass.ptr, s.dAir.vapor.ptr, s.metricSums.ptr,
+                          ReadSums{s.ex.stream});
     }
     s.resolveTimes();
     return metricsFromSums(sums, s.n, s.airCount, s.core.S.kessler.on, s.core.framePhase);

@@ -38,6 +38,11 @@ struct DeviceBuffer {
     std::size_t bytes() const { return cap * sizeof(T); }
 };
 
+template <typename T>
+T* dataOf(DeviceBuffer<T>& a) {
+    return a.ptr;
+}
+
 /// The item count of one cub call (an int): past 2^31 - 1 it would wrap, so it is refused.
 inline int cubItems(std::size_t n) {
     if (n > std::size_t(INT_MAX))

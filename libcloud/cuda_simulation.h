@@ -45,6 +45,30 @@ struct KernelProfile {
     double gbPerS() const { return ms > 0 ? compulsoryGB / (ms * 1e-3) : 0; }
 };
 
+/// The device's per-particle arrays of a neighbour build: Morton keys and the sort's values
+/// (with their alternates), the cell keys, the candidate and exact list counts.
+template <template <typename> class Array>
+struct DeviceGridArrays {
+    Array<uint64_t> morton, mortonAlt;
+    Array<uint32_t> sortVal, sortValAlt, bucket, bucketAlt, candCount, exactCount;
+
+    template <typename F>
+    void forEach(F&& f) {
+        visit(*this, f);
+    }
+    template <typename F>
+    void forEach(F&& f) const {
+        visit(*this, f);
+    }
+
+private:
+    template <typename A, typename F>
+    static void visit(A& a, F&& f) {
+        f("morton", a.morton), f("mortonAlt", a.mortonAlt), f("sortVal", a.sortVal), f("sortValAlt", a.sortValAlt);
+        f("bucket", a.bucket), f("bucketAlt", a.bucketAlt), f("candCount", a.candCount), f("exactCount", a.exactCount);
+    }
+};
+
 class CudaSimulation {
 public:
     /// Uploads the particles (as Simulation's constructor completes them) to device 0.
@@ -101,22 +125,26 @@ public:
     /// Time `reps` launches each of the heaviest passes on the current state (after a step).
     std::vector<KernelProfile> profileKernels(int reps);
 
-    /// Device bytes per particle at a neighbour slot stride (what the fit check uses):
-    /// x v p refPos normal dp tmpV (7 x 12), mass water vapor rho lambda tmpF (6 x 4), id tmpU
-    /// (2 x 4), Morton keys + alt (16), sort values + alt (8), bucket keys + alt (8), the cell
-    /// table (<= 4 entries a particle, 16), candidate + exact counts (8) and the two lists.
-    /// microphysics.kessler adds theta, 4 B a particle, not counted here (0.6% of the total).
-    /// `phase`: with kPhaseBytesPerParticle (below) added.
+    /// Device bytes per particle at a neighbour slot stride (what the fit check uses): the
+    /// state (ParticleArrays; microphysics.kessler's theta, 4 B, not counted: 0.6% of the
+    /// total), a step's scratch without the optional arrays (StepScratch), the grid's arrays
+    /// (DeviceGridArrays), the cell table (<= 4 entries a particle, 16 B) and the candidate
+    /// and exact lists (`stride` slots of 4 B each). `phase`: phaseBytesPerParticle() added.
     static std::size_t bytesPerParticle(unsigned stride = 64, bool phase = false) {
-        return 7 * 12 + 6 * 4 + 2 * 4 + 16 + 8 + 8 + 16 + 8 + 2 * 4 * std::size_t(stride) +
-               (phase ? kPhaseBytesPerParticle : 0);
+        const SimSettings none;  // no optional effect
+        return bytesPerEntry<ParticleArrays<ElementOf>>(WithTheta::No) + bytesPerEntry<StepScratch<ElementOf>>(&none) +
+               bytesPerEntry<DeviceGridArrays<ElementOf>>() + 16 + 2 * 4 * std::size_t(stride) +
+               (phase ? phaseBytesPerParticle() : 0);
     }
     /// What phase transitions add a particle: the next cloud written by a round's compaction
-    /// (x v p, mass water vapor theta, id: 56), the round's flags, keys, site lists and scans
-    /// (27) and the colouring of both kinds of site (<= 74 when every particle is a site). A
-    /// condensation site's records (16 x 40 B) and the air (24 B a parcel, twice) come on top.
-    static constexpr std::size_t kPhaseBytesPerParticle = 56 + 27 + 74;
-    static constexpr std::size_t kBytesPerAirParcel = 2 * 24;
+    /// (ParticleArrays with theta), the round's flags, keys, site lists and scans (27 B) and
+    /// the colouring of both kinds of site (<= 74 B when every particle is a site). A
+    /// condensation site's records (16 x 40 B) and the air (bytesPerAirParcel) come on top.
+    static std::size_t phaseBytesPerParticle() {
+        return bytesPerEntry<ParticleArrays<ElementOf>>(WithTheta::Yes) + 27 + 74;
+    }
+    /// The parcels and the next ones a round writes.
+    static std::size_t bytesPerAirParcel() { return 2 * bytesPerEntry<AirArrays<ElementOf>>(); }
     /// Bytes held besides the per-particle buffers (cub scratch, events, slack).
     static constexpr std::size_t kFixedBytes = std::size_t(64) << 20;
     /// How many particles fit in `freeBytes` of device memory.

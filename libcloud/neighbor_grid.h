@@ -174,11 +174,6 @@ public:
     /// slot stride starts at 64 and grows (and the pass repeats) if a particle has 64 or more.
     void buildNeighbors(const Vec3f* x, std::size_t n, float h);
 
-    /// After the particles were permuted into `order()`, the grid indexes them directly.
-    void markReordered() {
-        for (std::size_t k = 0; k < mOrder.size(); ++k) mOrder[k] = uint32_t(k);
-    }
-
     /// From the candidate lists of the last buildNeighbors (radius h(1+skin)), keep the
     /// pairs closer than h at positions x: the exact lists the passes read. One cheap pass
     /// over ~2x the neighbours instead of a grid walk over ~6x.
@@ -190,6 +185,10 @@ public:
     const std::vector<uint32_t>& order() const { return mOrder; }
     std::size_t neighborCount() const;
     std::size_t bytes() const;
+    /// Bytes a particle needs at `stride` list slots: its key, order, count and exact count
+    /// (4 x 4), its share of the cell table and the scatter copy (<= 4 entries each, 2 x 16)
+    /// and the candidate and exact lists (2 x 4 x stride).
+    static std::size_t bytesPerParticle(unsigned stride = 64) { return 4 * 4 + 2 * 16 + 2 * 4 * std::size_t(stride); }
 
 private:
     float mInvCell = 1.f;

@@ -22,17 +22,14 @@ struct HostPhaseOps : HostOps {
 
     ParticlesView cloudOut(std::size_t m, uint32_t*& id) {
         if (next.x.capacity() < m) ++storeGrowths;
-        if (P->hasTheta())
-            next.theta.resize(m);
-        else
-            next.theta.clear();
-        next.resize(m);
+        if (!P->hasTheta()) next.theta.clear();
+        next.forEach(P->withTheta(), [&](const char*, auto& a) { a.resize(m); });
         id = next.id.data();
         return next.view();
     }
     void airOut(std::size_t m, Vec3f*& x, float*& mass, float*& vapor, uint32_t*& id) {
         if (nextAir.x.capacity() < m) ++storeGrowths;
-        nextAir.x.resize(m), nextAir.mass.resize(m), nextAir.vapor.resize(m), nextAir.id.resize(m);
+        nextAir.forEach([&](const char*, auto& a) { a.resize(m); });
         x = nextAir.x.data(), mass = nextAir.mass.data(), vapor = nextAir.vapor.data(), id = nextAir.id.data();
     }
     void commit(std::size_t, std::size_t) {
@@ -53,12 +50,7 @@ std::size_t PhaseWorkspace::bytes() const {
     std::size_t b = 0;
     for (const auto& v : o.slots) b += v.capacity() * sizeof(uint64_t);
     for (const auto& g : o.grids) b += g.bytes();
-    const ParticleStore& q = o.next;
-    b += (q.x.capacity() + q.v.capacity() + q.p.capacity()) * sizeof(Vec3f);
-    b += (q.mass.capacity() + q.water.capacity() + q.vapor.capacity() + q.theta.capacity()) * sizeof(float);
-    b += q.id.capacity() * 4 + o.nextAir.x.capacity() * sizeof(Vec3f);
-    b += (o.nextAir.mass.capacity() + o.nextAir.vapor.capacity() + o.nextAir.id.capacity()) * 4;
-    return b;
+    return b + o.next.bytes() + o.nextAir.bytes();
 }
 
 PhaseStats applyPhaseTransitions(PhaseWorkspace& ws, const PhaseSettings& s, ParticleStore& P, AirParcels& air,

@@ -36,12 +36,14 @@
 
 namespace cloud {
 
-struct AirParcels {
-    std::vector<Vec3f> x;      ///< fixed positions, m
-    std::vector<float> mass;   ///< kg
-    std::vector<float> vapor;  ///< q_v, kg/m^3
-    std::vector<uint32_t> id;
+struct AirParcels : AirArrays<HostArray> {
     std::size_t size() const { return x.size(); }
+    /// Bytes held (capacity) by the arrays.
+    std::size_t bytes() const {
+        std::size_t b = 0;
+        forEach([&](const char*, const auto& a) { b += a.capacity() * sizeof(a[0]); });
+        return b;
+    }
 };
 
 /// The water a condensed particle carries (phase.condensed_water).

@@ -148,7 +148,9 @@ void Simulation::setArrival(std::shared_ptr<const SdfField> guide, const Arrival
 }
 
 template <typename T>
-void Simulation::gather(std::vector<T>& a, const std::vector<uint32_t>& order, std::vector<T>& tmp) {
+void Simulation::gather(std::vector<T>& a, const std::vector<uint32_t>& order) {
+    // through the spare array of its element size (tmpV, tmpF or tmpU), swapped in
+    std::vector<T>& tmp = spareFor(a);
     tmp.resize(a.size());
     const T* src = a.data();
     T* dst = tmp.data();
@@ -158,14 +160,7 @@ void Simulation::gather(std::vector<T>& a, const std::vector<uint32_t>& order, s
 }
 
 void Simulation::reorder(const std::vector<uint32_t>& order) {
-    gather(mP.x, order, mTmpV);
-    gather(mP.p, order, mTmpV);
-    gather(mP.v, order, mTmpV);
-    gather(mP.mass, order, mTmpF);
-    gather(mP.water, order, mTmpF);
-    gather(mP.vapor, order, mTmpF);
-    if (mP.hasTheta()) gather(mP.theta, order, mTmpF);
-    gather(mP.id, order, mTmpU);
+    mP.forEach(mP.withTheta(), [&](const char*, auto& a) { gather(a, order); });
 }
 
 /// The host backend of Algorithm 1 (libcloud/step.h): the simulation's vectors, TBB and
@@ -178,23 +173,23 @@ struct HostStep {
     std::size_t count() const { return s.mP.size(); }
     void prepareStep() {
         const std::size_t n = count();
-        s.mP.p.resize(n), s.mRho.resize(n), s.mLambda.resize(n), s.mDp.resize(n);
+        s.mP.p.resize(n), s.mW.rho.resize(n), s.mW.lambda.resize(n), s.mW.dp.resize(n);
     }
     ParticlesView view() { return s.mP.view(); }
-    float* rho() { return s.mRho.data(); }
-    float* lambda() { return s.mLambda.data(); }
-    Vec3f* dp() { return s.mDp.data(); }
-    Vec3f* normal() { return sized(s.mNormal); }
-    float* rest() { return sized(s.mRest); }
-    Vec3f* omega() { return sized(s.mOmega); }
-    Vec3f* vtmp() { return sized(s.mVTmp); }
-    void swapVelocity() { s.mP.v.swap(s.mVTmp); }
+    float* rho() { return s.mW.rho.data(); }
+    float* lambda() { return s.mW.lambda.data(); }
+    Vec3f* dp() { return s.mW.dp.data(); }
+    Vec3f* normal() { return sized(s.mW.normal); }
+    float* rest() { return sized(s.mW.rest); }
+    Vec3f* omega() { return sized(s.mW.omega); }
+    Vec3f* vtmp() { return sized(s.mW.vtmp); }
+    void swapVelocity() { s.mP.v.swap(s.mW.vtmp); }
     NeighborView lists() const { return s.mGrid.neighbors(); }
     ScopedStage stage(const char* name) { return ScopedStage(&s.mTimes, name); }
 
-    bool listsValid() const { return s.mRefPos.size() == count(); }
+    bool listsValid() const { return s.mW.refPos.size() == count(); }
     float worstDisplacement2(const Vec3f* pos) const {
-        const Vec3f* ref = s.mRefPos.data();
+        const Vec3f* ref = s.mW.refPos.data();
         return tbb::parallel_reduce(
             tbb::blocked_range<std::size_t>(0, count()), 0.f,
             [&](const tbb::blocked_range<std::size_t>& r, float m) {
@@ -224,7 +219,7 @@ struct HostStep {
         s.mGrid.build(pos.data(), n, radius);
         s.mGrid.buildNeighbors(pos.data(), n, radius);
         s.mGrid.filterNeighbors(pos.data(), n, s.mC.S.h);
-        s.mRefPos = pos;
+        s.mW.refPos = pos;
     }
 
     bool comparisonControl(float dt) { return s.comparisonControlPredict(dt); }
@@ -236,7 +231,7 @@ struct HostStep {
                                                     dt, s.mC.frame, s.mC.nextId);
         if (ps.condensed || ps.evaporated) {
             prepareStep();
-            s.mRefPos.clear();  // the lists no longer match the particles
+            s.mW.refPos.clear();  // the lists no longer match the particles
         }
         return ps;
     }
@@ -278,9 +273,9 @@ Metrics Simulation::metrics(float eta) {
     HostStep b{*this};
     refreshNeighbors(b, false);
     ScopedStage t(&mTimes, "metrics");
-    mRho.resize(n);
-    densityPass(TbbExec{}, n, mP.x.data(), mP.mass.data(), mGrid.neighbors(), mC.S.h, mRho.data());
-    return metricsOf(mP, mRho.data(), mAir, mC.framePhase, mC.target.get(), mC.S.h, mC.S.fluid.restDensity, eta);
+    mW.rho.resize(n);
+    densityPass(TbbExec{}, n, mP.x.data(), mP.mass.data(), mGrid.neighbors(), mC.S.h, mW.rho.data());
+    return metricsOf(mP, mW.rho.data(), mAir, mC.framePhase, mC.target.get(), mC.S.h, mC.S.fluid.restDensity, eta);
 }
 
 Metrics metricsFromSums(const MetricsSums& a, std::size_t n, std::size_t air, bool hasTheta, const PhaseStats& frame) {
@@ -364,10 +359,9 @@ void writeSimState(std::ostream& os, const SimState& st, const ParticleStore& P,
     putPod(os, kStateVersion);
     putPod(os, int64_t(st.frame));
     putPod(os, st.nextId);
-    putVec(os, P.x), putVec(os, P.v), putVec(os, P.p), putVec(os, P.mass), putVec(os, P.water);
-    putVec(os, P.vapor), putVec(os, P.id), putVec(os, P.theta);
+    P.forEach(WithTheta::Yes, [&](const char*, const auto& a) { putVec(os, a); });
     putVec(os, st.refPos);
-    putVec(os, air.x), putVec(os, air.mass), putVec(os, air.vapor), putVec(os, air.id);
+    air.forEach([&](const char*, const auto& a) { putVec(os, a); });
     putVec(os, st.cpFrom), putVec(os, st.cpTo);
     putPod(os, st.cpSpacing), putPod(os, st.cpTravelTime), putPod(os, st.cpElapsed);
     putPod(os, st.steer);
@@ -386,10 +380,9 @@ void readSimState(std::istream& is, SimState& st, ParticleStore& P, AirParcels& 
     int64_t frame = 0;
     getPod(is, frame);
     getPod(is, st.nextId);
-    getVec(is, P.x), getVec(is, P.v), getVec(is, P.p), getVec(is, P.mass), getVec(is, P.water);
-    getVec(is, P.vapor), getVec(is, P.id), getVec(is, P.theta);
+    P.forEach(WithTheta::Yes, [&](const char*, auto& a) { getVec(is, a); });
     getVec(is, st.refPos);
-    getVec(is, air.x), getVec(is, air.mass), getVec(is, air.vapor), getVec(is, air.id);
+    air.forEach([&](const char*, auto& a) { getVec(is, a); });
     getVec(is, st.cpFrom), getVec(is, st.cpTo);
     getPod(is, st.cpSpacing), getPod(is, st.cpTravelTime), getPod(is, st.cpElapsed);
     getPod(is, st.steer);
@@ -402,10 +395,11 @@ void readSimState(std::istream& is, SimState& st, ParticleStore& P, AirParcels& 
         st.guide = std::move(g);
     }
     const std::size_t n = P.x.size();
-    if (P.v.size() != n || P.p.size() != n || P.mass.size() != n || P.water.size() != n || P.vapor.size() != n ||
-        P.id.size() != n || (P.hasTheta() && P.theta.size() != n) || (!st.refPos.empty() && st.refPos.size() != n) ||
-        air.mass.size() != air.x.size() || air.vapor.size() != air.x.size() || air.id.size() != air.x.size() ||
-        st.cpFrom.size() != st.cpTo.size() || (!st.cpFrom.empty() && !(st.cpTravelTime > 0.f)))
+    bool sizesAgree = true;
+    P.forEach(P.withTheta(), [&](const char*, const auto& a) { sizesAgree = sizesAgree && a.size() == n; });
+    air.forEach([&](const char*, const auto& a) { sizesAgree = sizesAgree && a.size() == air.size(); });
+    if (!sizesAgree || (!st.refPos.empty() && st.refPos.size() != n) || st.cpFrom.size() != st.cpTo.size() ||
+        (!st.cpFrom.empty() && !(st.cpTravelTime > 0.f)))
         CLOUD_THROW(IoError, "checkpoint: inconsistent array sizes");
     if (n > 0 && P.hasTheta() != theta)
         CLOUD_THROW(IoError, "checkpoint: saved with microphysics.kessler "
@@ -415,7 +409,7 @@ void readSimState(std::istream& is, SimState& st, ParticleStore& P, AirParcels& 
 
 void Simulation::saveState(std::ostream& os) const {
     SimState st = stateRecord(mC);
-    st.refPos = mRefPos;
+    st.refPos = mW.refPos;
     if (mCp && !mCpStale) {
         st.cpFrom = mCp->from, st.cpTo = mCp->to;
         st.cpSpacing = mCp->spacing, st.cpTravelTime = mCp->travelTime, st.cpElapsed = mCp->elapsed;
@@ -431,7 +425,7 @@ void Simulation::loadState(std::istream& is) {
     mP = std::move(P), mAir = std::move(air);
     restoreRecord(mC, st);
     mC.guide = std::move(st.guide);
-    mRefPos = std::move(st.refPos);
+    mW.refPos = std::move(st.refPos);
     if (!st.cpFrom.empty() && mC.S.control.controller == Controller::ControlParticles) {
         // The control set as it was (built once per target from the cloud of that time), not
         // one sampled again from the resumed cloud.
@@ -445,21 +439,19 @@ void Simulation::loadState(std::istream& is) {
     // The neighbour lists are a function of the positions they were built at: rebuild them
     // there (the particles are already in that build's order).
     const std::size_t n = mP.size();
-    if (!mRefPos.empty()) {
+    if (!mW.refPos.empty()) {
         const float radius = mC.S.h + mC.S.skin * mC.S.h;
-        mGrid.build(mRefPos.data(), n, radius);
-        mGrid.buildNeighbors(mRefPos.data(), n, radius);
+        mGrid.build(mW.refPos.data(), n, radius);
+        mGrid.buildNeighbors(mW.refPos.data(), n, radius);
     }
 }
 
 std::size_t Simulation::bytes() const {
-    auto v3 = [](const std::vector<Vec3f>& v) { return v.capacity() * sizeof(Vec3f); };
-    auto f = [](const std::vector<float>& v) { return v.capacity() * sizeof(float); };
-    return v3(mP.x) + v3(mP.v) + v3(mP.p) + f(mP.mass) + f(mP.water) + f(mP.vapor) + f(mP.theta) + f(mRho) +
-           f(mLambda) + f(mTmpF) + v3(mRefPos) + v3(mAir.x) + f(mAir.mass) + f(mAir.vapor) + mAir.id.capacity() * 4 +
-           mP.id.capacity() * 4 + mTmpU.capacity() * 4 + v3(mNormal) + v3(mDp) + v3(mTmpV) + v3(mOmega) + v3(mVTmp) +
-           f(mRest) + mGrid.bytes() + comparisonBytes() + (mPhaseWs ? mPhaseWs->bytes() : 0) +
-           (mC.guide ? mC.guide->phi.size() * (sizeof(float) + sizeof(Vec3f)) : 0);
+    std::size_t b = mP.bytes() + mAir.bytes() + mGrid.bytes() + comparisonBytes();
+    mW.forEach(nullptr, [&](const char*, const auto& a) { b += a.capacity() * sizeof(a[0]); });
+    b += (mSortOrder.capacity() + 2 * mMorton.capacity()) * 4;
+    b += mPhaseWs ? mPhaseWs->bytes() : 0;
+    return b + (mC.guide ? mC.guide->phi.size() * (sizeof(float) + sizeof(Vec3f)) : 0);
 }
 
 }  // namespace cloud

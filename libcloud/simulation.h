@@ -114,6 +114,39 @@ void writeSimState(std::ostream& os, const SimState& s, const ParticleStore& P, 
 /// and must not otherwise).
 void readSimState(std::istream& is, SimState& s, ParticleStore& P, AirParcels& air, bool theta);
 
+/// The scratch arrays of a step, n entries each, declared once for both backends.
+template <template <typename> class Array>
+struct StepScratch {
+    Array<Vec3f> refPos;  ///< positions at the last neighbour build
+    Array<Vec3f> normal, dp, tmpV;
+    Array<float> rho, lambda, tmpF;
+    Array<uint32_t> tmpU;
+    Array<Vec3f> omega;  ///< only with fluid.vorticity
+    Array<Vec3f> vtmp;   ///< only with fluid.xsph
+    Array<float> rest;   ///< only with fluid.cohesion toward the filled profile (made at first use)
+
+    /// f(name, array) over the arrays every step needs and those of the effects `s` turns on
+    /// (rest is made where it is first used); with s null over all of them.
+    template <typename F>
+    void forEach(const SimSettings* s, F&& f) {
+        visit(*this, s, f);
+    }
+    template <typename F>
+    void forEach(const SimSettings* s, F&& f) const {
+        visit(*this, s, f);
+    }
+
+private:
+    template <typename A, typename F>
+    static void visit(A& a, const SimSettings* s, F&& f) {
+        f("refPos", a.refPos), f("normal", a.normal), f("dp", a.dp), f("tmpV", a.tmpV);
+        f("rho", a.rho), f("lambda", a.lambda), f("tmpF", a.tmpF), f("tmpU", a.tmpU);
+        if (!s || s->vorticity > 0) f("omega", a.omega);
+        if (!s || s->xsph > 0) f("vtmp", a.vtmp);
+        if (!s) f("rest", a.rest);
+    }
+};
+
 /// What both backends keep besides their buffers: Algorithm 1 (libcloud/step.h) reads and
 /// advances it.
 struct StepState {
@@ -166,7 +199,7 @@ public:
     /// the liquid (w) or vapor (v) field (libcloud/splat.h).
     SparseVoxels splat(SplatField field, float voxelSize) const;
     /// Densities (kg/m^3) from the last metrics() call, in particle order.
-    const std::vector<float>& densities() const { return mRho; }
+    const std::vector<float>& densities() const { return mW.rho; }
     /// The full dynamic state (particles in their current order, air parcels, the positions
     /// the neighbour lists were built at, ids, frame): a resumed simulation computes the very
     /// same bits as one that never stopped. Binary, versioned. @throw IoError on a bad stream.
@@ -176,9 +209,17 @@ public:
 
     /// Bytes held by the solver's buffers (particles, scratch, grid), for the effects table.
     std::size_t bytes() const;
+    /// Bytes a particle needs at `stride` neighbour slots before any optional effect: the
+    /// state (ParticleArrays, theta not counted), a step's scratch (StepScratch), the Morton
+    /// re-sort's key and order (12 B) and the grid and lists (NeighborGrid::bytesPerParticle).
+    static std::size_t bytesPerParticle(unsigned stride = 64) {
+        const SimSettings none;
+        return bytesPerEntry<ParticleArrays<ElementOf>>(WithTheta::No) + bytesPerEntry<StepScratch<ElementOf>>(&none) +
+               12 + NeighborGrid::bytesPerParticle(stride);
+    }
     /// Whether the optional buffers exist (they are allocated only when their effect is on).
-    bool hasVorticityBuffers() const { return !mOmega.empty(); }
-    bool hasXsphBuffers() const { return !mVTmp.empty(); }
+    bool hasVorticityBuffers() const { return !mW.omega.empty(); }
+    bool hasXsphBuffers() const { return !mW.vtmp.empty(); }
     bool hasThetaBuffer() const { return mP.hasTheta(); }
     long stepCount() const { return mC.steps; }
     /// How often the neighbour lists were rebuilt (a skin > 0 lets steps reuse them).
@@ -198,18 +239,17 @@ private:
     std::size_t comparisonBytes() const;
     void reorder(const std::vector<uint32_t>& order);
     template <typename T>
-    void gather(std::vector<T>& a, const std::vector<uint32_t>& order, std::vector<T>& tmp);
+    void gather(std::vector<T>& a, const std::vector<uint32_t>& order);
+    std::vector<Vec3f>& spareFor(const std::vector<Vec3f>&) { return mW.tmpV; }
+    std::vector<float>& spareFor(const std::vector<float>&) { return mW.tmpF; }
+    std::vector<uint32_t>& spareFor(const std::vector<uint32_t>&) { return mW.tmpU; }
 
     StepState mC;  // settings, targets, phase settings, counters (libcloud/step.h)
     ParticleStore mP;
     NeighborGrid mGrid;
-    std::vector<float> mRho, mLambda, mTmpF;
-    std::vector<uint32_t> mTmpU, mSortOrder;
+    StepScratch<HostArray> mW;
+    std::vector<uint32_t> mSortOrder;  // the Morton re-sort
     std::vector<uint64_t> mMorton;
-    std::vector<Vec3f> mNormal, mDp, mTmpV;
-    std::vector<Vec3f> mOmega, mVTmp;  // only with vorticity / XSPH
-    std::vector<float> mRest;          // only with cohesion toward the filled profile
-    std::vector<Vec3f> mRefPos;        // positions at the last neighbour build
     // Only with control-particles / sdf-medial; medial axes cached per target field.
     std::unique_ptr<ControlParticleSet> mCp;
     bool mCpStale = false;     // the target changed: rebuild the control set at the next step

@@ -288,6 +288,30 @@ TEST_CASE("Effects a scene does not use run no stage and allocate nothing", "[si
     CHECK(onBytes > offBytes);
 }
 
+TEST_CASE("The per-particle memory estimate is what a simulation holds", "[sim][effects]") {
+    // The estimate (run_scene's particles.max_memory check) reads the same buffer tables as
+    // bytes(): after a step the solver holds about n x bytesPerParticle(stride) at the stride
+    // its lists have (vector growth and the cell table's power-of-two size put it above).
+    ParamSet p;
+    p.set("particles.spacing", "0.05");
+    SimSettings s = SimSettings::fromParams(p);
+    ParticleStore P = sampleSources({sphere(Vec3f(0, 0, 0), 0.4f)}, s.spacing, 0.1f, 1);
+    const std::size_t n = P.size();
+    Simulation sim(s, std::move(P));
+    sim.step();
+    const unsigned stride = sim.grid().neighbors().stride;  // 96 here: a jittered lattice's rows grow
+    const double ratio = double(sim.bytes()) / (double(n) * double(Simulation::bytesPerParticle(stride)));
+    INFO(n << " particles: " << sim.bytes() << " B held, " << Simulation::bytesPerParticle(stride)
+           << " B a particle at " << stride << " slots");
+    CHECK(ratio > 0.9);
+    CHECK(ratio < 1.3);
+    CHECK(Simulation::bytesPerParticle(96) - Simulation::bytesPerParticle(64) == 2 * 4 * 32);
+    // The device's estimate: its state, scratch and grid tables, the cell table and the lists.
+    CHECK(CudaSimulation::bytesPerParticle(64) == 52 + 64 + 40 + 16 + 2 * 4 * 64);
+    CHECK(CudaSimulation::phaseBytesPerParticle() == 56 + 27 + 74);
+    CHECK(CudaSimulation::bytesPerAirParcel() == 2 * 24);
+}
+
 TEST_CASE("On a target filled at rest, the filled-profile drive vanishes where the printed one does not",
           "[sim][control]") {
     // A box filled on the source lattice is the state the control aims for. Eq 15 with rho0

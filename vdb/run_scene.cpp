@@ -454,12 +454,13 @@ RunSummary runScene(const Scene& scene, const RunOptions& opt) {
         air.vapor.assign(pts.size(), float(P.getFloat("phase.air_vapor")));
         air.id.assign(pts.size(), 0);
     }
-    // Memory before the solver allocates: per cloud particle the state (44 B), scratch (~40 B)
-    // and neighbour lists (2 x 64 slots of 4 B plus the grid, ~560 B), per air parcel 24 B;
+    // Memory before the solver allocates: per cloud particle Simulation::bytesPerParticle (the
+    // state, the step's scratch, the grid and 2 x 64 list slots), per air parcel its arrays;
     // cloud particles may grow to the largest target's count with condensation.
     {
         const double nCloud = double(std::max(nSource, ph.condense ? nMax : std::size_t(0)));
-        const double bytes = nCloud * 650.0 + double(air.size()) * 24.0;
+        const double bytes = nCloud * double(Simulation::bytesPerParticle()) +
+                             double(air.size()) * double(bytesPerEntry<AirArrays<ElementOf>>());
         const double limit = P.getFloat("particles.max_memory") * double(1ull << 30);
         if (bytes > limit)
             CLOUD_THROW(ResourceError, (scene.file.empty() ? std::string("command line") : scene.file)
@@ -474,7 +475,7 @@ RunSummary runScene(const Scene& scene, const RunOptions& opt) {
         if (dev.count == 0) CLOUD_THROW(CudaError, "CUDA backend: no CUDA device (" << dev.whyNone << ")");
         const std::size_t nCloud = std::max(nSource, ph.condense ? nMax : std::size_t(0));
         const bool phase = ph.condense || ph.evaporate;
-        const std::size_t airBytes = air.size() * CudaSimulation::kBytesPerAirParcel;
+        const std::size_t airBytes = air.size() * CudaSimulation::bytesPerAirParcel();
         const std::size_t room = dev.freeMemory > airBytes ? dev.freeMemory - airBytes : 0;
         const std::size_t fit = CudaSimulation::particlesThatFit(room, 64, phase);
         if (nCloud > fit)
