@@ -75,12 +75,11 @@ PointBucketsView PointBuckets::view() const {
 
 namespace {
 
-// splitmix64: a portable seeded stream (std::shuffle's distribution is implementation-defined).
-uint64_t splitmix(uint64_t& s) {
-    uint64_t z = (s += 0x9E3779B97F4A7C15ull);
-    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-    return z ^ (z >> 31);
+// A portable seeded stream (std::shuffle's distribution is implementation-defined).
+uint64_t nextRandom(uint64_t& s) {
+    const uint64_t r = splitmix64(s);
+    s += kSplitMixGamma;
+    return r;
 }
 
 struct CellPick {
@@ -144,7 +143,7 @@ std::vector<Vec3f> sampleRepresentatives(const std::vector<Vec3f>& pts, std::siz
     // A seeded subset of exactly n (partial Fisher-Yates), then back in cell order.
     uint64_t s = seed * 0x2545F4914F6CDD1Dull + 0x5851F42D4C957F2Dull;
     for (std::size_t k = 0; k < n; ++k) {
-        const std::size_t j = k + std::size_t(splitmix(s) % uint64_t(reps.size() - k));
+        const std::size_t j = k + std::size_t(nextRandom(s) % uint64_t(reps.size() - k));
         std::swap(reps[k], reps[j]);
     }
     reps.resize(n);

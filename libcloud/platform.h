@@ -22,19 +22,15 @@
 
 namespace cloud {
 
-/// A non-owning view of a contiguous array that is valid on the side that owns the
-/// memory (host memory on the host, device memory on the device). Like pbrt's pstd::span.
-template <typename T>
-struct Span {
-    T* ptr = nullptr;
-    std::size_t count = 0;
-
-    CLOUD_HD_INLINE Span() = default;
-    CLOUD_HD_INLINE Span(T* p, std::size_t n) : ptr(p), count(n) {}
-    CLOUD_HD_INLINE T& operator[](std::size_t i) const { return ptr[i]; }
-    CLOUD_HD_INLINE std::size_t size() const { return count; }
-    CLOUD_HD_INLINE T* data() const { return ptr; }
-    CLOUD_HD_INLINE bool empty() const { return count == 0; }
-};
+/// SplitMix64: x advanced by the golden gamma and finalised. A portable, seedable hash and
+/// stream step (std's distributions are implementation-defined): the same bits on every
+/// compiler and on the device. A stream is s -> splitmix64(s), s += kSplitMixGamma.
+constexpr uint64_t kSplitMixGamma = 0x9E3779B97F4A7C15ull;
+CLOUD_HD_INLINE uint64_t splitmix64(uint64_t x) {
+    x += kSplitMixGamma;
+    x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
+    x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
+    return x ^ (x >> 31);
+}
 
 }  // namespace cloud

@@ -6,6 +6,7 @@
 #include "libcloud/error.h"
 #include "libcloud/fileutil.h"
 #include "libcloud/mesh_query.h"
+#include "libcloud/platform.h"
 #include "libcloud/shapes.h"
 #include "vdb/dense_field.h"
 
@@ -18,13 +19,6 @@ struct Key {
     bool operator<(const Key& o) const { return k != o.k ? k < o.k : (j != o.j ? j < o.j : i < o.i); }
     bool operator==(const Key& o) const { return i == o.i && j == o.j && k == o.k; }
 };
-
-uint64_t splitmix(uint64_t x) {
-    x += 0x9E3779B97F4A7C15ull;
-    x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
-    x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
-    return x ^ (x >> 31);
-}
 
 float unitFloat(uint64_t r) { return float(r >> 40) / float(1ull << 24); }  // [0, 1)
 
@@ -109,10 +103,10 @@ ParticleStore sampleSources(const std::vector<ShapeSpec>& shapes, float d, float
         const Key& k = keys[n];
         Vec3f p = Vec3f(float(k.i) + 0.5f, float(k.j) + 0.5f, float(k.k) + 0.5f) * d;
         if (jitter > 0) {
-            uint64_t r = splitmix(seed ^ splitmix((uint64_t(uint32_t(k.i)) << 42) ^ (uint64_t(uint32_t(k.j)) << 21) ^
-                                                  uint64_t(uint32_t(k.k))));
+            uint64_t r = splitmix64(seed ^ splitmix64((uint64_t(uint32_t(k.i)) << 42) ^
+                                                      (uint64_t(uint32_t(k.j)) << 21) ^ uint64_t(uint32_t(k.k))));
             for (int a = 0; a < 3; ++a) {
-                r = splitmix(r);
+                r = splitmix64(r);
                 p[a] += (2.f * unitFloat(r) - 1.f) * jitter * d;
             }
         }
