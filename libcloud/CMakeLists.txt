@@ -22,4 +22,4 @@ target_include_directories(cloud_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_compile_definitions(cloud_core PUBLIC CLOUD_VERSION="${PROJECT_VERSION}")
 target_link_libraries(cloud_core
     PUBLIC TBB::tbb nlohmann_json::nlohmann_json
-    PRIVATE embree assimp::assimp cloud_warnings cloud_opt)
+    PRIVATE embree assimp::assimp Eigen3::Eigen cloud_warnings cloud_opt)

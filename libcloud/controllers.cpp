@@ -1,5 +1,7 @@
 #include "libcloud/controllers.h"
 
+#include <Eigen/Eigenvalues>
+
 #include <algorithm>
 #include <cmath>
 #include <numeric>
@@ -159,33 +161,25 @@ namespace {
 
 Vec3f principalAxis(const std::vector<Vec3f>& a, const std::vector<uint32_t>& ia, const std::vector<Vec3f>& b,
                     const std::vector<uint32_t>& ib, std::size_t lo, std::size_t hi) {
-    double C[3][3] = {{0, 0, 0}, {0, 0, 0}, {0, 0, 0}};
+    Eigen::Matrix3d C = Eigen::Matrix3d::Zero();
     auto add = [&](const std::vector<Vec3f>& p, const std::vector<uint32_t>& idx) {
-        double m[3] = {0, 0, 0};
-        for (std::size_t k = lo; k < hi; ++k)
-            for (int c = 0; c < 3; ++c) m[c] += p[idx[k]][c];
-        for (int c = 0; c < 3; ++c) m[c] /= double(hi - lo);
-        for (std::size_t k = lo; k < hi; ++k)
-            for (int r = 0; r < 3; ++r)
-                for (int c = 0; c < 3; ++c) C[r][c] += (p[idx[k]][r] - m[r]) * (p[idx[k]][c] - m[c]);
+        Eigen::Vector3d m = Eigen::Vector3d::Zero();
+        for (std::size_t k = lo; k < hi; ++k) m += Eigen::Vector3f(&p[idx[k]].x).cast<double>();
+        m /= double(hi - lo);
+        for (std::size_t k = lo; k < hi; ++k) {
+            const Eigen::Vector3d d = Eigen::Vector3f(&p[idx[k]].x).cast<double>() - m;
+            C += d * d.transpose();
+        }
     };
     add(a, ia);
     add(b, ib);
-    // Power iteration from the axis of largest variance (deterministic).
-    int start = 0;
-    for (int c = 1; c < 3; ++c)
-        if (C[c][c] > C[start][start]) start = c;
-    double v[3] = {0, 0, 0};
-    v[start] = 1;
-    for (int it = 0; it < 64; ++it) {
-        double w[3] = {0, 0, 0};
-        for (int r = 0; r < 3; ++r)
-            for (int c = 0; c < 3; ++c) w[r] += C[r][c] * v[c];
-        const double l = std::sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]);
-        if (!(l > 1e-30)) break;
-        for (int r = 0; r < 3; ++r) v[r] = w[r] / l;
-    }
-    return Vec3f(float(v[0]), float(v[1]), float(v[2]));
+    // The eigenvector of the largest eigenvalue (Eigen sorts them increasing), its sign fixed
+    // so that its largest component is positive: the same axis for the same sets.
+    const Eigen::Vector3d v = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(C).eigenvectors().col(2);
+    Eigen::Index big = 0;
+    v.cwiseAbs().maxCoeff(&big);
+    const double sign = v[big] < 0 ? -1.0 : 1.0;
+    return Vec3f(float(sign * v[0]), float(sign * v[1]), float(sign * v[2]));
 }
 
 void matchRange(const std::vector<Vec3f>& a, std::vector<uint32_t>& ia, const std::vector<Vec3f>& b,

@@ -77,7 +77,7 @@ TEST_CASE("Short runs of the reference scenes keep their density bits", "[golden
          "bench/scenes/sphere_to_cube.json",
          6,
          {"control.controller=control-particles"},
-         0xef8d6767cfafbcc9ull},
+         0xeb8658de13774be6ull},
         {"kessler", "data/warm_bubble.json", 6, {}, 0x59bebad6c9d8f28full},
     };
     for (const GoldenRun& r : runs) {
