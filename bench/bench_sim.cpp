@@ -19,11 +19,9 @@
 
 #include <tbb/global_control.h>
 
+#include "bench/bench_cube.h"
 #include "libcloud/params.h"
 #include "libcloud/simulation.h"
-#include "libcloud/shapes.h"
-#include "vdb/dense_field.h"
-#include "vdb/mesh_to_sdf.h"
 
 using namespace cloud;
 
@@ -60,18 +58,8 @@ int main(int argc, char** argv) {
             ParamSet p;
             p.set("fluid.skin", skin);
             SimSettings s = SimSettings::fromParams(p);
-            const int m = int(std::round(std::cbrt(double(count))));
-            ParticleStore P;
-            for (int k = 0; k < m; ++k)
-                for (int j = 0; j < m; ++j)
-                    for (int i = 0; i < m; ++i) P.x.push_back(Vec3f(float(i), float(j), float(k)) * s.spacing);
-            const float L = m * s.spacing;
-            SdfSettings ss;
-            ss.resolution = 64;
-            SdfResult r = meshToSdf(makeBox(Vec3f(-0.05f, -0.05f, -0.05f) * L, Vec3f(1.05f, 1.05f, 1.05f) * L), ss);
-            auto field = std::make_shared<SdfField>(toDenseField(*r.sdf, r.gradient.get()));
-            Simulation sim(s, std::move(P));
-            sim.setTarget(field);
+            const std::unique_ptr<Simulation> owned = cubeSimulation(s, count);
+            Simulation& sim = *owned;
             for (int i = 0; i < 3; ++i) sim.step();
             double ms = 1e30, cpu = 1e30;
             long rebuilds = 0;
