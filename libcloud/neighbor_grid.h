@@ -58,7 +58,34 @@ struct GridView {
     /// from p: about 21 of the 27 cells on average, and the emptiest ones.
     template <typename F>
     CLOUD_HD_INLINE void forCandidatesWithin(const Vec3f& p, float radius, const F& f) const {
+        forCellsWithin(p, radius, [&](int, uint32_t b) {
+            for (uint32_t k = cellStart[b]; k < cellStart[b + 1]; ++k) f(order[k]);
+        });
+    }
+
+    /// The buckets forCandidatesWithin reads, in its order: f(o, b) for the cell at offset
+    /// o = (dx + 1) + 3 (dy + 1) + 9 (dz + 1) from p's cell (o ascending), b its bucket; the
+    /// cells of cellsNear only, and not a bucket that an earlier of them hashed to.
+    template <typename F>
+    CLOUD_HD_INLINE void forCellsWithin(const Vec3f& p, float radius, const F& f) const {
         int c[3];
+        const uint32_t near = cellsNear(p, radius, c);
+        uint32_t seen[27];
+        int nseen = 0;
+        for (int o = 0; o < 27; ++o) {
+            if (!(near >> o & 1u)) continue;
+            const uint32_t b = bucketAt(c, o);
+            bool dup = false;
+            for (int s = 0; s < nseen; ++s) dup |= seen[s] == b;
+            if (dup) continue;
+            seen[nseen++] = b;
+            f(o, b);
+        }
+    }
+
+    /// The cell of p (into c) and a bit per offset o (as in forCellsWithin) whose cell's box
+    /// does not lie `radius` or farther from p.
+    CLOUD_HD_INLINE uint32_t cellsNear(const Vec3f& p, float radius, int c[3]) const {
         CellKey::cellOf(p, invCell, c);
         // Distance from p to the lower and upper face of its cell, per axis.
         float lo[3], hi[3];
@@ -70,22 +97,21 @@ struct GridView {
             hi[a] *= hi[a];
         }
         const float r2 = radius * radius;
-        uint32_t seen[27];
-        int nseen = 0;
+        uint32_t near = 0;
         for (int dz = -1; dz <= 1; ++dz)
             for (int dy = -1; dy <= 1; ++dy)
                 for (int dx = -1; dx <= 1; ++dx) {
                     const float d2 = (dx < 0 ? lo[0] : (dx > 0 ? hi[0] : 0.f)) +
                                      (dy < 0 ? lo[1] : (dy > 0 ? hi[1] : 0.f)) +
                                      (dz < 0 ? lo[2] : (dz > 0 ? hi[2] : 0.f));
-                    if (d2 >= r2) continue;
-                    const uint32_t b = CellKey::hash(c[0] + dx, c[1] + dy, c[2] + dz, mask);
-                    bool dup = false;
-                    for (int s = 0; s < nseen; ++s) dup |= seen[s] == b;
-                    if (dup) continue;
-                    seen[nseen++] = b;
-                    for (uint32_t k = cellStart[b]; k < cellStart[b + 1]; ++k) f(order[k]);
+                    if (!(d2 >= r2)) near |= 1u << ((dx + 1) + 3 * (dy + 1) + 9 * (dz + 1));
                 }
+        return near;
+    }
+
+    /// The bucket of the cell at offset o from cell c.
+    CLOUD_HD_INLINE uint32_t bucketAt(const int c[3], int o) const {
+        return CellKey::hash(c[0] + o % 3 - 1, c[1] + o / 3 % 3 - 1, c[2] + o / 9 - 1, mask);
     }
 };
 
