@@ -19,6 +19,7 @@ add_executable(cloud_tests
     test_microphysics.cpp
     test_arrival.cpp
     test_golden.cpp
+    test_splat.cpp
 )
 target_link_libraries(cloud_tests PRIVATE cloud_vdb cloud_backend cloud_fuzz_inputs Catch2::Catch2 cloud_warnings cloud_opt)
 target_compile_definitions(cloud_tests PRIVATE

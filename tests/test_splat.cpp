@@ -1,0 +1,117 @@
+// The host splat (libcloud/splat.cpp, a task per brick) against splatRound over HostOps
+// (libcloud/splat_step.h, the device's schedule: sorted keys, a gather per voxel slot,
+// a selection), which is kept as the reference: the same voxels in the same order and the
+// same value bits, on clouds that exercise the bricks' edges.
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <random>
+#include <vector>
+
+#include <tbb/global_control.h>
+
+#include "libcloud/host_ops.h"
+#include "libcloud/splat.h"
+#include "libcloud/splat_step.h"
+
+using namespace cloud;
+
+namespace {
+
+struct Cloud {
+    std::vector<Vec3f> x;
+    std::vector<float> mass, q;
+};
+
+/// Every voxel and value bit of splatDensity / splatQuantity equal to splatRound's.
+void requireSameAsReference(const Cloud& c, float h, float vs) {
+    const float rho0 = 1.2f;
+    for (const bool quantity : {false, true}) {
+        const float* q = quantity ? c.q.data() : nullptr;
+        SparseVoxels ref;
+        HostOps ops;
+        splatRound(ops, c.x.data(), c.mass.data(), q, c.x.size(), h, vs, rho0, ref);
+        const SparseVoxels got = quantity ? splatQuantity(c.x.data(), c.mass.data(), q, c.x.size(), h, vs, rho0)
+                                          : splatDensity(c.x.data(), c.mass.data(), c.x.size(), h, vs, rho0);
+        INFO(c.x.size() << " particles, h " << h << ", voxel " << vs << (quantity ? ", quantity" : ", density") << ": "
+                        << ref.value.size() << " voxels in the reference, " << got.value.size() << " here");
+        CHECK(got.voxelSize == vs);
+        REQUIRE(got.ijk == ref.ijk);
+        REQUIRE(got.value.size() == ref.value.size());
+        CHECK(std::memcmp(got.value.data(), ref.value.data(), ref.value.size() * sizeof(float)) == 0);
+    }
+}
+
+Cloud randomCloud(std::size_t n, Vec3f lo, Vec3f hi, uint32_t seed) {
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<float> u(0.f, 1.f), m(0.5f, 1.5f);
+    Cloud c;
+    for (std::size_t i = 0; i < n; ++i) {
+        c.x.push_back(
+            Vec3f(lo.x + (hi.x - lo.x) * u(rng), lo.y + (hi.y - lo.y) * u(rng), lo.z + (hi.z - lo.z) * u(rng)));
+        c.mass.push_back(1e-3f * m(rng));
+        c.q.push_back(m(rng) - 0.5f);
+    }
+    return c;
+}
+
+void append(Cloud& a, const Cloud& b) {
+    a.x.insert(a.x.end(), b.x.begin(), b.x.end());
+    a.mass.insert(a.mass.end(), b.mass.begin(), b.mass.end());
+    a.q.insert(a.q.end(), b.q.begin(), b.q.end());
+}
+
+}  // namespace
+
+TEST_CASE("Splat: no particles, no voxels", "[splat]") {
+    const Cloud c;
+    const SparseVoxels v = splatDensity(c.x.data(), c.mass.data(), 0, 0.1f, 0.05f, 1.2f);
+    CHECK(v.voxelSize == 0.05f);
+    CHECK(v.ijk.empty());
+    CHECK(v.value.empty());
+    requireSameAsReference(c, 0.1f, 0.05f);
+}
+
+TEST_CASE("Splat: one particle, the reference's voxels and bits", "[splat]") {
+    for (const Vec3f p : {Vec3f(0.f, 0.f, 0.f), Vec3f(0.013f, -0.27f, 1.1f), Vec3f(-0.05f, 0.05f, 0.1f)}) {
+        Cloud c;
+        c.x = {p}, c.mass = {1e-3f}, c.q = {0.7f};
+        for (const float vs : {0.05f, 0.033f, 0.15f}) requireSameAsReference(c, 0.1f, vs);
+        const SparseVoxels v = splatDensity(c.x.data(), c.mass.data(), 1, 0.1f, 0.05f, 1.2f);
+        CHECK(!v.value.empty());
+        CHECK(v.value.size() <= 5 * 5 * 5);
+    }
+}
+
+TEST_CASE("Splat: a random cloud in random order, the reference's bits", "[splat]") {
+    const Cloud c = randomCloud(4000, Vec3f(-0.3f, -0.2f, -0.25f), Vec3f(0.3f, 0.35f, 0.2f), 7);
+    // h / 2 (the frames' voxel), a voxel that divides h unevenly, batches of voxels in one
+    // brick (h / 4.7: 5 or 6 a side) and a voxel larger than h (cells with no voxel centre).
+    for (const float vs : {0.05f, 0.037f, 0.1f / 4.7f, 0.13f}) requireSameAsReference(c, 0.1f, vs);
+}
+
+TEST_CASE("Splat: particles in many bricks far apart, on cell faces, either thread count", "[splat]") {
+    Cloud c;
+    // Small clumps around the origin and far from it (negative cells too), one lone particle
+    // 10 m away, and a lattice of h / 2 whose particles and voxel centres sit on cell faces.
+    for (int k = 0; k < 40; ++k) {
+        const Vec3f o(float(k % 5) * 0.7f - 1.4f, float((k / 5) % 4) * -0.9f, float(k / 20) * 1.3f - 0.6f);
+        append(c, randomCloud(60, o, o + Vec3f(0.12f, 0.2f, 0.09f), 100 + k));
+    }
+    append(c, randomCloud(1, Vec3f(10.f, -10.f, 10.f), Vec3f(10.01f, -9.99f, 10.01f), 3));
+    Cloud lattice;
+    for (int k = 0; k < 6; ++k)
+        for (int j = 0; j < 6; ++j)
+            for (int i = 0; i < 6; ++i) {
+                lattice.x.push_back(Vec3f(float(i), float(j), float(k)) * 0.05f + Vec3f(2.f, 0.f, -1.f));
+                lattice.mass.push_back(1e-3f), lattice.q.push_back(0.5f);
+            }
+    append(c, lattice);
+    for (const int threads : {1, 2}) {
+        tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads);
+        for (const float vs : {0.05f, 0.04f}) requireSameAsReference(c, 0.1f, vs);
+        requireSameAsReference(lattice, 0.1f, 0.05f);
+    }
+}
