@@ -198,8 +198,11 @@ CLOUD_HD_INLINE void candidateLanes(const Src& src, uint32_t on, const float* px
         const __m256 r2 = _mm256_fmadd_ps(dz, dz, _mm256_fmadd_ps(dx, dx, _mm256_mul_ps(dy, dy)));
         const __m256 d = _mm256_max_ps(_mm256_sub_ps(vh2, r2), zero);
         const __m256 W = _mm256_mul_ps(_mm256_mul_ps(_mm256_mul_ps(vcoef, d), d), d);
+        // Out of range or off, a lane adds 0 * 0: its sum keeps its bits (sums start at +0 and
+        // an exact zero rounds to +0, so a sum is never -0, and s + 0 = s for every other s);
+        // the masks stay off the chain of adds, one fused multiply-add a candidate.
         const __m256 in = _mm256_and_ps(live, _mm256_cmp_ps(r2, vh2, _CMP_LT_OQ));
-        sum = _mm256_blendv_ps(sum, _mm256_fmadd_ps(w, W, sum), in);
+        sum = _mm256_fmadd_ps(_mm256_and_ps(in, w), _mm256_and_ps(in, W), sum);
     }
     _mm256_storeu_ps(acc, sum);
 #else
