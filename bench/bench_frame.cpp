@@ -1,6 +1,15 @@
-// bench/bench_frame.cpp - ms per frame stage of the CPU backend.
+// bench/bench_frame.cpp - ms per frame and per frame stage of the CPU backend.
+//   bench_frame [--threads N] [--frames F] [particles...]
+//   (default: all threads, 5 frames, 30000 100000 300000)
 //   bench_frame --splat [--threads N] [--reps R] [particles...]
 //   (default: all threads, 9 repeats, 5832 30000 100000)
+// Whole frames (runScene, the VDB of every frame written to a temporary directory): a growth
+// (a box of particles, a sphere target of 1.5 times its volume, condensation on) and a shrink
+// (a sphere of 0.6 times, evaporation on), F frames each after frame 0; prints ms per frame
+// (wall) and per stage, summed over the stages of each group: control (control, predict,
+// fill guide), PBF (neighbours, density, colour normals, iterations, velocity, XSPH, vorticity,
+// commit), phase (the round and the rest profile), splat (density splat and overlap), metrics,
+// write (the files, overlapping the next frame; its wait is in the frame) and the rest.
 // --splat: the density splat alone (Simulation::splat at the frame's voxel of h/2) of a cube
 // of particles at the paper's spacing (h = 2d), after 3 steps (so in the simulation's Morton
 // order, and moved off the lattice). Prints the fastest and the median wall time of R
@@ -16,11 +25,16 @@
 #include <string>
 #include <vector>
 
+#include <filesystem>
+#include <map>
+
 #include <tbb/global_control.h>
 
 #include "bench/bench_cube.h"
 #include "libcloud/params.h"
+#include "libcloud/scene.h"
 #include "libcloud/simulation.h"
+#include "vdb/run_scene.h"
 
 using namespace cloud;
 
@@ -71,11 +85,76 @@ void benchSplat(const std::vector<int>& counts, int threads, int reps) {
     }
 }
 
+/// Which column of the frame table a stage adds to.
+const char* groupOf(const std::string& stage) {
+    static const std::map<std::string, const char*> groups = {{"control", "control"},
+                                                              {"predict", "control"},
+                                                              {"control-particles", "control"},
+                                                              {"sdf-medial", "control"},
+                                                              {"fill-guide", "control"},
+                                                              {"neighbors", "pbf"},
+                                                              {"neighbors-filter", "pbf"},
+                                                              {"density", "pbf"},
+                                                              {"color-normal", "pbf"},
+                                                              {"pbf", "pbf"},
+                                                              {"velocity", "pbf"},
+                                                              {"xsph", "pbf"},
+                                                              {"vorticity", "pbf"},
+                                                              {"commit", "pbf"},
+                                                              {"phase", "phase"},
+                                                              {"filled-rest", "phase"},
+                                                              {"splat", "splat"},
+                                                              {"metrics", "metrics"},
+                                                              {"write", "write"}};
+    auto it = groups.find(stage);
+    return it == groups.end() ? "other" : it->second;
+}
+
+void benchFrames(const std::vector<int>& counts, int threads, int frames) {
+    const char* columns[] = {"control", "pbf", "phase", "splat", "metrics", "write", "other"};
+    std::printf(
+        "| scene | particles (first, last) | threads | ms/frame | control | pbf | phase | splat | metrics | write "
+        "| other |\n");
+    std::printf("|---|---|---|---|---|---|---|---|---|---|---|\n");
+    const std::string dir = (std::filesystem::temp_directory_path() / "bench_frame").string();
+    for (int count : counts)
+        for (const bool grow : {true, false}) {
+            const float spacing = 0.04f, side = float(std::cbrt(double(count))) * spacing;
+            const float volume = side * side * side * (grow ? 1.5f : 0.6f);
+            Scene scene;
+            scene.params.set("particles.spacing", "0.04");
+            scene.params.set("frames", std::to_string(frames));
+            scene.params.set("output.vdb", "true");
+            scene.params.set(grow ? "phase.condensation" : "phase.evaporation", "on");
+            scene.sources.push_back(
+                ShapeSpec::box(Vec3f(-0.5f, 0.f, -0.5f) * side, Vec3f(0.5f * side, side, 0.5f * side)));
+            scene.targets.push_back(TargetSpec::at(
+                0, ShapeSpec::sphere(Vec3f(0.f, 0.5f * side, 0.f), float(std::cbrt(volume * 3.f / (4.f * kPi))))));
+            RunOptions ro;
+            ro.outDir = dir;
+            std::filesystem::remove_all(dir);
+            const RunSummary sum = runScene(scene, ro);
+            std::map<std::string, double> ms;
+            double frameMs = 0;
+            for (std::size_t f = 1; f < sum.frames.size(); ++f) {
+                frameMs += sum.frames[f].msFrame;
+                for (const auto& kv : sum.frames[f].msStage) ms[groupOf(kv.first)] += kv.second;
+            }
+            const double n = double(sum.frames.size() - 1);
+            std::printf("| %s | %zu, %zu | %d | %.1f", grow ? "growth" : "shrink", sum.frames.front().metrics.count,
+                        sum.frames.back().metrics.count, threads, frameMs / n);
+            for (const char* c : columns) std::printf(" | %.1f", ms[c] / n);
+            std::printf(" |\n");
+            std::fflush(stdout);
+        }
+    std::filesystem::remove_all(dir);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
     std::vector<int> counts;
-    int threads = 0, reps = 9;
+    int threads = 0, reps = 9, frames = 5;
     bool splat = false;
     for (int i = 1; i < argc; ++i) {
         const bool more = i + 1 < argc;
@@ -83,6 +162,8 @@ int main(int argc, char** argv) {
             threads = std::atoi(argv[++i]);
         else if (!std::strcmp(argv[i], "--reps") && more)
             reps = std::max(1, std::atoi(argv[++i]));
+        else if (!std::strcmp(argv[i], "--frames") && more)
+            frames = std::max(1, std::atoi(argv[++i]));
         else if (!std::strcmp(argv[i], "--splat"))
             splat = true;
         else
@@ -96,6 +177,9 @@ int main(int argc, char** argv) {
     if (splat) {
         if (counts.empty()) counts = {5832, 30000, 100000};
         benchSplat(counts, threads, reps);
+    } else {
+        if (counts.empty()) counts = {30000, 100000, 300000};
+        benchFrames(counts, threads, frames);
     }
     return 0;
 }
