@@ -10,6 +10,7 @@
 
 #include "libcloud/control.h"
 #include "libcloud/controllers.h"
+#include "libcloud/metrics.h"
 #include "libcloud/microphysics.h"
 #include "libcloud/neighbor_grid.h"
 #include "libcloud/parallel.h"
@@ -49,34 +50,6 @@ struct SimSettings {
 
     /// @throw ValueError when a combination is unusable (the message names the keys).
     static SimSettings fromParams(const ParamSet& p);
-};
-
-/// Per-frame numbers (see the metrics files).
-struct Metrics {
-    std::size_t count = 0;
-    double meanDensity = 0;   ///< mean rho/rho0
-    double densityError = 0;  ///< mean |rho/rho0 - 1|
-    /// Mean rho/rho0 of the particles deeper than h inside the target (whose kernel support
-    /// lies inside it: what "at rest density" means for a filled target; 0 = none there).
-    double interiorDensity = 0;
-    /// Mean rho / (rho0 F(-phi/h)) over the particles inside the target: 1 for a target
-    /// filled at rest density, its surface layer included (control.h filledDensity; 0 = none).
-    double profileDensity = 0;
-    double fracBelow = 0;                       ///< fraction with rho < (1 - eta) rho0
-    double fracAbove = 0;                       ///< fraction with rho > (1 + eta) rho0
-    double meanMomentum = 0;                    ///< mean |m v|, kg m/s
-    double kineticEnergy = 0;                   ///< sum 1/2 m |v|^2, J
-    double leakage = 0;                         ///< fraction of particles with phi > h
-    double iou = 0, coverage = 0;               ///< filled by the splat (see splat.h)
-    std::size_t air = 0;                        ///< air parcels
-    std::size_t condensed = 0, evaporated = 0;  ///< this frame
-    double totalMass = 0;                       ///< kg, cloud + air
-    double totalWater = 0;                      ///< kg, w and v of the cloud + q_v of the air
-    double liquid = 0, vapor = 0;               ///< kg, w and v of the cloud particles (air excluded)
-    bool hasTheta = false;                      ///< microphysics on: meanTheta is meaningful
-    double meanTheta = 0;                       ///< K, mean potential temperature of the cloud
-    double meanHeight = 0;                      ///< m, mean y of the cloud (with microphysics)
-    bool finite = true;                         ///< no NaN/Inf in positions or velocities
 };
 
 /// Fill what the store leaves empty (v = 0, p = x, mass/water/vapor from `s`, ids 0..n-1,

@@ -41,50 +41,20 @@ uint64_t sceneHash(const Scene& sc) {
     return fnv1a(sceneToJson(copy));
 }
 
+// A report record: the frame's numbers and every field of Metrics (libcloud/metrics.h).
 nlohmann::json reportJson(const FrameReport& f) {
-    const Metrics& m = f.metrics;
-    return {{"frame", f.frame},
-            {"time", f.time},
-            {"ms_frame", f.msFrame},
-            {"ms_stage", f.msStage},
-            {"count", m.count},
-            {"mean_density", m.meanDensity},
-            {"frac_below", m.fracBelow},
-            {"frac_above", m.fracAbove},
-            {"mean_momentum", m.meanMomentum},
-            {"kinetic_energy", m.kineticEnergy},
-            {"leakage", m.leakage},
-            {"iou", m.iou},
-            {"coverage", m.coverage},
-            {"air", m.air},
-            {"condensed", m.condensed},
-            {"evaporated", m.evaporated},
-            {"total_mass", m.totalMass},
-            {"total_water", m.totalWater},
-            {"density_error", m.densityError},
-            {"interior_density", m.interiorDensity},
-            {"profile_density", m.profileDensity},
-            {"liquid", m.liquid},
-            {"vapor", m.vapor},
-            {"mean_theta", m.meanTheta},
-            {"mean_height", m.meanHeight},
-            {"has_theta", m.hasTheta},
-            {"finite", m.finite}};
+    nlohmann::json j = {{"frame", f.frame}, {"time", f.time}, {"ms_frame", f.msFrame}, {"ms_stage", f.msStage}};
+    forEachMetric(f.metrics, [&](const MetricField& field, const auto& v) { j[field.key] = v; });
+    return j;
 }
 
 FrameReport reportFrom(const nlohmann::json& j) {
     FrameReport f;
     f.frame = j.at("frame"), f.time = j.at("time"), f.msFrame = j.at("ms_frame");
     f.msStage = j.at("ms_stage").get<std::map<std::string, double>>();
-    Metrics& m = f.metrics;
-    m.count = j.at("count"), m.meanDensity = j.at("mean_density"), m.fracBelow = j.at("frac_below");
-    m.fracAbove = j.at("frac_above"), m.meanMomentum = j.at("mean_momentum"), m.kineticEnergy = j.at("kinetic_energy");
-    m.leakage = j.at("leakage"), m.iou = j.at("iou"), m.coverage = j.at("coverage"), m.air = j.at("air");
-    m.condensed = j.at("condensed"), m.evaporated = j.at("evaporated"), m.totalMass = j.at("total_mass");
-    m.totalWater = j.at("total_water"), m.densityError = j.at("density_error"), m.finite = j.at("finite");
-    m.interiorDensity = j.value("interior_density", 0.0), m.profileDensity = j.value("profile_density", 0.0);
-    m.liquid = j.at("liquid"), m.vapor = j.at("vapor"), m.meanTheta = j.at("mean_theta"),
-    m.meanHeight = j.at("mean_height"), m.hasTheta = j.at("has_theta");
+    forEachMetric(f.metrics, [&](const MetricField& field, auto& v) {
+        v = field.flags & metric::kOptional ? j.value(field.key, v) : j.at(field.key).get<std::decay_t<decltype(v)>>();
+    });
     return f;
 }
 
@@ -196,63 +166,65 @@ openvdb::FloatGrid::Ptr densityGrid(const SparseVoxels& v, const std::string& na
 
 namespace {
 
+// Calls f(key, value) for the fields of `m` in the metrics files, in CLOUD_METRICS order:
+// mean_theta and mean_height only when the microphysics ran (they have no meaning otherwise).
+template <typename F>
+void forEachFileMetric(const Metrics& m, bool theta, F&& f) {
+    forEachMetric(m, [&](const MetricField& field, const auto& v) {
+        if ((field.flags & metric::kFiles) && (theta || !(field.flags & metric::kTheta))) f(field.key, v);
+    });
+}
+
+void writeMetricsCsv(std::ostream& os, const std::vector<FrameReport>& frames, bool theta,
+                     const std::vector<std::string>& stages) {
+    os << "frame,time_s";
+    forEachFileMetric(Metrics(), theta, [&](const char* key, const auto&) { os << "," << key; });
+    os << ",ms_frame";
+    for (auto& s : stages) os << ",ms_" << s;
+    os << "\n" << std::setprecision(9);
+    for (const auto& f : frames) {
+        os << f.frame << "," << f.time;
+        forEachFileMetric(f.metrics, theta, [&](const char*, const auto& v) { os << "," << v; });
+        os << "," << f.msFrame;
+        for (auto& s : stages) {
+            auto it = f.msStage.find(s);
+            os << "," << (it == f.msStage.end() ? 0.0 : it->second);
+        }
+        os << "\n";
+    }
+}
+
+// One JSON object a line, its numbers at 9 significant digits as in metrics.csv (so written
+// by hand: nlohmann's dump prints 17).
+void writeMetricsJsonl(std::ostream& os, const std::vector<FrameReport>& frames, bool theta) {
+    os << std::setprecision(9);
+    for (const auto& f : frames) {
+        os << "{\"frame\":" << f.frame << ",\"time\":" << f.time;
+        forEachFileMetric(f.metrics, theta, [&](const char* key, const auto& v) { os << ",\"" << key << "\":" << v; });
+        os << ",\"ms_frame\":" << f.msFrame << ",\"ms_stage\":{";
+        bool first = true;
+        for (const auto& kv : f.msStage)
+            os << (first ? "" : ",") << "\"" << kv.first << "\":" << kv.second, first = false;
+        os << "}}\n";
+    }
+}
+
 void writeMetrics(const std::string& dir, const std::vector<FrameReport>& frames) {
     std::vector<std::string> stages;
     for (const auto& f : frames)
         for (const auto& kv : f.msStage)
             if (std::find(stages.begin(), stages.end(), kv.first) == stages.end()) stages.push_back(kv.first);
     std::sort(stages.begin(), stages.end());
-    // mean_theta only when the microphysics ran (it has no meaning otherwise).
     const bool theta = !frames.empty() && frames.front().metrics.hasTheta;
-    writeAtomically((std::filesystem::path(dir) / "metrics.csv").string(), [&](const std::string& tmp) {
-        std::ofstream os(tmp);
-        os << "frame,time_s,count,mean_density,frac_below,frac_above,mean_momentum,kinetic_energy,iou,coverage,"
-              "leakage,air,condensed,evaporated,total_mass,total_water,liquid,vapor,density_error,interior_density,"
-              "profile_density";
-        if (theta) os << ",mean_theta,mean_height";
-        os << ",ms_frame";
-        for (auto& s : stages) os << ",ms_" << s;
-        os << "\n" << std::setprecision(9);
-        for (const auto& f : frames) {
-            const Metrics& m = f.metrics;
-            os << f.frame << "," << f.time << "," << m.count << "," << m.meanDensity << "," << m.fracBelow << ","
-               << m.fracAbove << "," << m.meanMomentum << "," << m.kineticEnergy << "," << m.iou << "," << m.coverage
-               << "," << m.leakage << "," << m.air << "," << m.condensed << "," << m.evaporated << "," << m.totalMass
-               << "," << m.totalWater << "," << m.liquid << "," << m.vapor << "," << m.densityError << ","
-               << m.interiorDensity << "," << m.profileDensity;
-            if (theta) os << "," << m.meanTheta << "," << m.meanHeight;
-            os << "," << f.msFrame;
-            for (auto& s : stages) {
-                auto it = f.msStage.find(s);
-                os << "," << (it == f.msStage.end() ? 0.0 : it->second);
-            }
-            os << "\n";
-        }
-        if (!os.flush()) CLOUD_THROW(IoError, qpath(tmp) << ": write failed (disk full?)");
-    });
-    writeAtomically((std::filesystem::path(dir) / "metrics.jsonl").string(), [&](const std::string& tmp) {
-        std::ofstream os(tmp);
-        os << std::setprecision(9);
-        for (const auto& f : frames) {
-            const Metrics& m = f.metrics;
-            os << "{\"frame\":" << f.frame << ",\"time\":" << f.time << ",\"count\":" << m.count
-               << ",\"mean_density\":" << m.meanDensity << ",\"frac_below\":" << m.fracBelow
-               << ",\"frac_above\":" << m.fracAbove << ",\"mean_momentum\":" << m.meanMomentum
-               << ",\"kinetic_energy\":" << m.kineticEnergy << ",\"iou\":" << m.iou << ",\"coverage\":" << m.coverage
-               << ",\"leakage\":" << m.leakage << ",\"air\":" << m.air << ",\"condensed\":" << m.condensed
-               << ",\"evaporated\":" << m.evaporated << ",\"total_mass\":" << m.totalMass
-               << ",\"total_water\":" << m.totalWater << ",\"liquid\":" << m.liquid << ",\"vapor\":" << m.vapor
-               << ",\"density_error\":" << m.densityError << ",\"interior_density\":" << m.interiorDensity
-               << ",\"profile_density\":" << m.profileDensity;
-            if (theta) os << ",\"mean_theta\":" << m.meanTheta << ",\"mean_height\":" << m.meanHeight;
-            os << ",\"ms_frame\":" << f.msFrame << ",\"ms_stage\":{";
-            bool first = true;
-            for (const auto& kv : f.msStage)
-                os << (first ? "" : ",") << "\"" << kv.first << "\":" << kv.second, first = false;
-            os << "}}\n";
-        }
-        if (!os.flush()) CLOUD_THROW(IoError, qpath(tmp) << ": write failed (disk full?)");
-    });
+    auto write = [&](const char* file, const std::function<void(std::ostream&)>& body) {
+        writeAtomically((std::filesystem::path(dir) / file).string(), [&](const std::string& tmp) {
+            std::ofstream os(tmp);
+            body(os);
+            if (!os.flush()) CLOUD_THROW(IoError, qpath(tmp) << ": write failed (disk full?)");
+        });
+    };
+    write("metrics.csv", [&](std::ostream& os) { writeMetricsCsv(os, frames, theta, stages); });
+    write("metrics.jsonl", [&](std::ostream& os) { writeMetricsJsonl(os, frames, theta); });
 }
 
 }  // namespace
