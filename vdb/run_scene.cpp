@@ -308,90 +308,125 @@ ShapeSpec shifted(ShapeSpec s, const DVec3& origin) {
     return s;
 }
 
-RunSummary runScene(const Scene& scene, const RunOptions& opt) {
-    using clock = std::chrono::steady_clock;
-    scene.validate();
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+// The name the errors give a scene.
+std::string sceneName(const Scene& scene) { return scene.file.empty() ? std::string("command line") : scene.file; }
+
+/// The timeline and output parameters a run reads (frames, output.*, phase.eta).
+struct OutputSettings {
+    int frames = 0;
+    float eta = 0;           ///< phase.eta, for the metrics
+    float voxel = 0;         ///< m, the splat's voxel size
+    float iouThreshold = 0;  ///< density/rho0 of a cloud voxel
+    bool vdb = false, metrics = false, nvdb = false, vol = false, water = false, overlapWrite = false;
+    int vdbEvery = 0, checkpointEvery = 0;
+    std::string name, dir;
+};
+
+OutputSettings outputSettings(const Scene& scene, const RunOptions& opt, const SimSettings& S) {
     const ParamSet& P = scene.params;
-    RunSummary sum;
-    sum.settings = SimSettings::fromParams(P);
-    const SimSettings& S = sum.settings;
-    const int frames = P.getInt("frames");
-    const float eta = float(P.getFloat("phase.eta"));
-    const float outVoxel = float(P.getFloat("output.voxel_size")) * S.h;
-    const float iouThr = float(P.getFloat("output.iou_threshold"));
-    const bool writeVdb = P.getBool("output.vdb"), writeMetricsFiles = P.getBool("output.metrics");
-    const bool writeNvdb = P.getBool("output.nvdb"), writeVol = P.getBool("output.vol"),
-               water = P.getBool("output.water");
-    const std::string name = P.getString("output.name");
-    const int vdbEvery = P.getInt("output.vdb_every");
-    const bool overlapWrite = P.getBool("output.overlap_write");
-    std::string outDir = opt.outDir;
-    if (outDir.empty()) {
+    OutputSettings o;
+    o.frames = P.getInt("frames");
+    o.eta = float(P.getFloat("phase.eta"));
+    o.voxel = float(P.getFloat("output.voxel_size")) * S.h;
+    o.iouThreshold = float(P.getFloat("output.iou_threshold"));
+    o.vdb = P.getBool("output.vdb"), o.metrics = P.getBool("output.metrics");
+    o.nvdb = P.getBool("output.nvdb"), o.vol = P.getBool("output.vol"), o.water = P.getBool("output.water");
+    o.overlapWrite = P.getBool("output.overlap_write");
+    o.vdbEvery = P.getInt("output.vdb_every");
+    o.checkpointEvery = P.getInt("output.checkpoint_every");
+    o.name = P.getString("output.name");
+    o.dir = opt.outDir;
+    if (o.dir.empty()) {
         std::filesystem::path d(P.getString("output.dir"));
-        outDir =
+        o.dir =
             d.is_absolute() || scene.baseDir.empty() ? d.string() : (std::filesystem::path(scene.baseDir) / d).string();
     }
-    sum.outDir = outDir;
+    return o;
+}
 
-    // The simulation runs about the scene's origin (sceneOrigin): sources and targets are
-    // moved by -origin, the frames written at +origin.
-    const DVec3 origin = sceneOrigin(scene);
-    sum.origin = origin;
-    std::vector<ShapeSpec> sources = scene.sources;
-    for (auto& s : sources) s = shifted(s, origin);
-    // Everything that reads input first: targets (SDFs) and sources.
-    TargetCache targets(sdfSettingsFromParams(P));
+/// Everything runScene decides before the simulation starts.
+struct RunPlan {
+    RunPlan(const Scene& sc, const RunOptions& o, OutputSettings os) : scene(sc), opt(o), out(std::move(os)) {}
+    const Scene& scene;
+    const RunOptions& opt;
+    OutputSettings out;
+    DVec3 origin;  ///< sceneOrigin
     std::vector<std::shared_ptr<const SdfField>> fields;
-    for (const auto& t : scene.targets) fields.push_back(targets.get(shifted(t.shape, origin)));
-    // Resuming: the checkpoint must come from this scene and this version.
+    std::vector<std::size_t> nTarget;  ///< lattice points inside each target
+    std::size_t nSource = 0;           ///< particles the run starts with
+    ParticleStore particles;           ///< the sampled sources (empty when resuming)
     std::unique_ptr<std::ifstream> resumeStream;
     CheckpointInfo resumed;
-    if (opt.resume) {
-        const std::string path = checkpointPath(outDir);
-        resumeStream = std::make_unique<std::ifstream>(path, std::ios::binary);
-        if (!*resumeStream) CLOUD_THROW(IoError, qpath(path) << ": no checkpoint to resume from");
-        resumed = readCheckpointHeader(*resumeStream, path);
-        if (resumed.hash != sceneHash(scene))
-            CLOUD_THROW(ValueError, qpath(path) << ": the checkpoint is from another scene (or other parameters); "
-                                                   "resume with the scene that wrote it, or `simulate --resume "
-                                                << outDir << "` alone");
-        if (resumed.frame > frames)
-            CLOUD_THROW(ValueError, qpath(path) << ": the checkpoint is at frame " << resumed.frame
-                                                << ", beyond 'frames' = " << frames);
-    }
-    ParticleStore particles;
-    if (!opt.resume)
-        particles = sampleSources(sources, S.spacing, float(P.getFloat("particles.jitter")),
-                                  uint64_t(P.getInt("particles.seed")));
-    if (!opt.resume && particles.size() == 0)
-        CLOUD_THROW(ValueError, (scene.file.empty() ? std::string("command line") : scene.file)
-                                    << ": the sources hold no particle at spacing " << S.spacing
-                                    << " m (a shape smaller than the spacing?)");
+    PhaseSettings phase;
+    AirParcels air;
+};
 
-    // Phase transitions: only when the volumes call for them (auto), or as the scene says.
-    const std::size_t nSource = opt.resume ? std::size_t(resumed.nSource) : particles.size();
-    sum.particles = nSource;
-    std::size_t nMax = 0, nMin = ~std::size_t(0);
-    std::vector<std::size_t> nTarget;
-    for (const auto& f : fields) {
-        nTarget.push_back(latticeInside(f->view(), S.spacing).size());
-        nMax = std::max(nMax, nTarget.back()), nMin = std::min(nMin, nTarget.back());
+/// Resuming: opens the checkpoint, which must come from this scene and this version, at a
+/// frame within `frames`; the stream is left at the simulation's state.
+std::unique_ptr<std::ifstream> openCheckpoint(const Scene& scene, const std::string& outDir, int frames,
+                                              CheckpointInfo& info) {
+    const std::string path = checkpointPath(outDir);
+    auto is = std::make_unique<std::ifstream>(path, std::ios::binary);
+    if (!*is) CLOUD_THROW(IoError, qpath(path) << ": no checkpoint to resume from");
+    info = readCheckpointHeader(*is, path);
+    if (info.hash != sceneHash(scene))
+        CLOUD_THROW(ValueError, qpath(path) << ": the checkpoint is from another scene (or other parameters); "
+                                               "resume with the scene that wrote it, or `simulate --resume "
+                                            << outDir << "` alone");
+    if (info.frame > frames)
+        CLOUD_THROW(ValueError,
+                    qpath(path) << ": the checkpoint is at frame " << info.frame << ", beyond 'frames' = " << frames);
+    return is;
+}
+
+/// Everything that reads input, before anything is written: the targets (SDFs), then the
+/// checkpoint (resuming) or the sources.
+void readInputs(RunPlan& plan, const SimSettings& S) {
+    const Scene& scene = plan.scene;
+    const ParamSet& P = scene.params;
+    // The simulation runs about the scene's origin (sceneOrigin): sources and targets are
+    // moved by -origin, the frames written at +origin.
+    plan.origin = sceneOrigin(scene);
+    std::vector<ShapeSpec> sources = scene.sources;
+    for (auto& s : sources) s = shifted(s, plan.origin);
+    TargetCache targets(sdfSettingsFromParams(P));
+    for (const auto& t : scene.targets) plan.fields.push_back(targets.get(shifted(t.shape, plan.origin)));
+    if (plan.opt.resume) {
+        plan.resumeStream = openCheckpoint(scene, plan.out.dir, plan.out.frames, plan.resumed);
+        plan.nSource = std::size_t(plan.resumed.nSource);
+    } else {
+        plan.particles = sampleSources(sources, S.spacing, float(P.getFloat("particles.jitter")),
+                                       uint64_t(P.getInt("particles.seed")));
+        if (plan.particles.size() == 0)
+            CLOUD_THROW(ValueError, sceneName(scene) << ": the sources hold no particle at spacing " << S.spacing
+                                                     << " m (a shape smaller than the spacing?)");
+        plan.nSource = plan.particles.size();
     }
-    sum.targetParticles = nTarget;
+    for (const auto& f : plan.fields) plan.nTarget.push_back(latticeInside(f->view(), S.spacing).size());
+}
+
+/// Phase transitions: only when the volumes call for them (auto), or as the scene says.
+/// `grows` is set per target: whether the cloud must grow to fill it.
+PhaseSettings phaseSettingsFor(const ParamSet& P, const SimSettings& S, std::size_t nSource,
+                               const std::vector<std::size_t>& nTarget, std::vector<bool>& grows) {
     auto decide = [&](const std::string& mode, bool needed) { return mode == "on" || (mode == "auto" && needed); };
     PhaseSettings ph;
     const double tol = P.getFloat("phase.auto_tolerance");
     // Each target against the count the cloud has when it starts: the source's, then the
     // previous target's (a target switched after a shrink may need growth again).
-    std::vector<bool> grows(fields.size(), false);
+    grows.assign(nTarget.size(), false);
     bool shrinks = false;
-    for (std::size_t t = 0, have = nSource; t < fields.size(); have = nTarget[t++]) {
+    for (std::size_t t = 0, have = nSource; t < nTarget.size(); have = nTarget[t++]) {
         grows[t] = double(nTarget[t]) > (1 + tol) * double(have);
         shrinks = shrinks || double(nTarget[t]) < (1 - tol) * double(have);
     }
     ph.condense = decide(P.getString("phase.condensation"), std::find(grows.begin(), grows.end(), true) != grows.end());
     ph.evaporate = decide(P.getString("phase.evaporation"), shrinks);
-    ph.eta = eta;
+    ph.eta = float(P.getFloat("phase.eta"));
     ph.kc = float(P.getFloat("phase.kc"));
     ph.kv = float(P.getFloat("phase.kv"));
     ph.h = S.h;
@@ -405,236 +440,328 @@ RunSummary runScene(const Scene& scene, const RunOptions& opt) {
     ph.filledProfile = P.getString("phase.rest_profile") == "filled";
     ph.surplusOffset = S.control.surfaceOffset;
     ph.budget = P.getString("phase.budget") == "target";
+    return ph;
+}
+
+/// Air parcels on the source lattice inside every target that needs growth (where
+/// condensation can take place: M(-phi)); each carries the particle mass and q_v.
+AirParcels airParcelsFor(const ParamSet& P, const SimSettings& S,
+                         const std::vector<std::shared_ptr<const SdfField>>& fields, const std::vector<bool>& grows) {
+    std::vector<Vec3f> pts;
+    for (std::size_t t = 0; t < fields.size(); ++t)
+        if (grows[t] || P.getString("phase.condensation") == "on") {
+            auto in = latticeInside(fields[t]->view(), S.spacing);
+            pts.insert(pts.end(), in.begin(), in.end());
+        }
+    std::sort(pts.begin(), pts.end(), [](const Vec3f& a, const Vec3f& b) {
+        return a.z != b.z ? a.z < b.z : (a.y != b.y ? a.y < b.y : a.x < b.x);
+    });
+    pts.erase(std::unique(pts.begin(), pts.end(),
+                          [](const Vec3f& a, const Vec3f& b) { return a.x == b.x && a.y == b.y && a.z == b.z; }),
+              pts.end());
     AirParcels air;
-    if (ph.condense) {
-        // Air parcels on the source lattice inside every target that needs growth (where
-        // condensation can take place: M(-phi)); each carries the particle mass and q_v.
-        std::vector<Vec3f> pts;
-        for (std::size_t t = 0; t < fields.size(); ++t)
-            if (grows[t] || P.getString("phase.condensation") == "on") {
-                auto in = latticeInside(fields[t]->view(), S.spacing);
-                pts.insert(pts.end(), in.begin(), in.end());
-            }
-        std::sort(pts.begin(), pts.end(), [](const Vec3f& a, const Vec3f& b) {
-            return a.z != b.z ? a.z < b.z : (a.y != b.y ? a.y < b.y : a.x < b.x);
-        });
-        pts.erase(std::unique(pts.begin(), pts.end(),
-                              [](const Vec3f& a, const Vec3f& b) { return a.x == b.x && a.y == b.y && a.z == b.z; }),
-                  pts.end());
-        air.x = pts;
-        air.mass.assign(pts.size(), S.mass);
-        air.vapor.assign(pts.size(), float(P.getFloat("phase.air_vapor")));
-        air.id.assign(pts.size(), 0);
-    }
-    // Memory before the solver allocates: per cloud particle the state (44 B), scratch (~40 B)
-    // and neighbour lists (2 x 64 slots of 4 B plus the grid, ~560 B), per air parcel 24 B;
-    // cloud particles may grow to the largest target's count with condensation.
-    {
-        const double nCloud = double(std::max(nSource, ph.condense ? nMax : std::size_t(0)));
-        const double bytes = nCloud * 650.0 + double(air.size()) * 24.0;
-        const double limit = P.getFloat("particles.max_memory") * double(1ull << 30);
-        if (bytes > limit)
-            CLOUD_THROW(ResourceError, (scene.file.empty() ? std::string("command line") : scene.file)
-                                           << ": " << nCloud << " particles and " << air.size()
-                                           << " air parcels need about " << bytes / double(1ull << 30)
-                                           << " GiB, over particles.max_memory = " << limit / double(1ull << 30)
-                                           << " GiB (raise it or use a larger particles.spacing)");
-    }
-    if (opt.backend == Backend::Cuda) {
-        // The device's own limit, before anything is written.
-        const CudaDeviceInfo dev = queryCudaDevices();
-        if (dev.count == 0) CLOUD_THROW(CudaError, "CUDA backend: no CUDA device (" << dev.whyNone << ")");
-        const std::size_t nCloud = std::max(nSource, ph.condense ? nMax : std::size_t(0));
-        const bool phase = ph.condense || ph.evaporate;
-        const std::size_t airBytes = air.size() * CudaSimulation::kBytesPerAirParcel;
-        const std::size_t room = dev.freeMemory > airBytes ? dev.freeMemory - airBytes : 0;
-        const std::size_t fit = CudaSimulation::particlesThatFit(room, 64, phase);
-        if (nCloud > fit)
-            CLOUD_THROW(ResourceError, (scene.file.empty() ? std::string("command line") : scene.file)
-                                           << ": " << nCloud << " particles do not fit on " << dev.name << " ("
-                                           << dev.freeMemory / double(1ull << 30) << " GiB free, "
-                                           << CudaSimulation::bytesPerParticle(64, phase) << " B a particle"
-                                           << (phase ? " with phase transitions" : "") << "): about " << fit
-                                           << " fit (use a larger particles.spacing or --device cpu)");
-    }
+    air.x = pts;
+    air.mass.assign(pts.size(), S.mass);
+    air.vapor.assign(pts.size(), float(P.getFloat("phase.air_vapor")));
+    air.id.assign(pts.size(), 0);
+    return air;
+}
+
+/// Memory before the solver allocates: per cloud particle the state (44 B), scratch (~40 B)
+/// and neighbour lists (2 x 64 slots of 4 B plus the grid, ~560 B), per air parcel 24 B.
+void checkMemoryLimit(const Scene& scene, std::size_t cloudParticles, std::size_t airParcels) {
+    const double nCloud = double(cloudParticles);
+    const double bytes = nCloud * 650.0 + double(airParcels) * 24.0;
+    const double limit = scene.params.getFloat("particles.max_memory") * double(1ull << 30);
+    if (bytes > limit)
+        CLOUD_THROW(ResourceError, sceneName(scene)
+                                       << ": " << nCloud << " particles and " << airParcels
+                                       << " air parcels need about " << bytes / double(1ull << 30)
+                                       << " GiB, over particles.max_memory = " << limit / double(1ull << 30)
+                                       << " GiB (raise it or use a larger particles.spacing)");
+}
+
+/// The CUDA backend: the device's own limit, before anything is written.
+void checkDeviceFit(const Scene& scene, std::size_t nCloud, std::size_t airParcels, bool phase) {
+    const CudaDeviceInfo dev = queryCudaDevices();
+    if (dev.count == 0) CLOUD_THROW(CudaError, "CUDA backend: no CUDA device (" << dev.whyNone << ")");
+    const std::size_t airBytes = airParcels * CudaSimulation::kBytesPerAirParcel;
+    const std::size_t room = dev.freeMemory > airBytes ? dev.freeMemory - airBytes : 0;
+    const std::size_t fit = CudaSimulation::particlesThatFit(room, 64, phase);
+    if (nCloud > fit)
+        CLOUD_THROW(ResourceError, sceneName(scene) << ": " << nCloud << " particles do not fit on " << dev.name << " ("
+                                                    << dev.freeMemory / double(1ull << 30) << " GiB free, "
+                                                    << CudaSimulation::bytesPerParticle(64, phase) << " B a particle"
+                                                    << (phase ? " with phase transitions" : "") << "): about " << fit
+                                                    << " fit (use a larger particles.spacing or --device cpu)");
+}
+
+/// Creates the output directory and writes the targets' SDFs there (output.target_sdf).
+void prepareOutputDir(const RunPlan& plan) {
+    const std::string& outDir = plan.out.dir;
     std::error_code ec;
     std::filesystem::create_directories(outDir, ec);
     if (ec || !std::filesystem::is_directory(outDir))
         CLOUD_THROW(IoError, qpath(outDir) << ": cannot create the output directory (" << ec.message() << ")");
-    if (P.getBool("output.target_sdf"))
-        for (std::size_t t = 0; t < fields.size(); ++t)
+    if (plan.scene.params.getBool("output.target_sdf"))
+        for (std::size_t t = 0; t < plan.fields.size(); ++t)
             writeGrids((std::filesystem::path(outDir) / ("target." + std::to_string(t) + ".vdb")).string(),
-                       toLevelSetGrids(*fields[t], origin));
-    const bool arrive = S.control.controller == Controller::Paper && S.control.approach == Approach::Arrive;
-    const int fillEvery = P.getInt("control.fill_every");
-    const float minApproach = float(P.getFloat("control.min_approach_speed"));
-    const float maxApproach = float(P.getFloat("control.max_approach_speed"));
-    FillGuideSettings guideSettings;
-    guideSettings.spacing = S.spacing;
-    guideSettings.holeFraction = float(P.getFloat("control.fill_threshold"));
-    // The same frame loop over either backend (Simulation or CudaSimulation).
-    auto run = [&](auto& sim) {
-        if (ph.condense || ph.evaporate) sim.enablePhaseTransitions(ph, opt.resume ? AirParcels() : std::move(air));
-        if (opt.resume) sim.loadState(*resumeStream);
-        const int every = P.getInt("output.checkpoint_every");
-        sum.condensation = ph.condense;
-        sum.evaporation = ph.evaporate;
-        std::size_t nextTarget = 0;
-        // control.approach = arrive: the travel speed is set when a target starts (from how far
-        // the cloud is and how many frames it has), the fill guide rebuilt every fillEvery frames
-        // and at a target's start; a resumed run has both from its checkpoint.
-        auto rebuildGuide = [&](float speed) {
-            ScopedStage t(&sim.stageTimes(), "fill-guide");
-            const ParticleStore& ps = sim.particles();
-            FillGuide g = buildFillGuide(sim.target()->view(), ps.x.data(), ps.size(), guideSettings);
-            sim.setArrival(std::move(g.field), ArrivalSteer{speed, fillScaleFor(g, guideSettings)});
-        };
-        auto startTarget = [&](std::size_t k, int frame) {
-            sim.setTarget(fields[k], nTarget[k]);
-            if (!arrive) return;
-            const ParticleStore& ps = sim.particles();
-            ArrivalPlan a;
-            a.target = int(k);
-            a.frame = frame;
-            a.arriveFrame = scene.targets[k].arrive >= 0   ? scene.targets[k].arrive
-                            : k + 1 < scene.targets.size() ? scene.targets[k + 1].frame
-                                                           : frames;
-            a.distance = farthestFrom(fields[k]->view(), ps.x.data(), ps.size());
-            const float seconds = float(a.arriveFrame - frame) / S.fps;
-            a.speed = approachSpeedFor(a.distance, seconds, minApproach, maxApproach, &a.late);
-            a.travelFrames = int(std::ceil(a.distance / a.speed * S.fps));
-            sum.arrivals.push_back(a);
-            if (opt.onArrival) opt.onArrival(a);
-            rebuildGuide(a.speed);
-        };
-        const SdfField* interiorOf = nullptr;
-        std::size_t interiorVoxels = 0;
-        FrameWriter writer;
-        auto emit = [&](int frame, clock::time_point t0, const StageTimes& before) {
-            FrameReport r;
-            r.frame = frame;
-            r.time = frame / double(S.fps);
-            r.metrics = sim.metrics(eta);
-            {
-                ScopedStage t(&sim.stageTimes(), "splat");
-                SparseVoxels vox = sim.splat(SplatField::Density, outVoxel);  // on the simulation's device
-                if (sim.target()) {
-                    // |target interior| on the output lattice changes only with the target.
-                    if (sim.target() != interiorOf) {
-                        interiorOf = sim.target();
-                        interiorVoxels = countInterior(interiorOf->view(), outVoxel);
-                    }
-                    OverlapStats o = overlap(vox, iouThr, sim.target()->view(), interiorVoxels);
-                    r.metrics.iou = o.iou;
-                    r.metrics.coverage = o.coverage;
-                }
-                const bool thisFrame = frame == frames || (vdbEvery > 0 && frame % vdbEvery == 0);
-                if (thisFrame && (writeVdb || writeNvdb || writeVol)) {
-                    // The splats read the simulation, so they run here; building the grids and
-                    // writing the files reads only them and may overlap the next frame.
-                    std::shared_ptr<SparseVoxels> wv, vv;
-                    if (writeVdb && water) {
-                        wv = std::make_shared<SparseVoxels>(sim.splat(SplatField::Liquid, outVoxel));
-                        vv = std::make_shared<SparseVoxels>(sim.splat(SplatField::Vapor, outVoxel));
-                    }
-                    auto density = std::make_shared<SparseVoxels>(std::move(vox));
-                    const double time = r.time;
-                    const int64_t count = int64_t(r.metrics.count);
-                    writer.wait(sim.stageTimes());  // one frame in flight at most
-                    writer.start([=] {
-                        auto g = densityGrid(*density, "density", origin);
-                        g->insertMeta("frame", openvdb::Int32Metadata(frame));
-                        g->insertMeta("time_s", openvdb::DoubleMetadata(time));
-                        g->insertMeta("particles", openvdb::Int64Metadata(count));
-                        g->insertMeta("tool_version",
-                                      openvdb::StringMetadata(std::string("cloudmorph ") + CLOUD_VERSION));
-                        const std::string base = framePath(outDir, name, frame);
-                        const std::string stem = base.substr(0, base.size() - 4);
-                        if (writeVdb) {
-                            openvdb::GridPtrVec grids{g};
-                            if (wv) {
-                                auto w = densityGrid(*wv, "liquid", origin);
-                                auto v = densityGrid(*vv, "vapor", origin);
-                                w->insertMeta("units", openvdb::StringMetadata("liquid water density w, kg/m^3"));
-                                v->insertMeta("units", openvdb::StringMetadata("vapor density v, kg/m^3"));
-                                grids.push_back(w), grids.push_back(v);
-                            }
-                            writeGrids(base, grids);
-                        }
-                        if (writeNvdb) writeNanoVdb(*g, stem + ".nvdb");
-                        if (writeVol) {
-                            writeMitsubaVol(*g, stem + ".vol");
-                            const std::string volName = std::filesystem::path(stem + ".vol").filename().string();
-                            writeMitsubaScene(denseVolume(*g), volName, stem + ".xml");
-                        }
-                    });
-                    if (!overlapWrite) writer.wait(sim.stageTimes());
-                }
+                       toLevelSetGrids(*plan.fields[t], plan.origin));
+}
+
+/// Reads the inputs, decides the phase transitions and checks the memory; then creates
+/// the output directory. Sets what `sum` reports of them.
+RunPlan planRun(const Scene& scene, const RunOptions& opt, RunSummary& sum) {
+    const ParamSet& P = scene.params;
+    const SimSettings& S = sum.settings;
+    RunPlan plan(scene, opt, outputSettings(scene, opt, S));
+    sum.outDir = plan.out.dir;
+    readInputs(plan, S);
+    sum.origin = plan.origin;
+    sum.particles = plan.nSource;
+    sum.targetParticles = plan.nTarget;
+    std::vector<bool> grows;
+    plan.phase = phaseSettingsFor(P, S, plan.nSource, plan.nTarget, grows);
+    if (plan.phase.condense) plan.air = airParcelsFor(P, S, plan.fields, grows);
+    // Cloud particles may grow to the largest target's count with condensation.
+    std::size_t nMax = 0;
+    for (std::size_t n : plan.nTarget) nMax = std::max(nMax, n);
+    const std::size_t nCloud = std::max(plan.nSource, plan.phase.condense ? nMax : std::size_t(0));
+    checkMemoryLimit(scene, nCloud, plan.air.size());
+    if (opt.backend == Backend::Cuda)
+        checkDeviceFit(scene, nCloud, plan.air.size(), plan.phase.condense || plan.phase.evaporate);
+    prepareOutputDir(plan);
+    return plan;
+}
+
+/// One frame's splats, written by the FrameWriter's thread (which reads only these).
+struct FrameFiles {
+    int frame = 0;
+    double time = 0;
+    int64_t count = 0;
+    std::shared_ptr<SparseVoxels> density, liquid, vapor;  ///< liquid, vapor: output.water only
+
+    void write(const OutputSettings& out, const DVec3& origin) const {
+        auto g = densityGrid(*density, "density", origin);
+        g->insertMeta("frame", openvdb::Int32Metadata(frame));
+        g->insertMeta("time_s", openvdb::DoubleMetadata(time));
+        g->insertMeta("particles", openvdb::Int64Metadata(count));
+        g->insertMeta("tool_version", openvdb::StringMetadata(std::string("cloudmorph ") + CLOUD_VERSION));
+        const std::string base = framePath(out.dir, out.name, frame);
+        const std::string stem = base.substr(0, base.size() - 4);
+        if (out.vdb) {
+            openvdb::GridPtrVec grids{g};
+            if (liquid) {
+                auto w = densityGrid(*liquid, "liquid", origin);
+                auto v = densityGrid(*vapor, "vapor", origin);
+                w->insertMeta("units", openvdb::StringMetadata("liquid water density w, kg/m^3"));
+                v->insertMeta("units", openvdb::StringMetadata("vapor density v, kg/m^3"));
+                grids.push_back(w), grids.push_back(v);
             }
-            for (const auto& kv : sim.stageTimes().ms) {
-                auto it = before.ms.find(kv.first);
-                double d = kv.second - (it == before.ms.end() ? 0.0 : it->second);
-                if (d > 0) r.msStage[kv.first] = d;
-            }
-            r.msFrame = std::chrono::duration<double, std::milli>(clock::now() - t0).count();
-            sum.frames.push_back(r);
-            if (writeMetricsFiles) writeMetrics(outDir, sum.frames);
-            if (opt.onFrame) opt.onFrame(r, frames);
-        };
-        // Frame 0: the initial state, with the first target.
-        int first = 1;
-        if (!opt.resume) {
-            const auto t0 = clock::now();
-            StageTimes before = sim.stageTimes();
-            while (nextTarget < scene.targets.size() && scene.targets[nextTarget].frame <= 0) {
-                startTarget(nextTarget, 0);
-                ++nextTarget;
-            }
-            emit(0, t0, before);
-        } else {
-            // Replay the timeline up to the checkpoint's frame.
-            sum.frames = resumed.reports;
-            first = resumed.frame + 1;
-            while (nextTarget < scene.targets.size() && scene.targets[nextTarget].frame < first) {
-                sim.setTarget(fields[nextTarget], nTarget[nextTarget]);
-                ++nextTarget;
-            }
+            writeGrids(base, grids);
         }
-        for (int f = first; f <= frames; ++f) {
-            const auto t0 = clock::now();
-            StageTimes before = sim.stageTimes();
-            // A target listed at frame k drives the simulation from frame k on.
-            bool started = false;
-            while (nextTarget < scene.targets.size() && scene.targets[nextTarget].frame < f) {
-                startTarget(nextTarget, f - 1);
-                ++nextTarget;
-                started = true;
-            }
-            if (arrive && !started && sim.target() && f > 1 && (f - 1) % fillEvery == 0)
-                rebuildGuide(sim.settings().control.approachSpeed);
-            sim.advanceFrame();
-            emit(f, t0, before);
-            const bool stop = stopRequested() || f == opt.stopAfterFrame;
-            if ((every > 0 && (f % every == 0 || f == frames)) || (stop && f < frames)) {
-                writer.wait(sim.stageTimes());  // the frames a checkpoint counts are on disk
-                writeCheckpoint(outDir, scene, sim, f, nSource, sum.frames);
-            }
-            if (stop && f < frames)
-                CLOUD_THROW(Interrupted, "stopped after frame " << f << " of " << frames
-                                                                << "; continue with `cloudmorph "
-                                                                   "simulate --resume "
-                                                                << outDir << "`");
+        if (out.nvdb) writeNanoVdb(*g, stem + ".nvdb");
+        if (out.vol) {
+            writeMitsubaVol(*g, stem + ".vol");
+            const std::string volName = std::filesystem::path(stem + ".vol").filename().string();
+            writeMitsubaScene(denseVolume(*g), volName, stem + ".xml");
         }
-        writer.wait(sim.stageTimes());
-        sum.times = sim.stageTimes();
-        sum.solverBytes = sim.bytes();
-    };
+    }
+};
+
+// This frame's time in each stage: `now` less `before`, the stages that took none left out.
+std::map<std::string, double> stageDelta(const StageTimes& now, const StageTimes& before) {
+    std::map<std::string, double> ms;
+    for (const auto& kv : now.ms) {
+        auto it = before.ms.find(kv.first);
+        double d = kv.second - (it == before.ms.end() ? 0.0 : it->second);
+        if (d > 0) ms[kv.first] = d;
+    }
+    return ms;
+}
+
+/// The frame loop over either backend (Simulation or CudaSimulation): the timeline's
+/// targets, the arrival steering, each frame's metrics and files, the checkpoints.
+template <typename Sim>
+class FrameLoop {
+public:
+    FrameLoop(RunPlan& plan, Sim& sim, RunSummary& sum)
+        : mPlan(plan), mOut(plan.out), mTargets(plan.scene.targets), mSim(sim), mSum(sum) {
+        const ParamSet& P = plan.scene.params;
+        const SimSettings& S = sum.settings;
+        mArrive = S.control.controller == Controller::Paper && S.control.approach == Approach::Arrive;
+        mFillEvery = P.getInt("control.fill_every");
+        mMinApproach = float(P.getFloat("control.min_approach_speed"));
+        mMaxApproach = float(P.getFloat("control.max_approach_speed"));
+        mGuide.spacing = S.spacing;
+        mGuide.holeFraction = float(P.getFloat("control.fill_threshold"));
+    }
+
+    void run() {
+        const PhaseSettings& ph = mPlan.phase;
+        const bool resume = mPlan.opt.resume;
+        if (ph.condense || ph.evaporate) mSim.enablePhaseTransitions(ph, resume ? AirParcels() : std::move(mPlan.air));
+        if (resume) mSim.loadState(*mPlan.resumeStream);
+        mSum.condensation = ph.condense;
+        mSum.evaporation = ph.evaporate;
+        const int first = resume ? replayTimeline() : initialFrame();
+        for (int f = first; f <= mOut.frames; ++f) advance(f);
+        mWriter.wait(mSim.stageTimes());
+        mSum.times = mSim.stageTimes();
+        mSum.solverBytes = mSim.bytes();
+    }
+
+private:
+    // control.approach = arrive: the travel speed is set when a target starts (from how far
+    // the cloud is and how many frames it has), the fill guide rebuilt every fillEvery frames
+    // and at a target's start; a resumed run has both from its checkpoint.
+    void rebuildGuide(float speed) {
+        ScopedStage t(&mSim.stageTimes(), "fill-guide");
+        const ParticleStore& ps = mSim.particles();
+        FillGuide g = buildFillGuide(mSim.target()->view(), ps.x.data(), ps.size(), mGuide);
+        mSim.setArrival(std::move(g.field), ArrivalSteer{speed, fillScaleFor(g, mGuide)});
+    }
+
+    void startTarget(std::size_t k, int frame) {
+        mSim.setTarget(mPlan.fields[k], mPlan.nTarget[k]);
+        if (!mArrive) return;
+        const ParticleStore& ps = mSim.particles();
+        ArrivalPlan a;
+        a.target = int(k);
+        a.frame = frame;
+        a.arriveFrame = mTargets[k].arrive >= 0   ? mTargets[k].arrive
+                        : k + 1 < mTargets.size() ? mTargets[k + 1].frame
+                                                  : mOut.frames;
+        a.distance = farthestFrom(mPlan.fields[k]->view(), ps.x.data(), ps.size());
+        const float fps = mSum.settings.fps;
+        const float seconds = float(a.arriveFrame - frame) / fps;
+        a.speed = approachSpeedFor(a.distance, seconds, mMinApproach, mMaxApproach, &a.late);
+        a.travelFrames = int(std::ceil(a.distance / a.speed * fps));
+        mSum.arrivals.push_back(a);
+        if (mPlan.opt.onArrival) mPlan.opt.onArrival(a);
+        rebuildGuide(a.speed);
+    }
+
+    // Frame 0: the initial state, with the targets listed at frame 0.
+    int initialFrame() {
+        const auto t0 = Clock::now();
+        StageTimes before = mSim.stageTimes();
+        for (; mNext < mTargets.size() && mTargets[mNext].frame <= 0; ++mNext) startTarget(mNext, 0);
+        emit(0, t0, before);
+        return 1;
+    }
+
+    // Resuming: the reports and the timeline up to the checkpoint's frame.
+    int replayTimeline() {
+        mSum.frames = mPlan.resumed.reports;
+        const int first = mPlan.resumed.frame + 1;
+        for (; mNext < mTargets.size() && mTargets[mNext].frame < first; ++mNext)
+            mSim.setTarget(mPlan.fields[mNext], mPlan.nTarget[mNext]);
+        return first;
+    }
+
+    void advance(int f) {
+        const auto t0 = Clock::now();
+        StageTimes before = mSim.stageTimes();
+        // A target listed at frame k drives the simulation from frame k on.
+        bool started = false;
+        for (; mNext < mTargets.size() && mTargets[mNext].frame < f; ++mNext) {
+            startTarget(mNext, f - 1);
+            started = true;
+        }
+        if (mArrive && !started && mSim.target() && f > 1 && (f - 1) % mFillEvery == 0)
+            rebuildGuide(mSim.settings().control.approachSpeed);
+        mSim.advanceFrame();
+        emit(f, t0, before);
+        const int frames = mOut.frames, every = mOut.checkpointEvery;
+        const bool stop = stopRequested() || f == mPlan.opt.stopAfterFrame;
+        if ((every > 0 && (f % every == 0 || f == frames)) || (stop && f < frames)) {
+            mWriter.wait(mSim.stageTimes());  // the frames a checkpoint counts are on disk
+            writeCheckpoint(mOut.dir, mPlan.scene, mSim, f, mPlan.nSource, mSum.frames);
+        }
+        if (stop && f < frames)
+            CLOUD_THROW(Interrupted, "stopped after frame " << f << " of " << frames
+                                                            << "; continue with `cloudmorph "
+                                                               "simulate --resume "
+                                                            << mOut.dir << "`");
+    }
+
+    // The frame's report (metrics, overlap with the target, stage times) and files.
+    void emit(int frame, Clock::time_point t0, const StageTimes& before) {
+        FrameReport r;
+        r.frame = frame;
+        r.time = frame / double(mSum.settings.fps);
+        r.metrics = mSim.metrics(mOut.eta);
+        {
+            ScopedStage t(&mSim.stageTimes(), "splat");
+            SparseVoxels vox = mSim.splat(SplatField::Density, mOut.voxel);  // on the simulation's device
+            if (mSim.target()) overlapWithTarget(vox, r.metrics);
+            const bool thisFrame = frame == mOut.frames || (mOut.vdbEvery > 0 && frame % mOut.vdbEvery == 0);
+            if (thisFrame && (mOut.vdb || mOut.nvdb || mOut.vol)) writeFiles(r, std::move(vox));
+        }
+        r.msStage = stageDelta(mSim.stageTimes(), before);
+        r.msFrame = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+        mSum.frames.push_back(r);
+        if (mOut.metrics) writeMetrics(mOut.dir, mSum.frames);
+        if (mPlan.opt.onFrame) mPlan.opt.onFrame(r, mOut.frames);
+    }
+
+    void overlapWithTarget(const SparseVoxels& vox, Metrics& m) {
+        // |target interior| on the output lattice changes only with the target.
+        if (mSim.target() != mInteriorOf) {
+            mInteriorOf = mSim.target();
+            mInteriorVoxels = countInterior(mInteriorOf->view(), mOut.voxel);
+        }
+        OverlapStats o = overlap(vox, mOut.iouThreshold, mSim.target()->view(), mInteriorVoxels);
+        m.iou = o.iou;
+        m.coverage = o.coverage;
+    }
+
+    // The splats read the simulation, so they run here; building the grids and writing the
+    // files reads only them and may overlap the next frame.
+    void writeFiles(const FrameReport& r, SparseVoxels density) {
+        FrameFiles files;
+        files.frame = r.frame;
+        files.time = r.time;
+        files.count = int64_t(r.metrics.count);
+        if (mOut.vdb && mOut.water) {
+            files.liquid = std::make_shared<SparseVoxels>(mSim.splat(SplatField::Liquid, mOut.voxel));
+            files.vapor = std::make_shared<SparseVoxels>(mSim.splat(SplatField::Vapor, mOut.voxel));
+        }
+        files.density = std::make_shared<SparseVoxels>(std::move(density));
+        mWriter.wait(mSim.stageTimes());  // one frame in flight at most
+        mWriter.start([files, out = mOut, origin = mPlan.origin] { files.write(out, origin); });
+        if (!mOut.overlapWrite) mWriter.wait(mSim.stageTimes());
+    }
+
+    RunPlan& mPlan;
+    const OutputSettings& mOut;
+    const std::vector<TargetSpec>& mTargets;
+    Sim& mSim;
+    RunSummary& mSum;
+    bool mArrive = false;
+    int mFillEvery = 1;
+    float mMinApproach = 0, mMaxApproach = 0;
+    FillGuideSettings mGuide;
+    std::size_t mNext = 0;  ///< the next target of the timeline to start
+    const SdfField* mInteriorOf = nullptr;
+    std::size_t mInteriorVoxels = 0;
+    FrameWriter mWriter;
+};
+
+}  // namespace
+
+RunSummary runScene(const Scene& scene, const RunOptions& opt) {
+    scene.validate();
+    RunSummary sum;
+    sum.settings = SimSettings::fromParams(scene.params);
+    RunPlan plan = planRun(scene, opt, sum);
     if (opt.backend == Backend::Cuda) {
-        CudaSimulation sim(S, std::move(particles));
-        run(sim);
+        CudaSimulation sim(sum.settings, std::move(plan.particles));
+        FrameLoop<CudaSimulation>(plan, sim, sum).run();
     } else {
-        Simulation sim(S, std::move(particles));
-        run(sim);
+        Simulation sim(sum.settings, std::move(plan.particles));
+        FrameLoop<Simulation>(plan, sim, sum).run();
     }
     return sum;
 }
