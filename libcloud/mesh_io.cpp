@@ -163,51 +163,86 @@ bool plyAsciiValue(const std::string& t, const std::string& type) {
 // The body against the header: every declared record must be there, and every list count must
 // fit in what is left of the file (binary) or of its line (ASCII). assimp sizes its buffers from
 // these counts before reading the values (a 4.7 GB allocation found by fuzzing).
-void preflightPlyBody(const std::string& path, uint64_t size, uint64_t bodyStart, const std::string& format,
-                      const std::vector<PlyElement>& elements) {
+void preflightPlyBinary(const std::string& path, uint64_t bodyStart, bool bigEndian,
+                        const std::vector<PlyElement>& elements) {
     const std::string where = qpath(path) + ": PLY element '";
-    if (format != "ascii") {
-        const bool be = format == "binary_big_endian";
-        FileCursor r(path, bodyStart);
-        for (const auto& e : elements) {
-            const uint64_t rec = e.minRecordBytes();
-            if (double(e.count) * double(rec) > double(r.remaining()))
-                CLOUD_THROW(IoError, where << e.name << "' declares " << e.count << " records of at least " << rec
-                                           << " bytes but only " << r.remaining()
-                                           << " bytes remain in the file (truncated, or a corrupted count)");
-            bool lists = false;
-            for (const auto& p : e.props) lists = lists || !p.countType.empty();
-            if (!lists) {
-                r.skip(e.count * rec);
-                continue;
-            }
-            for (uint64_t i = 0; i < e.count; ++i)
-                for (const auto& p : e.props) {
-                    if (p.countType.empty()) {
-                        if (!r.skip(uint64_t(plyTypeSize(p.type))))
-                            CLOUD_THROW(IoError, where << e.name << "' record " << i << ": the file ends in property '"
-                                                       << p.name << "' (truncated)");
-                        continue;
-                    }
-                    unsigned char b[8];
-                    uint64_t n = 0;
-                    if (!r.read(b, std::size_t(plyTypeSize(p.countType))))
-                        CLOUD_THROW(IoError, where << e.name << "' record " << i << ": the file ends in list '"
-                                                   << p.name << "' (truncated)");
-                    if (!plyBinaryCount(b, p.countType, be, n))
-                        CLOUD_THROW(IoError, where << e.name << "' record " << i << ": list '" << p.name
-                                                   << "' has a negative, fractional or huge count");
-                    const uint64_t need = n * uint64_t(plyTypeSize(p.type));
-                    if (need > r.remaining())
-                        CLOUD_THROW(IoError, where << e.name << "' record " << i << ": list '" << p.name
-                                                   << "' declares " << n << " entries (" << need << " bytes) but only "
-                                                   << r.remaining() << " bytes remain in the file");
-                    r.skip(need);
-                }
+    FileCursor r(path, bodyStart);
+    for (const auto& e : elements) {
+        const uint64_t rec = e.minRecordBytes();
+        if (double(e.count) * double(rec) > double(r.remaining()))
+            CLOUD_THROW(IoError, where << e.name << "' declares " << e.count << " records of at least " << rec
+                                       << " bytes but only " << r.remaining()
+                                       << " bytes remain in the file (truncated, or a corrupted count)");
+        bool lists = false;
+        for (const auto& p : e.props) lists = lists || !p.countType.empty();
+        if (!lists) {
+            r.skip(e.count * rec);
+            continue;
         }
-        return;
+        for (uint64_t i = 0; i < e.count; ++i)
+            for (const auto& p : e.props) {
+                if (p.countType.empty()) {
+                    if (!r.skip(uint64_t(plyTypeSize(p.type))))
+                        CLOUD_THROW(IoError, where << e.name << "' record " << i << ": the file ends in property '"
+                                                   << p.name << "' (truncated)");
+                    continue;
+                }
+                unsigned char b[8];
+                uint64_t n = 0;
+                if (!r.read(b, std::size_t(plyTypeSize(p.countType))))
+                    CLOUD_THROW(IoError, where << e.name << "' record " << i << ": the file ends in list '" << p.name
+                                               << "' (truncated)");
+                if (!plyBinaryCount(b, p.countType, bigEndian, n))
+                    CLOUD_THROW(IoError, where << e.name << "' record " << i << ": list '" << p.name
+                                               << "' has a negative, fractional or huge count");
+                const uint64_t need = n * uint64_t(plyTypeSize(p.type));
+                if (need > r.remaining())
+                    CLOUD_THROW(IoError, where << e.name << "' record " << i << ": list '" << p.name << "' declares "
+                                               << n << " entries (" << need << " bytes) but only " << r.remaining()
+                                               << " bytes remain in the file");
+                r.skip(need);
+            }
     }
-    // ASCII: one record per line, as assimp reads them (a blank line would shift its records).
+}
+
+// One ASCII record's values against its element's properties; `bad` throws with the reason.
+template <typename Bad>
+void checkPlyAsciiRecord(const std::string& line, const PlyElement& e, const Bad& bad) {
+    std::vector<std::string> tok;
+    for (std::size_t at = 0;;) {
+        at = line.find_first_not_of(" \t", at);
+        if (at == std::string::npos) break;
+        const std::size_t to = std::min(line.find_first_of(" \t", at), line.size());
+        tok.push_back(line.substr(at, to - at));
+        at = to;
+    }
+    std::size_t k = 0;
+    for (const auto& p : e.props) {
+        if (k >= tok.size()) bad("too few values for property '" + p.name + "'");
+        if (p.countType.empty()) {
+            if (!plyAsciiValue(tok[k], p.type))
+                bad("'" + tok[k].substr(0, 32) + "' is not a " + p.type + " for property '" + p.name + "'");
+            ++k;
+            continue;
+        }
+        const std::string& c = tok[k++];
+        if (c.empty() || c.size() > 10 || c.find_first_not_of("0123456789") != std::string::npos)
+            bad("list '" + p.name + "' count '" + c.substr(0, 32) + "' is not a count");
+        const uint64_t n = std::stoull(c);
+        if (n > tok.size() - k)
+            bad("list '" + p.name + "' declares " + c + " entries but the line holds only " +
+                std::to_string(tok.size() - k) + " more values");
+        for (uint64_t j = 0; j < n; ++j, ++k)
+            if (!plyAsciiValue(tok[k], p.type))
+                bad("'" + tok[k].substr(0, 32) + "' is not a " + p.type + " in list '" + p.name + "'");
+    }
+    if (k != tok.size()) bad(std::to_string(tok.size() - k) + " more values than the header declares");
+}
+
+// ASCII: one record per line, as assimp reads them (a blank line would shift its records).
+void preflightPlyAscii(const std::string& path, uint64_t size, uint64_t bodyStart,
+                       const std::vector<PlyElement>& elements) {
+    const std::string where = qpath(path) + ": PLY element '";
     std::ifstream is(path, std::ios::binary);
     is.seekg(std::streamoff(bodyStart));
     std::string line;
@@ -228,41 +263,142 @@ void preflightPlyBody(const std::string& path, uint64_t size, uint64_t bodyStart
                 if (static_cast<unsigned char>(c) < 0x20 && c != '\t')
                     CLOUD_THROW(IoError, where << e.name << "' record " << i << " (data line " << lineNo
                                                << "): a control character in the data");
-            std::vector<std::string> tok;
-            for (std::size_t at = 0;;) {
-                at = line.find_first_not_of(" \t", at);
-                if (at == std::string::npos) break;
-                const std::size_t to = std::min(line.find_first_of(" \t", at), line.size());
-                tok.push_back(line.substr(at, to - at));
-                at = to;
-            }
-            std::size_t k = 0;
-            auto badRecord = [&](const std::string& why) {
+            checkPlyAsciiRecord(line, e, [&](const std::string& why) {
                 CLOUD_THROW(IoError, where << e.name << "' record " << i << " (data line " << lineNo << "): " << why);
-            };
-            for (const auto& p : e.props) {
-                if (k >= tok.size()) badRecord("too few values for property '" + p.name + "'");
-                if (p.countType.empty()) {
-                    if (!plyAsciiValue(tok[k], p.type))
-                        badRecord("'" + tok[k].substr(0, 32) + "' is not a " + p.type + " for property '" + p.name +
-                                  "'");
-                    ++k;
-                    continue;
-                }
-                const std::string& c = tok[k++];
-                if (c.empty() || c.size() > 10 || c.find_first_not_of("0123456789") != std::string::npos)
-                    badRecord("list '" + p.name + "' count '" + c.substr(0, 32) + "' is not a count");
-                const uint64_t n = std::stoull(c);
-                if (n > tok.size() - k)
-                    badRecord("list '" + p.name + "' declares " + c + " entries but the line holds only " +
-                              std::to_string(tok.size() - k) + " more values");
-                for (uint64_t j = 0; j < n; ++j, ++k)
-                    if (!plyAsciiValue(tok[k], p.type))
-                        badRecord("'" + tok[k].substr(0, 32) + "' is not a " + p.type + " in list '" + p.name + "'");
-            }
-            if (k != tok.size()) badRecord(std::to_string(tok.size() - k) + " more values than the header declares");
+            });
         }
     }
+}
+
+// The offset of the end_header line in `head`, on a line of its own (inside another token it
+// would fool the check).
+std::size_t plyHeaderEnd(const std::string& path, const std::string& head) {
+    for (std::size_t at = head.find("\nend_header"); at != std::string::npos; at = head.find("\nend_header", at + 1)) {
+        const std::size_t after = at + 11;
+        if (after >= head.size() || head[after] == '\n' || head[after] == '\r') return at + 1;
+    }
+    CLOUD_THROW(IoError, qpath(path) << ": PLY header without end_header (truncated or not a PLY file)");
+}
+
+bool isOneOf(const std::string& t, std::initializer_list<const char*> words) {
+    for (const char* x : words)
+        if (t == x) return true;
+    return false;
+}
+bool isPlyInt(const std::string& t) {
+    return !t.empty() && t.size() <= 12 && t.find_first_not_of("0123456789") == std::string::npos;
+}
+bool isPlyType(const std::string& t) {
+    return isOneOf(t, {"char", "uchar", "short", "ushort", "int", "uint", "float", "double", "int8", "uint8", "int16",
+                       "uint16", "int32", "uint32", "float32", "float64"});
+}
+bool isPlyName(const std::string& t) {
+    return !t.empty() && t.size() <= 64 &&
+           t.find_first_not_of("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_-") == std::string::npos;
+}
+// assimp's header parser reads a comment line as an element ("comment" is accepted in place
+// of "element", the next word as its name), ends an element's property list at any line that
+// is not a property, and takes an unknown element's count from the leading digits of its
+// name. Either would shift its reading of the body against the header (found by fuzzing: a
+// list count read from past the data, a 1.3 GB allocation), so what it would misread is
+// refused.
+bool isPlySemantic(const std::string& t) {
+    return isOneOf(t, {"vertex", "face", "tristrips", "edge", "material", "TextureFile"});
+}
+
+/// A PLY header read with a strict grammar: assimp's token-based PLY reader loops on headers
+/// it half understands (found by fuzzing), so anything else is refused.
+struct PlyHeader {
+    std::string format;
+    std::vector<PlyElement> elements;
+};
+
+// One header line's tokens (`w` = tok[0]) into `h`; `element` is the current element.
+template <typename Bad>
+void readPlyHeaderLine(const std::vector<std::string>& tok, uint64_t size, const std::string& path,
+                       std::string& element, PlyHeader& h, const Bad& bad) {
+    const std::string& w = tok[0];
+    if (w == "comment" || w == "obj_info") {
+        if (w == "comment" && tok.size() > 1 &&
+            (isPlySemantic(tok[1]) || std::isdigit(static_cast<unsigned char>(tok[1][0]))))
+            bad("a comment that reads as an element declaration");
+    } else if (w == "format") {
+        if (tok.size() != 3 || (tok[1] != "ascii" && tok[1] != "binary_little_endian" && tok[1] != "binary_big_endian"))
+            bad("expected: format ascii|binary_little_endian|binary_big_endian VERSION");
+        h.format = tok[1];
+    } else if (w == "element") {
+        if (tok.size() != 3 || !isPlyName(tok[1]) || !isPlyInt(tok[2])) bad("expected: element NAME COUNT");
+        if (!isPlySemantic(tok[1]) || tok[1] == "TextureFile")
+            bad("unsupported element '" + tok[1] + "' (expected vertex, face, tristrips, edge or material)");
+        element = tok[1];
+        if (std::stod(tok[2]) > double(size) || std::stod(tok[2]) > 4294967295.0)
+            CLOUD_THROW(IoError, qpath(path) << ": PLY declares " << tok[2] << " " << tok[1]
+                                             << " elements but the file has only " << size << " bytes");
+        h.elements.push_back({tok[1], std::stoull(tok[2]), {}});
+    } else if (w == "property") {
+        const bool list =
+            tok.size() == 5 && tok[1] == "list" && isPlyType(tok[2]) && isPlyType(tok[3]) && isPlyName(tok[4]);
+        if (!list && !(tok.size() == 3 && isPlyType(tok[1]) && isPlyName(tok[2])))
+            bad("expected: property TYPE NAME or property list T T NAME");
+        // assimp sizes list buffers from the data; lists belong to faces only here.
+        if (list && element != "face" && element != "tristrips") bad("a list property outside the face element");
+        if (h.elements.empty()) bad("a property before the first element");
+        if (list)
+            h.elements.back().props.push_back({tok[4], tok[3], tok[2]});
+        else
+            h.elements.back().props.push_back({tok[2], tok[1], ""});
+    } else {
+        bad("unknown keyword");
+    }
+}
+
+PlyHeader readPlyHeader(const std::string& path, const std::string& text, uint64_t size) {
+    PlyHeader h;
+    std::istringstream hs(text);
+    std::string line, element, previous;
+    int lineNo = 0;
+    auto bad = [&](const std::string& why) {
+        CLOUD_THROW(IoError,
+                    qpath(path) << ": malformed PLY header line " << lineNo << " '" << line << "' (" << why << ")");
+    };
+    while (std::getline(hs, line)) {
+        ++lineNo;
+        if (!line.empty() && line.back() == '\r') line.pop_back();
+        std::istringstream ls(line);
+        std::vector<std::string> tok;
+        for (std::string t; ls >> t;) tok.push_back(t);
+        if (tok.empty()) bad("a blank line in the header");
+        const std::string& w = tok[0];
+        if (w == "property" && (previous == "comment" || previous == "obj_info"))
+            bad("a property after a comment (assimp would not attach it to its element)");
+        previous = w;
+        if (lineNo == 1) {
+            if (w != "ply" || tok.size() != 1) bad("expected 'ply'");
+        } else {
+            readPlyHeaderLine(tok, size, path, element, h, bad);
+        }
+    }
+    if (h.format.empty()) CLOUD_THROW(IoError, qpath(path) << ": PLY header without a format line");
+    for (const auto& e : h.elements)
+        if (e.props.empty() && e.count > 0)
+            CLOUD_THROW(IoError, qpath(path) << ": PLY element '" << e.name << "' declares " << e.count
+                                             << " records but no properties");
+    return h;
+}
+
+void preflightPly(const std::string& path, const std::string& head, uint64_t size) {
+    const std::size_t end = plyHeaderEnd(path, head);
+    const PlyHeader h = readPlyHeader(path, head.substr(0, end), size);
+    // The body starts after the end_header line. assimp starts a binary body right after the
+    // line's first line-end character, so a CR LF there would shift it by a byte.
+    const std::size_t nl = head.find('\n', end + 10);
+    if (nl == std::string::npos || nl > end + 11 || (nl == end + 11 && h.format != "ascii"))
+        CLOUD_THROW(IoError, qpath(path) << ": PLY end_header line must end in a line feed"
+                                         << (h.format != "ascii" ? " (LF, not CR LF, before binary data)" : ""));
+    if (h.format == "ascii")
+        preflightPlyAscii(path, size, nl + 1, h.elements);
+    else
+        preflightPlyBinary(path, nl + 1, h.format == "binary_big_endian", h.elements);
 }
 
 // Checks before assimp sees the file, for what it handles badly (found by fuzzing): a PLY
@@ -277,118 +413,8 @@ void preflight(const std::string& path) {
     std::ifstream is(path, std::ios::binary);
     std::string head(std::min<std::uintmax_t>(size, 65536), '\0');
     is.read(&head[0], std::streamsize(head.size()));
-    if (ext == ".ply" || head.compare(0, 4, "ply\n") == 0 || head.compare(0, 5, "ply\r\n") == 0) {
-        // end_header on a line of its own (inside another token it fooled the check before).
-        std::size_t end = std::string::npos;
-        for (std::size_t at = head.find("\nend_header"); at != std::string::npos;
-             at = head.find("\nend_header", at + 1)) {
-            const std::size_t after = at + 11;
-            if (after >= head.size() || head[after] == '\n' || head[after] == '\r') {
-                end = at + 1;
-                break;
-            }
-        }
-        if (end == std::string::npos)
-            CLOUD_THROW(IoError, qpath(path) << ": PLY header without end_header (truncated or not a PLY file)");
-        // A strict header grammar: assimp's token-based PLY reader loops on headers it half
-        // understands (found by fuzzing), so anything else is refused here.
-        std::istringstream hs(head.substr(0, end));
-        std::string line;
-        int lineNo = 0;
-        auto bad = [&](const std::string& why) {
-            CLOUD_THROW(IoError,
-                        qpath(path) << ": malformed PLY header line " << lineNo << " '" << line << "' (" << why << ")");
-        };
-        auto isInt = [](const std::string& t) {
-            return !t.empty() && t.size() <= 12 && t.find_first_not_of("0123456789") == std::string::npos;
-        };
-        static const char* types[] = {"char", "uchar", "short", "ushort", "int",   "uint",   "float",   "double",
-                                      "int8", "uint8", "int16", "uint16", "int32", "uint32", "float32", "float64"};
-        auto isType = [&](const std::string& t) {
-            for (const char* x : types)
-                if (t == x) return true;
-            return false;
-        };
-        auto isName = [](const std::string& t) {
-            return !t.empty() && t.size() <= 64 &&
-                   t.find_first_not_of("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_-") ==
-                       std::string::npos;
-        };
-        std::string element, format, previous;
-        std::vector<PlyElement> elements;
-        // assimp's header parser reads a comment line as an element ("comment" is accepted in
-        // place of "element", the next word as its name), ends an element's property list at
-        // any line that is not a property, and takes an unknown element's count from the
-        // leading digits of its name. Either would shift its reading of the body against the
-        // header (found by fuzzing: a list count read from past the data, a 1.3 GB
-        // allocation), so what it would misread is refused here.
-        static const char* semantics[] = {"vertex", "face", "tristrips", "edge", "material", "TextureFile"};
-        auto isSemantic = [&](const std::string& t) {
-            for (const char* x : semantics)
-                if (t == x) return true;
-            return false;
-        };
-        while (std::getline(hs, line)) {
-            ++lineNo;
-            if (!line.empty() && line.back() == '\r') line.pop_back();
-            std::istringstream ls(line);
-            std::vector<std::string> tok;
-            for (std::string t; ls >> t;) tok.push_back(t);
-            if (tok.empty()) bad("a blank line in the header");
-            const std::string& w = tok[0];
-            if (w == "property" && (previous == "comment" || previous == "obj_info"))
-                bad("a property after a comment (assimp would not attach it to its element)");
-            previous = w;
-            if (lineNo == 1) {
-                if (w != "ply" || tok.size() != 1) bad("expected 'ply'");
-            } else if (w == "comment" || w == "obj_info") {
-                if (w == "comment" && tok.size() > 1 &&
-                    (isSemantic(tok[1]) || std::isdigit(static_cast<unsigned char>(tok[1][0]))))
-                    bad("a comment that reads as an element declaration");
-            } else if (w == "format") {
-                if (tok.size() != 3 ||
-                    (tok[1] != "ascii" && tok[1] != "binary_little_endian" && tok[1] != "binary_big_endian"))
-                    bad("expected: format ascii|binary_little_endian|binary_big_endian VERSION");
-                format = tok[1];
-            } else if (w == "element") {
-                if (tok.size() != 3 || !isName(tok[1]) || !isInt(tok[2])) bad("expected: element NAME COUNT");
-                if (!isSemantic(tok[1]) || tok[1] == "TextureFile")
-                    bad("unsupported element '" + tok[1] + "' (expected vertex, face, tristrips, edge or material)");
-                element = tok[1];
-                if (std::stod(tok[2]) > double(size) || std::stod(tok[2]) > 4294967295.0)
-                    CLOUD_THROW(IoError, qpath(path) << ": PLY declares " << tok[2] << " " << tok[1]
-                                                     << " elements but the file has only " << size << " bytes");
-                elements.push_back({tok[1], std::stoull(tok[2]), {}});
-            } else if (w == "property") {
-                const bool list =
-                    tok.size() == 5 && tok[1] == "list" && isType(tok[2]) && isType(tok[3]) && isName(tok[4]);
-                if (!list && !(tok.size() == 3 && isType(tok[1]) && isName(tok[2])))
-                    bad("expected: property TYPE NAME or property list T T NAME");
-                // assimp sizes list buffers from the data; lists belong to faces only here.
-                if (list && element != "face" && element != "tristrips")
-                    bad("a list property outside the face element");
-                if (elements.empty()) bad("a property before the first element");
-                if (list)
-                    elements.back().props.push_back({tok[4], tok[3], tok[2]});
-                else
-                    elements.back().props.push_back({tok[2], tok[1], ""});
-            } else {
-                bad("unknown keyword");
-            }
-        }
-        if (format.empty()) CLOUD_THROW(IoError, qpath(path) << ": PLY header without a format line");
-        for (const auto& e : elements)
-            if (e.props.empty() && e.count > 0)
-                CLOUD_THROW(IoError, qpath(path) << ": PLY element '" << e.name << "' declares " << e.count
-                                                 << " records but no properties");
-        // The body starts after the end_header line. assimp starts a binary body right after the
-        // line's first line-end character, so a CR LF there would shift it by a byte.
-        const std::size_t nl = head.find('\n', end + 10);
-        if (nl == std::string::npos || nl > end + 11 || (nl == end + 11 && format != "ascii"))
-            CLOUD_THROW(IoError, qpath(path) << ": PLY end_header line must end in a line feed"
-                                             << (format != "ascii" ? " (LF, not CR LF, before binary data)" : ""));
-        preflightPlyBody(path, size, nl + 1, format, elements);
-    }
+    if (ext == ".ply" || head.compare(0, 4, "ply\n") == 0 || head.compare(0, 5, "ply\r\n") == 0)
+        preflightPly(path, head, size);
     if (ext == ".stl" && size >= 84 && head.compare(0, 5, "solid") != 0) {
         uint32_t tris = 0;
         std::memcpy(&tris, head.data() + 80, 4);

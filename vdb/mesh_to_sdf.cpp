@@ -128,11 +128,24 @@ SdfResult meshToSdf(const TriMesh& mesh, const SdfSettings& s) {
 }
 
 namespace {
-SdfResult meshToSdfImpl(const TriMesh& mesh, const SdfSettings& s) {
-    using namespace openvdb;
-    openvdb::initialize();
-    validateMesh(mesh);
-    const std::string where = mesh.source.empty() ? std::string("mesh") : qpath(mesh.source);
+
+using openvdb::Coord;
+using openvdb::FloatGrid;
+using openvdb::FloatTree;
+
+// f(it) on every active voxel of `grid` (a value iterator: read *it, write it.setValue),
+// leaves in parallel.
+template <typename F>
+void forEachActiveVoxel(FloatGrid& grid, const F& f) {
+    std::vector<FloatTree::LeafNodeType*> leaves;
+    grid.tree().getNodes(leaves);
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, leaves.size()), [&](const tbb::blocked_range<size_t>& r) {
+        for (size_t i = r.begin(); i < r.end(); ++i)
+            for (auto it = leaves[i]->beginValueOn(); it; ++it) f(it);
+    });
+}
+
+void checkSdfMemory(const TriMesh& mesh, const SdfSettings& s, const std::string& where) {
     double voxel = 0;
     Coord dims;
     const double bytes = estimateSdfBytes(mesh, s, &voxel, &dims);
@@ -141,90 +154,102 @@ SdfResult meshToSdfImpl(const TriMesh& mesh, const SdfSettings& s) {
                                          << "x" << dims[2] << " box needing about " << bytes / double(1ull << 30)
                                          << " GiB, over the limit of " << s.maxMemoryGiB
                                          << " GiB (raise sdf.max_memory / --max-memory or use a larger voxel size)");
-    const Layout L = layoutFor(mesh, s);
+}
 
-    math::Transform::Ptr xform = math::Transform::createLinearTransform(L.voxel);
+// Step 1: unsigned distances in the band (the band's topology and an upper bound). OpenVDB
+// builds its band by dilation, and ~0.1% of its voxels are off by up to 0.6 voxel (a
+// distance to a triangle, but not the nearest): every band voxel is made exact with an
+// Embree closest-point query bounded by that value.
+FloatGrid::Ptr bandDistances(const TriMesh& mesh, const Layout& L, const openvdb::math::Transform& xform,
+                             const MeshQuery& query) {
+    using openvdb::Vec3I;
+    using openvdb::Vec3s;
     std::vector<Vec3s> points(mesh.vertices.size());
     for (size_t i = 0; i < points.size(); ++i)
         points[i] = Vec3s(mesh.vertices[i].x, mesh.vertices[i].y, mesh.vertices[i].z);
     std::vector<Vec3I> tris(mesh.triangles.size());
     for (size_t t = 0; t < tris.size(); ++t)
         tris[t] = Vec3I(mesh.triangles[t][0], mesh.triangles[t][1], mesh.triangles[t][2]);
+    FloatGrid::Ptr grid = openvdb::tools::meshToUnsignedDistanceField<FloatGrid>(
+        xform, points, tris, std::vector<openvdb::Vec4I>(), float(L.band));
+    forEachActiveVoxel(*grid, [&](auto& it) {
+        const openvdb::Vec3d w = grid->indexToWorld(it.getCoord());
+        const float bound = std::abs(*it) * 1.0001f + 1e-7f;
+        it.setValue(query.closestDistance(cloud::Vec3f{float(w[0]), float(w[1]), float(w[2])}, bound));
+    });
+    return grid;
+}
 
-    // 1. unsigned distances in the band (the band's topology and an upper bound)
-    FloatGrid::Ptr grid =
-        tools::meshToUnsignedDistanceField<FloatGrid>(*xform, points, tris, std::vector<Vec4I>(), float(L.band));
-    // OpenVDB builds its band by dilation, and ~0.1% of its voxels are off by up to 0.6
-    // voxel (a distance to a triangle, but not the nearest). Make every band voxel exact
-    // with an Embree closest-point query bounded by that value.
-    MeshQuery query(mesh);
-    {
-        std::vector<FloatTree::LeafNodeType*> leaves;
-        grid->tree().getNodes(leaves);
-        tbb::parallel_for(tbb::blocked_range<size_t>(0, leaves.size()), [&](const tbb::blocked_range<size_t>& r) {
-            for (size_t i = r.begin(); i < r.end(); ++i)
-                for (auto it = leaves[i]->beginValueOn(); it; ++it) {
-                    const Vec3d w = grid->indexToWorld(it.getCoord());
-                    const float bound = std::abs(*it) * 1.0001f + 1e-7f;
-                    it.setValue(query.closestDistance(cloud::Vec3f{float(w[0]), float(w[1]), float(w[2])}, bound));
-                }
-        });
-    }
-
-    // 2. signs from the Embree vote over the dense box
-    const int n[3] = {L.dims[0], L.dims[1], L.dims[2]};
-    const Vec3f origin(float(L.lo[0] * L.voxel), float(L.lo[1] * L.voxel), float(L.lo[2] * L.voxel));
-    std::vector<uint8_t> in = query.classifyLattice(origin, float(L.voxel), n);
-    if (std::find(in.begin(), in.end(), uint8_t(1)) == in.end())
-        CLOUD_THROW(ValueError, where << ": the mesh encloses no volume at voxel size " << L.voxel
-                                      << " m (an open sheet, or thinner than a voxel?)");
-    auto insideAt = [&](const Coord& c) -> bool {
-        Coord r = c - L.lo;
+/// The Embree vote over the dense box: which voxels are inside the mesh.
+struct InsideVote {
+    Coord lo;
+    int n[3];
+    std::vector<uint8_t> in;
+    bool at(const Coord& c) const {
+        Coord r = c - lo;
         if (r[0] < 0 || r[1] < 0 || r[2] < 0 || r[0] >= n[0] || r[1] >= n[1] || r[2] >= n[2]) return false;
         return in[size_t(r[0]) + size_t(n[0]) * (r[1] + size_t(n[1]) * r[2])];
-    };
-    const float background = float(L.band * L.voxel);
-    {
-        std::vector<FloatTree::LeafNodeType*> leaves;
-        grid->tree().getNodes(leaves);
-        tbb::parallel_for(tbb::blocked_range<size_t>(0, leaves.size()), [&](const tbb::blocked_range<size_t>& r) {
-            for (size_t i = r.begin(); i < r.end(); ++i)
-                for (auto it = leaves[i]->beginValueOn(); it; ++it) {
-                    float d = std::min(std::abs(*it), background);
-                    it.setValue(insideAt(it.getCoord()) ? -d : d);
-                }
-        });
     }
-    grid->tree().root().setBackground(background, /*updateChildNodes=*/true);
-    grid->setGridClass(GRID_LEVEL_SET);
-    tools::signedFloodFill(grid->tree());
+};
 
-    // 3. extend into the dense box by fast sweeping
-    MaskGrid mask(false);
-    mask.setTransform(xform->copy());
-    mask.tree().denseFill(CoordBBox(L.lo, L.lo + L.dims - Coord(1)), true, true);
-    FloatGrid::Ptr dense = tools::maskSdf(*grid, mask, /*ignoreActiveTiles=*/false, /*nIter=*/1);
+InsideVote voteInside(const MeshQuery& query, const Layout& L, const std::string& where) {
+    InsideVote v{L.lo, {L.dims[0], L.dims[1], L.dims[2]}, {}};
+    const Vec3f origin(float(L.lo[0] * L.voxel), float(L.lo[1] * L.voxel), float(L.lo[2] * L.voxel));
+    v.in = query.classifyLattice(origin, float(L.voxel), v.n);
+    if (std::find(v.in.begin(), v.in.end(), uint8_t(1)) == v.in.end())
+        CLOUD_THROW(ValueError, where << ": the mesh encloses no volume at voxel size " << L.voxel
+                                      << " m (an open sheet, or thinner than a voxel?)");
+    return v;
+}
+
+// Step 2: the band's signs from the vote, clamped to the band, flood-filled into a level set.
+void signBand(FloatGrid& grid, const InsideVote& vote, const Layout& L) {
+    const float background = float(L.band * L.voxel);
+    forEachActiveVoxel(grid, [&](auto& it) {
+        float d = std::min(std::abs(*it), background);
+        it.setValue(vote.at(it.getCoord()) ? -d : d);
+    });
+    grid.tree().root().setBackground(background, /*updateChildNodes=*/true);
+    grid.setGridClass(openvdb::GRID_LEVEL_SET);
+    openvdb::tools::signedFloodFill(grid.tree());
+}
+
+// Step 3: the band extended into the dense box by fast sweeping. Fast sweeping keeps the
+// sign of each voxel's initial value, so the sign of every voxel of the box is made to agree
+// with the vote (the flood fill is only topological).
+FloatGrid::Ptr extendToBox(const FloatGrid& grid, const Layout& L, const openvdb::math::Transform& xform,
+                           const InsideVote& vote, const std::string& where) {
+    openvdb::MaskGrid mask(false);
+    mask.setTransform(xform.copy());
+    mask.tree().denseFill(openvdb::CoordBBox(L.lo, L.lo + L.dims - Coord(1)), true, true);
+    FloatGrid::Ptr dense = openvdb::tools::maskSdf(grid, mask, /*ignoreActiveTiles=*/false, /*nIter=*/1);
     if (!dense) CLOUD_THROW(Error, where << ": fast sweeping failed to extend the distance field");
-    // Fast sweeping keeps the sign of each voxel's initial value; make the sign of every
-    // voxel of the box agree with the vote (the flood fill above is only topological).
-    {
-        std::vector<FloatTree::LeafNodeType*> leaves;
-        dense->tree().getNodes(leaves);
-        tbb::parallel_for(tbb::blocked_range<size_t>(0, leaves.size()), [&](const tbb::blocked_range<size_t>& r) {
-            for (size_t i = r.begin(); i < r.end(); ++i)
-                for (auto it = leaves[i]->beginValueOn(); it; ++it) {
-                    const float a = std::abs(*it);
-                    it.setValue(insideAt(it.getCoord()) ? -a : a);
-                }
-        });
-    }
+    forEachActiveVoxel(*dense, [&](auto& it) {
+        const float a = std::abs(*it);
+        it.setValue(vote.at(it.getCoord()) ? -a : a);
+    });
     dense->setName("sdf");
-    dense->setGridClass(GRID_LEVEL_SET);
-    dense->setTransform(xform->copy());
+    dense->setGridClass(openvdb::GRID_LEVEL_SET);
+    dense->setTransform(xform.copy());
+    return dense;
+}
+
+SdfResult meshToSdfImpl(const TriMesh& mesh, const SdfSettings& s) {
+    using namespace openvdb;
+    openvdb::initialize();
+    validateMesh(mesh);
+    const std::string where = mesh.source.empty() ? std::string("mesh") : qpath(mesh.source);
+    checkSdfMemory(mesh, s, where);
+    const Layout L = layoutFor(mesh, s);
+    math::Transform::Ptr xform = math::Transform::createLinearTransform(L.voxel);
+    MeshQuery query(mesh);
+    FloatGrid::Ptr grid = bandDistances(mesh, L, *xform, query);
+    const InsideVote vote = voteInside(query, L, where);
+    signBand(*grid, vote, L);
 
     SdfResult res;
-    res.sdf = dense;
-    res.gradient = sdfGradient(*dense);
+    res.sdf = extendToBox(*grid, L, *xform, vote, where);
+    res.gradient = sdfGradient(*res.sdf);
     res.fallbackVoxels = query.lastFallbackCount();
     for (GridBase* g : {static_cast<GridBase*>(res.sdf.get()), static_cast<GridBase*>(res.gradient.get())}) {
         g->insertMeta("source_file", StringMetadata(mesh.source));

@@ -76,16 +76,20 @@ void projectPoint(const RenderSettings& s, const Vec3f& lo, const Vec3f& hi, con
     py = (0.5f - dot(d, f.up) / f.halfH * 0.5f) * s.height;
 }
 
-Image renderDensity(const openvdb::FloatGrid& grid, const RenderSettings& s, const SdfFieldView* target) {
-    if (s.width < 1 || s.height < 1 || s.width > 16384 || s.height > 16384)
-        CLOUD_THROW(ValueError, "image size " << s.width << "x" << s.height << ": expected 1..16384 pixels a side");
-    Image img;
-    img.width = s.width, img.height = s.height;
-    img.rgb.assign(std::size_t(s.width) * s.height * 3, 0);
-    // Dense copy of the active box (preview sizes are small).
-    openvdb::CoordBBox bb = grid.evalActiveVoxelBoundingBox();
-    const float vs = float(grid.voxelSize()[0]);
-    Vec3f lo, hi;
+namespace {
+
+// The density at p: the dense copy sampled, 0 outside its box.
+float densityAt(const SdfFieldView& dv, const Vec3f& p) {
+    if (!dv.valid()) return 0.f;
+    const Vec3f a = dv.boxMin(), b = dv.boxMax();
+    if (p.x < a.x || p.y < a.y || p.z < a.z || p.x > b.x || p.y > b.y || p.z > b.z) return 0.f;
+    return std::max(0.f, dv.sample(p).phi);
+}
+
+// The box the camera frames: the settings' frame, else the active voxels' (`bb`), else
+// -1..1 m.
+void framedBox(const openvdb::FloatGrid& grid, const openvdb::CoordBBox& bb, const RenderSettings& s, Vec3f& lo,
+               Vec3f& hi) {
     if (s.haveFrame)
         lo = s.frameLo, hi = s.frameHi;
     else if (!bb.empty()) {
@@ -95,32 +99,33 @@ Image renderDensity(const openvdb::FloatGrid& grid, const RenderSettings& s, con
     } else {
         lo = Vec3f(-1, -1, -1), hi = Vec3f(1, 1, 1);
     }
-    const Frame f = makeFrame(s, lo, hi);
-    Vec3f sun = s.sunDir / length(s.sunDir);
+}
+
+// Dense copy of the active box `bb` grown by a voxel (preview sizes are small); no voxels
+// give an empty field.
+SdfField denseCopy(const openvdb::FloatGrid& grid, openvdb::CoordBBox bb) {
     SdfField dens;
-    if (!bb.empty()) {
-        bb.expand(1);
-        auto o = grid.indexToWorld(bb.min());
-        dens.origin = Vec3f(float(o[0]), float(o[1]), float(o[2]));
-        dens.voxel = vs;
-        for (int a = 0; a < 3; ++a) dens.n[a] = bb.dim()[a];
-        dens.phi.resize(std::size_t(dens.n[0]) * dens.n[1] * dens.n[2]);
-        auto acc = grid.getConstAccessor();
-        for (int k = 0; k < dens.n[2]; ++k)
-            for (int j = 0; j < dens.n[1]; ++j)
-                for (int i = 0; i < dens.n[0]; ++i)
-                    dens.phi[dens.view().index(i, j, k)] = acc.getValue(bb.min() + openvdb::Coord(i, j, k));
-    }
+    if (bb.empty()) return dens;
+    bb.expand(1);
+    auto o = grid.indexToWorld(bb.min());
+    dens.origin = Vec3f(float(o[0]), float(o[1]), float(o[2]));
+    dens.voxel = float(grid.voxelSize()[0]);
+    for (int a = 0; a < 3; ++a) dens.n[a] = bb.dim()[a];
+    dens.phi.resize(std::size_t(dens.n[0]) * dens.n[1] * dens.n[2]);
+    auto acc = grid.getConstAccessor();
+    for (int k = 0; k < dens.n[2]; ++k)
+        for (int j = 0; j < dens.n[1]; ++j)
+            for (int i = 0; i < dens.n[0]; ++i)
+                dens.phi[dens.view().index(i, j, k)] = acc.getValue(bb.min() + openvdb::Coord(i, j, k));
+    return dens;
+}
+
+// Sun transmittance per density voxel, by marching toward the sun: a field on the lattice
+// of `dens`.
+SdfField sunTransmittance(const SdfField& dens, const Vec3f& sun, float step, float extinction) {
     const SdfFieldView dv = dens.view();
-    auto density = [&](const Vec3f& p) {
-        if (!dv.valid()) return 0.f;
-        const Vec3f a = dv.boxMin(), b = dv.boxMax();
-        if (p.x < a.x || p.y < a.y || p.z < a.z || p.x > b.x || p.y > b.y || p.z > b.z) return 0.f;
-        return std::max(0.f, dv.sample(p).phi);
-    };
-    // Sun transmittance per density voxel, by marching toward the sun.
+    const float vs = dens.voxel;
     std::vector<float> tsun(dens.phi.size(), 1.f);
-    const float step = 0.5f * vs;
     if (dv.valid()) {
         tbb::parallel_for(0, dv.n[2], [&](int k) {
             for (int j = 0; j < dv.n[1]; ++j)
@@ -132,7 +137,7 @@ Image renderDensity(const openvdb::FloatGrid& grid, const RenderSettings& s, con
                         const Vec3f q = p + sun * (n * step);
                         const Vec3f a = dv.boxMin(), b = dv.boxMax();
                         if (q.x < a.x || q.y < a.y || q.z < a.z || q.x > b.x || q.y > b.y || q.z > b.z) break;
-                        tau += density(q) * s.extinction * step;
+                        tau += densityAt(dv, q) * extinction * step;
                         if (tau > 20.f) break;
                     }
                     tsun[id] = std::exp(-tau);
@@ -141,56 +146,98 @@ Image renderDensity(const openvdb::FloatGrid& grid, const RenderSettings& s, con
     }
     SdfField tfield = dens;
     tfield.phi = tsun;
-    const SdfFieldView tv = tfield.view();
+    return tfield;
+}
+
+/// What a pixel's ray reads: the camera, the density and its sun transmittance.
+struct PixelRays {
+    const RenderSettings& s;
+    const Frame& f;
+    SdfFieldView dv, tv;
+    float step;
+
+    // Where the ray of pixel (x, y) starts, in front of the framed box.
+    Vec3f rayOrigin(int x, int y) const {
+        const float u = ((x + 0.5f) / s.width * 2.f - 1.f) * f.halfW;
+        const float v = (1.f - (y + 0.5f) / s.height * 2.f) * f.halfH;
+        return f.centre + f.right * u + f.up * v - f.fwd * f.depth;
+    }
+
+    // The colour of pixel (x, y): its ray from o through the density, over a soft sky gradient.
+    void shade(Image& img, int x, int y, const Vec3f& o) const {
+        float T = 1.f, L = 0.f;
+        const int steps = int(2.f * f.depth / step) + 1;
+        for (int n = 0; n < steps && T > 1e-3f; ++n) {
+            const Vec3f p = o + f.fwd * ((n + 0.5f) * step);
+            const float d = densityAt(dv, p);
+            if (d <= 0.f) continue;
+            const float sigma = d * s.extinction;
+            const float ts = dv.valid() ? std::max(0.f, std::min(1.f, tv.sample(p).phi)) : 1.f;
+            // Single scattering, isotropic phase (1/4pi) times the sun's solid-angle-weighted
+            // radiance folded into `sun`; sky light as a constant ambient term.
+            const float Ls = s.albedo * 0.25f * (s.sun * ts + s.sky);
+            const float a = std::exp(-sigma * step);
+            L += T * (1.f - a) * Ls;
+            T *= a;
+        }
+        const float bg = 0.25f + 0.35f * (1.f - float(y) / s.height);
+        const float r = L + T * bg * 0.55f, g = L + T * bg * 0.7f, b = L + T * bg;
+        img.set(x, y, uint8_t(255 * srgb(r)), uint8_t(255 * srgb(g)), uint8_t(255 * srgb(b)));
+    }
+
+    // Whether the ray from o passes inside the target (its smallest phi is negative).
+    bool hitsTarget(const SdfFieldView& target, const Vec3f& o) const {
+        float minPhi = 1e30f;
+        const float tstep = std::max(0.5f * target.voxel, step);
+        const int tsteps = int(2.f * f.depth / tstep) + 1;
+        for (int n = 0; n < tsteps; ++n) minPhi = std::min(minPhi, target.sample(o + f.fwd * ((n + 0.5f) * tstep)).phi);
+        return minPhi < 0.f;
+    }
+};
+
+// The target's silhouette outlined in red: the pixels inside it with a neighbour outside.
+void outlineTarget(Image& img, const std::vector<uint8_t>& inTarget) {
+    const int w = img.width, h = img.height;
+    for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x) {
+            const bool in = inTarget[std::size_t(y) * w + x];
+            bool edge = false;
+            for (int dy = -1; dy <= 1 && !edge; ++dy)
+                for (int dx = -1; dx <= 1 && !edge; ++dx) {
+                    const int xx = x + dx, yy = y + dy;
+                    if (xx < 0 || yy < 0 || xx >= w || yy >= h) continue;
+                    edge = inTarget[std::size_t(yy) * w + xx] != in;
+                }
+            if (edge && in) img.set(x, y, 230, 30, 30);
+        }
+}
+
+}  // namespace
+
+Image renderDensity(const openvdb::FloatGrid& grid, const RenderSettings& s, const SdfFieldView* target) {
+    if (s.width < 1 || s.height < 1 || s.width > 16384 || s.height > 16384)
+        CLOUD_THROW(ValueError, "image size " << s.width << "x" << s.height << ": expected 1..16384 pixels a side");
+    Image img;
+    img.width = s.width, img.height = s.height;
+    img.rgb.assign(std::size_t(s.width) * s.height * 3, 0);
+    const openvdb::CoordBBox bb = grid.evalActiveVoxelBoundingBox();
+    Vec3f lo, hi;
+    framedBox(grid, bb, s, lo, hi);
+    const Frame f = makeFrame(s, lo, hi);
+    const Vec3f sun = s.sunDir / length(s.sunDir);
+    const float step = 0.5f * float(grid.voxelSize()[0]);
+    const SdfField dens = denseCopy(grid, bb);
+    const SdfField tfield = sunTransmittance(dens, sun, step, s.extinction);
+    const PixelRays view{s, f, dens.view(), tfield.view(), step};
     std::vector<uint8_t> inTarget(target ? img.rgb.size() / 3 : 0, 0);
     tbb::parallel_for(0, s.height, [&](int y) {
         for (int x = 0; x < s.width; ++x) {
-            const float u = ((x + 0.5f) / s.width * 2.f - 1.f) * f.halfW;
-            const float v = (1.f - (y + 0.5f) / s.height * 2.f) * f.halfH;
-            const Vec3f o = f.centre + f.right * u + f.up * v - f.fwd * f.depth;
-            float T = 1.f, L = 0.f;
-            const int steps = int(2.f * f.depth / step) + 1;
-            for (int n = 0; n < steps && T > 1e-3f; ++n) {
-                const Vec3f p = o + f.fwd * ((n + 0.5f) * step);
-                const float d = density(p);
-                if (d <= 0.f) continue;
-                const float sigma = d * s.extinction;
-                const float ts = dv.valid() ? std::max(0.f, std::min(1.f, tv.sample(p).phi)) : 1.f;
-                // Single scattering, isotropic phase (1/4pi) times the sun's solid-angle-weighted
-                // radiance folded into `sun`; sky light as a constant ambient term.
-                const float Ls = s.albedo * 0.25f * (s.sun * ts + s.sky);
-                const float a = std::exp(-sigma * step);
-                L += T * (1.f - a) * Ls;
-                T *= a;
-            }
-            // Background: a soft sky gradient.
-            const float bg = 0.25f + 0.35f * (1.f - float(y) / s.height);
-            const float r = L + T * bg * 0.55f, g = L + T * bg * 0.7f, b = L + T * bg;
-            img.set(x, y, uint8_t(255 * srgb(r)), uint8_t(255 * srgb(g)), uint8_t(255 * srgb(b)));
-            if (target) {
-                float minPhi = 1e30f;
-                const float tstep = std::max(0.5f * target->voxel, step);
-                const int tsteps = int(2.f * f.depth / tstep) + 1;
-                for (int n = 0; n < tsteps; ++n)
-                    minPhi = std::min(minPhi, target->sample(o + f.fwd * ((n + 0.5f) * tstep)).phi);
-                inTarget[std::size_t(y) * s.width + x] = minPhi < 0.f;
-            }
+            const Vec3f o = view.rayOrigin(x, y);
+            view.shade(img, x, y, o);
+            if (target) inTarget[std::size_t(y) * s.width + x] = view.hitsTarget(*target, o);
         }
     });
-    if (target) {
-        for (int y = 0; y < s.height; ++y)
-            for (int x = 0; x < s.width; ++x) {
-                const bool in = inTarget[std::size_t(y) * s.width + x];
-                bool edge = false;
-                for (int dy = -1; dy <= 1 && !edge; ++dy)
-                    for (int dx = -1; dx <= 1 && !edge; ++dx) {
-                        const int xx = x + dx, yy = y + dy;
-                        if (xx < 0 || yy < 0 || xx >= s.width || yy >= s.height) continue;
-                        edge = inTarget[std::size_t(yy) * s.width + xx] != in;
-                    }
-                if (edge && in) img.set(x, y, 230, 30, 30);
-            }
-    }
+    if (target) outlineTarget(img, inTarget);
     return img;
 }
 
