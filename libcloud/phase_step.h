@@ -154,12 +154,25 @@ Cells cellsOf(Ops& ops, const uint64_t* key, const uint32_t* sites, std::size_t 
     return c;
 }
 
+/// One kind's cells and the storage they write: kMaxPerSite records a site, each cell's
+/// record count and quota. Scratch slots slot .. slot + 10 (cellsOf takes the first 7).
+template <class Rec>
+struct Kind {
+    Cells cells;
+    Rec* rec = nullptr;
+    uint32_t* count = nullptr;
+    long long* quota = nullptr;
+};
+
 /// Each colour in turn: share the budget among its cells (one serial pass), then run
-/// made[g] = body(g, quota[g]) on its cells, one thread a cell.
-template <class Ops, class Body>
-void byColour(Ops& ops, const Cells& c, uint32_t* made, long long* budget, long long* quota, const char* name,
-              const Body& body) {
+/// count[g] = body(g, quota[g], records of g) on its cells, one thread a cell.
+template <class Ops, class Rec, class Body>
+void byColour(Ops& ops, const Kind<Rec>& kind, long long* budget, const char* name, const Body& body) {
     const auto& ex = ops.ex;
+    const Cells c = kind.cells;
+    Rec* rec = kind.rec;
+    uint32_t* made = kind.count;
+    long long* quota = kind.quota;
     for (int colour = 0; colour <= 8; ++colour) {
         ex.parallelFor("phase-quota", 1, [=] CLOUD_HD(std::size_t) {
             shareBudget(colour, c.count, c.key, c.first, made, budget, quota);
@@ -168,7 +181,8 @@ void byColour(Ops& ops, const Cells& c, uint32_t* made, long long* budget, long 
         ex.parallelFor(
             name, c.count,
             [=] CLOUD_HD(std::size_t g) {
-                if (keyColour(c.key[g]) == colour) made[g] = body(g, quota[g]);
+                if (keyColour(c.key[g]) == colour)
+                    made[g] = body(g, quota[g], rec + std::size_t(c.first[g]) * kMaxPerSite);
             },
             1);
     }
@@ -186,6 +200,367 @@ struct PhaseState {
     const float* airVapor = nullptr;
     const uint32_t* airId = nullptr;
 };
+
+namespace phase_detail {
+
+/// Step 1: the sites of both kinds (flag pass, then stable selection in index order) and
+/// every particle's key.
+struct Sites {
+    uint64_t* key = nullptr;
+    uint32_t* condense = nullptr;
+    uint32_t* evaporate = nullptr;
+    std::size_t nC = 0, nE = 0;
+};
+
+template <class Ops>
+Sites findSites(Ops& ops, const PhaseSettings& s, const ParticlesView& P, const float* rho, const SdfFieldView& target,
+                const RestRule& rule, bool doCondense, bool doEvaporate) {
+    const auto& ex = ops.ex;
+    const std::size_t n = P.n;
+    const float rho0 = s.restDensity, eta = s.eta;
+    uint8_t* flagC = ops.template scratch<uint8_t>(0, n);
+    uint8_t* flagE = ops.template scratch<uint8_t>(1, n);
+    uint64_t* key = ops.template scratch<uint64_t>(2, n);
+    const float inv3h = 1.f / (3.f * s.h);
+    ex.parallelFor("phase-sites", n, [=] CLOUD_HD(std::size_t i) {
+        const float phi = target.valid() ? target.sample(P.p[i]).phi : 0.f;
+        flagC[i] = doCondense && phi < 0.f && rho[i] < (1.f - eta) * rule.rest(phi) ? 1 : 0;
+        flagE[i] = doEvaporate && rho[i] - rule.surplusRest(phi) > eta * rho0 ? 1 : 0;
+        key[i] = siteKey(P.p[i], inv3h);
+    });
+    Sites sites;
+    sites.key = key;
+    sites.condense = ops.template scratch<uint32_t>(3, n);
+    sites.evaporate = ops.template scratch<uint32_t>(4, n);
+    sites.nC = doCondense ? ops.select(flagC, n, sites.condense) : 0;
+    sites.nE = doEvaporate ? ops.select(flagE, n, sites.evaporate) : 0;
+    return sites;
+}
+
+/// What the cells of one kind made: cell g wrote offset[g + 1] - offset[g] records from
+/// rec + first[g] * kMaxPerSite; `total` in all (rec null: the kind did not run).
+template <class Rec>
+struct Made {
+    const Rec* rec = nullptr;
+    const uint32_t* offset = nullptr;
+    Cells cells;
+    uint32_t total = 0;
+};
+
+/// Sets the budget to `limit` and groups the `ns` sites into cells.
+template <class Rec, class Ops>
+Kind<Rec> startKind(Ops& ops, const uint64_t* key, const uint32_t* sites, std::size_t ns, long long limit,
+                    long long* budget, int slot) {
+    ops.ex.parallelFor("phase-budget", 1, [=] CLOUD_HD(std::size_t) { budget[0] = limit; });
+    Kind<Rec> k;
+    k.cells = cellsOf(ops, key, sites, ns, slot);
+    k.rec = ops.template scratch<Rec>(slot + 7, ns * kMaxPerSite);
+    k.count = ops.template scratch<uint32_t>(slot + 8, k.cells.count + 1);
+    k.quota = ops.template scratch<long long>(slot + 9, k.cells.count);
+    return k;
+}
+
+/// What the kind's cells made: their counts scanned into offsets (slot + 10), the total
+/// read back.
+template <class Rec, class Ops>
+Made<Rec> finishKind(Ops& ops, const Kind<Rec>& k, int slot) {
+    Made<Rec> made;
+    uint32_t* off = ops.template scratch<uint32_t>(slot + 10, k.cells.count + 1);
+    ops.scan(k.count, off, k.cells.count);
+    ops.read(&made.total, off + k.cells.count, 1);
+    made.rec = k.rec, made.offset = off, made.cells = k.cells;
+    return made;
+}
+
+/// The nearest free air parcels within h of `pi`, by (distance, index), at most
+/// kMaxCandidates: squared distances in cd, indices in ca; returns how many.
+CLOUD_HD_INLINE int nearestFreeAir(const GridView& ag, const Vec3f* ax, const uint8_t* airUsed, const Vec3f& pi,
+                                   float h, float* cd, uint32_t* ca) {
+    int nc = 0;
+    ag.forCandidates(pi, [&](uint32_t a) {
+        const float d2 = length2(ax[a] - pi);
+        if (airUsed[a] || !(d2 < h * h)) return;
+        if (nc == kMaxCandidates && !(d2 < cd[nc - 1] || (d2 == cd[nc - 1] && a < ca[nc - 1]))) return;
+        int t = nc < kMaxCandidates ? nc++ : nc - 1;
+        while (t > 0 && (d2 < cd[t - 1] || (d2 == cd[t - 1] && a < ca[t - 1]))) {
+            cd[t] = cd[t - 1], ca[t] = ca[t - 1];
+            --t;
+        }
+        cd[t] = d2, ca[t] = a;
+    });
+    return nc;
+}
+
+/// The density a new particle of mass `mass` at `qa` would sit in (itself, the cloud and
+/// the cell's m new particles `out`); `free`: it keeps the minimum distance to all of them
+/// (no overlap, Figure 5).
+CLOUD_HD_INLINE float densityAt(const GridView& cg, const ParticlesView& P, const NewCloud* out, uint32_t m,
+                                const Vec3f& qa, float mass, float h, float md2, bool& free) {
+    free = true;
+    float rq = mass * poly6(0.f, h);
+    cg.forCandidates(qa, [&](uint32_t j) {
+        const float d2 = length2(P.p[j] - qa);
+        free = free && d2 >= md2;
+        rq += P.mass[j] * poly6(d2, h);
+    });
+    for (uint32_t r = 0; r < m; ++r) {
+        const float d2 = length2(out[r].p - qa);
+        free = free && d2 >= md2;
+        rq += out[r].mass * poly6(d2, h);
+    }
+    return rq;
+}
+
+/// Condensation (Eqs 18-19), up to `grow` new particles: each cell's sites in index order
+/// turn their nearest free air parcels into cloud (marked in airUsed).
+template <class Ops>
+Made<NewCloud> condense(Ops& ops, const PhaseSettings& s, const PhaseState& st, const float* rho,
+                        const SdfFieldView& target, const RestRule& rule, const Sites& sites, long long grow,
+                        long long* budget, uint8_t* airUsed) {
+    const ParticlesView P = st.P;
+    const std::size_t n = P.n, A = st.airCount, nC = sites.nC;
+    const float h = s.h, eta = s.eta;
+    const Kind<NewCloud> kind = startKind<NewCloud>(ops, sites.key, sites.condense, nC, grow, budget, 8);
+    const GridView ag = ops.grid(0, st.airX, A, h);
+    const GridView cg = ops.grid(1, P.p, n, h);
+    const Cells c = kind.cells;
+    const Vec3f* ax = st.airX;
+    const float* am = st.airMass;
+    const float* aq = st.airVapor;
+    const float kc = s.kc, md2 = s.minDistance * s.minDistance;
+    const bool siteWater = s.condensedWater == CondensedWater::Site;
+    const bool withTheta = P.theta != nullptr;
+    byColour(ops, kind, budget, "phase-condense", [=] CLOUD_HD(std::size_t g, long long q, NewCloud* out) -> uint32_t {
+        uint32_t m = 0;
+        for (uint32_t k = c.first[g]; k < c.first[g + 1] && m < q; ++k) {
+            const uint32_t i = c.site[k];
+            const Vec3f pi = P.p[i];
+            const float want = kc * (rule.rest(target.sample(pi).phi) - rho[i]);  // Eq 21 with Kc
+            float cd[kMaxCandidates] = {};
+            uint32_t ca[kMaxCandidates] = {};
+            const int nc = nearestFreeAir(ag, ax, airUsed, pi, h, cd, ca);
+            float added = 0.f;
+            int here = 0;
+            for (int t = 0; t < nc; ++t) {
+                if (added >= want || m >= q || here >= kMaxPerSite) break;
+                const uint32_t a = ca[t];
+                const Vec3f qa = ax[a];
+                // No overlap, and only where the cloud is thin: the density the new
+                // particle would sit in is below (1 - eta) rho0.
+                bool free = true;
+                const float rq = densityAt(cg, P, out, m, qa, am[a], h, md2, free);
+                if (!free || rq > (1.f - eta) * rule.rest(target.sample(qa).phi)) continue;
+                airUsed[a] = 1;
+                const float wv = P.water[i] + P.vapor[i];
+                const float wr = wv > 0.f ? P.water[i] / wv : 0.f;
+                const float qv = aq[a];
+                // The parcel's vapor becomes the particle's w + v, split as its site's
+                // (phase.condensed_water = site), or w = Eq 18's Kc w/(w+v) q_v (eq18).
+                const float w = siteWater ? wr * qv : fminf(qv, kc * wr * qv);
+                out[m++] = {qa, P.v[i], am[a], w, qv - w, withTheta ? P.theta[i] : 0.f};
+                ++here;
+                added += am[a] * poly6(cd[t], h);
+            }
+        }
+        return m;
+    });
+    return finishKind(ops, kind, 8);
+}
+
+/// Up to 6 random live neighbours of site i (drawn with `r`; when the site is outside the
+/// target, only outside ones) and their closest pair, the lower index in `a`; false when
+/// fewer than 2 are live.
+CLOUD_HD_INLINE bool closestRandomPair(const NeighborView& nb, const ParticlesView& P, const uint8_t* removed,
+                                       const SdfFieldView& target, const RestRule& rule, bool outsideSite, uint32_t i,
+                                       uint64_t r, uint32_t& a, uint32_t& b) {
+    uint32_t live[kMaxLive];
+    int nl = 0;
+    for (std::size_t e = nb.begin(i); e < nb.end(i) && nl < kMaxLive; ++e) {
+        const uint32_t j = nb.index[e];
+        if (!removed[j] && (!outsideSite || rule.outside(target.sample(P.p[j]).phi))) live[nl++] = j;
+    }
+    if (nl < 2) return false;
+    for (int e = 0; e + 1 < nl && e < 6; ++e) {
+        r = mix(r);
+        const int o = e + int(r % uint64_t(nl - e));
+        const uint32_t tmp = live[e];
+        live[e] = live[o], live[o] = tmp;
+    }
+    const int mm = nl < 6 ? nl : 6;
+    float best = 1e30f;
+    a = 0, b = 0;
+    for (int u = 0; u < mm; ++u)
+        for (int w = u + 1; w < mm; ++w) {
+            const float d2 = length2(P.p[live[u]] - P.p[live[w]]);
+            if (d2 < best) best = d2, a = live[u], b = live[w];
+        }
+    if (a > b) {  // keep the lower index as the merged particle
+        const uint32_t t = a;
+        a = b, b = t;
+    }
+    return true;
+}
+
+/// Merges b into a at their midpoint with their mean mass and momentum, part of the liquid
+/// evaporated (Eq 20, as mass, with sg = the site's S()); b's place becomes the air parcel
+/// `out`. Returns how much the density at site i fell.
+CLOUD_HD_INLINE float mergePair(const ParticlesView& P, uint32_t i, uint32_t a, uint32_t b, float kv, float sg, float h,
+                                float rho0, float dt, NewAir& out) {
+    const float before =
+        P.mass[a] * poly6(length2(P.p[a] - P.p[i]), h) + P.mass[b] * poly6(length2(P.p[b] - P.p[i]), h);
+    const float Va = P.mass[a] / rho0, Vb = P.mass[b] / rho0, Vc = 0.5f * (Va + Vb);
+    const float liquid = P.water[a] * Va + P.water[b] * Vb;
+    const float vap = P.vapor[a] * Va + P.vapor[b] * Vb;
+    const float e = fminf(liquid, kv * sg * P.water[i] * Vc);  // Eq 20, as mass
+    const Vec3f mid = (P.p[a] + P.p[b]) * 0.5f;
+    const Vec3f vel = (P.v[a] * P.mass[a] + P.v[b] * P.mass[b]) / (P.mass[a] + P.mass[b]);
+    const float mc = 0.5f * (P.mass[a] + P.mass[b]);
+    out = {P.p[b], mc, (0.5f * vap + e) / Vc};
+    P.p[a] = mid;
+    P.x[a] = mid - vel * dt;
+    P.v[a] = vel;
+    if (P.theta) P.theta[a] = (P.theta[a] * P.mass[a] + P.theta[b] * P.mass[b]) / (P.mass[a] + P.mass[b]);
+    P.mass[a] = mc;
+    P.water[a] = (liquid - e) / Vc;
+    P.vapor[a] = 0.5f * vap / Vc;
+    return before - mc * poly6(length2(mid - P.p[i]), h);
+}
+
+/// Evaporation (Eq 20), up to `shrink` merges: each cell's sites in index order merge
+/// random pairs of their live neighbours (the merged-away ones marked in `removed`).
+template <class Ops>
+Made<NewAir> evaporate(Ops& ops, const PhaseSettings& s, const PhaseState& st, const float* rho, NeighborView nb,
+                       const SdfFieldView& target, const RestRule& rule, const Sites& sites, long long shrink,
+                       long long* budget, uint8_t* removed, float dt, long frame) {
+    const ParticlesView P = st.P;
+    const std::size_t nE = sites.nE;
+    const float h = s.h, rho0 = s.restDensity;
+    const Kind<NewAir> kind = startKind<NewAir>(ops, sites.key, sites.evaporate, nE, shrink, budget, 19);
+    const Cells c = kind.cells;
+    const float kv = s.kv, unit = s.densityUnit;
+    const Sigmoid sgm = s.sigmoid;
+    const uint64_t seed = s.seed;
+    const uint32_t* sid = st.id;
+    byColour(ops, kind, budget, "phase-evaporate", [=] CLOUD_HD(std::size_t g, long long q, NewAir* out) -> uint32_t {
+        uint32_t m = 0;
+        for (uint32_t k = c.first[g]; k < c.first[g + 1] && m < q; ++k) {
+            const uint32_t i = c.site[k];
+            if (removed[i]) continue;
+            const float phiI = target.valid() ? target.sample(P.p[i]).phi : 0.f;
+            const float excess = rho[i] - rule.surplusRest(phiI);
+            const bool outsideSite = rule.outside(phiI);
+            const float sg = fmaxf(0.f, sigmoid(excess / unit, sgm));  // Eq 20 with control.sigmoid
+            const float want = kv * sg * excess;                       // Eq 21, scaled by Kv S()
+            float taken = 0.f;
+            for (int attempt = 0; attempt < kMaxPerSite && taken < want && m < q; ++attempt) {
+                // Merge the closest pair of up to 6 random live neighbours. A site outside
+                // the target merges only surplus (outside) cloud.
+                const uint64_t r = mix(seed ^ mix(uint64_t(frame) * 0x100000001b3ull ^ sid[i]) ^ uint64_t(attempt));
+                uint32_t a = 0, b = 0;
+                if (!closestRandomPair(nb, P, removed, target, rule, outsideSite, i, r, a, b)) break;
+                taken += mergePair(P, i, a, b, kv, sg, h, rho0, dt, out[m++]);
+                removed[b] = 1;
+                if (b == i) break;  // the site itself was merged away
+            }
+        }
+        return m;
+    });
+    return finishKind(ops, kind, 19);
+}
+
+/// put(k, record) for the k-th record of what the cells made, in cell order (one thread a
+/// cell).
+template <class Ops, class Rec, class Put>
+void appendMade(Ops& ops, const Made<Rec>& made, const Put& put) {
+    const Rec* rec = made.rec;
+    const uint32_t* off = made.offset;
+    const Cells c = made.cells;
+    ops.ex.parallelFor("phase-append", c.count, [=] CLOUD_HD(std::size_t g) {
+        const Rec* in = rec + std::size_t(c.first[g]) * kMaxPerSite;
+        for (uint32_t r = 0; r < off[g + 1] - off[g]; ++r) put(off[g] + r, in[r]);
+    });
+}
+
+/// Step 4, the cloud: the kept particles (stable, at keepAt), then the condensed ones in
+/// cell order from nKept, their ids from id0.
+template <class Ops>
+void writeCloud(Ops& ops, const PhaseState& st, const uint8_t* removed, const uint32_t* keepAt, uint32_t nKept,
+                const Made<NewCloud>& grown, const ParticlesView& Q, uint32_t* nid, uint32_t id0, float dt) {
+    const auto& ex = ops.ex;
+    const ParticlesView P = st.P;
+    const uint32_t* oid = st.id;
+    ex.parallelFor("phase-compact", P.n, [=] CLOUD_HD(std::size_t i) {
+        if (removed[i]) return;
+        const uint32_t w = keepAt[i];
+        Q.x[w] = P.x[i], Q.p[w] = P.p[i], Q.v[w] = P.v[i], Q.mass[w] = P.mass[i];
+        Q.water[w] = P.water[i], Q.vapor[w] = P.vapor[i], nid[w] = oid[i];
+        if (Q.theta) Q.theta[w] = P.theta[i];
+    });
+    if (!grown.rec) return;
+    appendMade(ops, grown, [=] CLOUD_HD(uint32_t k, const NewCloud& in) {
+        const uint32_t w = nKept + k;
+        Q.x[w] = in.p - in.v * dt, Q.p[w] = in.p, Q.v[w] = in.v;
+        Q.mass[w] = in.mass, Q.water[w] = in.water, Q.vapor[w] = in.vapor;
+        if (Q.theta) Q.theta[w] = in.theta;
+        nid[w] = id0 + k;
+    });
+}
+
+/// Step 4, the air: the parcels kept (stable, at keepAt), then the evaporated ones in cell
+/// order from aKept, their ids from id0.
+template <class Ops>
+void writeAir(Ops& ops, const PhaseState& st, const uint8_t* airUsed, const uint32_t* keepAt, uint32_t aKept,
+              const Made<NewAir>& freed, Vec3f* qax, float* qam, float* qav, uint32_t* qaid, uint32_t id0) {
+    const auto& ex = ops.ex;
+    const Vec3f* ax = st.airX;
+    const float *am = st.airMass, *aq = st.airVapor;
+    const uint32_t* aid = st.airId;
+    ex.parallelFor("phase-compact", st.airCount, [=] CLOUD_HD(std::size_t a) {
+        if (airUsed[a]) return;
+        const uint32_t w = keepAt[a];
+        qax[w] = ax[a], qam[w] = am[a], qav[w] = aq[a], qaid[w] = aid[a];
+    });
+    if (!freed.rec) return;
+    appendMade(ops, freed, [=] CLOUD_HD(uint32_t k, const NewAir& in) {
+        const uint32_t w = aKept + k;
+        qax[w] = in.x, qam[w] = in.mass, qav[w] = in.vapor;
+        qaid[w] = id0 + k;
+    });
+}
+
+/// Step 4: compaction (stable) and the air's bookkeeping; ids continue from nextId, the
+/// condensed ones first.
+template <class Ops>
+void compact(Ops& ops, const PhaseState& st, const uint8_t* removed, const uint8_t* airUsed,
+             const Made<NewCloud>& grown, const Made<NewAir>& freed, float dt, uint32_t& nextId) {
+    const auto& ex = ops.ex;
+    const std::size_t n = st.P.n, A = st.airCount;
+    uint32_t* keep = ops.template scratch<uint32_t>(30, n);
+    uint32_t* keepAt = ops.template scratch<uint32_t>(31, n + 1);
+    ex.parallelFor("phase-keep", n, [=] CLOUD_HD(std::size_t i) { keep[i] = removed[i] ? 0u : 1u; });
+    ops.scan(keep, keepAt, n);
+    uint32_t* airKeep = ops.template scratch<uint32_t>(32, A > 0 ? A : 1);
+    uint32_t* airKeepAt = ops.template scratch<uint32_t>(33, A + 1);
+    ex.parallelFor("phase-keep", A, [=] CLOUD_HD(std::size_t a) { airKeep[a] = airUsed[a] ? 0u : 1u; });
+    ops.scan(airKeep, airKeepAt, A);
+    uint32_t* totals = ops.template scratch<uint32_t>(34, 2);  // both counts in one read-back
+    ex.parallelFor("phase-totals", 1, [=] CLOUD_HD(std::size_t) { totals[0] = keepAt[n], totals[1] = airKeepAt[A]; });
+    uint32_t kept[2];
+    ops.read(kept, totals, 2);
+    const std::size_t nNext = kept[0] + grown.total, aNext = kept[1] + freed.total;
+    uint32_t* nid = nullptr;
+    const ParticlesView Q = ops.cloudOut(nNext, nid);
+    Vec3f* qax = nullptr;
+    float *qam = nullptr, *qav = nullptr;
+    uint32_t* qaid = nullptr;
+    ops.airOut(aNext, qax, qam, qav, qaid);
+    writeCloud(ops, st, removed, keepAt, kept[0], grown, Q, nid, nextId, dt);
+    writeAir(ops, st, airUsed, airKeepAt, kept[1], freed, qax, qam, qav, qaid, nextId + grown.total);
+    nextId += grown.total + freed.total;
+    ops.commit(nNext, aNext);
+}
+
+}  // namespace phase_detail
 
 /// One round (see the header comment). `rho`: densities at P.p; `nb`: exact lists at P.p.
 /// Ops provides (see HostPhaseOps in phase.cpp for the reference):
@@ -207,33 +582,18 @@ PhaseStats phaseRound(Ops& ops, const PhaseSettings& s, const PhaseState& st, co
     PhaseStats stats;
     const auto& ex = ops.ex;
     const std::size_t n = st.P.n, A = st.airCount;
-    const float h = s.h, rho0 = s.restDensity, eta = s.eta;
-    const RestRule rule{s.filledProfile && target.valid(), h, rho0, s.surplusOffset};
+    const RestRule rule{s.filledProfile && target.valid(), s.h, s.restDensity, s.surplusOffset};
     const bool doCondense = s.condense && A > 0 && target.valid();
     const bool doEvaporate = s.evaporate;
     if (n == 0 || !(doCondense || doEvaporate)) return stats;
-    const ParticlesView P = st.P;
 
-    // 1. sites of both kinds and their keys
-    uint8_t* flagC = ops.template scratch<uint8_t>(0, n);
-    uint8_t* flagE = ops.template scratch<uint8_t>(1, n);
-    uint64_t* key = ops.template scratch<uint64_t>(2, n);
-    const float inv3h = 1.f / (3.f * h);
-    ex.parallelFor("phase-sites", n, [=] CLOUD_HD(std::size_t i) {
-        const float phi = target.valid() ? target.sample(P.p[i]).phi : 0.f;
-        flagC[i] = doCondense && phi < 0.f && rho[i] < (1.f - eta) * rule.rest(phi) ? 1 : 0;
-        flagE[i] = doEvaporate && rho[i] - rule.surplusRest(phi) > eta * rho0 ? 1 : 0;
-        key[i] = siteKey(P.p[i], inv3h);
-    });
-    uint32_t* sitesC = ops.template scratch<uint32_t>(3, n);
-    uint32_t* sitesE = ops.template scratch<uint32_t>(4, n);
-    const std::size_t nC = doCondense ? ops.select(flagC, n, sitesC) : 0;
-    const std::size_t nE = doEvaporate ? ops.select(flagE, n, sitesE) : 0;
-    stats.condensationSites = nC;
-    stats.evaporationSites = nE;
+    const Sites sites = findSites(ops, s, st.P, rho, target, rule, doCondense, doEvaporate);
+    stats.condensationSites = sites.nC;
+    stats.evaporationSites = sites.nE;
 
-    // The budget (as before): condense at most what the target lacks plus the exchange
-    // allowance (the smaller site count), then evaporate what the count then exceeds.
+    // The budget: condense at most what the target lacks plus the exchange allowance (the
+    // smaller site count), then evaporate what the count then exceeds.
+    const std::size_t nC = sites.nC, nE = sites.nE;
     const bool capped = s.budget && s.fillCount > 0;
     const long long exchange = capped && doCondense && doEvaporate ? (long long)(nC < nE ? nC : nE) : 0;
     const long long fill = (long long)s.fillCount;
@@ -244,249 +604,16 @@ PhaseStats phaseRound(Ops& ops, const PhaseSettings& s, const PhaseState& st, co
     ex.parallelFor("phase-clear", A, [=] CLOUD_HD(std::size_t a) { airUsed[a] = 0; });
     const long long grow = capped ? (fill - (long long)n > 0 ? fill - (long long)n : 0) + exchange : kUnbounded;
 
-    // ---- condensation (Eqs 18-19) -----------------------------------------------------
-    uint32_t condensedTotal = 0;
-    const NewCloud* grown = nullptr;
-    const uint32_t* grownOffset = nullptr;  // per condensation cell: first of its particles
-    Cells cc;
-    if (nC > 0 && grow > 0) {
-        ex.parallelFor("phase-budget", 1, [=] CLOUD_HD(std::size_t) { budget[0] = grow; });
-        cc = cellsOf(ops, key, sitesC, nC, 8);
-        const GridView ag = ops.grid(0, st.airX, A, h);
-        const GridView cg = ops.grid(1, P.p, n, h);
-        NewCloud* rec = ops.template scratch<NewCloud>(15, nC * kMaxPerSite);
-        uint32_t* made = ops.template scratch<uint32_t>(16, cc.count + 1);
-        long long* quota = ops.template scratch<long long>(17, cc.count);
-        const Cells c = cc;
-        const Vec3f* ax = st.airX;
-        const float* am = st.airMass;
-        const float* aq = st.airVapor;
-        const float kc = s.kc, md2 = s.minDistance * s.minDistance;
-        const bool siteWater = s.condensedWater == CondensedWater::Site;
-        const bool withTheta = P.theta != nullptr;
-        byColour(ops, c, made, budget, quota, "phase-condense", [=] CLOUD_HD(std::size_t g, long long q) -> uint32_t {
-            NewCloud* out = rec + std::size_t(c.first[g]) * kMaxPerSite;
-            uint32_t m = 0;
-            for (uint32_t k = c.first[g]; k < c.first[g + 1] && m < q; ++k) {
-                const uint32_t i = c.site[k];
-                const Vec3f pi = P.p[i];
-                const float want = kc * (rule.rest(target.sample(pi).phi) - rho[i]);  // Eq 21 with Kc
-                // The nearest free parcels within h, by (distance, index).
-                float cd[kMaxCandidates] = {};
-                uint32_t ca[kMaxCandidates] = {};
-                int nc = 0;
-                ag.forCandidates(pi, [&](uint32_t a) {
-                    const float d2 = length2(ax[a] - pi);
-                    if (airUsed[a] || !(d2 < h * h)) return;
-                    if (nc == kMaxCandidates && !(d2 < cd[nc - 1] || (d2 == cd[nc - 1] && a < ca[nc - 1]))) return;
-                    int t = nc < kMaxCandidates ? nc++ : nc - 1;
-                    while (t > 0 && (d2 < cd[t - 1] || (d2 == cd[t - 1] && a < ca[t - 1]))) {
-                        cd[t] = cd[t - 1], ca[t] = ca[t - 1];
-                        --t;
-                    }
-                    cd[t] = d2, ca[t] = a;
-                });
-                float added = 0.f;
-                int here = 0;
-                for (int t = 0; t < nc; ++t) {
-                    if (added >= want || m >= q || here >= kMaxPerSite) break;
-                    const uint32_t a = ca[t];
-                    const Vec3f qa = ax[a];
-                    // No overlap (Figure 5), and only where the cloud is thin: the
-                    // density the new particle would sit in is below (1 - eta) rho0.
-                    bool free = true;
-                    float rq = am[a] * poly6(0.f, h);
-                    cg.forCandidates(qa, [&](uint32_t j) {
-                        const float d2 = length2(P.p[j] - qa);
-                        free = free && d2 >= md2;
-                        rq += P.mass[j] * poly6(d2, h);
-                    });
-                    for (uint32_t r = 0; r < m; ++r) {
-                        const float d2 = length2(out[r].p - qa);
-                        free = free && d2 >= md2;
-                        rq += out[r].mass * poly6(d2, h);
-                    }
-                    if (!free || rq > (1.f - eta) * rule.rest(target.sample(qa).phi)) continue;
-                    airUsed[a] = 1;
-                    const float wv = P.water[i] + P.vapor[i];
-                    const float wr = wv > 0.f ? P.water[i] / wv : 0.f;
-                    const float qv = aq[a];
-                    // The parcel's vapor becomes the particle's w + v, split as its site's
-                    // (phase.condensed_water = site), or w = Eq 18's Kc w/(w+v) q_v (eq18).
-                    const float w = siteWater ? wr * qv : fminf(qv, kc * wr * qv);
-                    out[m++] = {qa, P.v[i], am[a], w, qv - w, withTheta ? P.theta[i] : 0.f};
-                    ++here;
-                    added += am[a] * poly6(cd[t], h);
-                }
-            }
-            return m;
-        });
-        uint32_t* off = ops.template scratch<uint32_t>(18, cc.count + 1);
-        ops.scan(made, off, cc.count);
-        ops.read(&condensedTotal, off + cc.count, 1);
-        grown = rec, grownOffset = off;
-    }
-
-    // ---- evaporation (Eq 20) ----------------------------------------------------------
-    uint32_t evaporatedTotal = 0;
-    const NewAir* freed = nullptr;
-    const uint32_t* freedOffset = nullptr;
-    Cells ce;
-    const long long shrink = capped ? (long long)n + (long long)condensedTotal - fill : kUnbounded;
-    if (nE > 0 && shrink > 0) {
-        ex.parallelFor("phase-budget", 1, [=] CLOUD_HD(std::size_t) { budget[0] = shrink; });
-        ce = cellsOf(ops, key, sitesE, nE, 19);
-        NewAir* rec = ops.template scratch<NewAir>(26, nE * kMaxPerSite);
-        uint32_t* made = ops.template scratch<uint32_t>(27, ce.count + 1);
-        long long* quota = ops.template scratch<long long>(28, ce.count);
-        const Cells c = ce;
-        const float kv = s.kv, unit = s.densityUnit;
-        const Sigmoid sgm = s.sigmoid;
-        const uint64_t seed = s.seed;
-        const bool withTheta = P.theta != nullptr;
-        const uint32_t* sid = st.id;
-        byColour(ops, c, made, budget, quota, "phase-evaporate", [=] CLOUD_HD(std::size_t g, long long q) -> uint32_t {
-            NewAir* out = rec + std::size_t(c.first[g]) * kMaxPerSite;
-            uint32_t m = 0;
-            for (uint32_t k = c.first[g]; k < c.first[g + 1] && m < q; ++k) {
-                const uint32_t i = c.site[k];
-                if (removed[i]) continue;
-                const float phiI = target.valid() ? target.sample(P.p[i]).phi : 0.f;
-                const float excess = rho[i] - rule.surplusRest(phiI);
-                const bool outsideSite = rule.outside(phiI);
-                const float sg = fmaxf(0.f, sigmoid(excess / unit, sgm));  // Eq 20 with control.sigmoid
-                const float want = kv * sg * excess;                       // Eq 21, scaled by Kv S()
-                float taken = 0.f;
-                uint32_t live[kMaxLive];
-                for (int attempt = 0; attempt < kMaxPerSite && taken < want && m < q; ++attempt) {
-                    // Draw up to 6 random live neighbours; merge their closest pair.
-                    // A site outside the target merges only surplus (outside) cloud.
-                    int nl = 0;
-                    for (std::size_t e = nb.begin(i); e < nb.end(i) && nl < kMaxLive; ++e) {
-                        const uint32_t j = nb.index[e];
-                        if (!removed[j] && (!outsideSite || rule.outside(target.sample(P.p[j]).phi))) live[nl++] = j;
-                    }
-                    if (nl < 2) break;
-                    uint64_t r = mix(seed ^ mix(uint64_t(frame) * 0x100000001b3ull ^ sid[i]) ^ uint64_t(attempt));
-                    for (int e = 0; e + 1 < nl && e < 6; ++e) {
-                        r = mix(r);
-                        const int o = e + int(r % uint64_t(nl - e));
-                        const uint32_t tmp = live[e];
-                        live[e] = live[o], live[o] = tmp;
-                    }
-                    const int mm = nl < 6 ? nl : 6;
-                    float best = 1e30f;
-                    uint32_t a = 0, b = 0;
-                    for (int u = 0; u < mm; ++u)
-                        for (int w = u + 1; w < mm; ++w) {
-                            const float d2 = length2(P.p[live[u]] - P.p[live[w]]);
-                            if (d2 < best) best = d2, a = live[u], b = live[w];
-                        }
-                    if (a > b) {  // keep the lower index as the merged particle
-                        const uint32_t t = a;
-                        a = b, b = t;
-                    }
-                    const float before =
-                        P.mass[a] * poly6(length2(P.p[a] - P.p[i]), h) + P.mass[b] * poly6(length2(P.p[b] - P.p[i]), h);
-                    const float Va = P.mass[a] / rho0, Vb = P.mass[b] / rho0, Vc = 0.5f * (Va + Vb);
-                    const float liquid = P.water[a] * Va + P.water[b] * Vb;
-                    const float vap = P.vapor[a] * Va + P.vapor[b] * Vb;
-                    const float e = fminf(liquid, kv * sg * P.water[i] * Vc);  // Eq 20, as mass
-                    const Vec3f mid = (P.p[a] + P.p[b]) * 0.5f;
-                    const Vec3f vel = (P.v[a] * P.mass[a] + P.v[b] * P.mass[b]) / (P.mass[a] + P.mass[b]);
-                    const float mc = 0.5f * (P.mass[a] + P.mass[b]);
-                    out[m++] = {P.p[b], mc, (0.5f * vap + e) / Vc};
-                    P.p[a] = mid;
-                    P.x[a] = mid - vel * dt;
-                    P.v[a] = vel;
-                    if (withTheta)
-                        P.theta[a] = (P.theta[a] * P.mass[a] + P.theta[b] * P.mass[b]) / (P.mass[a] + P.mass[b]);
-                    P.mass[a] = mc;
-                    P.water[a] = (liquid - e) / Vc;
-                    P.vapor[a] = 0.5f * vap / Vc;
-                    removed[b] = 1;
-                    taken += before - mc * poly6(length2(mid - P.p[i]), h);
-                    if (b == i) break;  // the site itself was merged away
-                }
-            }
-            return m;
-        });
-        uint32_t* off = ops.template scratch<uint32_t>(29, ce.count + 1);
-        ops.scan(made, off, ce.count);
-        ops.read(&evaporatedTotal, off + ce.count, 1);
-        freed = rec, freedOffset = off;
-    }
-    stats.condensed = condensedTotal;
-    stats.evaporated = evaporatedTotal;
-    if (condensedTotal == 0 && evaporatedTotal == 0) return stats;
-
-    // ---- compaction (stable) and air bookkeeping --------------------------------------
-    uint32_t* keep = ops.template scratch<uint32_t>(30, n);
-    uint32_t* keepAt = ops.template scratch<uint32_t>(31, n + 1);
-    ex.parallelFor("phase-keep", n, [=] CLOUD_HD(std::size_t i) { keep[i] = removed[i] ? 0u : 1u; });
-    ops.scan(keep, keepAt, n);
-    uint32_t* airKeep = ops.template scratch<uint32_t>(32, A > 0 ? A : 1);
-    uint32_t* airKeepAt = ops.template scratch<uint32_t>(33, A + 1);
-    ex.parallelFor("phase-keep", A, [=] CLOUD_HD(std::size_t a) { airKeep[a] = airUsed[a] ? 0u : 1u; });
-    ops.scan(airKeep, airKeepAt, A);
-    uint32_t* totals = ops.template scratch<uint32_t>(34, 2);  // both counts in one read-back
-    ex.parallelFor("phase-totals", 1, [=] CLOUD_HD(std::size_t) { totals[0] = keepAt[n], totals[1] = airKeepAt[A]; });
-    uint32_t kept[2];
-    ops.read(kept, totals, 2);
-    const std::size_t nNext = kept[0] + condensedTotal, aNext = kept[1] + evaporatedTotal;
-    uint32_t* nid = nullptr;
-    const ParticlesView Q = ops.cloudOut(nNext, nid);
-    Vec3f* qax = nullptr;
-    float *qam = nullptr, *qav = nullptr;
-    uint32_t* qaid = nullptr;
-    ops.airOut(aNext, qax, qam, qav, qaid);
-    const uint32_t* oid = st.id;
-    ex.parallelFor("phase-compact", n, [=] CLOUD_HD(std::size_t i) {
-        if (removed[i]) return;
-        const uint32_t w = keepAt[i];
-        Q.x[w] = P.x[i], Q.p[w] = P.p[i], Q.v[w] = P.v[i], Q.mass[w] = P.mass[i];
-        Q.water[w] = P.water[i], Q.vapor[w] = P.vapor[i], nid[w] = oid[i];
-        if (Q.theta) Q.theta[w] = P.theta[i];
-    });
-    const uint32_t id0 = nextId, nKept = kept[0], aKept = kept[1], grownN = condensedTotal;
-    if (grown) {
-        const NewCloud* rec = grown;
-        const uint32_t* off = grownOffset;
-        const Cells c = cc;
-        ex.parallelFor("phase-append", c.count, [=] CLOUD_HD(std::size_t g) {
-            const NewCloud* in = rec + std::size_t(c.first[g]) * kMaxPerSite;
-            for (uint32_t r = 0; r < off[g + 1] - off[g]; ++r) {
-                const uint32_t w = nKept + off[g] + r;
-                Q.x[w] = in[r].p - in[r].v * dt, Q.p[w] = in[r].p, Q.v[w] = in[r].v;
-                Q.mass[w] = in[r].mass, Q.water[w] = in[r].water, Q.vapor[w] = in[r].vapor;
-                if (Q.theta) Q.theta[w] = in[r].theta;
-                nid[w] = id0 + off[g] + r;
-            }
-        });
-    }
-    const Vec3f* ax = st.airX;
-    const float *am = st.airMass, *aq = st.airVapor;
-    const uint32_t* aid = st.airId;
-    ex.parallelFor("phase-compact", A, [=] CLOUD_HD(std::size_t a) {
-        if (airUsed[a]) return;
-        const uint32_t w = airKeepAt[a];
-        qax[w] = ax[a], qam[w] = am[a], qav[w] = aq[a], qaid[w] = aid[a];
-    });
-    if (freed) {
-        const NewAir* rec = freed;
-        const uint32_t* off = freedOffset;
-        const Cells c = ce;
-        ex.parallelFor("phase-append", c.count, [=] CLOUD_HD(std::size_t g) {
-            const NewAir* in = rec + std::size_t(c.first[g]) * kMaxPerSite;
-            for (uint32_t r = 0; r < off[g + 1] - off[g]; ++r) {
-                const uint32_t w = aKept + off[g] + r;
-                qax[w] = in[r].x, qam[w] = in[r].mass, qav[w] = in[r].vapor;
-                qaid[w] = id0 + grownN + off[g] + r;
-            }
-        });
-    }
-    nextId += condensedTotal + evaporatedTotal;
-    ops.commit(nNext, aNext);
+    Made<NewCloud> grown;
+    if (nC > 0 && grow > 0) grown = condense(ops, s, st, rho, target, rule, sites, grow, budget, airUsed);
+    Made<NewAir> freed;
+    const long long shrink = capped ? (long long)n + (long long)grown.total - fill : kUnbounded;
+    if (nE > 0 && shrink > 0)
+        freed = evaporate(ops, s, st, rho, nb, target, rule, sites, shrink, budget, removed, dt, frame);
+    stats.condensed = grown.total;
+    stats.evaporated = freed.total;
+    if (grown.total == 0 && freed.total == 0) return stats;
+    compact(ops, st, removed, airUsed, grown, freed, dt, nextId);
     return stats;
 }
 
