@@ -38,7 +38,6 @@ constexpr int kMaxCandidates = 64;  ///< nearest air parcels a condensation site
 constexpr int kMaxLive = 128;       ///< live neighbours an evaporation site draws from
 constexpr long long kUnbounded = 1ll << 40;
 
-
 /// Colour (parity of the 3h cell, 3 bits) above the cell's coordinates (20 bits each):
 /// sorting by it orders the sites by colour, then by cell (x, then y, then z).
 CLOUD_HD_INLINE uint64_t siteKey(const Vec3f& p, float invCell) {
@@ -449,7 +448,8 @@ Made<NewAir> evaporate(Ops& ops, const PhaseSettings& s, const PhaseState& st, c
             for (int attempt = 0; attempt < kMaxPerSite && taken < want && m < q; ++attempt) {
                 // Merge the closest pair of up to 6 random live neighbours. A site outside
                 // the target merges only surplus (outside) cloud.
-                const uint64_t r = splitmix64(seed ^ splitmix64(uint64_t(frame) * 0x100000001b3ull ^ sid[i]) ^ uint64_t(attempt));
+                const uint64_t r =
+                    splitmix64(seed ^ splitmix64(uint64_t(frame) * 0x100000001b3ull ^ sid[i]) ^ uint64_t(attempt));
                 uint32_t a = 0, b = 0;
                 if (!closestRandomPair(nb, P, removed, target, rule, outsideSite, i, r, a, b)) break;
                 taken += mergePair(P, i, a, b, kv, sg, h, rho0, dt, out[m++]);
