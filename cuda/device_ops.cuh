@@ -18,6 +18,7 @@
 #include "cuda/parallel.cuh"
 #include "libcloud/error.h"
 #include "libcloud/neighbor_grid.h"
+#include "libcloud/scratch.h"
 
 namespace cloud {
 namespace detail {
@@ -121,34 +122,30 @@ inline GridView buildCellGrid(const CudaExec& ex, const Vec3f* pos, std::size_t 
 
 /// The Ops of libcloud/host_ops.h on the device. Scratch persists between calls (it only grows).
 struct DeviceOps {
-    /// Slots the operations use themselves; callers' slots stay below (phase 0-34, splat 50-69).
-    static constexpr int kIotaSlot = 120, kCountSlot = 121;
     CudaExec ex;
-    std::vector<std::unique_ptr<DeviceBuffer<uint64_t>>> slots;
+    DeviceBuffer<uint64_t> slots[int(Scratch::Count)];  // libcloud/scratch.h
     DeviceBuffer<uint8_t> cubTemp;
     struct Grid {
         DeviceBuffer<uint32_t> key, keyAlt, val, valAlt, cellStart;
-    } grids[3];
+    } grids[int(GridSlot::Count)];
 
     template <typename T>
-    T* scratch(int slot, std::size_t count) {
-        if (slots.size() <= std::size_t(slot)) slots.resize(slot + 1);
-        if (!slots[slot]) slots[slot].reset(new DeviceBuffer<uint64_t>);
-        growBuffer(*slots[slot], (std::max<std::size_t>(count, 1) * sizeof(T) + 7) / 8, false, ex.stream, "scratch");
-        return reinterpret_cast<T*>(slots[slot]->ptr);
+    T* scratch(Scratch slot, std::size_t count) {
+        DeviceBuffer<uint64_t>& b = slots[int(slot)];
+        growBuffer(b, (std::max<std::size_t>(count, 1) * sizeof(T) + 7) / 8, false, ex.stream, "scratch");
+        return reinterpret_cast<T*>(b.ptr);
     }
     std::size_t bytes() const {
         std::size_t b = cubTemp.bytes();
-        for (const auto& k : slots)
-            if (k) b += k->bytes();
+        for (const auto& k : slots) b += k.bytes();
         for (const Grid& g : grids)
             b += g.key.bytes() + g.keyAlt.bytes() + g.val.bytes() + g.valAlt.bytes() + g.cellStart.bytes();
         return b;
     }
     std::size_t select(const uint8_t* flags, std::size_t n, uint32_t* out) {
         if (n == 0) return 0;
-        uint32_t* iota = scratch<uint32_t>(kIotaSlot, n);
-        uint32_t* count = scratch<uint32_t>(kCountSlot, 1);
+        uint32_t* iota = scratch<uint32_t>(Scratch::SelectIota, n);
+        uint32_t* count = scratch<uint32_t>(Scratch::SelectCount, 1);
         ex.parallelFor("ops-iota", n, [=] __device__(std::size_t i) { iota[i] = uint32_t(i); });
         std::size_t temp = 0;
         CLOUD_CUDA_CHECK(cub::DeviceSelect::Flagged(nullptr, temp, iota, flags, out, count, cubItems(n), ex.stream));
@@ -183,8 +180,8 @@ struct DeviceOps {
                        [=] __device__(std::size_t) { out[n] = n > 0 ? out[n - 1] + in[n - 1] : 0u; });
     }
     /// NeighborGrid::build on the device over pos (slot 0..2), into this object's buffers.
-    GridView grid(int slot, const Vec3f* pos, std::size_t n, float cell) {
-        Grid& g = grids[slot];
+    GridView grid(GridSlot slot, const Vec3f* pos, std::size_t n, float cell) {
+        Grid& g = grids[int(slot)];
         for (auto* b : {&g.key, &g.keyAlt, &g.val, &g.valAlt})
             growBuffer(*b, std::max<std::size_t>(n, 1), false, ex.stream, "a grid");
         growBuffer(g.cellStart, CellKey::tableSize(n) + 1, false, ex.stream, "a grid");

@@ -10,21 +10,21 @@
 
 #include "libcloud/neighbor_grid.h"
 #include "libcloud/parallel.h"
+#include "libcloud/scratch.h"
 
 namespace cloud {
 
 struct HostOps {
     TbbExec ex;
-    std::vector<std::vector<uint64_t>> slots;  // 8-byte aligned scratch
-    NeighborGrid grids[3];
+    std::vector<uint64_t> slots[int(Scratch::Count)];  // 8-byte aligned scratch
+    NeighborGrid grids[int(GridSlot::Count)];
     std::size_t growths = 0;  // how many times scratch() had to reallocate a slot
 
-    /// Scratch memory for `count` T in slot `slot` (contents not kept between calls). The
-    /// callers' slots: phase_step.h 0-34, splat_step.h 50-69; the device's own select uses 120-121.
+    /// Scratch memory for `count` T in slot `slot` (libcloud/scratch.h; contents not kept
+    /// between calls).
     template <typename T>
-    T* scratch(int slot, std::size_t count) {
-        if (slots.size() <= std::size_t(slot)) slots.resize(slot + 1);
-        std::vector<uint64_t>& b = slots[slot];
+    T* scratch(Scratch slot, std::size_t count) {
+        std::vector<uint64_t>& b = slots[int(slot)];
         const std::size_t words = (std::max<std::size_t>(count, 1) * sizeof(T) + 7) / 8;
         if (b.size() < words) {
             if (b.capacity() < words) ++growths;  // a reallocation, not a resize within capacity
@@ -54,9 +54,10 @@ struct HostOps {
         out[n] = sum;
     }
     /// The hashed cell grid of NeighborGrid::build over pos (slot 0..2).
-    GridView grid(int slot, const Vec3f* pos, std::size_t n, float cell) {
-        grids[slot].build(pos, n, cell);
-        return grids[slot].grid();
+    GridView grid(GridSlot slot, const Vec3f* pos, std::size_t n, float cell) {
+        NeighborGrid& g = grids[int(slot)];
+        g.build(pos, n, cell);
+        return g.grid();
     }
     template <typename T>
     void read(T* dst, const T* src, std::size_t count) {

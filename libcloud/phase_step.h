@@ -24,6 +24,7 @@
 
 #include <cstdint>
 
+#include "libcloud/scratch.h"
 #include "libcloud/control.h"
 #include "libcloud/kernels.h"
 #include "libcloud/neighbor_grid.h"
@@ -116,7 +117,7 @@ struct Cells {
 
 /// Sort the `ns` sites by their keys and find the cells; scratch slots slot .. slot + 6.
 template <class Ops>
-Cells cellsOf(Ops& ops, const uint64_t* key, const uint32_t* sites, std::size_t ns, int slot) {
+Cells cellsOf(Ops& ops, const uint64_t* key, const uint32_t* sites, std::size_t ns, Scratch slot) {
     const auto& ex = ops.ex;
     Cells c;
     uint64_t* k = ops.template scratch<uint64_t>(slot, ns);
@@ -211,9 +212,9 @@ Sites findSites(Ops& ops, const PhaseSettings& s, const ParticlesView& P, const 
     const auto& ex = ops.ex;
     const std::size_t n = P.n;
     const float rho0 = s.restDensity, eta = s.eta;
-    uint8_t* flagC = ops.template scratch<uint8_t>(0, n);
-    uint8_t* flagE = ops.template scratch<uint8_t>(1, n);
-    uint64_t* key = ops.template scratch<uint64_t>(2, n);
+    uint8_t* flagC = ops.template scratch<uint8_t>(Scratch::SiteFlagCondense, n);
+    uint8_t* flagE = ops.template scratch<uint8_t>(Scratch::SiteFlagEvaporate, n);
+    uint64_t* key = ops.template scratch<uint64_t>(Scratch::SiteKey, n);
     const float inv3h = 1.f / (3.f * s.h);
     ex.parallelFor("phase-sites", n, [=] CLOUD_HD(std::size_t i) {
         const float phi = target.valid() ? target.sample(P.p[i]).phi : 0.f;
@@ -223,8 +224,8 @@ Sites findSites(Ops& ops, const PhaseSettings& s, const ParticlesView& P, const 
     });
     Sites sites;
     sites.key = key;
-    sites.condense = ops.template scratch<uint32_t>(3, n);
-    sites.evaporate = ops.template scratch<uint32_t>(4, n);
+    sites.condense = ops.template scratch<uint32_t>(Scratch::CondenseSites, n);
+    sites.evaporate = ops.template scratch<uint32_t>(Scratch::EvaporateSites, n);
     sites.nC = doCondense ? ops.select(flagC, n, sites.condense) : 0;
     sites.nE = doEvaporate ? ops.select(flagE, n, sites.evaporate) : 0;
     return sites;
@@ -243,7 +244,7 @@ struct Made {
 /// Sets the budget to `limit` and groups the `ns` sites into cells.
 template <class Rec, class Ops>
 Kind<Rec> startKind(Ops& ops, const uint64_t* key, const uint32_t* sites, std::size_t ns, long long limit,
-                    long long* budget, int slot) {
+                    long long* budget, Scratch slot) {
     ops.ex.parallelFor("phase-budget", 1, [=] CLOUD_HD(std::size_t) { budget[0] = limit; });
     Kind<Rec> k;
     k.cells = cellsOf(ops, key, sites, ns, slot);
@@ -256,7 +257,7 @@ Kind<Rec> startKind(Ops& ops, const uint64_t* key, const uint32_t* sites, std::s
 /// What the kind's cells made: their counts scanned into offsets (slot + 10), the total
 /// read back.
 template <class Rec, class Ops>
-Made<Rec> finishKind(Ops& ops, const Kind<Rec>& k, int slot) {
+Made<Rec> finishKind(Ops& ops, const Kind<Rec>& k, Scratch slot) {
     Made<Rec> made;
     uint32_t* off = ops.template scratch<uint32_t>(slot + 10, k.cells.count + 1);
     ops.scan(k.count, off, k.cells.count);
@@ -313,9 +314,10 @@ Made<NewCloud> condense(Ops& ops, const PhaseSettings& s, const PhaseState& st, 
     const ParticlesView P = st.P;
     const std::size_t n = P.n, A = st.airCount, nC = sites.nC;
     const float h = s.h, eta = s.eta;
-    const Kind<NewCloud> kind = startKind<NewCloud>(ops, sites.key, sites.condense, nC, grow, budget, 8);
-    const GridView ag = ops.grid(0, st.airX, A, h);
-    const GridView cg = ops.grid(1, P.p, n, h);
+    const Kind<NewCloud> kind =
+        startKind<NewCloud>(ops, sites.key, sites.condense, nC, grow, budget, Scratch::CondenseKind);
+    const GridView ag = ops.grid(GridSlot::Air, st.airX, A, h);
+    const GridView cg = ops.grid(GridSlot::Cloud, P.p, n, h);
     const Cells c = kind.cells;
     const Vec3f* ax = st.airX;
     const float* am = st.airMass;
@@ -357,7 +359,7 @@ Made<NewCloud> condense(Ops& ops, const PhaseSettings& s, const PhaseState& st, 
         }
         return m;
     });
-    return finishKind(ops, kind, 8);
+    return finishKind(ops, kind, Scratch::CondenseKind);
 }
 
 /// Up to 6 random live neighbours of site i (drawn with `r`; when the site is outside the
@@ -428,7 +430,8 @@ Made<NewAir> evaporate(Ops& ops, const PhaseSettings& s, const PhaseState& st, c
     const ParticlesView P = st.P;
     const std::size_t nE = sites.nE;
     const float h = s.h, rho0 = s.restDensity;
-    const Kind<NewAir> kind = startKind<NewAir>(ops, sites.key, sites.evaporate, nE, shrink, budget, 19);
+    const Kind<NewAir> kind =
+        startKind<NewAir>(ops, sites.key, sites.evaporate, nE, shrink, budget, Scratch::EvaporateKind);
     const Cells c = kind.cells;
     const float kv = s.kv, unit = s.densityUnit;
     const Sigmoid sgm = s.sigmoid;
@@ -459,7 +462,7 @@ Made<NewAir> evaporate(Ops& ops, const PhaseSettings& s, const PhaseState& st, c
         }
         return m;
     });
-    return finishKind(ops, kind, 19);
+    return finishKind(ops, kind, Scratch::EvaporateKind);
 }
 
 /// put(k, record) for the k-th record of what the cells made, in cell order (one thread a
@@ -529,15 +532,15 @@ void compact(Ops& ops, const PhaseState& st, const uint8_t* removed, const uint8
              const Made<NewCloud>& grown, const Made<NewAir>& freed, float dt, uint32_t& nextId) {
     const auto& ex = ops.ex;
     const std::size_t n = st.P.n, A = st.airCount;
-    uint32_t* keep = ops.template scratch<uint32_t>(30, n);
-    uint32_t* keepAt = ops.template scratch<uint32_t>(31, n + 1);
+    uint32_t* keep = ops.template scratch<uint32_t>(Scratch::Keep, n);
+    uint32_t* keepAt = ops.template scratch<uint32_t>(Scratch::KeepAt, n + 1);
     ex.parallelFor("phase-keep", n, [=] CLOUD_HD(std::size_t i) { keep[i] = removed[i] ? 0u : 1u; });
     ops.scan(keep, keepAt, n);
-    uint32_t* airKeep = ops.template scratch<uint32_t>(32, A > 0 ? A : 1);
-    uint32_t* airKeepAt = ops.template scratch<uint32_t>(33, A + 1);
+    uint32_t* airKeep = ops.template scratch<uint32_t>(Scratch::AirKeep, A > 0 ? A : 1);
+    uint32_t* airKeepAt = ops.template scratch<uint32_t>(Scratch::AirKeepAt, A + 1);
     ex.parallelFor("phase-keep", A, [=] CLOUD_HD(std::size_t a) { airKeep[a] = airUsed[a] ? 0u : 1u; });
     ops.scan(airKeep, airKeepAt, A);
-    uint32_t* totals = ops.template scratch<uint32_t>(34, 2);  // both counts in one read-back
+    uint32_t* totals = ops.template scratch<uint32_t>(Scratch::Totals, 2);  // both counts in one read-back
     ex.parallelFor("phase-totals", 1, [=] CLOUD_HD(std::size_t) { totals[0] = keepAt[n], totals[1] = airKeepAt[A]; });
     uint32_t kept[2];
     ops.read(kept, totals, 2);
@@ -591,9 +594,9 @@ PhaseStats phaseRound(Ops& ops, const PhaseSettings& s, const PhaseState& st, co
     const bool capped = s.budget && s.fillCount > 0;
     const long long exchange = capped && doCondense && doEvaporate ? (long long)(nC < nE ? nC : nE) : 0;
     const long long fill = (long long)s.fillCount;
-    long long* budget = ops.template scratch<long long>(5, 1);  // what the current kind may still do
-    uint8_t* removed = ops.template scratch<uint8_t>(6, n);
-    uint8_t* airUsed = ops.template scratch<uint8_t>(7, A > 0 ? A : 1);
+    long long* budget = ops.template scratch<long long>(Scratch::Budget, 1);  // what the current kind may still do
+    uint8_t* removed = ops.template scratch<uint8_t>(Scratch::Removed, n);
+    uint8_t* airUsed = ops.template scratch<uint8_t>(Scratch::AirUsed, A > 0 ? A : 1);
     ex.parallelFor("phase-clear", n, [=] CLOUD_HD(std::size_t i) { removed[i] = 0; });
     ex.parallelFor("phase-clear", A, [=] CLOUD_HD(std::size_t a) { airUsed[a] = 0; });
     const long long grow = capped ? (fill - (long long)n > 0 ? fill - (long long)n : 0) + exchange : kUnbounded;

@@ -21,6 +21,7 @@
 #include <cmath>
 #include <cstdint>
 
+#include "libcloud/scratch.h"
 #include "libcloud/kernels.h"
 #include "libcloud/neighbor_grid.h"
 #include "libcloud/splat.h"
@@ -366,7 +367,7 @@ CLOUD_HD_INLINE int gatherBrick(const GridView& g, const SplatCells& cells, cons
 /// Sort `n` keys and keep one of each (scratch slots slot .. slot + 5); returns the count,
 /// the unique keys in *out (ascending).
 template <class Ops>
-std::size_t uniqueKeys(Ops& ops, uint64_t* keys, std::size_t n, int slot, const uint64_t** out) {
+std::size_t uniqueKeys(Ops& ops, uint64_t* keys, std::size_t n, Scratch slot, const uint64_t** out) {
     const auto& ex = ops.ex;
     uint64_t* alt = ops.template scratch<uint64_t>(slot, n);
     uint32_t* v = ops.template scratch<uint32_t>(slot + 1, n);
@@ -398,17 +399,17 @@ void splatRound(Ops& ops, const Vec3f* x, const float* mass, const float* q, std
     out.voxelSize = vs;
     out.ijk.clear(), out.value.clear();
     if (n == 0) return;
-    const GridView g = ops.grid(2, x, n, h);
+    const GridView g = ops.grid(GridSlot::Splat, x, n, h);
     const float invH = 1.f / h;
-    uint64_t* keys = ops.template scratch<uint64_t>(50, n);
+    uint64_t* keys = ops.template scratch<uint64_t>(Scratch::SplatCellKeys, n);
     ex.parallelFor("splat-cells", n, [=] CLOUD_HD(std::size_t i) {
         int c[3];
         CellKey::cellOf(x[i], invH, c);
         keys[i] = packCell(c[0], c[1], c[2]);
     });
     const uint64_t* occupied = nullptr;
-    const std::size_t nOcc = uniqueKeys(ops, keys, n, 51, &occupied);
-    uint64_t* dil = ops.template scratch<uint64_t>(57, nOcc * 27);
+    const std::size_t nOcc = uniqueKeys(ops, keys, n, Scratch::SplatOccupied, &occupied);
+    uint64_t* dil = ops.template scratch<uint64_t>(Scratch::SplatDilated, nOcc * 27);
     ex.parallelFor("splat-dilate", nOcc * 27, [=] CLOUD_HD(std::size_t e) {
         int c[3];
         unpackCell(occupied[e / 27], c);
@@ -416,12 +417,12 @@ void splatRound(Ops& ops, const Vec3f* x, const float* mass, const float* q, std
         dil[e] = packCell(c[0] + d % 3 - 1, c[1] + (d / 3) % 3 - 1, c[2] + d / 9 - 1);
     });
     const uint64_t* bricks = nullptr;
-    const std::size_t nBricks = uniqueKeys(ops, dil, nOcc * 27, 58, &bricks);
+    const std::size_t nBricks = uniqueKeys(ops, dil, nOcc * 27, Scratch::SplatBricks, &bricks);
     const int per = int(std::ceil(h / vs)) + 1;
     const std::size_t slots = std::size_t(per) * per * per;
-    float* val = ops.template scratch<float>(64, nBricks * slots);
-    int32_t* ijk = ops.template scratch<int32_t>(65, nBricks * slots * 3);
-    uint8_t* keep = ops.template scratch<uint8_t>(66, nBricks * slots);
+    float* val = ops.template scratch<float>(Scratch::SplatValues, nBricks * slots);
+    int32_t* ijk = ops.template scratch<int32_t>(Scratch::SplatCoords, nBricks * slots * 3);
+    uint8_t* keep = ops.template scratch<uint8_t>(Scratch::SplatKeep, nBricks * slots);
     const float h2 = h * h;
     ex.parallelFor("splat", nBricks * slots, [=] CLOUD_HD(std::size_t s) {
         int c[3];
@@ -442,10 +443,10 @@ void splatRound(Ops& ops, const Vec3f* x, const float* mass, const float* q, std
         ijk[3 * s] = i, ijk[3 * s + 1] = j, ijk[3 * s + 2] = k;
         keep[s] = val[s] > 0.f ? 1 : 0;
     });
-    uint32_t* at = ops.template scratch<uint32_t>(67, nBricks * slots);
+    uint32_t* at = ops.template scratch<uint32_t>(Scratch::SplatKeptAt, nBricks * slots);
     const std::size_t m = ops.select(keep, nBricks * slots, at);
-    float* cv = ops.template scratch<float>(68, m);
-    int32_t* cijk = ops.template scratch<int32_t>(69, m * 3);
+    float* cv = ops.template scratch<float>(Scratch::SplatKeptValues, m);
+    int32_t* cijk = ops.template scratch<int32_t>(Scratch::SplatKeptCoords, m * 3);
     ex.parallelFor("splat-compact", m, [=] CLOUD_HD(std::size_t e) {
         const uint32_t s = at[e];
         cv[e] = val[s];
