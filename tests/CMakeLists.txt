@@ -57,6 +57,7 @@ if(CLOUD_HAVE_CUDA)
     # GPU tests: their own executable; exits 77 ("skipped: no CUDA device") without a GPU.
     # CPU vs GPU: kernels, the first steps, per-frame metrics of scenes, phase invariants.
     add_executable(cloud_cuda_tests cuda/test_cuda_main.cpp cuda/test_cuda.cu cuda/test_cuda_sim.cpp)
+    set_source_files_properties(cuda/test_cuda.cu PROPERTIES OBJECT_DEPENDS "${CLOUD_DEVICE_HEADERS}")  # cuda/CMakeLists.txt
     target_link_libraries(cloud_cuda_tests PRIVATE cloud_vdb cloud_cuda Catch2::Catch2)
     target_compile_options(cloud_cuda_tests PRIVATE $<$<COMPILE_LANGUAGE:CUDA>:--extended-lambda --expt-relaxed-constexpr>)
     add_test(NAME cuda COMMAND cloud_cuda_tests)
