@@ -6,8 +6,8 @@
 #include <cmath>
 #include <memory>
 
-#include "libcloud/shapes.h"
-#include "libcloud/simulation.h"
+#include "libcloud/geometry/shapes.h"
+#include "libcloud/pbf/simulation.h"
 #include "vdb/dense_field.h"
 #include "vdb/mesh_to_sdf.h"
 

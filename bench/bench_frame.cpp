@@ -31,9 +31,9 @@
 #include <tbb/global_control.h>
 
 #include "bench/bench_cube.h"
-#include "libcloud/params.h"
-#include "libcloud/scene.h"
-#include "libcloud/simulation.h"
+#include "libcloud/core/params.h"
+#include "libcloud/scene/scene.h"
+#include "libcloud/pbf/simulation.h"
 #include "vdb/run_scene.h"
 
 using namespace cloud;

@@ -19,12 +19,12 @@
 #include <string>
 #include <vector>
 
-#include "libcloud/cuda_simulation.h"
-#include "libcloud/device.h"
-#include "libcloud/error.h"
-#include "libcloud/params.h"
-#include "libcloud/shapes.h"
-#include "libcloud/simulation.h"
+#include "libcloud/pbf/cuda_simulation.h"
+#include "libcloud/core/device.h"
+#include "libcloud/core/error.h"
+#include "libcloud/core/params.h"
+#include "libcloud/geometry/shapes.h"
+#include "libcloud/pbf/simulation.h"
 #include "cuda/sdf_layouts.h"
 #include "vdb/nano_field.h"
 

@@ -15,8 +15,8 @@
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 
-#include "libcloud/mesh_query.h"
-#include "libcloud/shapes.h"
+#include "libcloud/geometry/mesh_query.h"
+#include "libcloud/geometry/shapes.h"
 #include "vdb/dense_field.h"
 #include "vdb/mesh_to_sdf.h"
 

@@ -20,8 +20,8 @@
 #include <tbb/global_control.h>
 
 #include "bench/bench_cube.h"
-#include "libcloud/params.h"
-#include "libcloud/simulation.h"
+#include "libcloud/core/params.h"
+#include "libcloud/pbf/simulation.h"
 
 using namespace cloud;
 

@@ -1,9 +1,9 @@
-// cuda/cuda_simulation.cu - the simulation step on the device (see libcloud/cuda_simulation.h).
+// cuda/cuda_simulation.cu - the simulation step on the device (see libcloud/pbf/cuda_simulation.h).
 // Device code only: no OpenVDB here; the target reaches the device as the dense SdfField.
 //
-// Each step is Simulation::step (libcloud/simulation.cpp) pass for pass, with the same pass
-// bodies (libcloud/passes.h) and the same neighbour bodies (NeighborBodies in
-// libcloud/neighbor_grid.h). The orders match the CPU's exactly:
+// Each step is Simulation::step (libcloud/pbf/simulation.cpp) pass for pass, with the same pass
+// bodies (libcloud/pbf/passes.h) and the same neighbour bodies (NeighborBodies in
+// libcloud/sph/neighbor_grid.h). The orders match the CPU's exactly:
 //  * the Morton re-sort is a stable LSD radix sort of the same 63-bit keys over 0..n-1
 //    (std::stable_sort on the CPU): the same permutation;
 //  * the hashed cell table is a stable radix sort of the bucket keys (the CPU's stable
@@ -27,13 +27,13 @@
 
 #include "cuda/device_ops.cuh"
 #include "cuda/parallel.cuh"
-#include "libcloud/cuda_simulation.h"
-#include "libcloud/device.h"
-#include "libcloud/error.h"
-#include "libcloud/metrics_step.h"
-#include "libcloud/phase_step.h"
-#include "libcloud/splat_step.h"
-#include "libcloud/step.h"
+#include "libcloud/pbf/cuda_simulation.h"
+#include "libcloud/core/device.h"
+#include "libcloud/core/error.h"
+#include "libcloud/scene/metrics_step.h"
+#include "libcloud/phase/phase_step.h"
+#include "libcloud/splat/splat_step.h"
+#include "libcloud/pbf/step.h"
 
 namespace cloud {
 
@@ -41,7 +41,7 @@ namespace detail {
 
 class CudaSimImpl;
 
-/// The Ops of a phase round (libcloud/phase_step.h) on the device: DeviceOps, and the next
+/// The Ops of a phase round (libcloud/phase/phase_step.h) on the device: DeviceOps, and the next
 /// state in the simulation's spare buffers (defined after CudaSimImpl).
 struct DevicePhaseOps : DeviceOps {
     CudaSimImpl* m = nullptr;
@@ -51,8 +51,8 @@ struct DevicePhaseOps : DeviceOps {
 };
 
 /// Public members and methods only: nvcc's extended lambdas may not live in private members.
-/// The per-particle arrays are the tables of libcloud/particles.h, libcloud/simulation.h and
-/// libcloud/cuda_simulation.h, inherited so that the passes name them directly (x.ptr, rho.ptr).
+/// The per-particle arrays are the tables of libcloud/sph/particles.h, libcloud/pbf/simulation.h and
+/// libcloud/pbf/cuda_simulation.h, inherited so that the passes name them directly (x.ptr, rho.ptr).
 class CudaSimImpl : public ParticleArrays<DeviceBuffer>,
                     public StepScratch<DeviceBuffer>,
                     public DeviceGridArrays<DeviceBuffer> {
@@ -64,7 +64,7 @@ public:
     const Cloud& cloud() const { return *this; }
     WithTheta withTheta() const { return WithTheta(core.S.kessler.on); }
 
-    StepState core;  // settings, targets, phase settings, counters (libcloud/step.h)
+    StepState core;  // settings, targets, phase settings, counters (libcloud/pbf/step.h)
     CudaExec ex;
     std::size_t n = 0;
     uint32_t stride = 64;
@@ -79,7 +79,7 @@ public:
     // host side
     ParticleStore host;
     bool hostValid = false;
-    // Phase transitions on the device (libcloud/phase_step.h through DevicePhaseOps): the
+    // Phase transitions on the device (libcloud/phase/phase_step.h through DevicePhaseOps): the
     // air parcels live here, `air` is a host copy refreshed when read (airHostValid).
     AirParcels air;
     bool airHostValid = true;
@@ -356,7 +356,7 @@ public:
     }
 
     /// Morton re-sort, cell grid, candidates within `radius` and exact lists at x or p (the
-    /// rebuild of libcloud/step.h refreshNeighbors).
+    /// rebuild of libcloud/pbf/step.h refreshNeighbors).
     void rebuildLists(bool predicted, float radius) {
         resortByMorton(predicted ? p.ptr : x.ptr, radius);
         const Vec3f* pos = predicted ? p.ptr : x.ptr;  // the arrays were swapped
@@ -464,7 +464,7 @@ PhaseStats CudaSimImpl::phaseOnDevice(float dt) {
     return ps;
 }
 
-/// The device backend of Algorithm 1 (libcloud/step.h): CudaSimImpl's buffers, CudaExec.
+/// The device backend of Algorithm 1 (libcloud/pbf/step.h): CudaSimImpl's buffers, CudaExec.
 struct DeviceStep {
     CudaSimImpl& m;
 
@@ -602,7 +602,7 @@ Metrics CudaSimulation::metrics(float eta) {
     MetricsSums sums;
     {
         CudaSimImpl::Stage t(&s, "metrics");
-        // Densities at x, the block sums of libcloud/metrics_step.h on the device; only the
+        // Densities at x, the block sums of libcloud/scene/metrics_step.h on the device; only the
         // last <= 256 sums of the cloud and of the air come back (no particle does).
         MetricsInput in;
         in.n = s.n;

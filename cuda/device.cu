@@ -1,7 +1,7 @@
 // cuda/device.cu - device discovery. Device code only; no OpenVDB.
 #include <cuda_runtime.h>
 
-#include "libcloud/device.h"
+#include "libcloud/core/device.h"
 
 namespace cloud {
 

@@ -1,6 +1,6 @@
 // cuda/device_ops.cuh - the device side of the whole-array operations that the two-backend
-// passes (libcloud/phase_step.h, libcloud/splat_step.h) take from an `Ops` type; the host
-// side is libcloud/host_ops.h. cub for selection, sort and scan; the grid is
+// passes (libcloud/phase/phase_step.h, libcloud/splat/splat_step.h) take from an `Ops` type; the host
+// side is libcloud/core/host_ops.h. cub for selection, sort and scan; the grid is
 // NeighborGrid::build's (the same stable order). Device code only: no OpenVDB here.
 #pragma once
 
@@ -16,9 +16,9 @@
 #include <vector>
 
 #include "cuda/parallel.cuh"
-#include "libcloud/error.h"
-#include "libcloud/neighbor_grid.h"
-#include "libcloud/scratch.h"
+#include "libcloud/core/error.h"
+#include "libcloud/sph/neighbor_grid.h"
+#include "libcloud/core/scratch.h"
 
 namespace cloud {
 namespace detail {
@@ -120,10 +120,10 @@ inline GridView buildCellGrid(const CudaExec& ex, const Vec3f* pos, std::size_t 
     return GridView{inv, mask, cellStart.ptr, v.Current()};
 }
 
-/// The Ops of libcloud/host_ops.h on the device. Scratch persists between calls (it only grows).
+/// The Ops of libcloud/core/host_ops.h on the device. Scratch persists between calls (it only grows).
 struct DeviceOps {
     CudaExec ex;
-    DeviceBuffer<uint64_t> slots[int(Scratch::Count)];  // libcloud/scratch.h
+    DeviceBuffer<uint64_t> slots[int(Scratch::Count)];  // libcloud/core/scratch.h
     DeviceBuffer<uint8_t> cubTemp;
     struct Grid {
         DeviceBuffer<uint32_t> key, keyAlt, val, valAlt, cellStart;

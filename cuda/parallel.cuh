@@ -1,12 +1,12 @@
-// cuda/parallel.cuh - the CUDA side of the parallel-for (see libcloud/parallel.h).
+// cuda/parallel.cuh - the CUDA side of the parallel-for (see libcloud/core/parallel.h).
 // Device code only: never include OpenVDB here; grids reach the device as dense arrays or
 // NanoVDB.
 #pragma once
 
 #include <cuda_runtime.h>
 
-#include "libcloud/error.h"
-#include "libcloud/parallel.h"
+#include "libcloud/core/error.h"
+#include "libcloud/core/parallel.h"
 
 /// Wrap every CUDA runtime call: reports the error string, file and line, throws CudaError.
 #define CLOUD_CUDA_CHECK(call)                                                                                         \

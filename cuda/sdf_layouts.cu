@@ -6,7 +6,7 @@
 
 #include "cuda/device_ops.cuh"
 #include "cuda/parallel.cuh"
-#include "libcloud/passes.h"
+#include "libcloud/pbf/passes.h"
 
 namespace cloud {
 

@@ -6,8 +6,8 @@
 #include <cstddef>
 #include <vector>
 
-#include "libcloud/control.h"
-#include "libcloud/sdf_nano.h"
+#include "libcloud/control/control.h"
+#include "libcloud/geometry/sdf_nano.h"
 
 namespace cloud {
 

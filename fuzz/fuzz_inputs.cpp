@@ -4,9 +4,9 @@
 #include <fstream>
 #include <unistd.h>
 
-#include "libcloud/error.h"
-#include "libcloud/mesh.h"
-#include "libcloud/scene.h"
+#include "libcloud/core/error.h"
+#include "libcloud/geometry/mesh.h"
+#include "libcloud/scene/scene.h"
 #include "vdb/dense_field.h"
 
 namespace cloudfuzz {

@@ -1,21 +1,24 @@
-# cloud_core: parameters, errors, kernels, particles, the parallel-for (TBB side), meshes,
-# the Embree inside test. No OpenVDB here (that lives in vdb/).
+# cloud_core: Algorithm 1 and what it reads, one folder a stage (docs/ARCHITECTURE.md):
+# core/ (errors, parameters, the parallel-for), sph/ (kernels, lanes, neighbours), geometry/
+# (meshes, SDF fields, shapes), control/ (the paper's force, the comparison controllers, the
+# arrival guide), pbf/ (the step and its passes), phase/ (phase transitions, microphysics),
+# splat/ and scene/ (scenes, metrics). No OpenVDB here (that lives in vdb/).
 add_library(cloud_core STATIC
-    params.cpp
-    mesh_io.cpp
-    mesh_query.cpp
-    fileutil.cpp
-    shapes.cpp
-    neighbor_grid.cpp
-    simulation.cpp
-    arrival.cpp
-    simulation_controllers.cpp
-    controllers.cpp
-    phase.cpp
-    microphysics.cpp
-    splat.cpp
-    scene.cpp
-    plot.cpp
+    core/params.cpp
+    geometry/mesh_io.cpp
+    geometry/mesh_query.cpp
+    core/fileutil.cpp
+    geometry/shapes.cpp
+    sph/neighbor_grid.cpp
+    pbf/simulation.cpp
+    control/arrival.cpp
+    pbf/simulation_controllers.cpp
+    control/controllers.cpp
+    phase/phase.cpp
+    phase/microphysics.cpp
+    splat/splat.cpp
+    scene/scene.cpp
+    core/plot.cpp
 )
 add_library(cloud::core ALIAS cloud_core)
 target_include_directories(cloud_core PUBLIC ${PROJECT_SOURCE_DIR})

@@ -127,7 +127,7 @@ def main():
       "beta = 0.76).")
     p("- **potential**: the drive from the SDF gradient alone, alpha S(|phi|) G, plus Eq 17's damping: the "
       "\"geometric potential\" of the paper's Fig 16.")
-    p("- **control-particles** (Madill & Mould 2013, `libcloud/controllers.h`): when a target is set, "
+    p("- **control-particles** (Madill & Mould 2013, `libcloud/control/controllers.h`): when a target is set, "
       "N = max(8, round(`control.cp_fraction` x cloud particles)) control particles (default 10 %, the "
       "paper's 10,000 of 91,800) are sampled from the cloud as it is, and N target particles from the target's "
       "interior SDF voxel centres. Each side is sampled on a coarse lattice: one representative per occupied "
@@ -140,7 +140,7 @@ def main():
       "both ends. A fluid particle within R = `control.cp_radius` (2) control-lattice spacings of control "
       "particles gets a = k (c - x) + k_d (u - v), with c, u the (1 - r^2/R^2)^3-weighted mean control position "
       "and velocity (k = 16 /s^2, k_d = 8 /s: critically damped); beyond R of all of them it gets no force.")
-    p("- **sdf-medial** (Yang et al., `libcloud/controllers.h`): a boundary force k_b S(phi/h) (-grad phi) "
+    p("- **sdf-medial** (Yang et al., `libcloud/control/controllers.h`): a boundary force k_b S(phi/h) (-grad phi) "
       "outside the target, a shape force k_s S(|m - x|/h) toward the nearest medial-axis point m, and Eq 17's "
       "damping (k_s = k_b = alpha = 0.16 m/s^2). The medial axis is extracted once per target from its SDF "
       "and swapped with it: an interior voxel is medial when it lies at least `control.medial_min_depth` "

@@ -13,7 +13,7 @@
 #include <utility>
 #include <vector>
 
-#include "libcloud/mesh.h"
+#include "libcloud/geometry/mesh.h"
 
 namespace testutil {
 

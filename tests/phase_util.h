@@ -4,10 +4,10 @@
 
 #include <vector>
 
-#include "libcloud/neighbor_grid.h"
-#include "libcloud/parallel.h"
-#include "libcloud/particles.h"
-#include "libcloud/passes.h"
+#include "libcloud/sph/neighbor_grid.h"
+#include "libcloud/core/parallel.h"
+#include "libcloud/sph/particles.h"
+#include "libcloud/pbf/passes.h"
 
 namespace testutil {
 

@@ -4,7 +4,7 @@
 #include <string>
 #include <vector>
 
-#include "libcloud/scene.h"
+#include "libcloud/scene/scene.h"
 
 namespace testutil {
 

@@ -1,4 +1,4 @@
-// Arrival (control.approach = arrive, libcloud/arrival.h): a displaced pair formed by its
+// Arrival (control.approach = arrive, libcloud/control/arrival.h): a displaced pair formed by its
 // arrival frame without overshoot, the same pair far from the origin, a thin limb filled by
 // growth, the fill guide's holes and directions, the water a condensed particle carries, and
 // the readings' determinism.
@@ -9,13 +9,13 @@
 #include <numeric>
 #include <sstream>
 
-#include "libcloud/arrival.h"
-#include "libcloud/params.h"
-#include "libcloud/passes.h"
-#include "libcloud/phase.h"
-#include "libcloud/scene.h"
-#include "libcloud/shapes.h"
-#include "libcloud/simulation.h"
+#include "libcloud/control/arrival.h"
+#include "libcloud/core/params.h"
+#include "libcloud/pbf/passes.h"
+#include "libcloud/phase/phase.h"
+#include "libcloud/scene/scene.h"
+#include "libcloud/geometry/shapes.h"
+#include "libcloud/pbf/simulation.h"
 #include "tests/scene_util.h"
 #include "vdb/mesh_to_sdf.h"
 #include "tests/phase_util.h"

@@ -6,9 +6,9 @@
 #include <fstream>
 #include <sstream>
 
-#include "libcloud/error.h"
-#include "libcloud/params.h"
-#include "libcloud/simulation.h"
+#include "libcloud/core/error.h"
+#include "libcloud/core/params.h"
+#include "libcloud/pbf/simulation.h"
 #include "testutil.h"
 #include "vdb/grid_io.h"
 #include "vdb/run_scene.h"
@@ -77,7 +77,7 @@ TEST_CASE("A stopped run resumes to the same frames, voxel for voxel (phase tran
 }
 
 TEST_CASE("A stopped control-particles run resumes with its control set, not a new one", "[checkpoint][controllers]") {
-    // The set is sampled from the cloud once per target (libcloud/controllers.h); sampled again
+    // The set is sampled from the cloud once per target (libcloud/control/controllers.h); sampled again
     // from the resumed cloud it would differ, and so would every frame after the resume. The
     // target switches at frame 9, after the stop: the set is rebuilt then, as in the whole run.
     Scene sc = growth(12);

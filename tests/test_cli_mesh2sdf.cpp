@@ -2,7 +2,7 @@
 // a message naming the file, a non-zero exit, and no output file.
 #include <catch2/catch.hpp>
 
-#include "libcloud/shapes.h"
+#include "libcloud/geometry/shapes.h"
 #include "testutil.h"
 #include "vdb/grid_io.h"
 

@@ -1,4 +1,4 @@
-// The comparison controllers of the paper's Figs 13-16 (libcloud/controllers.h): control
+// The comparison controllers of the paper's Figs 13-16 (libcloud/control/controllers.h): control
 // particles (Madill & Mould) and the SDF boundary + medial-axis control (Yang et al.), each
 // tested on its own mechanics, then driving a cloud.
 #include <catch2/catch.hpp>
@@ -7,9 +7,9 @@
 #include <cmath>
 #include <set>
 
-#include "libcloud/controllers.h"
-#include "libcloud/params.h"
-#include "libcloud/simulation.h"
+#include "libcloud/control/controllers.h"
+#include "libcloud/core/params.h"
+#include "libcloud/pbf/simulation.h"
 #include "testutil.h"
 #include "vdb/coverage.h"
 #include "vdb/run_scene.h"

@@ -19,7 +19,7 @@
 
 #include <openvdb/openvdb.h>
 
-#include "libcloud/scene.h"
+#include "libcloud/scene/scene.h"
 #include "testutil.h"
 #include "vdb/run_scene.h"
 

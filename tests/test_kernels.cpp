@@ -1,7 +1,7 @@
 // SPH kernels: normalisation and zero-sum gradients on a fine lattice.
 #include <catch2/catch.hpp>
 
-#include "libcloud/kernels.h"
+#include "libcloud/sph/kernels.h"
 
 using namespace cloud;
 

@@ -1,4 +1,4 @@
-// The natural warm-cloud microphysics (Kessler scheme, Eqs 4-6; libcloud/microphysics.h):
+// The natural warm-cloud microphysics (Kessler scheme, Eqs 4-6; libcloud/phase/microphysics.h):
 // the formulas against hand-computed values, the saturation adjustment, water conservation,
 // buoyancy, nothing when off, determinism, scenes without targets, checkpoints (the CPU/CUDA
 // comparison is in tests/cuda/test_cuda_sim.cpp).
@@ -9,10 +9,10 @@
 
 #include <tbb/global_control.h>
 
-#include "libcloud/error.h"
-#include "libcloud/microphysics.h"
-#include "libcloud/params.h"
-#include "libcloud/simulation.h"
+#include "libcloud/core/error.h"
+#include "libcloud/phase/microphysics.h"
+#include "libcloud/core/params.h"
+#include "libcloud/pbf/simulation.h"
 #include "scene_util.h"
 #include "testutil.h"
 #include "vdb/run_scene.h"

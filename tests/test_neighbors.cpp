@@ -1,7 +1,7 @@
 // The neighbour grid: the lists hold exactly the pairs closer than h, and the device's way of
 // building the cell table (a stable sort of bucket keys, then NeighborBodies::cellStartAt)
 // gives the host's counting-sort table and order bit for bit - the same lists in the same order
-// on both sides (the CPU sums them eight at a time, libcloud/lanes.h); and those eight-lane
+// on both sides (the CPU sums them eight at a time, libcloud/sph/lanes.h); and those eight-lane
 // passes give the one-lane (device) bodies' results to float rounding.
 #include <catch2/catch.hpp>
 
@@ -11,8 +11,8 @@
 #include <random>
 #include <vector>
 
-#include "libcloud/neighbor_grid.h"
-#include "libcloud/passes.h"
+#include "libcloud/sph/neighbor_grid.h"
+#include "libcloud/pbf/passes.h"
 
 using namespace cloud;
 

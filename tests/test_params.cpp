@@ -7,8 +7,8 @@
 
 #include <nlohmann/json.hpp>
 
-#include "libcloud/error.h"
-#include "libcloud/params.h"
+#include "libcloud/core/error.h"
+#include "libcloud/core/params.h"
 #include "testutil.h"
 
 using namespace cloud;

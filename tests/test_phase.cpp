@@ -7,10 +7,10 @@
 
 #include <tbb/global_control.h>
 
-#include "libcloud/params.h"
-#include "libcloud/passes.h"
-#include "libcloud/phase.h"
-#include "libcloud/simulation.h"
+#include "libcloud/core/params.h"
+#include "libcloud/pbf/passes.h"
+#include "libcloud/phase/phase.h"
+#include "libcloud/pbf/simulation.h"
 #include "tests/phase_util.h"
 #include "vdb/run_scene.h"
 #include "vdb/shapes_io.h"

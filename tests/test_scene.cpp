@@ -4,9 +4,9 @@
 
 #include <cstdlib>
 
-#include "libcloud/error.h"
-#include "libcloud/scene.h"
-#include "libcloud/shapes.h"
+#include "libcloud/core/error.h"
+#include "libcloud/scene/scene.h"
+#include "libcloud/geometry/shapes.h"
 #include "testutil.h"
 
 using namespace cloud;

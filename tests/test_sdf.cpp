@@ -9,8 +9,8 @@
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_reduce.h>
 
-#include "libcloud/mesh_query.h"
-#include "libcloud/shapes.h"
+#include "libcloud/geometry/mesh_query.h"
+#include "libcloud/geometry/shapes.h"
 #include "meshes.h"
 #include "testutil.h"
 #include "vdb/dense_field.h"
@@ -274,7 +274,7 @@ TEST_CASE("Far field: finite distance and a direction toward the shape at 10x it
 
 TEST_CASE("The target read through NanoVDB trees gives the dense field's bits, inside, outside and far away",
           "[sdf][nanovdb]") {
-    // libcloud/sdf_nano.h: the same sampler over the same voxels, found through a NanoVDB
+    // libcloud/geometry/sdf_nano.h: the same sampler over the same voxels, found through a NanoVDB
     // ReadAccessor instead of an array index (what bench_gpu --sdf times on the device).
     TriMesh mesh = makeIcosphere(0.5f, 3, Vec3f(1, 2, 3));
     SdfSettings s;

@@ -8,11 +8,11 @@
 
 #include <tbb/global_control.h>
 
-#include "libcloud/cuda_simulation.h"
-#include "libcloud/device.h"
-#include "libcloud/params.h"
-#include "libcloud/shapes.h"
-#include "libcloud/simulation.h"
+#include "libcloud/pbf/cuda_simulation.h"
+#include "libcloud/core/device.h"
+#include "libcloud/core/params.h"
+#include "libcloud/geometry/shapes.h"
+#include "libcloud/pbf/simulation.h"
 #include "scene_util.h"
 #include "testutil.h"
 #include "vdb/grid_io.h"
@@ -399,7 +399,7 @@ TEST_CASE("Eq 17's damping: zero at rest, quadratic at low speed as printed, lin
 }
 
 TEST_CASE("The metrics' block sums equal a plain serial sum, whatever the thread count", "[sim][metrics]") {
-    // libcloud/metrics_step.h sums in blocks of 256, then the block sums in blocks of 256:
+    // libcloud/scene/metrics_step.h sums in blocks of 256, then the block sums in blocks of 256:
     // 2 levels at this count plus a partial last block, so a skipped or doubled element shows.
     const std::size_t n = 3 * 256 * 256 + 17, na = 1000;
     ParticleStore P;

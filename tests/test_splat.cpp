@@ -1,5 +1,5 @@
-// The host splat (libcloud/splat.cpp, a task per brick) against splatRound over HostOps
-// (libcloud/splat_step.h, the device's schedule: sorted keys, a gather per voxel slot,
+// The host splat (libcloud/splat/splat.cpp, a task per brick) against splatRound over HostOps
+// (libcloud/splat/splat_step.h, the device's schedule: sorted keys, a gather per voxel slot,
 // a selection), which is kept as the reference: the same voxels in the same order and the
 // same value bits, on clouds that exercise the bricks' edges.
 #include <catch2/catch.hpp>
@@ -12,9 +12,9 @@
 
 #include <tbb/global_control.h>
 
-#include "libcloud/host_ops.h"
-#include "libcloud/splat.h"
-#include "libcloud/splat_step.h"
+#include "libcloud/core/host_ops.h"
+#include "libcloud/splat/splat.h"
+#include "libcloud/splat/splat_step.h"
 
 using namespace cloud;
 

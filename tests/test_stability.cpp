@@ -7,9 +7,9 @@
 #include <cmath>
 #include <filesystem>
 
-#include "libcloud/error.h"
-#include "libcloud/simulation.h"
-#include "libcloud/shapes.h"
+#include "libcloud/core/error.h"
+#include "libcloud/pbf/simulation.h"
+#include "libcloud/geometry/shapes.h"
 #include "meshes.h"
 #include "scene_util.h"
 #include "testutil.h"

@@ -2,9 +2,9 @@
 // the job list and the merge give the same table as running in-process.
 #include <catch2/catch.hpp>
 
-#include "libcloud/error.h"
-#include "libcloud/plot.h"
-#include "libcloud/shapes.h"
+#include "libcloud/core/error.h"
+#include "libcloud/core/plot.h"
+#include "libcloud/geometry/shapes.h"
 #include "testutil.h"
 #include "vdb/study.h"
 

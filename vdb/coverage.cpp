@@ -4,7 +4,7 @@
 #include <cstdlib>
 #include <sstream>
 
-#include "libcloud/error.h"
+#include "libcloud/core/error.h"
 
 namespace cloud {
 

@@ -3,7 +3,7 @@
 #include <openvdb/tools/FastSweeping.h>
 #include <tbb/parallel_for.h>
 
-#include "libcloud/error.h"
+#include "libcloud/core/error.h"
 #include "vdb/grid_io.h"
 #include "vdb/mesh_to_sdf.h"
 

@@ -5,7 +5,7 @@
 
 #include <openvdb/openvdb.h>
 
-#include "libcloud/sdf_field.h"
+#include "libcloud/geometry/sdf_field.h"
 
 namespace cloud {
 

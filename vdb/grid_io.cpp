@@ -17,9 +17,9 @@
 #include <openvdb/math/Stats.h>
 #include <openvdb/tools/Statistics.h>
 
-#include "libcloud/error.h"
-#include "libcloud/file_cursor.h"
-#include "libcloud/fileutil.h"
+#include "libcloud/core/error.h"
+#include "libcloud/core/file_cursor.h"
+#include "libcloud/core/fileutil.h"
 
 namespace cloud {
 

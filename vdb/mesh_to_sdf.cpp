@@ -9,11 +9,11 @@
 #include <openvdb/tools/SignedFloodFill.h>
 #include <tbb/parallel_for.h>
 
-#include "libcloud/error.h"
-#include "libcloud/fileutil.h"
-#include "libcloud/geometry.h"
-#include "libcloud/mesh_query.h"
-#include "libcloud/params.h"
+#include "libcloud/core/error.h"
+#include "libcloud/core/fileutil.h"
+#include "libcloud/geometry/geometry.h"
+#include "libcloud/geometry/mesh_query.h"
+#include "libcloud/core/params.h"
 
 namespace cloud {
 

@@ -6,11 +6,11 @@
 //     voxels around the surface: openvdb::tools::meshToUnsignedDistanceField gives the
 //     band's voxels and an upper bound, an Embree closest-point query makes each exact.
 //  2. The sign of every voxel of the dense box [mesh bounds padded by that band] from the
-//     Embree ray-parity vote of libcloud/mesh_query.h (robust to holes; 3 rays per lattice line).
+//     Embree ray-parity vote of libcloud/geometry/mesh_query.h (robust to holes; 3 rays per lattice line).
 //  3. The distances are extended from the band into the whole dense box by fast sweeping
 //     (openvdb::tools::maskSdf, first-order Eikonal solver): every voxel in the box, inside
 //     deep or outside in a corner, has a distance and a gradient.
-//  4. Beyond the box the field continues analytically (see libcloud/sdf_field.h):
+//  4. Beyond the box the field continues analytically (see libcloud/geometry/sdf_field.h):
 //     phi(x) = phi(c) + |x - c| with c the closest point of the box, gradient (x - c)/|x - c|.
 //     That is finite everywhere, continuous at the box, and always points back toward the
 //     shape, so a source 10 m away is still pulled in, at no storage cost.
@@ -23,7 +23,7 @@
 
 #include <openvdb/openvdb.h>
 
-#include "libcloud/mesh.h"
+#include "libcloud/geometry/mesh.h"
 
 namespace cloud {
 

@@ -2,7 +2,7 @@
 
 #include <nanovdb/util/OpenToNanoVDB.h>
 
-#include "libcloud/error.h"
+#include "libcloud/core/error.h"
 #include "vdb/dense_field.h"
 
 namespace cloud {

@@ -1,7 +1,7 @@
-// vdb/nano_field.h - the dense target field as NanoVDB grids (libcloud/sdf_nano.h reads them).
+// vdb/nano_field.h - the dense target field as NanoVDB grids (libcloud/geometry/sdf_nano.h reads them).
 #pragma once
 
-#include "libcloud/sdf_nano.h"
+#include "libcloud/geometry/sdf_nano.h"
 
 namespace cloud {
 

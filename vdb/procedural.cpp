@@ -8,7 +8,7 @@
 #include <openvdb/tools/VolumeToMesh.h>
 #include <tbb/parallel_for.h>
 
-#include "libcloud/error.h"
+#include "libcloud/core/error.h"
 
 namespace cloud {
 

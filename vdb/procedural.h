@@ -3,7 +3,7 @@
 
 #include <cstdint>
 
-#include "libcloud/mesh.h"
+#include "libcloud/geometry/mesh.h"
 
 namespace cloud {
 

@@ -8,8 +8,8 @@
 #include <png.h>
 #include <tbb/parallel_for.h>
 
-#include "libcloud/error.h"
-#include "libcloud/fileutil.h"
+#include "libcloud/core/error.h"
+#include "libcloud/core/fileutil.h"
 
 namespace cloud {
 

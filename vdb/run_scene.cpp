@@ -10,11 +10,11 @@
 #include <sstream>
 #include <thread>
 
-#include "libcloud/arrival.h"
-#include "libcloud/cuda_simulation.h"
-#include "libcloud/device.h"
-#include "libcloud/error.h"
-#include "libcloud/fileutil.h"
+#include "libcloud/control/arrival.h"
+#include "libcloud/pbf/cuda_simulation.h"
+#include "libcloud/core/device.h"
+#include "libcloud/core/error.h"
+#include "libcloud/core/fileutil.h"
 #include "vdb/dense_field.h"
 #include "vdb/grid_io.h"
 #include "vdb/shapes_io.h"
@@ -41,7 +41,7 @@ uint64_t sceneHash(const Scene& sc) {
     return fnv1a(sceneToJson(copy));
 }
 
-// A report record: the frame's numbers and every field of Metrics (libcloud/metrics.h).
+// A report record: the frame's numbers and every field of Metrics (libcloud/scene/metrics.h).
 nlohmann::json reportJson(const FrameReport& f) {
     nlohmann::json j = {{"frame", f.frame}, {"time", f.time}, {"ms_frame", f.msFrame}, {"ms_stage", f.msStage}};
     forEachMetric(f.metrics, [&](const MetricField& field, const auto& v) { j[field.key] = v; });

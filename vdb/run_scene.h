@@ -9,11 +9,11 @@
 
 #include <openvdb/openvdb.h>
 
-#include "libcloud/error.h"
-#include "libcloud/parallel.h"
-#include "libcloud/scene.h"
-#include "libcloud/simulation.h"
-#include "libcloud/splat.h"
+#include "libcloud/core/error.h"
+#include "libcloud/core/parallel.h"
+#include "libcloud/scene/scene.h"
+#include "libcloud/pbf/simulation.h"
+#include "libcloud/splat/splat.h"
 
 namespace cloud {
 

@@ -3,11 +3,11 @@
 #include <algorithm>
 #include <cmath>
 
-#include "libcloud/error.h"
-#include "libcloud/fileutil.h"
-#include "libcloud/mesh_query.h"
-#include "libcloud/platform.h"
-#include "libcloud/shapes.h"
+#include "libcloud/core/error.h"
+#include "libcloud/core/fileutil.h"
+#include "libcloud/geometry/mesh_query.h"
+#include "libcloud/core/platform.h"
+#include "libcloud/geometry/shapes.h"
 #include "vdb/dense_field.h"
 
 namespace cloud {

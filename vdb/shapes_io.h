@@ -6,9 +6,9 @@
 #include <string>
 #include <vector>
 
-#include "libcloud/particles.h"
-#include "libcloud/scene.h"
-#include "libcloud/sdf_field.h"
+#include "libcloud/sph/particles.h"
+#include "libcloud/scene/scene.h"
+#include "libcloud/geometry/sdf_field.h"
 #include "vdb/mesh_to_sdf.h"
 
 namespace cloud {

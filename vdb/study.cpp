@@ -6,9 +6,9 @@
 #include <fstream>
 #include <sstream>
 
-#include "libcloud/error.h"
-#include "libcloud/fileutil.h"
-#include "libcloud/plot.h"
+#include "libcloud/core/error.h"
+#include "libcloud/core/fileutil.h"
+#include "libcloud/core/plot.h"
 #include "vdb/run_scene.h"
 
 namespace cloud {

@@ -8,7 +8,7 @@
 #include <utility>
 #include <vector>
 
-#include "libcloud/scene.h"
+#include "libcloud/scene/scene.h"
 
 namespace cloud {
 

@@ -7,8 +7,8 @@
 #include <nanovdb/util/IO.h>
 #include <nanovdb/util/OpenToNanoVDB.h>
 
-#include "libcloud/error.h"
-#include "libcloud/fileutil.h"
+#include "libcloud/core/error.h"
+#include "libcloud/core/fileutil.h"
 
 namespace cloud {
 

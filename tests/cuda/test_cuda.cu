@@ -4,7 +4,7 @@
 #include <vector>
 
 #include "cuda/parallel.cuh"
-#include "libcloud/kernels.h"
+#include "libcloud/sph/kernels.h"
 
 using namespace cloud;
 

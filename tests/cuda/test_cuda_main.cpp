@@ -4,7 +4,7 @@
 
 #include <cstdio>
 
-#include "libcloud/device.h"
+#include "libcloud/core/device.h"
 
 int main(int argc, char** argv) {
     cloud::CudaDeviceInfo info = cloud::queryCudaDevices();

@@ -11,10 +11,10 @@
 #include <sstream>
 #include <unistd.h>
 
-#include "libcloud/cuda_simulation.h"
-#include "libcloud/device.h"
-#include "libcloud/params.h"
-#include "libcloud/shapes.h"
+#include "libcloud/pbf/cuda_simulation.h"
+#include "libcloud/core/device.h"
+#include "libcloud/core/params.h"
+#include "libcloud/geometry/shapes.h"
 #include "tests/scene_util.h"
 #include "vdb/run_scene.h"
 #include "vdb/shapes_io.h"
@@ -115,7 +115,7 @@ TEST_CASE("CUDA: the first steps' positions agree with the CPU to float rounding
     gpu.setTarget(target);
     // Tolerance: 1e-4 h (8e-6 m here). Both sides sum the same neighbours; what differs is
     // rounding: the order of the sums (the AVX2 host sums eight lanes at a time, the device one
-    // neighbour at a time, libcloud/lanes.h), FMA contraction on the device and expf within 2
+    // neighbour at a time, libcloud/sph/lanes.h), FMA contraction on the device and expf within 2
     // ulps. Measured on the host for this block (PBF only, 4 steps): the 8-lane and the 1-lane
     // passes drift apart by up to 9.6e-7 m, and the 1-lane passes with every list reversed by
     // up to 1.4e-6 m (the corrections are ~5 cm a step here; the old 1e-5 h did not cover a
@@ -295,7 +295,7 @@ TEST_CASE("CUDA: phase transitions conserve count, mass and water and track the 
 
 TEST_CASE("CUDA: evaporation and the exchange on the device: invariants, same result twice, tracks the CPU",
           "[cuda][phase]") {
-    // Shrink with both controls on (libcloud/phase_step.h on the device): merges, air parcels
+    // Shrink with both controls on (libcloud/phase/phase_step.h on the device): merges, air parcels
     // made from merged pairs and condensed again elsewhere, the budget's exchange.
     Scene sc = sceneOf({ShapeSpec::sphere(Vec3f(0, 0.4f, 0), 0.5f)},
                        ShapeSpec::box(Vec3f(-0.3f, 0, -0.3f), Vec3f(0.3f, 0.5f, 0.3f)), 20, 0.04f);
@@ -325,7 +325,7 @@ TEST_CASE("CUDA: evaporation and the exchange on the device: invariants, same re
 }
 
 TEST_CASE("CUDA: the Kessler microphysics conserves water and tracks the CPU", "[cuda][microphysics]") {
-    // A warm, near-saturated bubble without a target (libcloud/microphysics.h): it rises and
+    // A warm, near-saturated bubble without a target (libcloud/phase/microphysics.h): it rises and
     // condenses on both backends with the same pass body.
     Scene sc = testutil::quietScene({ShapeSpec::sphere(Vec3f(0, 0, 0), 0.3f)}, {}, 20, 0.04f);
     sc.params.set("microphysics.kessler", "true");

@@ -4,7 +4,7 @@
 #include <iostream>
 #include <memory>
 
-#include "libcloud/error.h"
+#include "libcloud/core/error.h"
 #include "tools/cloudmorph/commands.h"
 #include "vdb/coverage.h"
 #include "vdb/dense_field.h"

@@ -3,9 +3,9 @@
 #include <iostream>
 #include <memory>
 
-#include "libcloud/error.h"
-#include "libcloud/mesh.h"
-#include "libcloud/params.h"
+#include "libcloud/core/error.h"
+#include "libcloud/geometry/mesh.h"
+#include "libcloud/core/params.h"
 #include "tools/cloudmorph/commands.h"
 #include "vdb/grid_io.h"
 #include "vdb/mesh_to_sdf.h"

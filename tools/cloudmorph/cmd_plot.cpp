@@ -2,7 +2,7 @@
 #include <iostream>
 #include <memory>
 
-#include "libcloud/plot.h"
+#include "libcloud/core/plot.h"
 #include "tools/cloudmorph/commands.h"
 
 namespace cloudmorph {

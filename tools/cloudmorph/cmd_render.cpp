@@ -4,7 +4,7 @@
 #include <iostream>
 #include <memory>
 
-#include "libcloud/error.h"
+#include "libcloud/core/error.h"
 #include "tools/cloudmorph/commands.h"
 #include "vdb/dense_field.h"
 #include "vdb/grid_io.h"

@@ -2,8 +2,8 @@
 #include <iostream>
 #include <memory>
 
-#include "libcloud/error.h"
-#include "libcloud/shapes.h"
+#include "libcloud/core/error.h"
+#include "libcloud/geometry/shapes.h"
 #include "tools/cloudmorph/commands.h"
 #include "vdb/procedural.h"
 

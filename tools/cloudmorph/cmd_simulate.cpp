@@ -7,9 +7,9 @@
 #include <sstream>
 #include <unistd.h>
 
-#include "libcloud/device.h"
-#include "libcloud/error.h"
-#include "libcloud/scene.h"
+#include "libcloud/core/device.h"
+#include "libcloud/core/error.h"
+#include "libcloud/scene/scene.h"
 #include "tools/cloudmorph/commands.h"
 #include "vdb/run_scene.h"
 

@@ -2,7 +2,7 @@
 #include <iostream>
 #include <memory>
 
-#include "libcloud/error.h"
+#include "libcloud/core/error.h"
 #include "tools/cloudmorph/commands.h"
 #include "vdb/study.h"
 

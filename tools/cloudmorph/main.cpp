@@ -4,8 +4,8 @@
 #include <iostream>
 #include <vector>
 
-#include "libcloud/error.h"
-#include "libcloud/params.h"
+#include "libcloud/core/error.h"
+#include "libcloud/core/params.h"
 #include "tools/cloudmorph/commands.h"
 #include "vdb/run_scene.h"
 

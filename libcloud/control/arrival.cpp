@@ -1,0 +1,154 @@
+#include "libcloud/control/arrival.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <queue>
+#include <vector>
+
+#include <tbb/parallel_for.h>
+#include <tbb/parallel_reduce.h>
+
+namespace cloud {
+
+FillGuide buildFillGuide(const SdfFieldView& target, const Vec3f* x, std::size_t n, const FillGuideSettings& s) {
+    FillGuide out;
+    if (!target.valid() || !(s.spacing > 0.f)) return out;
+    const Vec3f lo = target.boxMin(), hi = target.boxMax();
+    const Vec3f ext = hi - lo;
+    float c = s.spacing;
+    int dim[3];
+    for (;;) {
+        for (int a = 0; a < 3; ++a) dim[a] = std::max(2, int(std::ceil(ext[a] / c)) + 1);
+        if (std::size_t(dim[0]) * dim[1] * dim[2] <= s.maxCells) break;
+        c *= 1.25f;
+    }
+    const std::size_t nx = dim[0], ny = dim[1], nz = dim[2], cells = nx * ny * nz;
+    auto index = [&](int i, int j, int k) { return std::size_t(i) + nx * (std::size_t(j) + ny * std::size_t(k)); };
+    // Cell (i, j, k) spans lo + [i, i+1) c; its centre is the guide's node (i, j, k).
+    const Vec3f origin = lo + Vec3f(0.5f, 0.5f, 0.5f) * c;
+
+    // Particles per cell (a lattice fill at spacing d puts (c/d)^3 in each).
+    std::vector<float> count(cells, 0.f);
+    for (std::size_t p = 0; p < n; ++p) {
+        const Vec3f q = (x[p] - lo) / c;
+        const int i = int(std::floor(q.x)), j = int(std::floor(q.y)), k = int(std::floor(q.z));
+        if (i < 0 || j < 0 || k < 0 || i >= dim[0] || j >= dim[1] || k >= dim[2]) continue;
+        count[index(i, j, k)] += 1.f;
+    }
+    // Which cells lie in the target (centre inside) and well inside (half a cell deep).
+    std::vector<float> phi(cells);
+    tbb::parallel_for(std::size_t(0), nz, [&](std::size_t k) {
+        for (std::size_t j = 0; j < ny; ++j)
+            for (std::size_t i = 0; i < nx; ++i)
+                phi[index(int(i), int(j), int(k))] =
+                    target.sample(origin + Vec3f(float(i), float(j), float(k)) * c).phi;
+    });
+    const float perCell = std::pow(c / s.spacing, 3.f);
+    std::vector<uint8_t> hole(cells, 0);
+    tbb::parallel_for(std::size_t(0), nz, [&](std::size_t k) {
+        for (std::size_t j = 0; j < ny; ++j)
+            for (std::size_t i = 0; i < nx; ++i) {
+                const std::size_t id = index(int(i), int(j), int(k));
+                if (!(phi[id] < -s.depth * c)) continue;
+                // Particles around the cell against what a fill puts in the target's part of it
+                // (a cell's part inside estimated from its centre's distance, 1/2 on the surface).
+                float have = 0.f, room = 0.f;
+                for (int dk = -1; dk <= 1; ++dk)
+                    for (int dj = -1; dj <= 1; ++dj)
+                        for (int di = -1; di <= 1; ++di) {
+                            const int a = int(i) + di, b = int(j) + dj, e = int(k) + dk;
+                            if (a < 0 || b < 0 || e < 0 || a >= dim[0] || b >= dim[1] || e >= dim[2]) continue;
+                            const std::size_t m = index(a, b, e);
+                            have += count[m];
+                            room += std::clamp(0.5f - phi[m] / c, 0.f, 1.f);
+                        }
+                hole[id] = have < s.holeFraction * perCell * room;
+            }
+    });
+    for (std::size_t id = 0; id < cells; ++id) {
+        out.insideCells += phi[id] < -s.depth * c;
+        out.holeCells += hole[id];
+    }
+    if (out.holeCells == 0 || double(out.holeCells) <= double(s.formedFraction) * double(out.insideCells)) return out;
+
+    // Dijkstra from the unfilled cells over the 26-neighbourhood; a step through a cell outside
+    // the target costs outsideCost times its length.
+    std::vector<float> dist(cells, INFINITY);
+    using Item = std::pair<float, uint32_t>;
+    std::priority_queue<Item, std::vector<Item>, std::greater<Item>> queue;
+    for (std::size_t id = 0; id < cells; ++id)
+        if (hole[id]) dist[id] = 0.f, queue.push({0.f, uint32_t(id)});
+    float stepLen[27];
+    for (int d = 0; d < 27; ++d) {
+        const int di = d % 3 - 1, dj = (d / 3) % 3 - 1, dk = d / 9 - 1;
+        stepLen[d] = c * std::sqrt(float(di * di + dj * dj + dk * dk));
+    }
+    while (!queue.empty()) {
+        const auto [dq, id] = queue.top();
+        queue.pop();
+        if (dq > dist[id]) continue;
+        const int i = int(id % nx), j = int((id / nx) % ny), k = int(id / (nx * ny));
+        for (int d = 0; d < 27; ++d) {
+            if (d == 13) continue;
+            const int a = i + d % 3 - 1, b = j + (d / 3) % 3 - 1, e = k + d / 9 - 1;
+            if (a < 0 || b < 0 || e < 0 || a >= dim[0] || b >= dim[1] || e >= dim[2]) continue;
+            const std::size_t m = index(a, b, e);
+            const float w = stepLen[d] * (phi[m] < 0.f ? 1.f : s.outsideCost);
+            if (dq + w < dist[m]) {
+                dist[m] = dq + w;
+                queue.push({dist[m], uint32_t(m)});
+            }
+        }
+    }
+    // Unit gradients by central differences (one-sided at the box's faces).
+    auto f = std::make_shared<SdfField>();
+    f->origin = origin;
+    f->voxel = c;
+    f->n[0] = dim[0], f->n[1] = dim[1], f->n[2] = dim[2];
+    f->grad.assign(cells, Vec3f(0, 0, 0));
+    tbb::parallel_for(std::size_t(0), nz, [&](std::size_t k) {
+        for (std::size_t j = 0; j < ny; ++j)
+            for (std::size_t i = 0; i < nx; ++i) {
+                const int ijk[3] = {int(i), int(j), int(k)};
+                Vec3f g;
+                for (int a = 0; a < 3; ++a) {
+                    int m[3] = {ijk[0], ijk[1], ijk[2]}, p[3] = {ijk[0], ijk[1], ijk[2]};
+                    m[a] = std::max(0, ijk[a] - 1), p[a] = std::min(dim[a] - 1, ijk[a] + 1);
+                    const float span = float(p[a] - m[a]) * c;
+                    g[a] = (dist[index(p[0], p[1], p[2])] - dist[index(m[0], m[1], m[2])]) / span;
+                }
+                const float l = length(g);
+                f->grad[index(int(i), int(j), int(k))] = l > 0.f && std::isfinite(l) ? g / l : Vec3f(0, 0, 0);
+            }
+    });
+    f->phi = std::move(dist);
+    out.field = std::move(f);
+    return out;
+}
+
+float fillScaleFor(const FillGuide& g, const FillGuideSettings& s) {
+    if (!g.field || g.insideCells == 0) return 0.f;
+    const double f = double(g.holeCells) / double(g.insideCells);
+    return float(
+        std::clamp((f - s.formedFraction) / std::max(1e-9, double(s.slowFraction - s.formedFraction)), 0.0, 1.0));
+}
+
+float farthestFrom(const SdfFieldView& target, const Vec3f* x, std::size_t n) {
+    if (!target.valid()) return 0.f;
+    return tbb::parallel_reduce(
+        tbb::blocked_range<std::size_t>(0, n), 0.f,
+        [&](const tbb::blocked_range<std::size_t>& r, float m) {
+            for (std::size_t i = r.begin(); i < r.end(); ++i) m = std::max(m, target.sample(x[i]).phi);
+            return m;
+        },
+        [](float a, float b) { return std::max(a, b); });
+}
+
+float approachSpeedFor(float distance, float seconds, float minSpeed, float maxSpeed, bool* late) {
+    const float need = seconds > 0.f ? distance / (0.5f * seconds) : INFINITY;
+    if (late) *late = need > maxSpeed;
+    return std::min(maxSpeed, std::max(minSpeed, need));
+}
+
+}  // namespace cloud

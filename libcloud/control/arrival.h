@@ -1,0 +1,61 @@
+// libcloud/control/arrival.h - what control.approach = arrive needs besides the per-particle force
+// (libcloud/control/control.h arrivalVelocity): the fill guide, a field of the distance to the
+// target's unfilled parts that steers the cloud inside the target from where it is full to
+// where it is missing, and the travel speed that brings the cloud to a target by its arrival
+// frame. Host code over plain arrays, shared by both backends (the CUDA simulation uploads
+// the guide as it uploads a target).
+#pragma once
+
+#include <cstddef>
+#include <memory>
+#include <string>
+
+#include "libcloud/geometry/sdf_field.h"
+#include "libcloud/core/vec.h"
+
+namespace cloud {
+
+struct FillGuideSettings {
+    float spacing = 0.037f;  ///< particle lattice spacing d, m: the guide's cell size
+    /// A cell inside the target (at least `depth` cells deep) is unfilled where its 3x3x3 neighbourhood
+    /// holds less than this fraction of the particles a lattice fill puts there.
+    float holeFraction = 0.5f;
+    /// Cells whose centre lies at least this many cells inside the target can be unfilled.
+    float depth = 0.5f;
+    /// Paths through cells outside the target cost this many times their length, so that the
+    /// guide leads through the target (along a limb) rather than across free space.
+    float outsideCost = 3.f;
+    /// The target counts as formed (no guide: the cloud comes to rest) while its unfilled cells
+    /// are at most this fraction of the cells inside it: single cells that open and close as
+    /// the cloud settles would otherwise keep it stirring.
+    float formedFraction = 0.01f;
+    /// The cloud slows as the unfilled cells fall from this fraction to formedFraction.
+    float slowFraction = 0.3f;
+    std::size_t maxCells = std::size_t(1) << 23;  ///< the cell grows when the target's box needs more
+};
+
+struct FillGuide {
+    /// Distance (m) to the nearest unfilled cell of the target along the cheapest path of
+    /// cells, with its unit gradient (pointing away from the holes); null when the target is
+    /// formed (FillGuideSettings::formedFraction).
+    std::shared_ptr<const SdfField> field;
+    std::size_t insideCells = 0, holeCells = 0;
+};
+
+/// The fill guide of the cloud `x` (n positions, m) for `target`.
+FillGuide buildFillGuide(const SdfFieldView& target, const Vec3f* x, std::size_t n, const FillGuideSettings& s);
+
+/// The fill speed's share for a guide (ArrivalSteer::fillScale): 1 while more than
+/// FillGuideSettings::slowFraction of the target's cells are unfilled, falling linearly to 0
+/// at formedFraction.
+float fillScaleFor(const FillGuide& g, const FillGuideSettings& s);
+
+/// The largest signed distance (m) of the positions to the target (0 when all are inside).
+float farthestFrom(const SdfFieldView& target, const Vec3f* x, std::size_t n);
+
+/// The travel speed (m/s) that brings a cloud whose farthest particle is `distance` m from the
+/// target in `seconds` (half of them travel, the rest the approach's slow end and the fill),
+/// at least `minSpeed` and at most `maxSpeed`. `late` is set when `maxSpeed` is too slow for it.
+float approachSpeedFor(float distance, float seconds, float minSpeed, float maxSpeed, bool* late = nullptr);
+
+}  // namespace cloud

@@ -1,0 +1,31 @@
+// libcloud/core/plot.h - line plots of per-frame metrics as SVG (no dependencies): the pictures
+// the paper's Figs 15-16 are made of.
+#pragma once
+
+#include <string>
+#include <vector>
+
+namespace cloud {
+
+struct Table {
+    std::vector<std::string> columns;
+    std::vector<std::vector<double>> rows;
+    int column(const std::string& name) const;  ///< -1 if absent
+};
+
+/// Read a CSV with a header line (metrics.csv); quoted text cells read as NaN. @throw IoError / ValueError naming file
+/// and line.
+Table readCsv(const std::string& path);
+
+/// One panel per column in `ys`, against column `x`; written atomically.
+/// @throw ValueError naming an unknown column (and listing the known ones).
+void plotSvg(const Table& t, const std::string& x, const std::vector<std::string>& ys, const std::string& title,
+             const std::string& path);
+
+/// The same with several tables overlaid, one colour and legend entry each (labels may be
+/// empty for a single table). @throw ValueError for an unknown column or a label count
+/// that does not match.
+void plotSvgSeries(const std::vector<Table>& tables, const std::vector<std::string>& labels, const std::string& x,
+                   const std::vector<std::string>& ys, const std::string& title, const std::string& path);
+
+}  // namespace cloud

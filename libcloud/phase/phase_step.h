@@ -1,0 +1,617 @@
+// libcloud/phase/phase_step.h - one round of phase transitions (libcloud/phase/phase.h), written once
+// for both backends: every pass is a CLOUD_HD body launched through the executor's
+// parallel-for, and the few whole-array operations (stable selection, stable key sort,
+// exclusive scan, grid build, reading back a few counters) come from an `Ops` type:
+// HostPhaseOps (libcloud/phase/phase.cpp, TBB and std algorithms) or the device's (cuda/, cub).
+// Both see the same sites in the same order, the same cells and quotas, and make the same
+// choices; they differ only in float rounding (FMA contraction on the device).
+//
+// Layout of a round (sites from the densities at the predicted positions):
+//  1. flag pass: condensation and evaporation sites (Eqs 18, 20), and each site's key: the
+//     parity colour of its 3h cell (top 3 bits) above the cell's coordinates;
+//  2. per kind: stable selection of the sites (index order), stable sort by key (colour,
+//     then cell, then index), cell heads selected: the cells of one colour are contiguous;
+//  3. per colour, in order: one serial pass shares the remaining budget among the colour's
+//     cells (largest remainders to the earliest cells), then one thread per cell processes
+//     its sites in index order. Same-colour cells are 3h apart, so their candidates never
+//     meet. A site makes at most kMaxPerSite transitions a frame; a condensation site looks
+//     at its kMaxCandidates nearest air parcels, an evaporation site draws from its first
+//     kMaxLive live neighbours (never binding at h = 2d: ~8 and ~30 are typical);
+//  4. compaction: cloud particles kept (stable), then the condensed ones in cell order; air
+//     parcels kept, then the evaporated ones. Ids continue from nextId in that order.
+// Outputs live in per-site slots (kMaxPerSite each), so no pass allocates or races.
+#pragma once
+
+#include <cstdint>
+
+#include "libcloud/core/scratch.h"
+#include "libcloud/control/control.h"
+#include "libcloud/sph/kernels.h"
+#include "libcloud/sph/neighbor_grid.h"
+#include "libcloud/phase/phase.h"
+
+namespace cloud {
+
+namespace phase_detail {
+
+constexpr int kMaxPerSite = 16;     ///< transitions one site makes in a frame (either kind)
+constexpr int kMaxCandidates = 64;  ///< nearest air parcels a condensation site considers
+constexpr int kMaxLive = 128;       ///< live neighbours an evaporation site draws from
+constexpr long long kUnbounded = 1ll << 40;
+
+/// Colour (parity of the 3h cell, 3 bits) above the cell's coordinates (20 bits each):
+/// sorting by it orders the sites by colour, then by cell (x, then y, then z).
+CLOUD_HD_INLINE uint64_t siteKey(const Vec3f& p, float invCell) {
+    int c[3];
+    CellKey::cellOf(p, invCell, c);
+    const uint64_t colour = uint64_t((c[0] & 1) | ((c[1] & 1) << 1) | ((c[2] & 1) << 2));
+    const int off = 1 << 19;
+    auto f = [&](int a) { return uint64_t(uint32_t(c[a] + off) & 0xFFFFFu); };
+    return (colour << 60) | (f(0) << 40) | (f(1) << 20) | f(2);
+}
+CLOUD_HD_INLINE int keyColour(uint64_t k) { return int(k >> 60); }
+
+struct NewCloud {
+    Vec3f p, v;
+    float mass, water, vapor, theta;  // theta: the site's (microphysics on), else 0
+};
+struct NewAir {
+    Vec3f x;
+    float mass, vapor;
+};
+
+/// What a filled target shows at depth phi (or rho0), as phase.cpp always compared.
+struct RestRule {
+    bool profile;
+    float h, rho0;
+    float offset;  ///< PhaseSettings::surplusOffset, m
+    CLOUD_HD_INLINE float rest(float phi) const { return profile ? filledDensity(phi, h, rho0) : rho0; }
+    /// Where evaporation counts cloud as surplus: outside the target (moved inward by the
+    /// control's surface offset).
+    CLOUD_HD_INLINE bool outside(float phi) const { return profile && phi + offset > 0.f; }
+    /// Evaporation compares with the profile only outside (cloud there is surplus); inside
+    /// only compression beyond rho0 evaporates (the surface layer stays).
+    CLOUD_HD_INLINE float surplusRest(float phi) const { return outside(phi) ? rest(phi + offset) : rho0; }
+};
+
+/// Shares `budget[0]` among the cells of `colour` (cellQuotas of the host code before):
+/// first takes from the budget what the previous colour made (counts of its cells), then
+/// writes quota[g] for the cells of this colour. Serial (one thread): a few thousand cells.
+CLOUD_HD_INLINE void shareBudget(int colour, uint32_t cells, const uint64_t* cellKey, const uint32_t* cellFirst,
+                                 const uint32_t* made, long long* budget, long long* quota) {
+    if (colour > 0)
+        for (uint32_t g = 0; g < cells; ++g)
+            if (keyColour(cellKey[g]) == colour - 1) budget[0] -= made[g];
+    if (colour > 7) return;
+    long long sites = 0, later = 0;
+    for (uint32_t g = 0; g < cells; ++g) {
+        const int c = keyColour(cellKey[g]);
+        const long long sz = cellFirst[g + 1] - cellFirst[g];
+        if (c == colour) sites += sz;
+        if (c > colour) later += sz;
+    }
+    long long b = budget[0];
+    for (uint32_t g = 0; g < cells; ++g)
+        if (keyColour(cellKey[g]) == colour) quota[g] = 0;
+    if (sites == 0 || b <= 0) return;
+    b = (long long)(double(b) * double(sites) / double(sites + later) + 0.5);
+    if (b <= 0) b = 1;
+    long long given = 0;
+    for (uint32_t g = 0; g < cells; ++g)
+        if (keyColour(cellKey[g]) == colour) {
+            quota[g] = (long long)(double(b) * double(cellFirst[g + 1] - cellFirst[g]) / double(sites));
+            given += quota[g];
+        }
+    for (uint32_t g = 0; g < cells && given < b; ++g)
+        if (keyColour(cellKey[g]) == colour) ++quota[g], ++given;
+}
+
+/// The sites of one kind grouped into cells: `site` sorted by key, cell g holds
+/// site[first[g] .. first[g + 1]) and has key[g].
+struct Cells {
+    const uint32_t* site = nullptr;
+    const uint32_t* first = nullptr;
+    const uint64_t* key = nullptr;
+    uint32_t count = 0;
+};
+
+/// Sort the `ns` sites by their keys and find the cells; scratch slots slot .. slot + 6.
+template <class Ops>
+Cells cellsOf(Ops& ops, const uint64_t* key, const uint32_t* sites, std::size_t ns, Scratch slot) {
+    const auto& ex = ops.ex;
+    Cells c;
+    uint64_t* k = ops.template scratch<uint64_t>(slot, ns);
+    uint64_t* kAlt = ops.template scratch<uint64_t>(slot + 1, ns);
+    uint32_t* v = ops.template scratch<uint32_t>(slot + 2, ns);
+    uint32_t* vAlt = ops.template scratch<uint32_t>(slot + 3, ns);
+    ex.parallelFor("phase-keys", ns, [=] CLOUD_HD(std::size_t e) {
+        k[e] = key[sites[e]];
+        v[e] = sites[e];
+    });
+    bool swapped = false;
+    ops.sortPairs(k, kAlt, v, vAlt, ns, swapped);
+    const uint64_t* sk = swapped ? kAlt : k;
+    const uint32_t* sv = swapped ? vAlt : v;
+    uint8_t* head = ops.template scratch<uint8_t>(slot + 4, ns);
+    ex.parallelFor("phase-heads", ns, [=] CLOUD_HD(std::size_t e) { head[e] = e == 0 || sk[e] != sk[e - 1] ? 1 : 0; });
+    uint32_t* first = ops.template scratch<uint32_t>(slot + 5, ns + 1);
+    c.count = uint32_t(ops.select(head, ns, first));
+    uint64_t* ck = ops.template scratch<uint64_t>(slot + 6, c.count);
+    const uint32_t cells = c.count;
+    ex.parallelFor("phase-cells", std::size_t(cells) + 1, [=] CLOUD_HD(std::size_t g) {
+        if (g == cells)
+            first[g] = uint32_t(ns);
+        else
+            ck[g] = sk[first[g]];
+    });
+    c.site = sv, c.first = first, c.key = ck;
+    return c;
+}
+
+/// One kind's cells and the storage they write: kMaxPerSite records a site, each cell's
+/// record count and quota. Scratch slots slot .. slot + 10 (cellsOf takes the first 7).
+template <class Rec>
+struct Kind {
+    Cells cells;
+    Rec* rec = nullptr;
+    uint32_t* count = nullptr;
+    long long* quota = nullptr;
+};
+
+/// Each colour in turn: share the budget among its cells (one serial pass), then run
+/// count[g] = body(g, quota[g], records of g) on its cells, one thread a cell.
+template <class Ops, class Rec, class Body>
+void byColour(Ops& ops, const Kind<Rec>& kind, long long* budget, const char* name, const Body& body) {
+    const auto& ex = ops.ex;
+    const Cells c = kind.cells;
+    Rec* rec = kind.rec;
+    uint32_t* made = kind.count;
+    long long* quota = kind.quota;
+    for (int colour = 0; colour <= 8; ++colour) {
+        ex.parallelFor("phase-quota", 1, [=] CLOUD_HD(std::size_t) {
+            shareBudget(colour, c.count, c.key, c.first, made, budget, quota);
+        });
+        if (colour == 8) break;
+        ex.parallelFor(
+            name, c.count,
+            [=] CLOUD_HD(std::size_t g) {
+                if (keyColour(c.key[g]) == colour)
+                    made[g] = body(g, quota[g], rec + std::size_t(c.first[g]) * kMaxPerSite);
+            },
+            1);
+    }
+}
+
+}  // namespace phase_detail
+
+/// The particle state a round reads and rewrites (host or device memory alike).
+struct PhaseState {
+    ParticlesView P;  ///< n = cloud count; theta null unless microphysics
+    uint32_t* id = nullptr;
+    std::size_t airCount = 0;
+    const Vec3f* airX = nullptr;
+    const float* airMass = nullptr;
+    const float* airVapor = nullptr;
+    const uint32_t* airId = nullptr;
+};
+
+namespace phase_detail {
+
+/// Step 1: the sites of both kinds (flag pass, then stable selection in index order) and
+/// every particle's key.
+struct Sites {
+    uint64_t* key = nullptr;
+    uint32_t* condense = nullptr;
+    uint32_t* evaporate = nullptr;
+    std::size_t nC = 0, nE = 0;
+};
+
+template <class Ops>
+Sites findSites(Ops& ops, const PhaseSettings& s, const ParticlesView& P, const float* rho, const SdfFieldView& target,
+                const RestRule& rule, bool doCondense, bool doEvaporate) {
+    const auto& ex = ops.ex;
+    const std::size_t n = P.n;
+    const float rho0 = s.restDensity, eta = s.eta;
+    uint8_t* flagC = ops.template scratch<uint8_t>(Scratch::SiteFlagCondense, n);
+    uint8_t* flagE = ops.template scratch<uint8_t>(Scratch::SiteFlagEvaporate, n);
+    uint64_t* key = ops.template scratch<uint64_t>(Scratch::SiteKey, n);
+    const float inv3h = 1.f / (3.f * s.h);
+    ex.parallelFor("phase-sites", n, [=] CLOUD_HD(std::size_t i) {
+        const float phi = target.valid() ? target.sample(P.p[i]).phi : 0.f;
+        flagC[i] = doCondense && phi < 0.f && rho[i] < (1.f - eta) * rule.rest(phi) ? 1 : 0;
+        flagE[i] = doEvaporate && rho[i] - rule.surplusRest(phi) > eta * rho0 ? 1 : 0;
+        key[i] = siteKey(P.p[i], inv3h);
+    });
+    Sites sites;
+    sites.key = key;
+    sites.condense = ops.template scratch<uint32_t>(Scratch::CondenseSites, n);
+    sites.evaporate = ops.template scratch<uint32_t>(Scratch::EvaporateSites, n);
+    sites.nC = doCondense ? ops.select(flagC, n, sites.condense) : 0;
+    sites.nE = doEvaporate ? ops.select(flagE, n, sites.evaporate) : 0;
+    return sites;
+}
+
+/// What the cells of one kind made: cell g wrote offset[g + 1] - offset[g] records from
+/// rec + first[g] * kMaxPerSite; `total` in all (rec null: the kind did not run).
+template <class Rec>
+struct Made {
+    const Rec* rec = nullptr;
+    const uint32_t* offset = nullptr;
+    Cells cells;
+    uint32_t total = 0;
+};
+
+/// Sets the budget to `limit` and groups the `ns` sites into cells.
+template <class Rec, class Ops>
+Kind<Rec> startKind(Ops& ops, const uint64_t* key, const uint32_t* sites, std::size_t ns, long long limit,
+                    long long* budget, Scratch slot) {
+    ops.ex.parallelFor("phase-budget", 1, [=] CLOUD_HD(std::size_t) { budget[0] = limit; });
+    Kind<Rec> k;
+    k.cells = cellsOf(ops, key, sites, ns, slot);
+    k.rec = ops.template scratch<Rec>(slot + 7, ns * kMaxPerSite);
+    k.count = ops.template scratch<uint32_t>(slot + 8, k.cells.count + 1);
+    k.quota = ops.template scratch<long long>(slot + 9, k.cells.count);
+    return k;
+}
+
+/// What the kind's cells made: their counts scanned into offsets (slot + 10), the total
+/// read back.
+template <class Rec, class Ops>
+Made<Rec> finishKind(Ops& ops, const Kind<Rec>& k, Scratch slot) {
+    Made<Rec> made;
+    uint32_t* off = ops.template scratch<uint32_t>(slot + 10, k.cells.count + 1);
+    ops.scan(k.count, off, k.cells.count);
+    ops.read(&made.total, off + k.cells.count, 1);
+    made.rec = k.rec, made.offset = off, made.cells = k.cells;
+    return made;
+}
+
+/// The nearest free air parcels within h of `pi`, by (distance, index), at most
+/// kMaxCandidates: squared distances in cd, indices in ca; returns how many.
+CLOUD_HD_INLINE int nearestFreeAir(const GridView& ag, const Vec3f* ax, const uint8_t* airUsed, const Vec3f& pi,
+                                   float h, float* cd, uint32_t* ca) {
+    int nc = 0;
+    ag.forCandidates(pi, [&](uint32_t a) {
+        const float d2 = length2(ax[a] - pi);
+        if (airUsed[a] || !(d2 < h * h)) return;
+        if (nc == kMaxCandidates && !(d2 < cd[nc - 1] || (d2 == cd[nc - 1] && a < ca[nc - 1]))) return;
+        int t = nc < kMaxCandidates ? nc++ : nc - 1;
+        while (t > 0 && (d2 < cd[t - 1] || (d2 == cd[t - 1] && a < ca[t - 1]))) {
+            cd[t] = cd[t - 1], ca[t] = ca[t - 1];
+            --t;
+        }
+        cd[t] = d2, ca[t] = a;
+    });
+    return nc;
+}
+
+/// The density a new particle of mass `mass` at `qa` would sit in (itself, the cloud and
+/// the cell's m new particles `out`); `free`: it keeps the minimum distance to all of them
+/// (no overlap, Figure 5).
+CLOUD_HD_INLINE float densityAt(const GridView& cg, const ParticlesView& P, const NewCloud* out, uint32_t m,
+                                const Vec3f& qa, float mass, float h, float md2, bool& free) {
+    free = true;
+    float rq = mass * poly6(0.f, h);
+    cg.forCandidates(qa, [&](uint32_t j) {
+        const float d2 = length2(P.p[j] - qa);
+        free = free && d2 >= md2;
+        rq += P.mass[j] * poly6(d2, h);
+    });
+    for (uint32_t r = 0; r < m; ++r) {
+        const float d2 = length2(out[r].p - qa);
+        free = free && d2 >= md2;
+        rq += out[r].mass * poly6(d2, h);
+    }
+    return rq;
+}
+
+/// Condensation (Eqs 18-19), up to `grow` new particles: each cell's sites in index order
+/// turn their nearest free air parcels into cloud (marked in airUsed).
+template <class Ops>
+Made<NewCloud> condense(Ops& ops, const PhaseSettings& s, const PhaseState& st, const float* rho,
+                        const SdfFieldView& target, const RestRule& rule, const Sites& sites, long long grow,
+                        long long* budget, uint8_t* airUsed) {
+    const ParticlesView P = st.P;
+    const std::size_t n = P.n, A = st.airCount, nC = sites.nC;
+    const float h = s.h, eta = s.eta;
+    const Kind<NewCloud> kind =
+        startKind<NewCloud>(ops, sites.key, sites.condense, nC, grow, budget, Scratch::CondenseKind);
+    const GridView ag = ops.grid(GridSlot::Air, st.airX, A, h);
+    const GridView cg = ops.grid(GridSlot::Cloud, P.p, n, h);
+    const Cells c = kind.cells;
+    const Vec3f* ax = st.airX;
+    const float* am = st.airMass;
+    const float* aq = st.airVapor;
+    const float kc = s.kc, md2 = s.minDistance * s.minDistance;
+    const bool siteWater = s.condensedWater == CondensedWater::Site;
+    const bool withTheta = P.theta != nullptr;
+    byColour(ops, kind, budget, "phase-condense", [=] CLOUD_HD(std::size_t g, long long q, NewCloud* out) -> uint32_t {
+        uint32_t m = 0;
+        for (uint32_t k = c.first[g]; k < c.first[g + 1] && m < q; ++k) {
+            const uint32_t i = c.site[k];
+            const Vec3f pi = P.p[i];
+            const float want = kc * (rule.rest(target.sample(pi).phi) - rho[i]);  // Eq 21 with Kc
+            float cd[kMaxCandidates] = {};
+            uint32_t ca[kMaxCandidates] = {};
+            const int nc = nearestFreeAir(ag, ax, airUsed, pi, h, cd, ca);
+            float added = 0.f;
+            int here = 0;
+            for (int t = 0; t < nc; ++t) {
+                if (added >= want || m >= q || here >= kMaxPerSite) break;
+                const uint32_t a = ca[t];
+                const Vec3f qa = ax[a];
+                // No overlap, and only where the cloud is thin: the density the new
+                // particle would sit in is below (1 - eta) rho0.
+                bool free = true;
+                const float rq = densityAt(cg, P, out, m, qa, am[a], h, md2, free);
+                if (!free || rq > (1.f - eta) * rule.rest(target.sample(qa).phi)) continue;
+                airUsed[a] = 1;
+                const float wv = P.water[i] + P.vapor[i];
+                const float wr = wv > 0.f ? P.water[i] / wv : 0.f;
+                const float qv = aq[a];
+                // The parcel's vapor becomes the particle's w + v, split as its site's
+                // (phase.condensed_water = site), or w = Eq 18's Kc w/(w+v) q_v (eq18).
+                const float w = siteWater ? wr * qv : fminf(qv, kc * wr * qv);
+                out[m++] = {qa, P.v[i], am[a], w, qv - w, withTheta ? P.theta[i] : 0.f};
+                ++here;
+                added += am[a] * poly6(cd[t], h);
+            }
+        }
+        return m;
+    });
+    return finishKind(ops, kind, Scratch::CondenseKind);
+}
+
+/// Up to 6 random live neighbours of site i (drawn with `r`; when the site is outside the
+/// target, only outside ones) and their closest pair, the lower index in `a`; false when
+/// fewer than 2 are live.
+CLOUD_HD_INLINE bool closestRandomPair(const NeighborView& nb, const ParticlesView& P, const uint8_t* removed,
+                                       const SdfFieldView& target, const RestRule& rule, bool outsideSite, uint32_t i,
+                                       uint64_t r, uint32_t& a, uint32_t& b) {
+    uint32_t live[kMaxLive];
+    int nl = 0;
+    for (std::size_t e = nb.begin(i); e < nb.end(i) && nl < kMaxLive; ++e) {
+        const uint32_t j = nb.index[e];
+        if (!removed[j] && (!outsideSite || rule.outside(target.sample(P.p[j]).phi))) live[nl++] = j;
+    }
+    if (nl < 2) return false;
+    for (int e = 0; e + 1 < nl && e < 6; ++e) {
+        r = splitmix64(r);
+        const int o = e + int(r % uint64_t(nl - e));
+        const uint32_t tmp = live[e];
+        live[e] = live[o], live[o] = tmp;
+    }
+    const int mm = nl < 6 ? nl : 6;
+    float best = 1e30f;
+    a = 0, b = 0;
+    for (int u = 0; u < mm; ++u)
+        for (int w = u + 1; w < mm; ++w) {
+            const float d2 = length2(P.p[live[u]] - P.p[live[w]]);
+            if (d2 < best) best = d2, a = live[u], b = live[w];
+        }
+    if (a > b) {  // keep the lower index as the merged particle
+        const uint32_t t = a;
+        a = b, b = t;
+    }
+    return true;
+}
+
+/// Merges b into a at their midpoint with their mean mass and momentum, part of the liquid
+/// evaporated (Eq 20, as mass, with sg = the site's S()); b's place becomes the air parcel
+/// `out`. Returns how much the density at site i fell.
+CLOUD_HD_INLINE float mergePair(const ParticlesView& P, uint32_t i, uint32_t a, uint32_t b, float kv, float sg, float h,
+                                float rho0, float dt, NewAir& out) {
+    const float before =
+        P.mass[a] * poly6(length2(P.p[a] - P.p[i]), h) + P.mass[b] * poly6(length2(P.p[b] - P.p[i]), h);
+    const float Va = P.mass[a] / rho0, Vb = P.mass[b] / rho0, Vc = 0.5f * (Va + Vb);
+    const float liquid = P.water[a] * Va + P.water[b] * Vb;
+    const float vap = P.vapor[a] * Va + P.vapor[b] * Vb;
+    const float e = fminf(liquid, kv * sg * P.water[i] * Vc);  // Eq 20, as mass
+    const Vec3f mid = (P.p[a] + P.p[b]) * 0.5f;
+    const Vec3f vel = (P.v[a] * P.mass[a] + P.v[b] * P.mass[b]) / (P.mass[a] + P.mass[b]);
+    const float mc = 0.5f * (P.mass[a] + P.mass[b]);
+    out = {P.p[b], mc, (0.5f * vap + e) / Vc};
+    P.p[a] = mid;
+    P.x[a] = mid - vel * dt;
+    P.v[a] = vel;
+    if (P.theta) P.theta[a] = (P.theta[a] * P.mass[a] + P.theta[b] * P.mass[b]) / (P.mass[a] + P.mass[b]);
+    P.mass[a] = mc;
+    P.water[a] = (liquid - e) / Vc;
+    P.vapor[a] = 0.5f * vap / Vc;
+    return before - mc * poly6(length2(mid - P.p[i]), h);
+}
+
+/// Evaporation (Eq 20), up to `shrink` merges: each cell's sites in index order merge
+/// random pairs of their live neighbours (the merged-away ones marked in `removed`).
+template <class Ops>
+Made<NewAir> evaporate(Ops& ops, const PhaseSettings& s, const PhaseState& st, const float* rho, NeighborView nb,
+                       const SdfFieldView& target, const RestRule& rule, const Sites& sites, long long shrink,
+                       long long* budget, uint8_t* removed, float dt, long frame) {
+    const ParticlesView P = st.P;
+    const std::size_t nE = sites.nE;
+    const float h = s.h, rho0 = s.restDensity;
+    const Kind<NewAir> kind =
+        startKind<NewAir>(ops, sites.key, sites.evaporate, nE, shrink, budget, Scratch::EvaporateKind);
+    const Cells c = kind.cells;
+    const float kv = s.kv, unit = s.densityUnit;
+    const Sigmoid sgm = s.sigmoid;
+    const uint64_t seed = s.seed;
+    const uint32_t* sid = st.id;
+    byColour(ops, kind, budget, "phase-evaporate", [=] CLOUD_HD(std::size_t g, long long q, NewAir* out) -> uint32_t {
+        uint32_t m = 0;
+        for (uint32_t k = c.first[g]; k < c.first[g + 1] && m < q; ++k) {
+            const uint32_t i = c.site[k];
+            if (removed[i]) continue;
+            const float phiI = target.valid() ? target.sample(P.p[i]).phi : 0.f;
+            const float excess = rho[i] - rule.surplusRest(phiI);
+            const bool outsideSite = rule.outside(phiI);
+            const float sg = fmaxf(0.f, sigmoid(excess / unit, sgm));  // Eq 20 with control.sigmoid
+            const float want = kv * sg * excess;                       // Eq 21, scaled by Kv S()
+            float taken = 0.f;
+            for (int attempt = 0; attempt < kMaxPerSite && taken < want && m < q; ++attempt) {
+                // Merge the closest pair of up to 6 random live neighbours. A site outside
+                // the target merges only surplus (outside) cloud.
+                const uint64_t r =
+                    splitmix64(seed ^ splitmix64(uint64_t(frame) * 0x100000001b3ull ^ sid[i]) ^ uint64_t(attempt));
+                uint32_t a = 0, b = 0;
+                if (!closestRandomPair(nb, P, removed, target, rule, outsideSite, i, r, a, b)) break;
+                taken += mergePair(P, i, a, b, kv, sg, h, rho0, dt, out[m++]);
+                removed[b] = 1;
+                if (b == i) break;  // the site itself was merged away
+            }
+        }
+        return m;
+    });
+    return finishKind(ops, kind, Scratch::EvaporateKind);
+}
+
+/// put(k, record) for the k-th record of what the cells made, in cell order (one thread a
+/// cell).
+template <class Ops, class Rec, class Put>
+void appendMade(Ops& ops, const Made<Rec>& made, const Put& put) {
+    const Rec* rec = made.rec;
+    const uint32_t* off = made.offset;
+    const Cells c = made.cells;
+    ops.ex.parallelFor("phase-append", c.count, [=] CLOUD_HD(std::size_t g) {
+        const Rec* in = rec + std::size_t(c.first[g]) * kMaxPerSite;
+        for (uint32_t r = 0; r < off[g + 1] - off[g]; ++r) put(off[g] + r, in[r]);
+    });
+}
+
+/// Step 4, the cloud: the kept particles (stable, at keepAt), then the condensed ones in
+/// cell order from nKept, their ids from id0.
+template <class Ops>
+void writeCloud(Ops& ops, const PhaseState& st, const uint8_t* removed, const uint32_t* keepAt, uint32_t nKept,
+                const Made<NewCloud>& grown, const ParticlesView& Q, uint32_t* nid, uint32_t id0, float dt) {
+    const auto& ex = ops.ex;
+    const ParticlesView P = st.P;
+    const uint32_t* oid = st.id;
+    ex.parallelFor("phase-compact", P.n, [=] CLOUD_HD(std::size_t i) {
+        if (removed[i]) return;
+        const uint32_t w = keepAt[i];
+        Q.x[w] = P.x[i], Q.p[w] = P.p[i], Q.v[w] = P.v[i], Q.mass[w] = P.mass[i];
+        Q.water[w] = P.water[i], Q.vapor[w] = P.vapor[i], nid[w] = oid[i];
+        if (Q.theta) Q.theta[w] = P.theta[i];
+    });
+    if (!grown.rec) return;
+    appendMade(ops, grown, [=] CLOUD_HD(uint32_t k, const NewCloud& in) {
+        const uint32_t w = nKept + k;
+        Q.x[w] = in.p - in.v * dt, Q.p[w] = in.p, Q.v[w] = in.v;
+        Q.mass[w] = in.mass, Q.water[w] = in.water, Q.vapor[w] = in.vapor;
+        if (Q.theta) Q.theta[w] = in.theta;
+        nid[w] = id0 + k;
+    });
+}
+
+/// Step 4, the air: the parcels kept (stable, at keepAt), then the evaporated ones in cell
+/// order from aKept, their ids from id0.
+template <class Ops>
+void writeAir(Ops& ops, const PhaseState& st, const uint8_t* airUsed, const uint32_t* keepAt, uint32_t aKept,
+              const Made<NewAir>& freed, Vec3f* qax, float* qam, float* qav, uint32_t* qaid, uint32_t id0) {
+    const auto& ex = ops.ex;
+    const Vec3f* ax = st.airX;
+    const float *am = st.airMass, *aq = st.airVapor;
+    const uint32_t* aid = st.airId;
+    ex.parallelFor("phase-compact", st.airCount, [=] CLOUD_HD(std::size_t a) {
+        if (airUsed[a]) return;
+        const uint32_t w = keepAt[a];
+        qax[w] = ax[a], qam[w] = am[a], qav[w] = aq[a], qaid[w] = aid[a];
+    });
+    if (!freed.rec) return;
+    appendMade(ops, freed, [=] CLOUD_HD(uint32_t k, const NewAir& in) {
+        const uint32_t w = aKept + k;
+        qax[w] = in.x, qam[w] = in.mass, qav[w] = in.vapor;
+        qaid[w] = id0 + k;
+    });
+}
+
+/// Step 4: compaction (stable) and the air's bookkeeping; ids continue from nextId, the
+/// condensed ones first.
+template <class Ops>
+void compact(Ops& ops, const PhaseState& st, const uint8_t* removed, const uint8_t* airUsed,
+             const Made<NewCloud>& grown, const Made<NewAir>& freed, float dt, uint32_t& nextId) {
+    const auto& ex = ops.ex;
+    const std::size_t n = st.P.n, A = st.airCount;
+    uint32_t* keep = ops.template scratch<uint32_t>(Scratch::Keep, n);
+    uint32_t* keepAt = ops.template scratch<uint32_t>(Scratch::KeepAt, n + 1);
+    ex.parallelFor("phase-keep", n, [=] CLOUD_HD(std::size_t i) { keep[i] = removed[i] ? 0u : 1u; });
+    ops.scan(keep, keepAt, n);
+    uint32_t* airKeep = ops.template scratch<uint32_t>(Scratch::AirKeep, A > 0 ? A : 1);
+    uint32_t* airKeepAt = ops.template scratch<uint32_t>(Scratch::AirKeepAt, A + 1);
+    ex.parallelFor("phase-keep", A, [=] CLOUD_HD(std::size_t a) { airKeep[a] = airUsed[a] ? 0u : 1u; });
+    ops.scan(airKeep, airKeepAt, A);
+    uint32_t* totals = ops.template scratch<uint32_t>(Scratch::Totals, 2);  // both counts in one read-back
+    ex.parallelFor("phase-totals", 1, [=] CLOUD_HD(std::size_t) { totals[0] = keepAt[n], totals[1] = airKeepAt[A]; });
+    uint32_t kept[2];
+    ops.read(kept, totals, 2);
+    const std::size_t nNext = kept[0] + grown.total, aNext = kept[1] + freed.total;
+    uint32_t* nid = nullptr;
+    const ParticlesView Q = ops.cloudOut(nNext, nid);
+    Vec3f* qax = nullptr;
+    float *qam = nullptr, *qav = nullptr;
+    uint32_t* qaid = nullptr;
+    ops.airOut(aNext, qax, qam, qav, qaid);
+    writeCloud(ops, st, removed, keepAt, kept[0], grown, Q, nid, nextId, dt);
+    writeAir(ops, st, airUsed, airKeepAt, kept[1], freed, qax, qam, qav, qaid, nextId + grown.total);
+    nextId += grown.total + freed.total;
+    ops.commit(nNext, aNext);
+}
+
+}  // namespace phase_detail
+
+/// One round (see the header comment). `rho`: densities at P.p; `nb`: exact lists at P.p.
+/// Ops provides (see HostPhaseOps in phase.cpp for the reference):
+///   ex                                  the executor (parallelFor)
+///   T* scratch<T>(slot, count)          scratch memory, contents not kept between calls
+///   size_t select(flags, n, out)        out = indices with flags[i] != 0, in order; count
+///   void sortPairs(keys, keysAlt, vals, valsAlt, n, swapped)  stable by key; `swapped` set
+///                                       when the result is in the Alt arrays
+///   void scan(in, out, n)               out[k] = sum in[0..k), out[n] = total
+///   GridView grid(slot, pos, n, cell)   the hashed cell grid of NeighborGrid::build
+///   void read(dst, src, count)          copy counters to the host (waits)
+///   ParticlesView cloudOut(m, uint32_t*& id)  storage for the next cloud (m particles)
+///   void airOut(m, Vec3f*&, float*&, float*&, uint32_t*&)  storage for the next air
+///   void commit(cloudCount, airCount)   the out storage becomes the state
+template <class Ops>
+PhaseStats phaseRound(Ops& ops, const PhaseSettings& s, const PhaseState& st, const float* rho, NeighborView nb,
+                      const SdfFieldView& target, float dt, long frame, uint32_t& nextId) {
+    using namespace phase_detail;
+    PhaseStats stats;
+    const auto& ex = ops.ex;
+    const std::size_t n = st.P.n, A = st.airCount;
+    const RestRule rule{s.filledProfile && target.valid(), s.h, s.restDensity, s.surplusOffset};
+    const bool doCondense = s.condense && A > 0 && target.valid();
+    const bool doEvaporate = s.evaporate;
+    if (n == 0 || !(doCondense || doEvaporate)) return stats;
+
+    const Sites sites = findSites(ops, s, st.P, rho, target, rule, doCondense, doEvaporate);
+    stats.condensationSites = sites.nC;
+    stats.evaporationSites = sites.nE;
+
+    // The budget: condense at most what the target lacks plus the exchange allowance (the
+    // smaller site count), then evaporate what the count then exceeds.
+    const std::size_t nC = sites.nC, nE = sites.nE;
+    const bool capped = s.budget && s.fillCount > 0;
+    const long long exchange = capped && doCondense && doEvaporate ? (long long)(nC < nE ? nC : nE) : 0;
+    const long long fill = (long long)s.fillCount;
+    long long* budget = ops.template scratch<long long>(Scratch::Budget, 1);  // what the current kind may still do
+    uint8_t* removed = ops.template scratch<uint8_t>(Scratch::Removed, n);
+    uint8_t* airUsed = ops.template scratch<uint8_t>(Scratch::AirUsed, A > 0 ? A : 1);
+    ex.parallelFor("phase-clear", n, [=] CLOUD_HD(std::size_t i) { removed[i] = 0; });
+    ex.parallelFor("phase-clear", A, [=] CLOUD_HD(std::size_t a) { airUsed[a] = 0; });
+    const long long grow = capped ? (fill - (long long)n > 0 ? fill - (long long)n : 0) + exchange : kUnbounded;
+
+    Made<NewCloud> grown;
+    if (nC > 0 && grow > 0) grown = condense(ops, s, st, rho, target, rule, sites, grow, budget, airUsed);
+    Made<NewAir> freed;
+    const long long shrink = capped ? (long long)n + (long long)grown.total - fill : kUnbounded;
+    if (nE > 0 && shrink > 0)
+        freed = evaporate(ops, s, st, rho, nb, target, rule, sites, shrink, budget, removed, dt, frame);
+    stats.condensed = grown.total;
+    stats.evaporated = freed.total;
+    if (grown.total == 0 && freed.total == 0) return stats;
+    compact(ops, st, removed, airUsed, grown, freed, dt, nextId);
+    return stats;
+}
+
+}  // namespace cloud

@@ -1,0 +1,219 @@
+#include "libcloud/splat/splat.h"
+
+#include <algorithm>
+#include <cmath>
+#include <memory>
+
+#include <tbb/parallel_reduce.h>
+
+#include "libcloud/core/host_ops.h"
+#include "libcloud/splat/splat_step.h"
+
+namespace cloud {
+
+namespace {
+
+using splat_detail::packCell;
+using splat_detail::SplatCells;
+
+/// The sorted distinct cells of size 1/invH that hold the particles. A task per chunk of
+/// the particles drops the repeats of consecutive particles (the simulation keeps them in
+/// Morton order, so most are), sorts and dedups its keys; the chunks' keys are then merged.
+void occupiedCells(const Vec3f* x, std::size_t n, float invH, std::vector<uint64_t>& keys, std::vector<uint64_t>& out) {
+    constexpr std::size_t kChunk = 4096;
+    const std::size_t chunks = (n + kChunk - 1) / kChunk;
+    keys.resize(n);
+    std::vector<std::size_t> count(chunks);
+    uint64_t* k = keys.data();
+    std::size_t* cnt = count.data();
+    TbbExec{}.parallelFor(
+        "splat-cells", chunks,
+        [=](std::size_t ch) {
+            const std::size_t b = ch * kChunk, e = std::min(n, b + kChunk);
+            std::size_t m = 0;
+            for (std::size_t i = b; i < e; ++i) {
+                int c[3];
+                CellKey::cellOf(x[i], invH, c);
+                const uint64_t key = packCell(c[0], c[1], c[2]);
+                if (m == 0 || k[b + m - 1] != key) k[b + m++] = key;
+            }
+            std::sort(k + b, k + b + m);
+            cnt[ch] = std::size_t(std::unique(k + b, k + b + m) - (k + b));
+        },
+        1);
+    out.clear();
+    for (std::size_t ch = 0; ch < chunks; ++ch) out.insert(out.end(), k + ch * kChunk, k + ch * kChunk + cnt[ch]);
+    std::sort(out.begin(), out.end());
+    out.erase(std::unique(out.begin(), out.end()), out.end());
+}
+
+/// out = the sorted distinct keys of in - s, in and in + s (in sorted, distinct): the cells
+/// dilated by one along the axis whose packCell field has unit s. A shift keeps the order,
+/// so this is a merge of three sorted runs.
+void dilate(const std::vector<uint64_t>& in, uint64_t s, std::vector<uint64_t>& out) {
+    out.clear();
+    const std::size_t n = in.size();
+    std::size_t a = 0, b = 0, c = 0;  // heads of the runs in - s, in, in + s
+    while (c < n) {                   // in + s holds the largest key: it ends last
+        uint64_t v = in[c] + s;
+        if (b < n && in[b] < v) v = in[b];
+        if (a < n && in[a] - s < v) v = in[a] - s;
+        out.push_back(v);
+        if (a < n && in[a] - s == v) ++a;
+        if (b < n && in[b] == v) ++b;
+        if (in[c] + s == v) ++c;
+    }
+}
+
+/// The particles of the occupied cells' grid buckets (SplatCells), copied out in cell order.
+struct CellCopy {
+    std::vector<uint32_t> count, start;
+    std::vector<float> px, py, pz, w;
+    SplatCells build(const GridView& g, const std::vector<uint64_t>& occ, const Vec3f* x, const float* mass,
+                     const float* q) {
+        const std::size_t n = occ.size();
+        count.resize(n + 1), start.resize(n + 1);
+        const uint64_t* key = occ.data();
+        uint32_t *cnt = count.data(), *st = start.data();
+        auto bucketOf = [=](std::size_t i) {
+            int c[3];
+            splat_detail::unpackCell(key[i], c);
+            return CellKey::hash(c[0], c[1], c[2], g.mask);
+        };
+        TbbExec{}.parallelFor("splat-cell-count", n, [=](std::size_t i) {
+            const uint32_t b = bucketOf(i);
+            cnt[i] = g.cellStart[b + 1] - g.cellStart[b];
+        });
+        HostOps{}.scan(cnt, st, n);
+        px.resize(st[n]), py.resize(st[n]), pz.resize(st[n]), w.resize(st[n]);
+        float *ox = px.data(), *oy = py.data(), *oz = pz.data(), *ow = w.data();
+        TbbExec{}.parallelFor("splat-cell-copy", n, [=](std::size_t i) {
+            const uint32_t b = bucketOf(i);
+            for (uint32_t k = g.cellStart[b], o = st[i]; k < g.cellStart[b + 1]; ++k, ++o) {
+                const uint32_t j = g.order[k];
+                ox[o] = x[j].x, oy[o] = x[j].y, oz[o] = x[j].z;
+                ow[o] = mass[j] * (q ? q[j] : 1.f);
+            }
+        });
+        return {key, n, st, ox, oy, oz, ow};
+    }
+};
+
+/// splatRound's voxels and bits by a task per brick: the bricks from the occupied cells by
+/// three axis dilations (no sort of 27 keys a cell), the occupied cells' particles copied
+/// out in cell order, gatherBrick into room for every voxel of a brick, then the kept
+/// voxels packed in brick order.
+SparseVoxels splat(const Vec3f* x, const float* mass, const float* q, std::size_t n, float h, float vs, float rho0) {
+    static_assert(sizeof(SparseVoxels().ijk[0]) == 3 * sizeof(int32_t), "voxel coordinates are packed");
+    SparseVoxels out;
+    out.voxelSize = vs;
+    if (n == 0) return out;
+    NeighborGrid grid;
+    grid.build(x, n, h);
+    const GridView g = grid.grid();
+    std::vector<uint64_t> keys, occ, a, b;
+    occupiedCells(x, n, 1.f / h, keys, occ);
+    dilate(occ, 1, a);
+    dilate(a, uint64_t(1) << 21, b);
+    dilate(b, uint64_t(1) << 42, a);
+    const std::vector<uint64_t>& bricks = a;
+    const std::size_t nBricks = bricks.size();
+    CellCopy copy;
+    const SplatCells cells = copy.build(g, occ, x, mass, q);
+    const int per = int(std::ceil(h / vs)) + 1;
+    // Room for every voxel of every brick, then the kept ones packed.
+    std::vector<uint32_t> room(nBricks + 1), start(nBricks + 1), kept(nBricks + 1), at(nBricks + 1);
+    const uint64_t* bk = bricks.data();
+    {
+        uint32_t* r = room.data();
+        TbbExec{}.parallelFor("splat-room", nBricks, [=](std::size_t i) {
+            int c[3], lo, hi;
+            splat_detail::unpackCell(bk[i], c);
+            uint32_t total = 1;
+            for (int d = 0; d < 3; ++d) {
+                splat_detail::brickRange(c[d], h, vs, per, lo, hi);
+                total *= hi >= lo ? uint32_t(hi - lo + 1) : 0u;
+            }
+            r[i] = total;
+        });
+    }
+    HostOps{}.scan(room.data(), start.data(), nBricks);
+    const std::size_t voxels = std::max<std::size_t>(start[nBricks], 1);
+    std::unique_ptr<float[]> val(new float[voxels]);
+    std::unique_ptr<int32_t[]> ijk(new int32_t[voxels * 3]);
+    const uint32_t* st = start.data();
+    float* v = val.get();
+    int32_t* c = ijk.get();
+    uint32_t* k = kept.data();
+    // A task per run of kRun bricks, in key order (each brick's columns a step on from the last's).
+    constexpr std::size_t kRun = 32;
+    TbbExec{}.parallelFor(
+        "splat", (nBricks + kRun - 1) / kRun,
+        [=](std::size_t r) {
+            std::size_t hint[25] = {};
+            for (std::size_t i = r * kRun; i < std::min(nBricks, (r + 1) * kRun); ++i)
+                k[i] = uint32_t(splat_detail::gatherBrick(g, cells, x, mass, q, bk[i], h, vs, per, rho0, v + st[i],
+                                                          c + 3 * std::size_t(st[i]), hint));
+        },
+        1);
+    HostOps{}.scan(kept.data(), at.data(), nBricks);
+    const std::size_t m = at[nBricks];
+    out.ijk.resize(m);
+    out.value.resize(m);
+    const uint32_t* o = at.data();
+    float* ov = out.value.data();
+    int32_t* oc = reinterpret_cast<int32_t*>(out.ijk.data());
+    TbbExec{}.parallelFor(
+        "splat-compact", nBricks,
+        [=](std::size_t i) {
+            std::copy(v + st[i], v + st[i] + k[i], ov + o[i]);
+            std::copy(c + 3 * std::size_t(st[i]), c + 3 * (std::size_t(st[i]) + k[i]), oc + 3 * std::size_t(o[i]));
+        },
+        64);
+    return out;
+}
+
+}  // namespace
+
+SparseVoxels splatDensity(const Vec3f* x, const float* mass, std::size_t n, float h, float vs, float rho0) {
+    return splat(x, mass, nullptr, n, h, vs, rho0);
+}
+
+SparseVoxels splatQuantity(const Vec3f* x, const float* mass, const float* q, std::size_t n, float h, float vs,
+                           float rho0) {
+    return splat(x, mass, q, n, h, vs, rho0);
+}
+
+std::size_t countInterior(const SdfFieldView& t, float vs) {
+    if (!t.valid()) return 0;
+    const Vec3f lo = t.boxMin(), hi = t.boxMax();
+    int a0[3], a1[3];
+    for (int a = 0; a < 3; ++a) a0[a] = int(std::ceil(lo[a] / vs)), a1[a] = int(std::floor(hi[a] / vs));
+    return tbb::parallel_reduce(
+        tbb::blocked_range<int>(a0[2], a1[2] + 1), std::size_t(0),
+        [&](const tbb::blocked_range<int>& r, std::size_t acc) {
+            for (int k = r.begin(); k < r.end(); ++k)
+                for (int j = a0[1]; j <= a1[1]; ++j)
+                    for (int i = a0[0]; i <= a1[0]; ++i)
+                        acc += t.sample(Vec3f(float(i), float(j), float(k)) * vs).phi < 0.f;
+            return acc;
+        },
+        std::plus<std::size_t>());
+}
+
+OverlapStats overlap(const SparseVoxels& v, float threshold, const SdfFieldView& t, std::size_t targetVoxels) {
+    OverlapStats s;
+    s.targetVoxels = targetVoxels != ~std::size_t(0) ? targetVoxels : countInterior(t, v.voxelSize);
+    for (std::size_t i = 0; i < v.value.size(); ++i) {
+        if (!(v.value[i] > threshold)) continue;
+        ++s.cloudVoxels;
+        const auto& c = v.ijk[i];
+        if (t.valid() && t.sample(Vec3f(float(c[0]), float(c[1]), float(c[2])) * v.voxelSize).phi < 0.f) ++s.both;
+    }
+    const double uni = double(s.cloudVoxels) + double(s.targetVoxels) - double(s.both);
+    s.iou = uni > 0 ? s.both / uni : 0;
+    s.coverage = s.targetVoxels ? double(s.both) / s.targetVoxels : 0;
+    return s;
+}
+
+}  // namespace cloud

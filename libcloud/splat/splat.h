@@ -1,0 +1,51 @@
+// libcloud/splat/splat.h - particles -> density on a sparse voxel lattice with the Poly6 kernel.
+//
+// A gather, not a scatter: each voxel sums the particles within h in the fixed order of the
+// neighbour grid, so every voxel value is identical run after run and whatever the thread
+// count (no float atomics). Voxel (i, j, k) has its centre at world (i, j, k) * voxelSize
+// (OpenVDB's convention). Only voxels within h of a particle are visited: the cells of
+// size h that hold particles, dilated by one cell.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <vector>
+
+#include "libcloud/sph/particles.h"
+#include "libcloud/geometry/sdf_field.h"
+
+namespace cloud {
+
+/// Which per-particle field a splat sums.
+enum class SplatField { Density, Liquid, Vapor };
+
+struct SparseVoxels {
+    float voxelSize = 0.f;                    ///< m
+    std::vector<std::array<int32_t, 3>> ijk;  ///< voxel coordinates, sorted by cell
+    std::vector<float> value;                 ///< density / rho0 (dimensionless)
+};
+
+/// Splat `n` particles at `x` with masses `mass` (kg), kernel radius h (m), onto voxels of
+/// `voxelSize` (m). Values are SPH densities divided by `restDensity`; only values > 0 kept.
+SparseVoxels splatDensity(const Vec3f* x, const float* mass, std::size_t n, float h, float voxelSize,
+                          float restDensity);
+
+/// Same, for a per-particle quantity q (kg/m^3, e.g. w or v): sum_j m_j/rho0 q_j W.
+SparseVoxels splatQuantity(const Vec3f* x, const float* mass, const float* q, std::size_t n, float h, float voxelSize,
+                           float restDensity);
+
+struct OverlapStats {
+    double iou = 0;       ///< |A and B| / |A or B|
+    double coverage = 0;  ///< |A and B| / |B|
+    std::size_t cloudVoxels = 0, targetVoxels = 0, both = 0;
+};
+
+/// A = voxels with value > threshold; B = lattice voxels inside the target (phi < 0).
+/// `targetVoxels` is |B| when the caller already has it (countInterior), else it is counted.
+OverlapStats overlap(const SparseVoxels& v, float threshold, const SdfFieldView& target,
+                     std::size_t targetVoxels = ~std::size_t(0));
+
+/// Number of voxels of the lattice `voxelSize` whose centre is inside the target.
+std::size_t countInterior(const SdfFieldView& target, float voxelSize);
+
+}  // namespace cloud

@@ -1,0 +1,461 @@
+// libcloud/splat/splat_step.h - the Poly6 splat of libcloud/splat/splat.h written once for both backends
+// (the Ops of libcloud/core/host_ops.h or cuda/device_ops.cuh). A gather, not a scatter: every
+// voxel sums the particles within h in the fixed order of the neighbour grid, so its value
+// is the same bits run after run, whatever the thread count, on either side (no float
+// atomics anywhere: the deterministic mode is the only mode).
+//
+// The sparse structure is a set of bricks: the cells of size h that hold a particle,
+// dilated by one cell (a voxel within h of a particle lies in one of them), each holding
+// the voxels whose centres fall inside it (ceil(h / voxel) + 1 a side at most). The
+// device's schedule, splatRound:
+//  1. a key per particle (its cell), sorted, heads selected: the occupied cells;
+//  2. 27 keys per occupied cell, sorted, heads selected: the bricks, in key order;
+//  3. one thread per brick voxel: the gather;
+//  4. the voxels with a value > 0 selected, in brick order (k, then j, then i inside).
+// Only the compacted voxels (ijk + value, 16 bytes each) leave the device. The host's
+// schedule (splat.cpp) finds the same bricks without sorting pairs and runs gatherBrick,
+// a task per brick: the same voxels in the same order, each the same sum in the same order.
+#pragma once
+
+#include <array>
+#include <cmath>
+#include <cstdint>
+
+#include "libcloud/core/scratch.h"
+#include "libcloud/sph/kernels.h"
+#include "libcloud/sph/neighbor_grid.h"
+#include "libcloud/splat/splat.h"
+
+namespace cloud {
+
+namespace splat_detail {
+
+CLOUD_HD_INLINE uint64_t packCell(int a, int b, int c) {
+    const uint64_t off = 1u << 20;
+    return (uint64_t(a + off) << 42) | (uint64_t(b + off) << 21) | uint64_t(c + off);
+}
+CLOUD_HD_INLINE void unpackCell(uint64_t k, int c[3]) {
+    const int64_t off = 1 << 20;
+    c[0] = int(int64_t((k >> 42) & 0x1FFFFF) - off);
+    c[1] = int(int64_t((k >> 21) & 0x1FFFFF) - off);
+    c[2] = int(int64_t(k & 0x1FFFFF) - off);
+}
+/// The voxel index range [lo, hi] whose centres i * vs lie in [c h, (c + 1) h), capped at `per`.
+CLOUD_HD_INLINE void brickRange(int c, float h, float vs, int per, int& lo, int& hi) {
+    lo = int(ceilf(float(c) * h / vs));
+    hi = int(ceilf(float(c + 1) * h / vs)) - 1;
+    // guard rounding at the cell boundary
+    while (float(lo) * vs < float(c) * h) ++lo;
+    while (float(hi + 1) * vs < float(c + 1) * h) ++hi;
+    hi = hi < lo + per - 1 ? hi : lo + per - 1;
+}
+
+/// |p - x|^2 from its components and sum + w W: the gather's `length2(p - x)` and
+/// `sum += w * W` with the fused multiply-adds that GCC's contraction gives them (x86-64-v3),
+/// written out because a lane loop's statement order contracts them otherwise; plain
+/// expressions where the target has no FMA (and nothing is contracted).
+CLOUD_HD_INLINE float splatR2(float dx, float dy, float dz) {
+#if defined(__FMA__) && !defined(__CUDA_ARCH__)
+    return fmaf(dz, dz, fmaf(dx, dx, dy * dy));
+#else
+    return dx * dx + dy * dy + dz * dz;
+#endif
+}
+CLOUD_HD_INLINE float splatAdd(float sum, float w, float W) {
+#if defined(__FMA__) && !defined(__CUDA_ARCH__)
+    return fmaf(w, W, sum);
+#else
+    return sum + w * W;
+#endif
+}
+
+/// The index of the lowest set bit of m != 0.
+CLOUD_HD_INLINE int ctz32(uint32_t m) {
+#if defined(__CUDA_ARCH__)
+    return __ffs(int(m)) - 1;
+#else
+    return __builtin_ctz(m);
+#endif
+}
+
+/// Voxels a candidate particle is tested against at once (gatherBrick).
+constexpr int kLanes = 8;
+
+/// The candidates of one grid bucket, in its order (GridView's cellStart and order).
+struct BucketSource {
+    const GridView& g;
+    const Vec3f* x;
+    const float *mass, *q;
+    uint32_t b;
+    CLOUD_HD_INLINE uint32_t begin() const { return g.cellStart[b]; }
+    CLOUD_HD_INLINE uint32_t end() const { return g.cellStart[b + 1]; }
+    CLOUD_HD_INLINE void at(uint32_t k, Vec3f& xj, float& w) const {
+        const uint32_t jp = g.order[k];
+        xj = x[jp];
+        w = mass[jp] * (q ? q[jp] : 1.f);
+    }
+};
+
+/// The same candidates copied out per occupied cell (SplatCells): positions and m q in
+/// contiguous arrays, so that neighbouring bricks read neighbouring memory.
+struct SpanSource {
+    const float *px, *py, *pz, *w;
+    uint32_t b, e;
+    CLOUD_HD_INLINE uint32_t begin() const { return b; }
+    CLOUD_HD_INLINE uint32_t end() const { return e; }
+    CLOUD_HD_INLINE void at(uint32_t k, Vec3f& xj, float& wj) const {
+        xj = Vec3f(px[k], py[k], pz[k]);
+        wj = w[k];
+    }
+};
+
+/// The occupied cells of size h (sorted packCell keys) and, for each, the particles of its
+/// grid bucket in the bucket's order (cell i: entries start[i] .. start[i + 1]): what a
+/// gather that visits the cell reads, without the table's scattered reads.
+struct SplatCells {
+    const uint64_t* key = nullptr;
+    std::size_t n = 0;
+    const uint32_t* start = nullptr;
+    const float *px = nullptr, *py = nullptr, *pz = nullptr, *w = nullptr;
+    /// The first cell with a key >= k (n if none).
+    CLOUD_HD_INLINE std::size_t lowerBound(uint64_t k) const { return bisect(0, n, k); }
+    /// lowerBound(k), searched from `hint` (a nearby answer: the last one of a brick before).
+    CLOUD_HD_INLINE std::size_t lowerBoundFrom(std::size_t hint, uint64_t k) const {
+        if (hint > n) hint = n;
+        if (hint > 0 && key[hint - 1] >= k) return lowerBound(k);
+        // Every key before lo is < k: gallop forward, then bisect [lo, hi).
+        std::size_t lo = hint, step = 1;
+        while (lo + step <= n && key[lo + step - 1] < k) lo += step, step *= 2;
+        const std::size_t hi = lo + step - 1 < n ? lo + step - 1 : n;
+        return bisect(lo, hi, k);
+    }
+    /// The first of [lo, hi) with a key >= k (hi if none).
+    CLOUD_HD_INLINE std::size_t bisect(std::size_t lo, std::size_t hi, uint64_t k) const {
+        std::size_t len = hi - lo;
+        while (len > 0) {
+            const std::size_t half = len / 2;
+            if (key[lo + half] < k)
+                lo += half + 1, len -= half + 1;
+            else
+                len = half;
+        }
+        return lo;
+    }
+};
+
+/// GridView::cellsNear(p_l, radius) for kLanes points (px, py, pz), transposed: bit l of
+/// near[o] says whether point l's cell at offset o is near.
+CLOUD_HD_INLINE void nearLanes(const GridView& g, const float* px, const float* py, const float* pz, float radius,
+                               uint32_t near[27]) {
+#if defined(CLOUD_HAVE_AVX2_LANES)
+    // cellsNear in AVX2, with its fused multiply-add (p - c cell) and its sums' order.
+    const __m256 inv = _mm256_set1_ps(g.invCell), cell = _mm256_set1_ps(1.f / g.invCell);
+    const __m256 r2 = _mm256_set1_ps(radius * radius), zero = _mm256_setzero_ps();
+    __m256 side[3][3];  // per axis: the squared distance to the lower face, 0, to the upper face
+    const float* p[3] = {px, py, pz};
+    for (int a = 0; a < 3; ++a) {
+        const __m256 v = _mm256_loadu_ps(p[a]);
+        const __m256 lo = _mm256_fnmadd_ps(_mm256_floor_ps(_mm256_mul_ps(v, inv)), cell, v);
+        const __m256 hi = _mm256_sub_ps(cell, lo);
+        side[a][0] = _mm256_mul_ps(lo, lo), side[a][1] = zero, side[a][2] = _mm256_mul_ps(hi, hi);
+    }
+    for (int o = 0; o < 27; ++o) {
+        const __m256 d2 = _mm256_add_ps(_mm256_add_ps(side[0][o % 3], side[1][o / 3 % 3]), side[2][o / 9]);
+        near[o] = uint32_t(_mm256_movemask_ps(_mm256_cmp_ps(d2, r2, _CMP_NGE_UQ)));
+    }
+#else
+    for (int o = 0; o < 27; ++o) near[o] = 0;
+    for (int l = 0; l < kLanes; ++l) {
+        int c[3];
+        const uint32_t m = g.cellsNear(Vec3f(px[l], py[l], pz[l]), radius, c);
+        for (int o = 0; o < 27; ++o) near[o] |= (m >> o & 1u) << l;
+    }
+#endif
+}
+
+/// acc[l] = splatAdd(acc[l], m_j q_j, W(|p_l - x_j|)) for the candidates j of `src`, in its
+/// order, in the lanes l of `on` (a bit a lane) that are closer than h: kLanes voxels at
+/// (px, py, pz) against each candidate. `coef` is SphKernel(h).poly6.
+template <class Src>
+CLOUD_HD_INLINE void candidateLanes(const Src& src, uint32_t on, const float* px, const float* py, const float* pz,
+                                    float h, float coef, float* acc) {
+    const float h2 = h * h;
+    const uint32_t end = src.end();
+#if defined(CLOUD_HAVE_AVX2_LANES)
+    // The scalar branch below in AVX2, with its fused multiply-adds and roundings.
+    const __m256 vx = _mm256_loadu_ps(px), vy = _mm256_loadu_ps(py), vz = _mm256_loadu_ps(pz);
+    const __m256 vh2 = _mm256_set1_ps(h2), vcoef = _mm256_set1_ps(coef), zero = _mm256_setzero_ps();
+    const __m256i bits = _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128);
+    const __m256 live =
+        _mm256_castsi256_ps(_mm256_cmpeq_epi32(_mm256_and_si256(_mm256_set1_epi32(int(on)), bits), bits));
+    __m256 sum = _mm256_loadu_ps(acc);
+    for (uint32_t k = src.begin(); k < end; ++k) {
+        Vec3f xj;
+        float wj;
+        src.at(k, xj, wj);
+        const __m256 w = _mm256_set1_ps(wj);
+        const __m256 dx = _mm256_sub_ps(vx, _mm256_set1_ps(xj.x)), dy = _mm256_sub_ps(vy, _mm256_set1_ps(xj.y)),
+                     dz = _mm256_sub_ps(vz, _mm256_set1_ps(xj.z));
+        const __m256 r2 = _mm256_fmadd_ps(dz, dz, _mm256_fmadd_ps(dx, dx, _mm256_mul_ps(dy, dy)));
+        const __m256 d = _mm256_max_ps(_mm256_sub_ps(vh2, r2), zero);
+        const __m256 W = _mm256_mul_ps(_mm256_mul_ps(_mm256_mul_ps(vcoef, d), d), d);
+        // Out of range or off, a lane adds 0 * 0: its sum keeps its bits (sums start at +0 and
+        // an exact zero rounds to +0, so a sum is never -0, and s + 0 = s for every other s);
+        // the masks stay off the chain of adds, one fused multiply-add a candidate.
+        const __m256 in = _mm256_and_ps(live, _mm256_cmp_ps(r2, vh2, _CMP_LT_OQ));
+        sum = _mm256_fmadd_ps(_mm256_and_ps(in, w), _mm256_and_ps(in, W), sum);
+    }
+    _mm256_storeu_ps(acc, sum);
+#else
+    for (uint32_t k = src.begin(); k < end; ++k) {
+        Vec3f xj;
+        float w;
+        src.at(k, xj, w);
+        for (int l = 0; l < kLanes; ++l) {
+            const float r2 = splatR2(px[l] - xj.x, py[l] - xj.y, pz[l] - xj.z);
+            const float d = laneMax(h2 - r2, 0.f);
+            acc[l] = (on >> l & 1u) && r2 < h2 ? splatAdd(acc[l], w, coef * d * d * d) : acc[l];
+        }
+    }
+#endif
+}
+
+/// The voxels of the brick `key` (a cell of size h; `per` as in brickRange) whose value is
+/// > 0, in brick order: their values into val, their coordinates into ijk (3 a voxel);
+/// returns their count (at most per^3). q = nullptr: density / rho0, else the quantity.
+/// `hint` (25 entries, 0 at first) carries the cell columns' positions in `cells` from one
+/// brick to the next (bricks in key order find theirs a step or two on).
+///
+/// Each voxel sums what splatRound's gather sums, in its order: the buckets that
+/// GridView::forCellsWithin visits from the voxel's centre, each in its particle order. That
+/// order is ascending in the cells' (z, y, x), whatever cell holds the voxel's centre (the
+/// brick's, or a neighbour where rounding puts the centre across a face), so the brick walks
+/// the cells around it once in that order, each bucket's candidates against every voxel
+/// that visits it, kLanes voxels at a time.
+CLOUD_HD_INLINE int gatherBrick(const GridView& g, const SplatCells& cells, const Vec3f* x, const float* mass,
+                                const float* q, uint64_t key, float h, float vs, int per, float rho0, float* val,
+                                int32_t* ijk, std::size_t hint[25]) {
+    constexpr int kBatch = 4 * kLanes;  // voxels gathered together (a brick at voxel h/2 has 8)
+    constexpr int kSide = 5;            // the cells around the brick: its own +- 2
+    int c[3], lo[3], hi[3], len[3];
+    unpackCell(key, c);
+    for (int a = 0; a < 3; ++a) {
+        brickRange(c[a], h, vs, per, lo[a], hi[a]);
+        len[a] = hi[a] - lo[a] + 1;
+        if (len[a] <= 0) return 0;
+    }
+    const int total = len[0] * len[1] * len[2];
+    const float h2 = h * h, coef = SphKernel(h).poly6;
+    int kept = 0;
+    for (int t0 = 0; t0 < total; t0 += kBatch) {
+        const int nv = total - t0 < kBatch ? total - t0 : kBatch;
+        float px[kBatch], py[kBatch], pz[kBatch], acc[kBatch];
+        int cv[kBatch][3];
+        uint32_t alone = 0;  // voxels gathered on their own
+        for (int v = 0; v < kBatch; ++v) {
+            const int t = t0 + (v < nv ? v : 0);
+            const Vec3f p = Vec3f(float(lo[0] + t % len[0]), float(lo[1] + (t / len[0]) % len[1]),
+                                  float(lo[2] + t / (len[0] * len[1]))) *
+                            vs;
+            px[v] = p.x, py[v] = p.y, pz[v] = p.z, acc[v] = 0.f;
+            CellKey::cellOf(p, g.invCell, cv[v]);
+            bool far = false;
+            for (int a = 0; a < 3; ++a) far |= cv[v][a] - c[a] < -1 || cv[v][a] - c[a] > 1;
+            if (v >= nv || !far) continue;
+            // A centre farther than a cell from its brick (rounding at huge coordinates).
+            alone |= 1u << v;
+            float sum = 0.f;
+            g.forCandidatesWithin(p, h, [&](uint32_t jp) {
+                const Vec3f dj = p - x[jp];
+                const float r2 = splatR2(dj.x, dj.y, dj.z);
+                if (r2 < h2) sum = splatAdd(sum, mass[jp] * (q ? q[jp] : 1.f), poly6(r2, h));
+            });
+            acc[v] = sum;
+        }
+        uint32_t lanes[kSide * kSide * kSide] = {};  // per cell around: the voxels that visit it
+        uint32_t bucket[kSide * kSide * kSide];
+        // GridView::forCellsWithin's visits for the voxels of one cell: its near cells, less
+        // those whose bucket an earlier visited cell had (same[o]: the earlier offsets of o's
+        // bucket; none but where the table's hash puts two of the 27 cells together).
+        int tableCell[3] = {c[0] + 2, 0, 0};  // the cell that ob and same are for (none yet)
+        uint32_t same[27], anySame = 0, ob[27];
+        for (int l0 = 0; l0 < nv; l0 += kLanes) {
+            uint32_t near[27];  // bit l: voxel l0 + l
+            nearLanes(g, px + l0, py + l0, pz + l0, h, near);
+            uint32_t todo = (nv - l0 >= kLanes ? (1u << kLanes) - 1 : (1u << (nv - l0)) - 1) & ~(alone >> l0);
+            while (todo) {
+                const int* cell0 = cv[l0 + ctz32(todo)];
+                uint32_t group = 0;  // the voxels left whose centres lie in cell0
+                for (int l = 0; l < kLanes; ++l)
+                    if (cv[l0 + l][0] == cell0[0] && cv[l0 + l][1] == cell0[1] && cv[l0 + l][2] == cell0[2])
+                        group |= 1u << l;
+                group &= todo;
+                todo &= ~group;
+                if (cell0[0] != tableCell[0] || cell0[1] != tableCell[1] || cell0[2] != tableCell[2]) {
+                    tableCell[0] = cell0[0], tableCell[1] = cell0[1], tableCell[2] = cell0[2];
+                    anySame = 0;
+                    uint64_t low = 0;  // the buckets' low 6 bits seen: a repeat is checked exactly
+                    for (int o = 0; o < 27; ++o) {
+                        ob[o] = g.bucketAt(cell0, o);
+                        same[o] = 0;
+                        const uint64_t bit = uint64_t(1) << (ob[o] & 63u);
+                        if (low & bit)
+                            for (int e = 0; e < o; ++e) same[o] |= ob[e] == ob[o] ? 1u << e : 0u;
+                        low |= bit;
+                        anySame |= same[o];
+                    }
+                }
+                const int d0 = cell0[0] - c[0] + 1, d1 = cell0[1] - c[1] + 1, d2 = cell0[2] - c[2] + 1;
+                uint32_t vis[27];
+                for (int o = 0; o < 27; ++o) {
+                    vis[o] = near[o] & group;
+                    if (anySame)
+                        for (uint32_t m = same[o]; m; m &= m - 1) vis[o] &= ~vis[ctz32(m)];
+                    if (!vis[o]) continue;
+                    const int cell = (d0 + o % 3) + kSide * (d1 + o / 3 % 3) + kSide * kSide * (d2 + o / 9);
+                    lanes[cell] |= vis[o] << l0;
+                    bucket[cell] = ob[o];
+                }
+            }
+        }
+        // The cells around in (z, y, x) order: an occupied one's particles from `cells` (a
+        // column of 5 found once), another's bucket from the grid where it is not empty (it
+        // holds particles of cells elsewhere that the hash put there).
+        std::size_t column[kSide * kSide];
+        for (int k = 0; k < kSide * kSide; ++k) column[k] = ~std::size_t(0);
+        for (int cell = 0; cell < kSide * kSide * kSide; ++cell) {
+            if (!lanes[cell]) continue;
+            const int ax = cell % kSide - 2, ay = cell / kSide % kSide - 2, az = cell / (kSide * kSide) - 2;
+            const uint64_t k = packCell(c[0] + ax, c[1] + ay, c[2] + az);
+            std::size_t& col = column[cell % (kSide * kSide)];
+            if (col == ~std::size_t(0))
+                col = hint[cell % (kSide * kSide)] =
+                    cells.lowerBoundFrom(hint[cell % (kSide * kSide)], packCell(c[0] + ax, c[1] + ay, c[2] - 2));
+            while (col < cells.n && cells.key[col] < k) ++col;
+            const bool occupied = col < cells.n && cells.key[col] == k;
+            const BucketSource grid{g, x, mass, q, bucket[cell]};
+            if (!occupied && grid.begin() == grid.end()) continue;
+            const SpanSource span{cells.px,
+                                  cells.py,
+                                  cells.pz,
+                                  cells.w,
+                                  occupied ? cells.start[col] : 0u,
+                                  occupied ? cells.start[col + 1] : 0u};
+            for (int l0 = 0; l0 < kBatch && lanes[cell] >> l0; l0 += kLanes) {
+                const uint32_t on = lanes[cell] >> l0 & ((1u << kLanes) - 1);
+                if (!on) continue;
+                if (occupied)
+                    candidateLanes(span, on, px + l0, py + l0, pz + l0, h, coef, acc + l0);
+                else
+                    candidateLanes(grid, on, px + l0, py + l0, pz + l0, h, coef, acc + l0);
+            }
+        }
+        for (int v = 0; v < nv; ++v) {
+            const float value = acc[v] / rho0;
+            if (!(value > 0.f)) continue;
+            const int t = t0 + v;
+            val[kept] = value;
+            ijk[3 * kept] = lo[0] + t % len[0];
+            ijk[3 * kept + 1] = lo[1] + (t / len[0]) % len[1];
+            ijk[3 * kept + 2] = lo[2] + t / (len[0] * len[1]);
+            ++kept;
+        }
+    }
+    return kept;
+}
+
+/// Sort `n` keys and keep one of each (scratch slots slot .. slot + 5); returns the count,
+/// the unique keys in *out (ascending).
+template <class Ops>
+std::size_t uniqueKeys(Ops& ops, uint64_t* keys, std::size_t n, Scratch slot, const uint64_t** out) {
+    const auto& ex = ops.ex;
+    uint64_t* alt = ops.template scratch<uint64_t>(slot, n);
+    uint32_t* v = ops.template scratch<uint32_t>(slot + 1, n);
+    uint32_t* vAlt = ops.template scratch<uint32_t>(slot + 2, n);
+    ex.parallelFor("splat-iota", n, [=] CLOUD_HD(std::size_t i) { v[i] = uint32_t(i); });
+    bool swapped = false;
+    ops.sortPairs(keys, alt, v, vAlt, n, swapped);
+    const uint64_t* sk = swapped ? alt : keys;
+    uint8_t* head = ops.template scratch<uint8_t>(slot + 3, n);
+    ex.parallelFor("splat-heads", n, [=] CLOUD_HD(std::size_t e) { head[e] = e == 0 || sk[e] != sk[e - 1] ? 1 : 0; });
+    uint32_t* at = ops.template scratch<uint32_t>(slot + 4, n);
+    const std::size_t u = ops.select(head, n, at);
+    uint64_t* uk = ops.template scratch<uint64_t>(slot + 5, u);
+    ex.parallelFor("splat-unique", u, [=] CLOUD_HD(std::size_t g) { uk[g] = sk[at[g]]; });
+    *out = uk;
+    return u;
+}
+
+}  // namespace splat_detail
+
+/// The splat into `out` (host memory): the voxels with a value > 0, in brick order.
+/// q = nullptr: density / rho0; else sum_j m_j / rho0 q_j W (a per-particle quantity, w or v).
+template <class Ops>
+void splatRound(Ops& ops, const Vec3f* x, const float* mass, const float* q, std::size_t n, float h, float vs,
+                float rho0, SparseVoxels& out) {
+    static_assert(sizeof(out.ijk[0]) == 3 * sizeof(int32_t), "voxel coordinates are packed");
+    using namespace splat_detail;
+    const auto& ex = ops.ex;
+    out.voxelSize = vs;
+    out.ijk.clear(), out.value.clear();
+    if (n == 0) return;
+    const GridView g = ops.grid(GridSlot::Splat, x, n, h);
+    const float invH = 1.f / h;
+    uint64_t* keys = ops.template scratch<uint64_t>(Scratch::SplatCellKeys, n);
+    ex.parallelFor("splat-cells", n, [=] CLOUD_HD(std::size_t i) {
+        int c[3];
+        CellKey::cellOf(x[i], invH, c);
+        keys[i] = packCell(c[0], c[1], c[2]);
+    });
+    const uint64_t* occupied = nullptr;
+    const std::size_t nOcc = uniqueKeys(ops, keys, n, Scratch::SplatOccupied, &occupied);
+    uint64_t* dil = ops.template scratch<uint64_t>(Scratch::SplatDilated, nOcc * 27);
+    ex.parallelFor("splat-dilate", nOcc * 27, [=] CLOUD_HD(std::size_t e) {
+        int c[3];
+        unpackCell(occupied[e / 27], c);
+        const int d = int(e % 27);
+        dil[e] = packCell(c[0] + d % 3 - 1, c[1] + (d / 3) % 3 - 1, c[2] + d / 9 - 1);
+    });
+    const uint64_t* bricks = nullptr;
+    const std::size_t nBricks = uniqueKeys(ops, dil, nOcc * 27, Scratch::SplatBricks, &bricks);
+    const int per = int(std::ceil(h / vs)) + 1;
+    const std::size_t slots = std::size_t(per) * per * per;
+    float* val = ops.template scratch<float>(Scratch::SplatValues, nBricks * slots);
+    int32_t* ijk = ops.template scratch<int32_t>(Scratch::SplatCoords, nBricks * slots * 3);
+    uint8_t* keep = ops.template scratch<uint8_t>(Scratch::SplatKeep, nBricks * slots);
+    const float h2 = h * h;
+    ex.parallelFor("splat", nBricks * slots, [=] CLOUD_HD(std::size_t s) {
+        int c[3];
+        unpackCell(bricks[s / slots], c);
+        int lo[3], hi[3], len[3];
+        for (int a = 0; a < 3; ++a) brickRange(c[a], h, vs, per, lo[a], hi[a]), len[a] = hi[a] - lo[a] + 1;
+        const int t = int(s % slots);
+        keep[s] = 0;
+        if (t >= len[0] * len[1] * len[2]) return;
+        const int i = lo[0] + t % len[0], j = lo[1] + (t / len[0]) % len[1], k = lo[2] + t / (len[0] * len[1]);
+        const Vec3f p = Vec3f(float(i), float(j), float(k)) * vs;
+        float sum = 0.f;
+        g.forCandidatesWithin(p, h, [&](uint32_t jp) {
+            const float r2 = length2(p - x[jp]);
+            if (r2 < h2) sum += mass[jp] * (q ? q[jp] : 1.f) * poly6(r2, h);
+        });
+        val[s] = sum / rho0;
+        ijk[3 * s] = i, ijk[3 * s + 1] = j, ijk[3 * s + 2] = k;
+        keep[s] = val[s] > 0.f ? 1 : 0;
+    });
+    uint32_t* at = ops.template scratch<uint32_t>(Scratch::SplatKeptAt, nBricks * slots);
+    const std::size_t m = ops.select(keep, nBricks * slots, at);
+    float* cv = ops.template scratch<float>(Scratch::SplatKeptValues, m);
+    int32_t* cijk = ops.template scratch<int32_t>(Scratch::SplatKeptCoords, m * 3);
+    ex.parallelFor("splat-compact", m, [=] CLOUD_HD(std::size_t e) {
+        const uint32_t s = at[e];
+        cv[e] = val[s];
+        cijk[3 * e] = ijk[3 * s], cijk[3 * e + 1] = ijk[3 * s + 1], cijk[3 * e + 2] = ijk[3 * s + 2];
+    });
+    out.ijk.resize(m);
+    out.value.resize(m);
+    ops.read(reinterpret_cast<int32_t*>(out.ijk.data()), cijk, m * 3);
+    ops.read(out.value.data(), cv, m);
+}
+
+}  // namespace cloud
