@@ -9,6 +9,7 @@
 
 #include "libcloud/core/error.h"
 #include "libcloud/core/params.h"
+#include "libcloud/pbf/simulation.h"
 #include "testutil.h"
 
 using namespace cloud;
@@ -147,4 +148,27 @@ TEST_CASE("cloudmorph params --format: an unknown format names the option and th
     CHECK(r.err == "cloudmorph: error: --format: unknown format 'yaml' (expected text, json or markdown)\n");
     CHECK_THROWS_WITH(parseParamFormat("Text"), "--format: unknown format 'Text' (expected text, json or markdown)");
     CHECK(parseParamFormat("markdown") == ParamFormat::Markdown);
+}
+
+TEST_CASE("Every choice the table lists for a setting's key is handled by SimSettings::fromParams", "[params]") {
+    // The keys read into enums and flags: a choice added to the table without the code to
+    // read it is an error naming the key, not a silent fallback (this test then fails).
+    for (const char* key : {"fluid.calibrate", "fluid.constraint", "control.controller", "control.sigmoid",
+                            "control.flip", "control.rest_profile", "control.damping_speed", "control.approach"}) {
+        const cloud::ParamInfo* info = cloud::findParam(key);
+        REQUIRE(info);
+        REQUIRE(info->choices.size() >= 2);
+        for (const std::string& choice : info->choices) {
+            cloud::ParamSet p;
+            p.set(key, choice);
+            INFO(key << " = " << choice);
+            CHECK_NOTHROW(cloud::SimSettings::fromParams(p));
+        }
+    }
+    // Distinct choices give distinct settings.
+    cloud::ParamSet a, b;
+    a.set("control.flip", "inside"), b.set("control.flip", "none");
+    CHECK(cloud::SimSettings::fromParams(a).control.flip != cloud::SimSettings::fromParams(b).control.flip);
+    a.set("control.approach", "arrive"), b.set("control.approach", "printed");
+    CHECK(cloud::SimSettings::fromParams(a).control.approach != cloud::SimSettings::fromParams(b).control.approach);
 }

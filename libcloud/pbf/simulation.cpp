@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <algorithm>
+#include <initializer_list>
 #include <numeric>
 
 #include <tbb/parallel_reduce.h>
@@ -39,6 +40,22 @@ float latticeGradSum(float d, float h, float mass, float rho0) {
     return float(sum2 + length2(gi));
 }
 
+namespace {
+/// The value of choice parameter `key`: `choices` pairs every choice the table lists with its
+/// value. A choice the table accepts that this code does not handle is an error naming the
+/// key, never a silent fallback to some default.
+template <typename T>
+T choiceOf(const ParamSet& p, const char* key, std::initializer_list<std::pair<const char*, T>> choices) {
+    const std::string v = p.getString(key);
+    std::string known;
+    for (const auto& c : choices) {
+        if (v == c.first) return c.second;
+        known += (known.empty() ? "" : ", ") + std::string(c.first);
+    }
+    CLOUD_THROW(ValueError, key << ": '" << v << "' is not handled by this build (it handles " << known << ")");
+}
+}  // namespace
+
 SimSettings SimSettings::fromParams(const ParamSet& p) {
     SimSettings s;
     const float rho0 = float(p.getFloat("fluid.rest_density"));
@@ -48,7 +65,8 @@ SimSettings SimSettings::fromParams(const ParamSet& p) {
     s.h = float(p.getFloat("fluid.h_factor")) * s.spacing;
     s.nominalMass = givenSpacing > 0 ? rho0 * s.spacing * s.spacing * s.spacing : givenMass;
     s.latticeRho = latticeDensity(s.spacing, s.h, s.nominalMass);
-    s.mass = p.getString("fluid.calibrate") == "mass" ? s.nominalMass * rho0 / s.latticeRho : s.nominalMass;
+    const bool calibrate = choiceOf<bool>(p, "fluid.calibrate", {{"mass", true}, {"none", false}});
+    s.mass = calibrate ? s.nominalMass * rho0 / s.latticeRho : s.nominalMass;
     s.fps = float(p.getFloat("fps"));
     s.substeps = p.getInt("fluid.substeps");
     s.iterations = p.getInt("fluid.iterations");
@@ -63,7 +81,7 @@ SimSettings SimSettings::fromParams(const ParamSet& p) {
 
     s.fluid.h = s.h;
     s.fluid.restDensity = rho0;
-    s.fluid.unilateral = p.getString("fluid.constraint") == "unilateral";
+    s.fluid.unilateral = choiceOf<bool>(p, "fluid.constraint", {{"unilateral", true}, {"bilateral", false}});
     s.fluid.cohesion = float(p.getFloat("fluid.cohesion"));
     // epsilon relative to the denominator at rest, so the softening is scale-free.
     s.fluid.relaxation = float(p.getFloat("fluid.relaxation")) * latticeGradSum(s.spacing, s.h, s.mass, rho0);
@@ -73,30 +91,31 @@ SimSettings SimSettings::fromParams(const ParamSet& p) {
     s.fluid.scorrW = 1.f / poly6(dq * dq, s.h);
 
     ControlParams& c = s.control;
-    const std::string ctl = p.getString("control.controller");
-    c.controller = ctl == "potential"           ? Controller::Potential
-                   : ctl == "control-particles" ? Controller::ControlParticles
-                   : ctl == "sdf-medial"        ? Controller::SdfMedial
-                                                : Controller::Paper;
+    c.controller = choiceOf<Controller>(p, "control.controller",
+                                        {{"paper", Controller::Paper},
+                                         {"potential", Controller::Potential},
+                                         {"control-particles", Controller::ControlParticles},
+                                         {"sdf-medial", Controller::SdfMedial}});
     s.shape = shapeControlFromParams(p);
     s.kessler = kesslerFromParams(p);
     c.alpha = float(p.getFloat("control.alpha"));
     c.beta = float(p.getFloat("control.beta"));
-    c.sigmoid = p.getString("control.sigmoid") == "logistic" ? Sigmoid::Logistic : Sigmoid::Tanh;
-    const std::string flip = p.getString("control.flip");
-    c.flip = flip == "printed" ? FlipRule::Printed : (flip == "none" ? FlipRule::None : FlipRule::Inside);
+    c.sigmoid = choiceOf<Sigmoid>(p, "control.sigmoid", {{"tanh", Sigmoid::Tanh}, {"logistic", Sigmoid::Logistic}});
+    c.flip = choiceOf<FlipRule>(
+        p, "control.flip", {{"inside", FlipRule::Inside}, {"printed", FlipRule::Printed}, {"none", FlipRule::None}});
     c.lengthScale = float(p.getFloat("control.length_scale"));
     c.restDensity = rho0;
     c.densityUnit = float(p.getFloat("control.density_unit"));
     c.velocityUnit = float(p.getFloat("control.velocity_unit"));
     c.distanceRamp = float(p.getFloat("control.distance_ramp"));
     c.rampStart = s.h;
-    c.filledProfile = p.getString("control.rest_profile") == "filled";
+    c.filledProfile = choiceOf<bool>(p, "control.rest_profile", {{"filled", true}, {"constant", false}});
     c.h = s.h;
     c.deadZone = float(p.getFloat("control.dead_zone"));
     c.surfaceOffset = float(p.getFloat("control.surface_offset")) * s.spacing;
-    c.linearDamping = p.getString("control.damping_speed") == "linear";
-    c.approach = p.getString("control.approach") == "printed" ? Approach::Printed : Approach::Arrive;
+    c.linearDamping = choiceOf<bool>(p, "control.damping_speed", {{"squared", false}, {"linear", true}});
+    c.approach =
+        choiceOf<Approach>(p, "control.approach", {{"arrive", Approach::Arrive}, {"printed", Approach::Printed}});
     c.approachSpeed = float(p.getFloat("control.min_approach_speed"));
     c.approachRate = float(p.getFloat("control.approach_rate"));
     c.responseRate = float(p.getFloat("control.response_rate"));
