@@ -362,8 +362,6 @@ openvdb::GridPtrVec readGrids(const std::string& path) {
     }
 }
 
-openvdb::FloatGrid::Ptr readLevelSet(const std::string& path) { return findLevelSet(readGrids(path), path); }
-
 openvdb::FloatGrid::Ptr findLevelSet(const openvdb::GridPtrVec& grids, const std::string& path) {
     openvdb::FloatGrid::Ptr found, onlyLs;
     int levelSets = 0;

@@ -14,9 +14,6 @@ void writeGrids(const std::string& path, const openvdb::GridPtrVec& grids);
 /// Read every grid of a VDB file. @throw IoError naming the path and the problem.
 openvdb::GridPtrVec readGrids(const std::string& path);
 
-/// Read a target level set: grid "sdf" (or, if absent, the only float level set in the file).
-/// @throw IoError / ValueError naming the file and what was expected.
-openvdb::FloatGrid::Ptr readLevelSet(const std::string& path);
 /// The same, among grids already read from `path`.
 openvdb::FloatGrid::Ptr findLevelSet(const openvdb::GridPtrVec& grids, const std::string& path);
 

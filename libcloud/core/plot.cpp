@@ -49,11 +49,6 @@ Table readCsv(const std::string& path) {
     return t;
 }
 
-void plotSvg(const Table& t, const std::string& x, const std::vector<std::string>& ys, const std::string& title,
-             const std::string& path) {
-    plotSvgSeries({t}, {}, x, ys, title, path);
-}
-
 void plotSvgSeries(const std::vector<Table>& tables, const std::vector<std::string>& labels, const std::string& x,
                    const std::vector<std::string>& ys, const std::string& title, const std::string& path) {
     if (tables.empty()) CLOUD_THROW(ValueError, "plot: no table to plot");

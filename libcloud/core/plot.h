@@ -17,14 +17,10 @@ struct Table {
 /// and line.
 Table readCsv(const std::string& path);
 
-/// One panel per column in `ys`, against column `x`; written atomically.
-/// @throw ValueError naming an unknown column (and listing the known ones).
-void plotSvg(const Table& t, const std::string& x, const std::vector<std::string>& ys, const std::string& title,
-             const std::string& path);
-
-/// The same with several tables overlaid, one colour and legend entry each (labels may be
-/// empty for a single table). @throw ValueError for an unknown column or a label count
-/// that does not match.
+/// One panel per column in `ys` against column `x`, the tables overlaid with one colour and
+/// legend entry each (labels may be empty for a single table); written atomically.
+/// @throw ValueError for an unknown column (listing the known ones) or a label count that
+/// does not match.
 void plotSvgSeries(const std::vector<Table>& tables, const std::vector<std::string>& labels, const std::string& x,
                    const std::vector<std::string>& ys, const std::string& title, const std::string& path);
 

@@ -6,6 +6,7 @@
 #include <numeric>
 
 #include <tbb/parallel_reduce.h>
+#include <tbb/parallel_sort.h>
 
 #include "libcloud/core/error.h"
 #include "libcloud/scene/metrics_step.h"
@@ -230,8 +231,9 @@ struct HostStep {
             ex().parallelFor("morton", n, [=](std::size_t i) { key[i] = NeighborBodies::mortonKey(pos[i], inv); });
             s.mSortOrder.resize(n);
             std::iota(s.mSortOrder.begin(), s.mSortOrder.end(), 0u);
-            std::stable_sort(s.mSortOrder.begin(), s.mSortOrder.end(),
-                             [&](uint32_t a, uint32_t b) { return s.mMorton[a] < s.mMorton[b]; });
+            // (key, index) pairs are unique: the parallel sort gives the stable order.
+            tbb::parallel_sort(s.mSortOrder.begin(), s.mSortOrder.end(),
+                               [key](uint32_t a, uint32_t b) { return key[a] != key[b] ? key[a] < key[b] : a < b; });
             s.reorder(s.mSortOrder);
         }
         const std::vector<Vec3f>& pos = predicted ? s.mP.p : s.mP.x;
