@@ -3,7 +3,7 @@
 
 #include <cmath>
 
-#include "platform.h"
+#include "libcloud/core/platform.h"
 
 namespace cloud {
 
