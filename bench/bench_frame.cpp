@@ -31,6 +31,7 @@
 #include <tbb/global_control.h>
 
 #include "bench/bench_cube.h"
+#include "libcloud/core/hash.h"
 #include "libcloud/core/params.h"
 #include "libcloud/scene/scene.h"
 #include "libcloud/pbf/simulation.h"
@@ -42,17 +43,14 @@ namespace {
 
 /// FNV-1a over the voxels' coordinates and value bits, in output order.
 uint64_t checksum(const SparseVoxels& v) {
-    uint64_t s = 1469598103934665603ull;
-    auto mix = [&](uint32_t w) {
-        for (int b = 0; b < 4; ++b) s = (s ^ ((w >> (8 * b)) & 0xFFu)) * 1099511628211ull;
-    };
+    Fnv1a s;
     for (std::size_t i = 0; i < v.value.size(); ++i) {
-        for (int a = 0; a < 3; ++a) mix(uint32_t(v.ijk[i][a]));
+        for (int a = 0; a < 3; ++a) s.word(uint32_t(v.ijk[i][a]));
         uint32_t bits;
         std::memcpy(&bits, &v.value[i], 4);
-        mix(bits);
+        s.word(bits);
     }
-    return s;
+    return s.value;
 }
 
 /// The benchmarks' cube (bench_cube.h) after 3 steps.

@@ -19,6 +19,7 @@
 
 #include <openvdb/openvdb.h>
 
+#include "libcloud/core/hash.h"
 #include "libcloud/scene/scene.h"
 #include "testutil.h"
 #include "vdb/run_scene.h"
@@ -30,10 +31,7 @@ namespace {
 /// FNV-1a over (frame, voxel i j k, value bits) of every active voxel of every frame, in
 /// coordinate order.
 uint64_t densityChecksum(const std::string& dir, int frames, bool& finite) {
-    uint64_t h = 1469598103934665603ull;
-    auto mix = [&](uint32_t w) {
-        for (int b = 0; b < 4; ++b) h = (h ^ ((w >> (8 * b)) & 0xffu)) * 1099511628211ull;
-    };
+    Fnv1a h;
     finite = true;
     for (int f = 0; f <= frames; ++f) {
         openvdb::io::File file(framePath(dir, "cloud", f));
@@ -44,15 +42,15 @@ uint64_t densityChecksum(const std::string& dir, int frames, bool& finite) {
         std::vector<std::pair<openvdb::Coord, float>> v;
         for (auto it = grid->cbeginValueOn(); it; ++it) v.emplace_back(it.getCoord(), *it);
         std::sort(v.begin(), v.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
-        mix(uint32_t(f));
+        h.word(uint32_t(f));
         for (const auto& [c, value] : v) {
             uint32_t bits;
             std::memcpy(&bits, &value, 4);
-            mix(uint32_t(c.x())), mix(uint32_t(c.y())), mix(uint32_t(c.z())), mix(bits);
+            h.word(uint32_t(c.x())), h.word(uint32_t(c.y())), h.word(uint32_t(c.z())), h.word(bits);
             finite = finite && std::isfinite(value);
         }
     }
-    return h;
+    return h.value;
 }
 
 struct GoldenRun {

@@ -15,6 +15,7 @@
 #include "libcloud/core/device.h"
 #include "libcloud/core/error.h"
 #include "libcloud/core/fileutil.h"
+#include "libcloud/core/hash.h"
 #include "vdb/dense_field.h"
 #include "vdb/grid_io.h"
 #include "vdb/shapes_io.h"
@@ -28,17 +29,13 @@ namespace {
 std::atomic<bool> gStop{false};
 const char kCheckpointMagic[] = "CLOUDMORPH-CHECKPOINT 1\n";
 
-uint64_t fnv1a(const std::string& s) {
-    uint64_t h = 1469598103934665603ull;
-    for (unsigned char c : s) h = (h ^ c) * 1099511628211ull;
-    return h;
-}
-
 // The scene's identity for resuming: everything but the frame count (a run may be extended).
 uint64_t sceneHash(const Scene& sc) {
     Scene copy = sc;
     copy.params.set("frames", "0");
-    return fnv1a(sceneToJson(copy));
+    Fnv1a h;
+    h.bytes(sceneToJson(copy));
+    return h.value;
 }
 
 // A report record: the frame's numbers and every field of Metrics (libcloud/scene/metrics.h).
