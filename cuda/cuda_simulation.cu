@@ -313,9 +313,6 @@ public:
             gatherVia(o, a, spareFor(a), static_cast<void*>(&a) == &p || static_cast<void*>(&a) == &mass);
         });
     }
-    DeviceBuffer<Vec3f>& spareFor(const DeviceBuffer<Vec3f>&) { return tmpV; }
-    DeviceBuffer<float>& spareFor(const DeviceBuffer<float>&) { return tmpF; }
-    DeviceBuffer<uint32_t>& spareFor(const DeviceBuffer<uint32_t>&) { return tmpU; }
     /// a = a[o] through the spare buffer: swapped with it, or copied back (inPlace).
     template <typename T>
     void gatherVia(const uint32_t* o, DeviceBuffer<T>& a, DeviceBuffer<T>& spare, bool inPlace) {

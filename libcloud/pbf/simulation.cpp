@@ -169,8 +169,7 @@ void Simulation::setArrival(std::shared_ptr<const SdfField> guide, const Arrival
 
 template <typename T>
 void Simulation::gather(std::vector<T>& a, const std::vector<uint32_t>& order) {
-    // through the spare array of its element size (tmpV, tmpF or tmpU), swapped in
-    std::vector<T>& tmp = spareFor(a);
+    std::vector<T>& tmp = mW.spareFor(a);
     tmp.resize(a.size());
     const T* src = a.data();
     T* dst = tmp.data();

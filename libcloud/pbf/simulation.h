@@ -98,6 +98,12 @@ struct StepScratch {
     Array<Vec3f> vtmp;   ///< only with fluid.xsph
     Array<float> rest;   ///< only with fluid.cohesion toward the filled profile (made at first use)
 
+    /// The spare array of `a`'s element type (tmpV, tmpF or tmpU): a gather of `a` writes
+    /// into it, then swaps it in (the Morton re-sort of both backends).
+    Array<Vec3f>& spareFor(const Array<Vec3f>&) { return tmpV; }
+    Array<float>& spareFor(const Array<float>&) { return tmpF; }
+    Array<uint32_t>& spareFor(const Array<uint32_t>&) { return tmpU; }
+
     /// f(name, array) over the arrays every step needs and those of the effects `s` turns on
     /// (rest is made where it is first used); with s null over all of them.
     template <typename F>
@@ -213,9 +219,6 @@ private:
     void reorder(const std::vector<uint32_t>& order);
     template <typename T>
     void gather(std::vector<T>& a, const std::vector<uint32_t>& order);
-    std::vector<Vec3f>& spareFor(const std::vector<Vec3f>&) { return mW.tmpV; }
-    std::vector<float>& spareFor(const std::vector<float>&) { return mW.tmpF; }
-    std::vector<uint32_t>& spareFor(const std::vector<uint32_t>&) { return mW.tmpU; }
 
     StepState mC;  // settings, targets, phase settings, counters (libcloud/pbf/step.h)
     ParticleStore mP;
