@@ -34,6 +34,7 @@
 #include "libcloud/phase/phase_step.h"
 #include "libcloud/splat/splat_step.h"
 #include "libcloud/pbf/step.h"
+#include "libcloud/scene/checkpoint.h"
 
 namespace cloud {
 

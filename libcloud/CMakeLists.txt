@@ -2,7 +2,7 @@
 # core/ (errors, parameters, the parallel-for), sph/ (kernels, lanes, neighbours), geometry/
 # (meshes, SDF fields, shapes), control/ (the paper's force, the comparison controllers, the
 # arrival guide), pbf/ (the step and its passes), phase/ (phase transitions, microphysics),
-# splat/ and scene/ (scenes, metrics). No OpenVDB here (that lives in vdb/).
+# splat/ and scene/ (scenes, metrics, checkpoints). No OpenVDB here (that lives in vdb/).
 add_library(cloud_core STATIC
     core/params.cpp
     geometry/mesh_io.cpp
@@ -18,6 +18,7 @@ add_library(cloud_core STATIC
     phase/microphysics.cpp
     splat/splat.cpp
     scene/scene.cpp
+    scene/checkpoint.cpp
     core/plot.cpp
 )
 add_library(cloud::core ALIAS cloud_core)

@@ -15,130 +15,19 @@
 #include "libcloud/core/device.h"
 #include "libcloud/core/error.h"
 #include "libcloud/core/fileutil.h"
-#include "libcloud/core/hash.h"
 #include "vdb/dense_field.h"
 #include "vdb/grid_io.h"
 #include "vdb/shapes_io.h"
 #include "vdb/volumes.h"
 
-#include <nlohmann/json.hpp>
-
 namespace cloud {
 
 namespace {
 std::atomic<bool> gStop{false};
-const char kCheckpointMagic[] = "CLOUDMORPH-CHECKPOINT 1\n";
-
-// The scene's identity for resuming: everything but the frame count (a run may be extended).
-uint64_t sceneHash(const Scene& sc) {
-    Scene copy = sc;
-    copy.params.set("frames", "0");
-    Fnv1a h;
-    h.bytes(sceneToJson(copy));
-    return h.value;
-}
-
-// A report record: the frame's numbers and every field of Metrics (libcloud/scene/metrics.h).
-nlohmann::json reportJson(const FrameReport& f) {
-    nlohmann::json j = {{"frame", f.frame}, {"time", f.time}, {"ms_frame", f.msFrame}, {"ms_stage", f.msStage}};
-    forEachMetric(f.metrics, [&](const MetricField& field, const auto& v) { j[field.key] = v; });
-    return j;
-}
-
-FrameReport reportFrom(const nlohmann::json& j) {
-    FrameReport f;
-    f.frame = j.at("frame"), f.time = j.at("time"), f.msFrame = j.at("ms_frame");
-    f.msStage = j.at("ms_stage").get<std::map<std::string, double>>();
-    forEachMetric(f.metrics, [&](const MetricField& field, auto& v) {
-        v = field.flags & metric::kOptional ? j.value(field.key, v) : j.at(field.key).get<std::decay_t<decltype(v)>>();
-    });
-    return f;
-}
-
-struct CheckpointInfo {
-    std::string version, sceneJson;
-    uint64_t hash = 0, nSource = 0;
-    int32_t frame = 0;
-    std::vector<FrameReport> reports;
-};
-
-void writeString(std::ostream& os, const std::string& s) {
-    const uint64_t n = s.size();
-    os.write(reinterpret_cast<const char*>(&n), sizeof n);
-    os.write(s.data(), std::streamsize(n));
-}
-
-std::string readString(std::istream& is, const std::string& path) {
-    uint64_t n = 0;
-    is.read(reinterpret_cast<char*>(&n), sizeof n);
-    if (!is || n > (uint64_t(1) << 32)) CLOUD_THROW(IoError, qpath(path) << ": truncated or corrupt checkpoint");
-    std::string s(n, '\0');
-    is.read(&s[0], std::streamsize(n));
-    if (!is) CLOUD_THROW(IoError, qpath(path) << ": truncated checkpoint");
-    return s;
-}
-
-template <typename Sim>
-void writeCheckpoint(const std::string& outDir, const Scene& scene, Sim& sim, int frame, std::size_t nSource,
-                     const std::vector<FrameReport>& reports) {
-    const std::string path = checkpointPath(outDir);
-    writeAtomically(path, [&](const std::string& tmp) {
-        std::ofstream os(tmp, std::ios::binary);
-        if (!os) CLOUD_THROW(IoError, qpath(path) << ": cannot open for writing");
-        os << kCheckpointMagic;
-        writeString(os, std::string("cloudmorph ") + CLOUD_VERSION);
-        writeString(os, sceneToJson(scene));
-        const uint64_t hash = sceneHash(scene), ns = nSource;
-        const int32_t fr = frame;
-        os.write(reinterpret_cast<const char*>(&hash), sizeof hash);
-        os.write(reinterpret_cast<const char*>(&ns), sizeof ns);
-        os.write(reinterpret_cast<const char*>(&fr), sizeof fr);
-        nlohmann::json rep = nlohmann::json::array();
-        for (const auto& r : reports) rep.push_back(reportJson(r));
-        writeString(os, rep.dump());
-        sim.saveState(os);
-        if (!os.flush()) CLOUD_THROW(IoError, qpath(path) << ": write failed (disk full?)");
-    });
-}
-
-CheckpointInfo readCheckpointHeader(std::istream& is, const std::string& path) {
-    char magic[sizeof kCheckpointMagic - 1];
-    is.read(magic, sizeof magic);
-    if (!is || std::string(magic, sizeof magic) != kCheckpointMagic)
-        CLOUD_THROW(IoError, qpath(path) << ": not a cloudmorph checkpoint");
-    CheckpointInfo c;
-    c.version = readString(is, path);
-    if (c.version != std::string("cloudmorph ") + CLOUD_VERSION)
-        CLOUD_THROW(IoError, qpath(path) << ": written by " << c.version << ", this is cloudmorph " << CLOUD_VERSION
-                                         << "; a checkpoint resumes only with the version that wrote it");
-    c.sceneJson = readString(is, path);
-    is.read(reinterpret_cast<char*>(&c.hash), sizeof c.hash);
-    is.read(reinterpret_cast<char*>(&c.nSource), sizeof c.nSource);
-    is.read(reinterpret_cast<char*>(&c.frame), sizeof c.frame);
-    if (!is) CLOUD_THROW(IoError, qpath(path) << ": truncated checkpoint");
-    try {
-        for (const auto& j : nlohmann::json::parse(readString(is, path))) c.reports.push_back(reportFrom(j));
-    } catch (const nlohmann::json::exception& e) {
-        CLOUD_THROW(IoError, qpath(path) << ": corrupt metrics record (" << e.what() << ")");
-    }
-    return c;
-}
 }  // namespace
 
 void requestStop() { gStop.store(true); }
 bool stopRequested() { return gStop.load(); }
-
-std::string checkpointPath(const std::string& outDir) {
-    return (std::filesystem::path(outDir) / "checkpoint.cmck").string();
-}
-
-Scene sceneFromCheckpoint(const std::string& outDir) {
-    const std::string path = checkpointPath(outDir);
-    std::ifstream is(path, std::ios::binary);
-    if (!is) CLOUD_THROW(IoError, qpath(path) << ": no checkpoint to resume from");
-    CheckpointInfo c = readCheckpointHeader(is, path);
-    return sceneFromJson(c.sceneJson, path);
-}
 
 std::string framePath(const std::string& dir, const std::string& name, int frame) {
     char buf[32];
@@ -356,29 +245,11 @@ struct RunPlan {
     std::vector<std::size_t> nTarget;  ///< lattice points inside each target
     std::size_t nSource = 0;           ///< particles the run starts with
     ParticleStore particles;           ///< the sampled sources (empty when resuming)
-    std::unique_ptr<std::ifstream> resumeStream;
+    std::unique_ptr<std::istream> resumeStream;
     CheckpointInfo resumed;
     PhaseSettings phase;
     AirParcels air;
 };
-
-/// Resuming: opens the checkpoint, which must come from this scene and this version, at a
-/// frame within `frames`; the stream is left at the simulation's state.
-std::unique_ptr<std::ifstream> openCheckpoint(const Scene& scene, const std::string& outDir, int frames,
-                                              CheckpointInfo& info) {
-    const std::string path = checkpointPath(outDir);
-    auto is = std::make_unique<std::ifstream>(path, std::ios::binary);
-    if (!*is) CLOUD_THROW(IoError, qpath(path) << ": no checkpoint to resume from");
-    info = readCheckpointHeader(*is, path);
-    if (info.hash != sceneHash(scene))
-        CLOUD_THROW(ValueError, qpath(path) << ": the checkpoint is from another scene (or other parameters); "
-                                               "resume with the scene that wrote it, or `simulate --resume "
-                                            << outDir << "` alone");
-    if (info.frame > frames)
-        CLOUD_THROW(ValueError,
-                    qpath(path) << ": the checkpoint is at frame " << info.frame << ", beyond 'frames' = " << frames);
-    return is;
-}
 
 /// Everything that reads input, before anything is written: the targets (SDFs), then the
 /// checkpoint (resuming) or the sources.
@@ -675,7 +546,8 @@ private:
         const bool stop = stopRequested() || f == mPlan.opt.stopAfterFrame;
         if ((every > 0 && (f % every == 0 || f == frames)) || (stop && f < frames)) {
             mWriter.wait(mSim.stageTimes());  // the frames a checkpoint counts are on disk
-            writeCheckpoint(mOut.dir, mPlan.scene, mSim, f, mPlan.nSource, mSum.frames);
+            writeCheckpoint(mOut.dir, mPlan.scene, f, mPlan.nSource, mSum.frames,
+                            [&](std::ostream& os) { mSim.saveState(os); });
         }
         if (stop && f < frames)
             CLOUD_THROW(Interrupted, "stopped after frame " << f << " of " << frames

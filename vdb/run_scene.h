@@ -11,19 +11,12 @@
 
 #include "libcloud/core/error.h"
 #include "libcloud/core/parallel.h"
+#include "libcloud/scene/checkpoint.h"
 #include "libcloud/scene/scene.h"
 #include "libcloud/pbf/simulation.h"
 #include "libcloud/splat/splat.h"
 
 namespace cloud {
-
-struct FrameReport {
-    int frame = 0;    ///< 0 = the initial state
-    double time = 0;  ///< s
-    Metrics metrics;
-    double msFrame = 0;                     ///< wall time of this frame (simulation + output), ms
-    std::map<std::string, double> msStage;  ///< this frame's stage times, ms
-};
 
 /// Thrown when a run stopped on request (SIGINT/SIGTERM) after writing a checkpoint.
 class Interrupted : public Error {
@@ -85,12 +78,6 @@ openvdb::FloatGrid::Ptr densityGrid(const SparseVoxels& v, const std::string& na
 DVec3 sceneOrigin(const Scene& scene);
 /// `s` moved by -origin.
 ShapeSpec shifted(ShapeSpec s, const DVec3& origin);
-
-/// The checkpoint of a run: outDir/checkpoint.cmck.
-std::string checkpointPath(const std::string& outDir);
-/// The scene recorded in a checkpoint (for `simulate --resume DIR`).
-/// @throw IoError naming the file when it is missing, corrupt or from another version.
-Scene sceneFromCheckpoint(const std::string& outDir);
 
 /// Path of frame `frame`: DIR/NAME.0001.vdb (4 digits, the Houdini/Blender convention).
 std::string framePath(const std::string& dir, const std::string& name, int frame);

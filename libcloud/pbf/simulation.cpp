@@ -12,9 +12,7 @@
 #include "libcloud/scene/metrics_step.h"
 #include "libcloud/core/params.h"
 #include "libcloud/pbf/step.h"
-
-#include <istream>
-#include <ostream>
+#include "libcloud/scene/checkpoint.h"
 
 namespace cloud {
 
@@ -340,91 +338,6 @@ Metrics metricsOf(const ParticleStore& P, const float* rho, const AirParcels& ai
                    [](const MetricsSums* c, std::size_t nc, MetricsSums* cd, const MetricsSums* a, std::size_t na,
                       MetricsSums* ad) { std::copy(c, c + nc, cd), std::copy(a, a + na, ad); });
     return metricsFromSums(a, in.n, air.size(), P.hasTheta(), frame);
-}
-
-namespace {
-constexpr uint32_t kStateMagic = 0x4B434D43;  // "CMCK"
-// 2: theta (empty unless microphysics.kessler); 3: the control-particle set; 4: the arrival
-// control's speed and fill guide
-constexpr uint32_t kStateVersion = 4;
-
-template <typename T>
-void putVec(std::ostream& os, const std::vector<T>& v) {
-    const uint64_t n = v.size();
-    os.write(reinterpret_cast<const char*>(&n), sizeof n);
-    os.write(reinterpret_cast<const char*>(v.data()), std::streamsize(n * sizeof(T)));
-}
-template <typename T>
-void getVec(std::istream& is, std::vector<T>& v) {
-    uint64_t n = 0;
-    is.read(reinterpret_cast<char*>(&n), sizeof n);
-    if (!is || n > (uint64_t(1) << 34)) CLOUD_THROW(IoError, "checkpoint: truncated or corrupt particle data");
-    v.resize(n);
-    is.read(reinterpret_cast<char*>(v.data()), std::streamsize(n * sizeof(T)));
-    if (!is) CLOUD_THROW(IoError, "checkpoint: truncated particle data");
-}
-template <typename T>
-void putPod(std::ostream& os, const T& v) {
-    os.write(reinterpret_cast<const char*>(&v), sizeof v);
-}
-template <typename T>
-void getPod(std::istream& is, T& v) {
-    is.read(reinterpret_cast<char*>(&v), sizeof v);
-    if (!is) CLOUD_THROW(IoError, "checkpoint: truncated state");
-}
-}  // namespace
-
-void writeSimState(std::ostream& os, const SimState& st, const ParticleStore& P, const AirParcels& air) {
-    putPod(os, kStateMagic);
-    putPod(os, kStateVersion);
-    putPod(os, int64_t(st.frame));
-    putPod(os, st.nextId);
-    P.forEach(WithTheta::Yes, [&](const char*, const auto& a) { putVec(os, a); });
-    putVec(os, st.refPos);
-    air.forEach([&](const char*, const auto& a) { putVec(os, a); });
-    putVec(os, st.cpFrom), putVec(os, st.cpTo);
-    putPod(os, st.cpSpacing), putPod(os, st.cpTravelTime), putPod(os, st.cpElapsed);
-    putPod(os, st.steer);
-    const SdfField empty;
-    const SdfField& g = st.guide ? *st.guide : empty;
-    putPod(os, g.origin), putPod(os, g.voxel), putPod(os, g.n), putVec(os, g.phi), putVec(os, g.grad);
-}
-
-void readSimState(std::istream& is, SimState& st, ParticleStore& P, AirParcels& air, bool theta) {
-    uint32_t magic = 0, version = 0;
-    getPod(is, magic);
-    getPod(is, version);
-    if (magic != kStateMagic) CLOUD_THROW(IoError, "checkpoint: not a cloudmorph simulation state");
-    if (version != kStateVersion)
-        CLOUD_THROW(IoError, "checkpoint: state version " << version << ", this build reads version " << kStateVersion);
-    int64_t frame = 0;
-    getPod(is, frame);
-    getPod(is, st.nextId);
-    P.forEach(WithTheta::Yes, [&](const char*, auto& a) { getVec(is, a); });
-    getVec(is, st.refPos);
-    air.forEach([&](const char*, auto& a) { getVec(is, a); });
-    getVec(is, st.cpFrom), getVec(is, st.cpTo);
-    getPod(is, st.cpSpacing), getPod(is, st.cpTravelTime), getPod(is, st.cpElapsed);
-    getPod(is, st.steer);
-    auto g = std::make_shared<SdfField>();
-    getPod(is, g->origin), getPod(is, g->voxel), getPod(is, g->n), getVec(is, g->phi), getVec(is, g->grad);
-    if (!g->phi.empty()) {
-        const std::size_t cells = std::size_t(std::max(g->n[0], 0)) * std::max(g->n[1], 0) * std::max(g->n[2], 0);
-        if (g->phi.size() != cells || g->grad.size() != cells || !g->view().valid())
-            CLOUD_THROW(IoError, "checkpoint: inconsistent fill guide");
-        st.guide = std::move(g);
-    }
-    const std::size_t n = P.x.size();
-    bool sizesAgree = true;
-    P.forEach(P.withTheta(), [&](const char*, const auto& a) { sizesAgree = sizesAgree && a.size() == n; });
-    air.forEach([&](const char*, const auto& a) { sizesAgree = sizesAgree && a.size() == air.size(); });
-    if (!sizesAgree || (!st.refPos.empty() && st.refPos.size() != n) || st.cpFrom.size() != st.cpTo.size() ||
-        (!st.cpFrom.empty() && !(st.cpTravelTime > 0.f)))
-        CLOUD_THROW(IoError, "checkpoint: inconsistent array sizes");
-    if (n > 0 && P.hasTheta() != theta)
-        CLOUD_THROW(IoError, "checkpoint: saved with microphysics.kessler "
-                                 << (P.hasTheta() ? "on" : "off") << ", the scene has it " << (theta ? "on" : "off"));
-    st.frame = long(frame);
 }
 
 void Simulation::saveState(std::ostream& os) const {

@@ -67,26 +67,6 @@ struct MetricsSums;
 Metrics metricsFromSums(const MetricsSums& sums, std::size_t n, std::size_t air, bool hasTheta,
                         const PhaseStats& frame);
 
-/// The binary, versioned dynamic state (see Simulation::saveState), shared by both backends.
-struct SimState {
-    long frame = 0;
-    uint32_t nextId = 0;
-    std::vector<Vec3f> refPos;  ///< positions at the last neighbour build (empty: none)
-    /// control.controller=control-particles: the matched set (empty: none yet); its positions
-    /// are a function of these and `cpElapsed`, rebuilt on load.
-    std::vector<Vec3f> cpFrom, cpTo;
-    float cpSpacing = 0.f, cpTravelTime = 1.f, cpElapsed = 0.f;
-    /// control.approach = arrive: the travel speed for the current target (m/s) and the fill
-    /// guide last built (null: none), so that a resumed run steers as the straight one did.
-    ArrivalSteer steer;
-    std::shared_ptr<const SdfField> guide;
-};
-void writeSimState(std::ostream& os, const SimState& s, const ParticleStore& P, const AirParcels& air);
-/// @throw IoError on a truncated, foreign or inconsistent stream.
-/// `theta`: whether the reading simulation runs microphysics (the state must then hold theta,
-/// and must not otherwise).
-void readSimState(std::istream& is, SimState& s, ParticleStore& P, AirParcels& air, bool theta);
-
 /// The scratch arrays of a step, n entries each, declared once for both backends.
 template <template <typename> class Array>
 struct StepScratch {

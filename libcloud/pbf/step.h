@@ -35,6 +35,7 @@
 #include "libcloud/phase/phase.h"
 #include "libcloud/geometry/sdf_field.h"
 #include "libcloud/pbf/simulation.h"
+#include "libcloud/scene/checkpoint.h"
 
 namespace cloud {
 

@@ -1,9 +1,11 @@
 // libcloud/scene/metrics.h - the per-frame numbers of a run, declared once in CLOUD_METRICS: the
 // Metrics struct, the columns of metrics.csv and metrics.jsonl and the checkpoint's report
-// records (vdb/run_scene.cpp) are all generated from that one list, in its order.
+// records (libcloud/scene/checkpoint.cpp) are all generated from that one list, in its order.
 #pragma once
 
 #include <cstddef>
+#include <map>
+#include <string>
 
 namespace cloud {
 
@@ -52,6 +54,15 @@ struct Metrics {
 #define CLOUD_METRIC_MEMBER(type, member, init, key, flags, help) type member = init;
     CLOUD_METRICS(CLOUD_METRIC_MEMBER)
 #undef CLOUD_METRIC_MEMBER
+};
+
+/// A frame's report: its metrics and times (runScene's summary, the checkpoint's records).
+struct FrameReport {
+    int frame = 0;    ///< 0 = the initial state
+    double time = 0;  ///< s
+    Metrics metrics;
+    double msFrame = 0;                     ///< wall time of this frame (simulation + output), ms
+    std::map<std::string, double> msStage;  ///< this frame's stage times, ms
 };
 
 /// The description of one field of Metrics.
