@@ -76,6 +76,19 @@ TEST_CASE("A stopped run resumes to the same frames, voxel for voxel (phase tran
     CHECK(sceneToJson(back) == sceneToJson(growth(14)));
 }
 
+TEST_CASE("A run asks its interrupter after each frame and stops with a checkpoint where it says so", "[checkpoint]") {
+    testutil::TempDir dir("ckint");
+    RunOptions o;
+    o.outDir = dir / "run";
+    int asked = 0;
+    o.wasInterrupted = [&] { return ++asked == 3; };
+    CHECK_THROWS_AS(runScene(growth(10), o), Interrupted);
+    CHECK(asked == 3);
+    CHECK(std::filesystem::exists(checkpointPath(dir / "run")));
+    CHECK(std::filesystem::exists(framePath(dir / "run", "cloud", 3)));
+    CHECK_FALSE(std::filesystem::exists(framePath(dir / "run", "cloud", 4)));
+}
+
 TEST_CASE("A stopped control-particles run resumes with its control set, not a new one", "[checkpoint][controllers]") {
     // The set is sampled from the cloud once per target (libcloud/control/controllers.h); sampled again
     // from the resumed cloud it would differ, and so would every frame after the resume. The

@@ -22,13 +22,6 @@
 
 namespace cloud {
 
-namespace {
-std::atomic<bool> gStop{false};
-}  // namespace
-
-void requestStop() { gStop.store(true); }
-bool stopRequested() { return gStop.load(); }
-
 std::string framePath(const std::string& dir, const std::string& name, int frame) {
     char buf[32];
     std::snprintf(buf, sizeof buf, ".%04d.vdb", frame);
@@ -543,7 +536,8 @@ private:
         mSim.advanceFrame();
         emit(f, t0, before);
         const int frames = mOut.frames, every = mOut.checkpointEvery;
-        const bool stop = stopRequested() || f == mPlan.opt.stopAfterFrame;
+        const RunOptions& opt = mPlan.opt;
+        const bool stop = (opt.wasInterrupted && opt.wasInterrupted()) || f == opt.stopAfterFrame;
         if ((every > 0 && (f % every == 0 || f == frames)) || (stop && f < frames)) {
             mWriter.wait(mSim.stageTimes());  // the frames a checkpoint counts are on disk
             writeCheckpoint(mOut.dir, mPlan.scene, f, mPlan.nSource, mSum.frames,

@@ -2,7 +2,6 @@
 // per-frame metrics. The library form of `cloudmorph simulate`.
 #pragma once
 
-#include <atomic>
 #include <functional>
 #include <string>
 #include <vector>
@@ -18,15 +17,11 @@
 
 namespace cloud {
 
-/// Thrown when a run stopped on request (SIGINT/SIGTERM) after writing a checkpoint.
+/// Thrown when a run stopped on request (RunOptions::wasInterrupted) after writing a checkpoint.
 class Interrupted : public Error {
 public:
     using Error::Error;
 };
-
-/// Ask a running runScene to stop after the frame in progress (async-signal-safe).
-void requestStop();
-bool stopRequested();
 
 /// control.approach = arrive: how a target's travel was planned when it started.
 struct ArrivalPlan {
@@ -43,6 +38,10 @@ struct RunOptions {
     std::string outDir;       ///< overrides output.dir (relative to the working directory)
     bool resume = false;      ///< continue from outDir/checkpoint.cmck (the scene must match)
     int stopAfterFrame = -1;  ///< tests: behave as if a stop was requested after this frame
+    /// Asked after each frame, on runScene's thread, as OpenVDB's tools ask their interrupter:
+    /// true stops the run there with a checkpoint, then Interrupted. Empty: never asked.
+    /// (`cloudmorph simulate` answers from a flag its SIGINT/SIGTERM handler sets.)
+    std::function<bool()> wasInterrupted;
     Backend backend = Backend::Cpu;
     std::function<void(const FrameReport&, int totalFrames)> onFrame;  ///< progress
     std::function<void(const ArrivalPlan&)> onArrival;  ///< a target's travel planned (control.approach = arrive)

@@ -1,4 +1,5 @@
 // cloudmorph simulate SCENE.json | --source A --target B: scene -> VDB sequence.
+#include <atomic>
 #include <csignal>
 #include <cstdio>
 #include <iomanip>
@@ -16,6 +17,12 @@
 namespace cloudmorph {
 
 namespace {
+// Set by the SIGINT/SIGTERM handler, read by the run after each frame (RunOptions::
+// wasInterrupted); lock-free, so that setting it from a handler is async-signal-safe.
+std::atomic<bool> gStopRequested{false};
+static_assert(std::atomic<bool>::is_always_lock_free, "a signal handler may only set a lock-free atomic");
+void requestStop(int) { gStopRequested.store(true); }
+
 struct SimOptions {
     std::string scene, outDir, device = "auto", spacing, resume;
     std::vector<std::string> sources, targets, sets;
@@ -103,8 +110,9 @@ RunFn addSimulate(CLI::App& app) {
         ro.outDir = o->outDir;
         ro.resume = resume;
         // SIGINT/SIGTERM: finish the frame, write a checkpoint, stop (exit 130).
-        std::signal(SIGINT, [](int) { cloud::requestStop(); });
-        std::signal(SIGTERM, [](int) { cloud::requestStop(); });
+        std::signal(SIGINT, requestStop);
+        std::signal(SIGTERM, requestStop);
+        ro.wasInterrupted = [] { return gStopRequested.load(); };
         const cloud::CudaDeviceInfo dev = cloud::queryCudaDevices();
         if (o->device == "cuda") {
             if (dev.count == 0) throw cloud::CudaError("--device cuda: no CUDA device (" + dev.whyNone + ")");
