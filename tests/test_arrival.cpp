@@ -219,6 +219,10 @@ TEST_CASE("A condensed particle carries its site's water fraction of the parcel'
         ph.condense = true;
         ph.h = s.h, ph.spacing = s.spacing, ph.restDensity = s.fluid.restDensity;
         ph.condensedWater = mode;
+        // Sites against rho0 and no distance kept: the parcels beside the sparse cloud
+        // condense wherever it is thin; this case reads only what they carry.
+        ph.filledProfile = false;
+        ph.minDistance = 0.f;
         PhaseWorkspace ws;
         ParticleStore Q = P;
         AirParcels A = air;

@@ -11,6 +11,7 @@
 #include "libcloud/core/params.h"
 #include "libcloud/pbf/simulation.h"
 #include "testutil.h"
+#include "vdb/mesh_to_sdf.h"
 
 using namespace cloud;
 
@@ -165,10 +166,145 @@ TEST_CASE("Every choice the table lists for a setting's key is handled by SimSet
             CHECK_NOTHROW(cloud::SimSettings::fromParams(p));
         }
     }
+    // The same for the phase settings.
+    for (const char* key : {"phase.condensed_water", "phase.rest_profile", "phase.budget"}) {
+        const cloud::ParamInfo* info = cloud::findParam(key);
+        REQUIRE(info);
+        for (const std::string& choice : info->choices) {
+            cloud::ParamSet p;
+            p.set(key, choice);
+            INFO(key << " = " << choice);
+            CHECK_NOTHROW(cloud::phaseSettingsFromParams(p, cloud::SimSettings::fromParams(p)));
+        }
+    }
     // Distinct choices give distinct settings.
     cloud::ParamSet a, b;
     a.set("control.flip", "inside"), b.set("control.flip", "none");
     CHECK(cloud::SimSettings::fromParams(a).control.flip != cloud::SimSettings::fromParams(b).control.flip);
     a.set("control.approach", "arrive"), b.set("control.approach", "printed");
     CHECK(cloud::SimSettings::fromParams(a).control.approach != cloud::SimSettings::fromParams(b).control.approach);
+}
+
+TEST_CASE("A settings struct built without a ParamSet holds the table's defaults, field by field", "[params]") {
+    // The table decides every default; the structs' initialisers repeat them so that code and
+    // tests can build one without a ParamSet. A field read from one row compares exactly; one
+    // derived from several (libcloud/core/defaults.h: h from the spacing, the calibrated
+    // mass, ...) to float rounding, whatever the build's instruction set.
+    const ParamSet p;
+    const SimSettings t = SimSettings::fromParams(p), d;
+    auto derived = [](float v) { return Approx(v).epsilon(1e-6); };
+    SECTION("SimSettings") {
+        CHECK(d.spacing == derived(t.spacing));
+        CHECK(d.h == derived(t.h));
+        CHECK(d.mass == derived(t.mass));
+        CHECK(d.nominalMass == t.nominalMass);
+        CHECK(d.latticeRho == derived(t.latticeRho));
+        CHECK(d.fps == t.fps);
+        CHECK(d.substeps == t.substeps);
+        CHECK(d.iterations == t.iterations);
+        CHECK(d.maxSpeed == t.maxSpeed);
+        CHECK(d.skin == t.skin);
+        CHECK(d.xsph == t.xsph);
+        CHECK(d.vorticity == t.vorticity);
+        CHECK(d.scorr == t.scorr);
+        CHECK(d.cudaGraphs == t.cudaGraphs);
+        CHECK(d.water == t.water);
+        CHECK(d.vapor == t.vapor);
+    }
+    SECTION("FluidParams") {
+        const FluidParams &a = t.fluid, &b = d.fluid;
+        CHECK(b.h == derived(a.h));
+        CHECK(b.restDensity == a.restDensity);
+        CHECK(b.relaxation == derived(a.relaxation));
+        CHECK(b.unilateral == a.unilateral);
+        CHECK(b.cohesion == a.cohesion);
+        CHECK(b.cohesionRest == a.cohesionRest);
+        CHECK(b.scorrK == a.scorrK);
+        CHECK(b.scorrN == a.scorrN);
+        CHECK(b.scorrW == derived(a.scorrW));
+    }
+    SECTION("ControlParams") {
+        const ControlParams &a = t.control, &b = d.control;
+        CHECK(b.controller == a.controller);
+        CHECK(b.alpha == a.alpha);
+        CHECK(b.beta == a.beta);
+        CHECK(b.sigmoid == a.sigmoid);
+        CHECK(b.flip == a.flip);
+        CHECK(b.lengthScale == a.lengthScale);
+        CHECK(b.restDensity == a.restDensity);
+        CHECK(b.velocityUnit == a.velocityUnit);
+        CHECK(b.densityUnit == a.densityUnit);
+        CHECK(b.distanceRamp == a.distanceRamp);
+        CHECK(b.rampStart == derived(a.rampStart));
+        CHECK(b.filledProfile == a.filledProfile);
+        CHECK(b.h == derived(a.h));
+        CHECK(b.deadZone == a.deadZone);
+        CHECK(b.linearDamping == a.linearDamping);
+        CHECK(b.surfaceOffset == a.surfaceOffset);
+        CHECK(b.approach == a.approach);
+        CHECK(b.approachSpeed == a.approachSpeed);
+        CHECK(b.fillScale == a.fillScale);
+        CHECK(b.approachRate == a.approachRate);
+        CHECK(b.responseRate == a.responseRate);
+        CHECK(b.fillSpeed == a.fillSpeed);
+        CHECK(b.fillLength == derived(a.fillLength));
+        CHECK(b.coastLength == derived(a.coastLength));
+    }
+    SECTION("ShapeControlParams") {
+        const ShapeControlParams &a = t.shape, &b = d.shape;
+        CHECK(b.cpFraction == a.cpFraction);
+        CHECK(b.cpTravelTime == a.cpTravelTime);
+        CHECK(b.cpRadius == a.cpRadius);
+        CHECK(b.cpStiffness == a.cpStiffness);
+        CHECK(b.cpDrag == a.cpDrag);
+        CHECK(b.medialThreshold == a.medialThreshold);
+        CHECK(b.medialMinDepth == a.medialMinDepth);
+        CHECK(b.medialCell == a.medialCell);
+        CHECK(b.medialShapeGain == a.medialShapeGain);
+        CHECK(b.medialBoundaryGain == a.medialBoundaryGain);
+        CHECK(b.seed == a.seed);
+    }
+    SECTION("KesslerParams") {
+        const KesslerParams &a = t.kessler, &b = d.kessler;
+        CHECK(b.on == a.on);
+        CHECK(b.surfacePressure == a.surfacePressure);
+        CHECK(b.surfaceTemperature == a.surfaceTemperature);
+        CHECK(b.lapseRate == a.lapseRate);
+        CHECK(b.altitude == a.altitude);
+        CHECK(b.heightScale == a.heightScale);
+        CHECK(b.latentHeat == a.latentHeat);
+        CHECK(b.evaporationRate == a.evaporationRate);
+        CHECK(b.waterUnit == a.waterUnit);
+        CHECK(b.ambientHumidity == a.ambientHumidity);
+        CHECK(b.buoyancy == a.buoyancy);
+        CHECK(b.thetaOffset == a.thetaOffset);
+    }
+    SECTION("PhaseSettings") {
+        const PhaseSettings a = phaseSettingsFromParams(p, t), b;
+        CHECK(b.condense == a.condense);
+        CHECK(b.evaporate == a.evaporate);
+        CHECK(b.eta == a.eta);
+        CHECK(b.kc == a.kc);
+        CHECK(b.kv == a.kv);
+        CHECK(b.h == derived(a.h));
+        CHECK(b.spacing == derived(a.spacing));
+        CHECK(b.restDensity == a.restDensity);
+        CHECK(b.densityUnit == a.densityUnit);
+        CHECK(b.sigmoid == a.sigmoid);
+        CHECK(b.condensedWater == a.condensedWater);
+        CHECK(b.minDistance == derived(a.minDistance));
+        CHECK(b.seed == a.seed);
+        CHECK(b.filledProfile == a.filledProfile);
+        CHECK(b.surplusOffset == a.surplusOffset);
+        CHECK(b.fillCount == a.fillCount);
+        CHECK(b.budget == a.budget);
+    }
+    SECTION("SdfSettings") {
+        const SdfSettings a = sdfSettingsFromParams(p), b;
+        CHECK(b.voxelSize == a.voxelSize);
+        CHECK(b.resolution == a.resolution);
+        CHECK(b.halfWidth == a.halfWidth);
+        CHECK(b.exteriorWidth == a.exteriorWidth);
+        CHECK(b.maxMemoryGiB == a.maxMemoryGiB);
+    }
 }

@@ -275,7 +275,7 @@ void readInputs(RunPlan& plan, const SimSettings& S) {
 PhaseSettings phaseSettingsFor(const ParamSet& P, const SimSettings& S, std::size_t nSource,
                                const std::vector<std::size_t>& nTarget, std::vector<bool>& grows) {
     auto decide = [&](const std::string& mode, bool needed) { return mode == "on" || (mode == "auto" && needed); };
-    PhaseSettings ph;
+    PhaseSettings ph = phaseSettingsFromParams(P, S);
     const double tol = P.getFloat("phase.auto_tolerance");
     // Each target against the count the cloud has when it starts: the source's, then the
     // previous target's (a target switched after a shrink may need growth again).
@@ -287,20 +287,6 @@ PhaseSettings phaseSettingsFor(const ParamSet& P, const SimSettings& S, std::siz
     }
     ph.condense = decide(P.getString("phase.condensation"), std::find(grows.begin(), grows.end(), true) != grows.end());
     ph.evaporate = decide(P.getString("phase.evaporation"), shrinks);
-    ph.eta = float(P.getFloat("phase.eta"));
-    ph.kc = float(P.getFloat("phase.kc"));
-    ph.kv = float(P.getFloat("phase.kv"));
-    ph.h = S.h;
-    ph.spacing = S.spacing;
-    ph.restDensity = S.fluid.restDensity;
-    ph.densityUnit = S.control.densityUnit;
-    ph.sigmoid = S.control.sigmoid;
-    ph.condensedWater = P.getString("phase.condensed_water") == "eq18" ? CondensedWater::Eq18 : CondensedWater::Site;
-    ph.minDistance = float(P.getFloat("phase.min_distance")) * S.spacing;
-    ph.seed = uint64_t(P.getInt("particles.seed"));
-    ph.filledProfile = P.getString("phase.rest_profile") == "filled";
-    ph.surplusOffset = S.control.surfaceOffset;
-    ph.budget = P.getString("phase.budget") == "target";
     return ph;
 }
 

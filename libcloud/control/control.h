@@ -4,6 +4,7 @@
 
 #include <cmath>
 
+#include "libcloud/core/defaults.h"
 #include "libcloud/sph/kernels.h"
 #include "libcloud/core/platform.h"
 #include "libcloud/geometry/sdf_field.h"
@@ -31,6 +32,7 @@ struct ArrivalSteer {
     float fillScale = 1.f;      ///< [0, 1]
 };
 
+/// Default-constructed: the parameter table's defaults (SimSettings::fromParams fills it).
 struct ControlParams {
     Controller controller = Controller::Paper;
     float alpha = 0.16f;  ///< drive scale, m/s^2 (Eq 15)
@@ -39,17 +41,18 @@ struct ControlParams {
     FlipRule flip = FlipRule::Inside;
     float lengthScale = 1.f;    ///< phi is divided by this in Eq 15, m
     float restDensity = 1.f;    ///< rho0, kg/m^3
-    float velocityUnit = 1.f;   ///< u is expressed in this unit in Eq 17's S(|u|^2), m/s
+    float velocityUnit = 0.1f;  ///< u is expressed in this unit in Eq 17's S(|u|^2), m/s
     float densityUnit = 1e-3f;  ///< rho - rho0 is expressed in this unit in Eq 15, kg/m^3 (1e-3: g/m^3)
     float distanceRamp = 0.f;   ///< optional extra pull beyond `rampStart` outside, m/s^2 (0 = off)
-    float rampStart = 0.f;      ///< m (the kernel radius h)
+    /// m (the kernel radius h)
+    float rampStart = defaults::kH;
     /// Eq 15's rest density: false = rho0 everywhere (as printed); true = the density a
     /// target filled at rho0 shows at the particle's depth, rho0 F(-phi/h) (F: the Poly6
     /// half-space fraction), so that the drive vanishes on a filled target, surface included.
-    bool filledProfile = false;
-    float h = 0.074f;  ///< kernel radius, m (for the filled profile)
+    bool filledProfile = true;
+    float h = defaults::kH;  ///< kernel radius, m (for the filled profile)
     /// Density deviations up to this fraction of rho0 count as rest in Eq 15 (0 = as printed).
-    float deadZone = 0.f;
+    float deadZone = 0.1f;
     /// Eq 17 reads S(|u|/unit) instead of S(|u|^2/unit^2): linear drag at low speed.
     bool linearDamping = false;
     /// control.surface_offset, m: the control force and the cohesion profile read phi +
@@ -60,13 +63,15 @@ struct ControlParams {
 
     // --- control.approach = arrive (libcloud/control/arrival.h builds the fill guide) -------------
     Approach approach = Approach::Arrive;
-    float approachSpeed = 1.f;  ///< m/s, the travel speed cap for the current target (ArrivalSteer)
-    float fillScale = 1.f;      ///< the fill speed's share while the target fills (ArrivalSteer)
-    float approachRate = 1.f;   ///< 1/s, u* = min(approachSpeed, approachRate phi) outside
-    float responseRate = 8.f;   ///< 1/s, a = responseRate (u* - u): at least 4 x approachRate, no overshoot
-    float fillSpeed = 0.3f;     ///< m/s, |u*| toward the nearest unfilled part of the target
-    float fillLength = 0.1f;    ///< m, u* toward a hole falls off linearly within this of it
-    float coastLength = 0.f;    ///< m, within this of a hole's cell centre the cloud coasts (no steering)
+    float approachSpeed = 0.3f;  ///< m/s, the travel speed cap for the current target (ArrivalSteer)
+    float fillScale = 1.f;       ///< the fill speed's share while the target fills (ArrivalSteer)
+    float approachRate = 1.f;    ///< 1/s, u* = min(approachSpeed, approachRate phi) outside
+    float responseRate = 8.f;    ///< 1/s, a = responseRate (u* - u): at least 4 x approachRate, no overshoot
+    float fillSpeed = 0.3f;      ///< m/s, |u*| toward the nearest unfilled part of the target
+    /// m, u* toward a hole falls off linearly within this of it
+    float fillLength = defaults::kH;
+    /// m, within this of a hole's cell centre the cloud coasts (no steering)
+    float coastLength = 0.5f * defaults::kSpacing;
 };
 
 /// The density a target filled at rest density shows at signed distance phi (kg/m^3).

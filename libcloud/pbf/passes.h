@@ -6,6 +6,7 @@
 #include <type_traits>
 
 #include "libcloud/control/control.h"
+#include "libcloud/core/defaults.h"
 #include "libcloud/sph/kernels.h"
 #include "libcloud/phase/microphysics.h"
 #include "libcloud/sph/neighbor_grid.h"
@@ -15,15 +16,16 @@
 namespace cloud {
 
 struct FluidParams {
-    float h = 0.074f;         ///< kernel radius, m
+    float h = defaults::kH;   ///< kernel radius, m
     float restDensity = 1.f;  ///< rho0, kg/m^3
-    float relaxation = 1.f;   ///< epsilon of the lambda denominator, 1/m^2
-    bool unilateral = true;   ///< clamp C_i at 0 (only over-density is corrected)
-    float cohesion = 0.f;     ///< unilateral: C_i < 0 is scaled by this (0 = clamped)
+    /// epsilon of the lambda denominator, 1/m^2
+    float relaxation = defaults::kRelaxation;
+    bool unilateral = true;  ///< clamp C_i at 0 (only over-density is corrected)
+    float cohesion = 0.f;    ///< unilateral: C_i < 0 is scaled by this (0 = clamped)
     /// Per particle, the density under-density is measured against (nullptr: rho0): the
     /// filled-target profile, so that cohesion does not pull in a surface lying on the target's.
     const float* cohesionRest = nullptr;
-    float scorrK = 0.f, scorrN = 4.f, scorrW = 1.f;  ///< s_corr: k, n, 1/W(dq)
+    float scorrK = 0.f, scorrN = 4.f, scorrW = defaults::kScorrW;  ///< s_corr: k, n, 1/W(dq)
 };
 
 /// The lanes a neighbour loop of this executor runs on (lanes.h): eight neighbours a step

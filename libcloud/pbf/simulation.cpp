@@ -126,6 +126,26 @@ SimSettings SimSettings::fromParams(const ParamSet& p) {
     return s;
 }
 
+PhaseSettings phaseSettingsFromParams(const ParamSet& p, const SimSettings& s) {
+    PhaseSettings ph;
+    ph.eta = float(p.getFloat("phase.eta"));
+    ph.kc = float(p.getFloat("phase.kc"));
+    ph.kv = float(p.getFloat("phase.kv"));
+    ph.h = s.h;
+    ph.spacing = s.spacing;
+    ph.restDensity = s.fluid.restDensity;
+    ph.densityUnit = s.control.densityUnit;
+    ph.sigmoid = s.control.sigmoid;
+    ph.condensedWater = choiceOf<CondensedWater>(p, "phase.condensed_water",
+                                                 {{"site", CondensedWater::Site}, {"eq18", CondensedWater::Eq18}});
+    ph.minDistance = float(p.getFloat("phase.min_distance")) * s.spacing;
+    ph.seed = uint64_t(p.getInt("particles.seed"));
+    ph.filledProfile = choiceOf<bool>(p, "phase.rest_profile", {{"filled", true}, {"constant", false}});
+    ph.surplusOffset = s.control.surfaceOffset;
+    ph.budget = choiceOf<bool>(p, "phase.budget", {{"target", true}, {"none", false}});
+    return ph;
+}
+
 uint32_t prepareParticles(const SimSettings& s, ParticleStore& P) {
     const std::size_t n = P.x.size();
     if (P.v.size() != n) P.v.assign(n, Vec3f(0, 0, 0));

@@ -13,6 +13,7 @@
 #include "libcloud/scene/metrics.h"
 #include "libcloud/phase/microphysics.h"
 #include "libcloud/sph/neighbor_grid.h"
+#include "libcloud/core/defaults.h"
 #include "libcloud/core/parallel.h"
 #include "libcloud/sph/particles.h"
 #include "libcloud/pbf/passes.h"
@@ -25,16 +26,18 @@ namespace cloud {
 class ParamSet;
 
 /// Everything a step needs, derived from the parameter table (see SimSettings::fromParams).
+/// Default-constructed it holds the table's defaults (tests/test_params.cpp checks each field).
 struct SimSettings {
-    float spacing = 0.f;      ///< lattice spacing d, m
-    float h = 0.f;            ///< kernel radius, m
-    float mass = 0.f;         ///< particle mass after calibration, kg
-    float nominalMass = 0.f;  ///< rho0 d^3 (or the given mass), kg
-    float latticeRho = 0;     ///< Poly6 sum over a full lattice with the nominal mass, kg/m^3
+    float spacing = defaults::kSpacing;  ///< lattice spacing d, m
+    float h = defaults::kH;              ///< kernel radius, m
+    float mass = defaults::kMass;        ///< particle mass after calibration, kg
+    float nominalMass = 5.12e-5f;        ///< rho0 d^3 (or the given mass), kg
+    /// Poly6 sum over a full lattice with the nominal mass, kg/m^3
+    float latticeRho = defaults::kLatticeRho;
     float fps = 30.f;
     int substeps = 2;
     int iterations = 4;
-    float maxSpeed = 0.f;   ///< m/s, 0 = none
+    float maxSpeed = 50.f;  ///< m/s, 0 = none
     float skin = 0.2f;      ///< Verlet skin as a fraction of h (0: rebuild for every use)
     float xsph = 0.f;       ///< XSPH c, 0 = off
     float vorticity = 0.f;  ///< confinement epsilon, 0 = off
@@ -51,6 +54,12 @@ struct SimSettings {
     /// @throw ValueError when a combination is unusable (the message names the keys).
     static SimSettings fromParams(const ParamSet& p);
 };
+
+/// The phase.* settings of the table in the units of `s` (h, spacing, the control's density
+/// unit, sigmoid and surface offset). Which of condensation and evaporation run is left off:
+/// runScene decides it from the volumes (phase.condensation, phase.evaporation).
+/// Default-constructed, PhaseSettings holds what this gives for the table's defaults.
+PhaseSettings phaseSettingsFromParams(const ParamSet& p, const SimSettings& s);
 
 /// Fill what the store leaves empty (v = 0, p = x, mass/water/vapor from `s`, ids 0..n-1,
 /// theta = theta_a(y) + offset when microphysics is on); returns the next free id. Shared by the CPU and the CUDA

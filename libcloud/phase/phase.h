@@ -30,6 +30,7 @@
 #include <vector>
 
 #include "libcloud/control/control.h"
+#include "libcloud/core/defaults.h"
 #include "libcloud/sph/neighbor_grid.h"
 #include "libcloud/sph/particles.h"
 #include "libcloud/geometry/sdf_field.h"
@@ -49,19 +50,22 @@ struct AirParcels : AirArrays<HostArray> {
 /// The water a condensed particle carries (phase.condensed_water).
 enum class CondensedWater : int { Site = 0, Eq18 = 1 };
 
+/// Default-constructed: the parameter table's defaults (phaseSettingsFromParams), with
+/// neither transition on (runScene turns them on where the volumes call for them).
 struct PhaseSettings {
     bool condense = false, evaporate = false;
     float eta = 0.1f, kc = 0.6f, kv = 0.8f;
-    float h = 0.074f, spacing = 0.037f, restDensity = 1.f;
+    float h = defaults::kH, spacing = defaults::kSpacing, restDensity = 1.f;
     float densityUnit = 1e-3f;        ///< unit of rho - rho0 inside S() of Eq 20 (as Eq 15)
     Sigmoid sigmoid = Sigmoid::Tanh;  ///< S() of Eq 20 (control.sigmoid)
     CondensedWater condensedWater = CondensedWater::Site;
-    float minDistance = 0.f;  ///< m; condensed particles keep this from every cloud particle
+    /// m; condensed particles keep this from every cloud particle
+    float minDistance = 0.6f * defaults::kSpacing;
     uint64_t seed = 1;
     /// Sites compare rho with the density a filled target shows at their depth (see
     /// filledDensity in control.h) instead of rho0: the surface layer of a filled target is
     /// not mistaken for a hole, and cloud outside the target counts as surplus.
-    bool filledProfile = false;
+    bool filledProfile = true;
     /// m (control.surface_offset): with filledProfile, evaporation counts cloud within this
     /// of the target's surface as surplus, compared with the profile at phi + surplusOffset, as
     /// the control force reads the surface; condensation reads the target itself.
@@ -70,7 +74,7 @@ struct PhaseSettings {
     /// known). With `budget`, a frame condenses at most fillCount - count particles and
     /// evaporates at most count - fillCount.
     std::size_t fillCount = 0;
-    bool budget = false;
+    bool budget = true;
 };
 
 struct PhaseStats {
