@@ -115,8 +115,6 @@ TEST_CASE("Arrival: growth fills a thin limb to its far end", "[arrival][phase]"
                                     150, kSpacing);
     sc.params.set("output.metrics", "false");
     RunOptions o;
-    std::vector<Vec3f> last;
-    // The far third of the limb against what its lattice fill holds there.
     const RunSummary r = runScene(sc, o);
     REQUIRE(r.condensation);
     const Metrics& m = r.frames.back().metrics;
