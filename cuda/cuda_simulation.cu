@@ -570,6 +570,8 @@ void CudaSimulation::setTarget(std::shared_ptr<const SdfField> target, std::size
     m->targetView = slot->view;
 }
 
+const ArrivalSteer& CudaSimulation::steer() const { return m->core.steer; }
+
 void CudaSimulation::setArrival(std::shared_ptr<const SdfField> guide, const ArrivalSteer& steer) {
     setSteer(m->core, steer);
     if (guide != m->core.guide) m->uploadField(m->guide, guide);

@@ -183,6 +183,34 @@ TEST_CASE("The arrival velocity falls to zero at a full target's surface and ste
     CHECK(c.responseRate >= 4.f * c.approachRate);
 }
 
+TEST_CASE("The fill drive fades out where filling stalls and returns when it progresses", "[arrival]") {
+    FillGuideSettings s;
+    s.patienceFrames = 30.f;
+    FillGuide g;
+    g.insideCells = 1000;
+    auto at = [&](std::size_t holes, int frame, ArrivalSteer& p) {
+        g.holeCells = holes;
+        return fillPatienceFor(p, g, frame, s);
+    };
+    ArrivalSteer p;
+    p.improvedFrame = 0;
+    CHECK(at(300, 0, p) == 1.f);
+    CHECK(p.bestUnfilled == Approx(0.3f));
+    CHECK(at(200, 10, p) == 1.f);
+    CHECK(p.improvedFrame == 10);
+    // Less than kFillProgress (0.5% of the cells) is no progress.
+    CHECK(at(196, 20, p) == 1.f);
+    CHECK(p.improvedFrame == 10);
+    CHECK(at(196, 40, p) == 1.f);           // patience not yet spent
+    CHECK(at(196, 55, p) == Approx(0.5f));  // fading over as many frames again
+    CHECK(at(220, 70, p) == 0.f);           // more holes: still no progress, at rest
+    CHECK(at(100, 80, p) == 1.f);           // filling resumed
+    CHECK(p.improvedFrame == 80);
+    // control.fill_patience = 0: never fades.
+    s.patienceFrames = 0.f;
+    CHECK(at(100, 500, p) == 1.f);
+}
+
 TEST_CASE("A condensed particle carries its site's water fraction of the parcel's vapor", "[arrival][phase]") {
     ParamSet p;
     p.set("particles.spacing", "0.05");

@@ -443,6 +443,7 @@ public:
         mMaxApproach = float(P.getFloat("control.max_approach_speed"));
         mGuide.spacing = S.spacing;
         mGuide.holeFraction = float(P.getFloat("control.fill_threshold"));
+        mGuide.patienceFrames = float(P.getFloat("control.fill_patience")) * S.fps;
     }
 
     void run() {
@@ -462,12 +463,16 @@ public:
 private:
     // control.approach = arrive: the travel speed is set when a target starts (from how far
     // the cloud is and how many frames it has), the fill guide rebuilt every fillEvery frames
-    // and at a target's start; a resumed run has both from its checkpoint.
-    void rebuildGuide(float speed) {
+    // and at a target's start (`fresh`: the fill's progress starts over); a resumed run has
+    // all of it from its checkpoint.
+    void rebuildGuide(float speed, int frame, bool fresh) {
         ScopedStage t(&mSim.stageTimes(), "fill-guide");
         const ParticleStore& ps = mSim.particles();
         FillGuide g = buildFillGuide(mSim.target()->view(), ps.x.data(), ps.size(), mGuide);
-        mSim.setArrival(std::move(g.field), ArrivalSteer{speed, fillScaleFor(g, mGuide)});
+        ArrivalSteer s = fresh ? ArrivalSteer{} : mSim.steer();
+        s.approachSpeed = speed;
+        s.fillScale = fillScaleFor(g, mGuide) * fillPatienceFor(s, g, frame, mGuide);
+        mSim.setArrival(std::move(g.field), s);
     }
 
     void startTarget(std::size_t k, int frame) {
@@ -487,7 +492,7 @@ private:
         a.travelFrames = int(std::ceil(a.distance / a.speed * fps));
         mSum.arrivals.push_back(a);
         if (mPlan.opt.onArrival) mPlan.opt.onArrival(a);
-        rebuildGuide(a.speed);
+        rebuildGuide(a.speed, frame, true);
     }
 
     // Frame 0: the initial state, with the targets listed at frame 0.
@@ -518,7 +523,7 @@ private:
             started = true;
         }
         if (mArrive && !started && mSim.target() && f > 1 && (f - 1) % mFillEvery == 0)
-            rebuildGuide(mSim.settings().control.approachSpeed);
+            rebuildGuide(mSim.settings().control.approachSpeed, f - 1, false);
         mSim.advanceFrame();
         emit(f, t0, before);
         const int frames = mOut.frames, every = mOut.checkpointEvery;

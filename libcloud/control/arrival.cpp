@@ -134,6 +134,14 @@ float fillScaleFor(const FillGuide& g, const FillGuideSettings& s) {
         std::clamp((f - s.formedFraction) / std::max(1e-9, double(s.slowFraction - s.formedFraction)), 0.0, 1.0));
 }
 
+float fillPatienceFor(ArrivalSteer& p, const FillGuide& g, int frame, const FillGuideSettings& s) {
+    const float share = g.insideCells ? float(double(g.holeCells) / double(g.insideCells)) : 0.f;
+    if (p.bestUnfilled < 0.f || share < p.bestUnfilled - kFillProgress) p.bestUnfilled = share, p.improvedFrame = frame;
+    if (!(s.patienceFrames > 0.f)) return 1.f;
+    const float waited = float(frame - p.improvedFrame) - s.patienceFrames;
+    return std::clamp(1.f - waited / s.patienceFrames, 0.f, 1.f);
+}
+
 float farthestFrom(const SdfFieldView& target, const Vec3f* x, std::size_t n) {
     if (!target.valid()) return 0.f;
     return tbb::parallel_reduce(

@@ -10,6 +10,7 @@
 #include <memory>
 #include <string>
 
+#include "libcloud/control/control.h"
 #include "libcloud/geometry/sdf_field.h"
 #include "libcloud/core/vec.h"
 
@@ -31,6 +32,9 @@ struct FillGuideSettings {
     float formedFraction = 0.01f;
     /// The cloud slows as the unfilled cells fall from this fraction to formedFraction.
     float slowFraction = 0.3f;
+    /// control.fill_patience in frames: when the unfilled share has not fallen by
+    /// kFillProgress for this long, the fill drive fades out over as long again (0 = never).
+    float patienceFrames = 30.f;
     std::size_t maxCells = std::size_t(1) << 23;  ///< the cell grows when the target's box needs more
 };
 
@@ -49,6 +53,17 @@ FillGuide buildFillGuide(const SdfFieldView& target, const Vec3f* x, std::size_t
 /// FillGuideSettings::slowFraction of the target's cells are unfilled, falling linearly to 0
 /// at formedFraction.
 float fillScaleFor(const FillGuide& g, const FillGuideSettings& s);
+
+/// How much the unfilled share of a target's cells must fall to count as progress.
+constexpr float kFillProgress = 0.005f;
+
+/// The fill speed's share that control.fill_patience leaves (1 while filling progresses),
+/// updating the progress `p` (its bestUnfilled and improvedFrame; reset them when a target
+/// starts) with guide `g` built at `frame`. Once the unfilled share has not fallen by
+/// kFillProgress for patienceFrames, the share falls linearly to 0 over as many frames: where
+/// the cloud cannot fill the rest (parts thinner than the kernel, cells that open and close
+/// as it settles), it comes to rest instead of stirring on.
+float fillPatienceFor(ArrivalSteer& p, const FillGuide& g, int frame, const FillGuideSettings& s);
 
 /// The largest signed distance (m) of the positions to the target (0 when all are inside).
 float farthestFrom(const SdfFieldView& target, const Vec3f* x, std::size_t n);

@@ -30,6 +30,10 @@ enum class Approach : int { Arrive = 0, Printed = 1 };
 struct ArrivalSteer {
     float approachSpeed = 1.f;  ///< m/s
     float fillScale = 1.f;      ///< [0, 1]
+    /// control.fill_patience: the lowest unfilled share of the current target's cells seen
+    /// (-1: none yet) and the frame it last fell by kFillProgress (libcloud/control/arrival.h).
+    float bestUnfilled = -1.f;
+    int improvedFrame = 0;
 };
 
 /// Default-constructed: the parameter table's defaults (SimSettings::fromParams fills it).

@@ -30,6 +30,7 @@ const AirParcels& CudaSimulation::air() const { noCuda(); }
 void CudaSimulation::setTarget(std::shared_ptr<const SdfField>, std::size_t) { noCuda(); }
 const SdfField* CudaSimulation::target() const { noCuda(); }
 void CudaSimulation::setArrival(std::shared_ptr<const SdfField>, const ArrivalSteer&) { noCuda(); }
+const ArrivalSteer& CudaSimulation::steer() const { noCuda(); }
 void CudaSimulation::step() { noCuda(); }
 void CudaSimulation::advanceFrame() { noCuda(); }
 const ParticleStore& CudaSimulation::particles() { noCuda(); }

@@ -100,6 +100,7 @@ std::vector<ParamInfo> makeTable() {
         real("control.fill_length", "h", "1", 0.01, 100, "arrive: the speed toward an unfilled part falls off linearly within this distance of it"),
         real("control.fill_threshold", "1", "0.5", 0, 1, "arrive: a part of the target is unfilled where it holds less than this fraction of a lattice fill"),
         integer("control.fill_every", "frames", "4", 1, 1000, "arrive: the fill guide (distance to the unfilled parts) is rebuilt every this many frames"),
+        real("control.fill_patience", "s", "1", 0, 1e4, "arrive: when the target's unfilled share has not fallen by 0.5% of its cells for this long, the fill drive fades out over as long again: the cloud rests where it cannot fill further (0 = never)"),
 
         // --- comparison controllers (paper Figs 13-16; libcloud/control/controllers.h) -------------
         real("control.cp_fraction", "1", "0.1", 0.0001, 1, "control-particles: control particles per source particle (N, at least 8; paper: 10,000 of 91,800)"),

@@ -88,6 +88,7 @@ public:
     void setTarget(std::shared_ptr<const SdfField> target, std::size_t fillCount = 0);
     /// control.approach = arrive: as Simulation::setArrival (the guide is uploaded when new).
     void setArrival(std::shared_ptr<const SdfField> guide, const ArrivalSteer& steer);
+    const ArrivalSteer& steer() const;
     const SdfField* target() const;
 
     void step();

@@ -121,6 +121,7 @@ struct StepState {
     SimSettings S;
     std::shared_ptr<const SdfField> target;  ///< null: no control force
     std::shared_ptr<const SdfField> guide;   ///< control.approach = arrive: the fill guide (null: none)
+    ArrivalSteer steer;                      ///< control.approach = arrive: what the guide was set with
     bool phaseOn = false;
     PhaseSettings phase;
     PhaseStats framePhase;  ///< this frame's transitions
@@ -148,6 +149,8 @@ public:
     /// control.approach = arrive: the fill guide (libcloud/control/arrival.h; null: none) and the travel
     /// speed (m/s) the control force reads from the next step on.
     void setArrival(std::shared_ptr<const SdfField> guide, const ArrivalSteer& steer);
+    /// What the last setArrival gave (a resumed run: its checkpoint's).
+    const ArrivalSteer& steer() const { return mC.steer; }
     const SdfField* target() const { return mC.target.get(); }
 
     /// One time step of dt (Algorithm 1).

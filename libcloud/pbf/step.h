@@ -196,6 +196,7 @@ inline void enablePhase(StepState& st, const PhaseSettings& s, AirParcels& air) 
 
 /// control.approach = arrive: the travel speed and the fill-guide scale the control force reads.
 inline void setSteer(StepState& st, const ArrivalSteer& steer) {
+    st.steer = steer;
     st.S.control.approachSpeed = steer.approachSpeed;
     st.S.control.fillScale = steer.fillScale;
 }
@@ -205,7 +206,7 @@ inline SimState stateRecord(const StepState& st) {
     SimState r;
     r.frame = st.frame;
     r.nextId = st.nextId;
-    r.steer = {st.S.control.approachSpeed, st.S.control.fillScale};
+    r.steer = st.steer;
     r.guide = st.guide;
     return r;
 }
