@@ -68,9 +68,9 @@ TEST_CASE("Short runs of the reference scenes keep their density bits", "[golden
     const bool reference = CLOUD_GOLDEN_REFERENCE_BUILD;
     const bool print = std::getenv("CLOUD_GOLDEN_PRINT") != nullptr;
     const std::vector<GoldenRun> runs = {
-        {"default", "data/default.json", 8, {}, 0xc40c97ebafa548eeull},
-        {"growth", "bench/scenes/growth.json", 10, {}, 0x3e4a1e0f6a1dceafull},
-        {"shrink", "bench/scenes/shrink.json", 10, {}, 0x5bb0fa4509511ab4ull},
+        {"default", "data/default.json", 8, {}, 0xed26aacc47a2e2eeull},
+        {"growth", "bench/scenes/growth.json", 10, {}, 0x96631b19473dcb03ull},
+        {"shrink", "bench/scenes/shrink.json", 10, {}, 0x81a282624bc84aa1ull},
         {"control-particles",
          "bench/scenes/sphere_to_cube.json",
          6,

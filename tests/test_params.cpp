@@ -249,6 +249,7 @@ TEST_CASE("A settings struct built without a ParamSet holds the table's defaults
         CHECK(b.fillSpeed == a.fillSpeed);
         CHECK(b.fillLength == derived(a.fillLength));
         CHECK(b.coastLength == derived(a.coastLength));
+        CHECK(b.insideDrive == a.insideDrive);
     }
     SECTION("ShapeControlParams") {
         const ShapeControlParams &a = t.shape, &b = d.shape;

@@ -288,6 +288,33 @@ TEST_CASE("Effects a scene does not use run no stage and allocate nothing", "[si
     CHECK(onBytes > offBytes);
 }
 
+TEST_CASE("The colour-field normal is computed and held only where the control reads it", "[sim][effects]") {
+    auto run = [](const char* key, const char* value) {
+        ParamSet p;
+        p.set("particles.spacing", "0.05");
+        if (key) p.set(key, value);
+        SimSettings s = SimSettings::fromParams(p);
+        Simulation sim(s, sampleSources({sphere(Vec3f(0, 0, 0), 0.25f)}, s.spacing, 0.1f, 1));
+        SdfSettings ss;
+        ss.resolution = 32;
+        sim.setTarget(buildTargetField(box(Vec3f(-0.3f, -0.3f, -0.3f), Vec3f(0.3f, 0.3f, 0.3f)), ss));
+        sim.step();
+        return std::make_tuple(sim.stageTimes().ms.count("color-normal"), sim.hasNormalBuffer(), sim.bytes(),
+                               sim.particles().size());
+    };
+    // The arrival steering with Eq 16 off inside (the default) reads no normal.
+    const auto [offStage, offBuffer, offBytes, n] = run(nullptr, nullptr);
+    CHECK(offStage == 0);
+    CHECK_FALSE(offBuffer);
+    for (auto [key, value] : {std::pair{"control.inside_drive", "1"}, std::pair{"control.approach", "printed"}}) {
+        INFO(key << " = " << value);
+        const auto [onStage, onBuffer, onBytes, m] = run(key, value);
+        CHECK(onStage == 1);
+        CHECK(onBuffer);
+        CHECK(onBytes >= offBytes + m * sizeof(Vec3f));
+    }
+}
+
 TEST_CASE("The per-particle memory estimate is what a simulation holds", "[sim][effects]") {
     // The estimate (run_scene's particles.max_memory check) reads the same buffer tables as
     // bytes(): after a step the solver holds about n x bytesPerParticle(stride) at the stride
@@ -307,7 +334,8 @@ TEST_CASE("The per-particle memory estimate is what a simulation holds", "[sim][
     CHECK(ratio < 1.3);
     CHECK(Simulation::bytesPerParticle(96) - Simulation::bytesPerParticle(64) == 2 * 4 * 32);
     // The device's estimate: its state, scratch and grid tables, the cell table and the lists.
-    CHECK(CudaSimulation::bytesPerParticle(64) == 52 + 64 + 40 + 16 + 2 * 4 * 64);
+    // (The scratch, 52 B, holds no colour-field normal under the default control.)
+    CHECK(CudaSimulation::bytesPerParticle(64) == 52 + 52 + 40 + 16 + 2 * 4 * 64);
     CHECK(CudaSimulation::phaseBytesPerParticle() == 56 + 27 + 74);
     CHECK(CudaSimulation::bytesPerAirParcel() == 2 * 24);
 }
@@ -327,6 +355,7 @@ TEST_CASE("On a target filled at rest, the filled-profile drive vanishes where t
         p.set("particles.spacing", "0.04");
         p.set("control.rest_profile", profile);
         p.set("control.dead_zone", std::to_string(deadZone));
+        p.set("control.approach", "printed");  // Eq 15 itself (arrive keeps it off inside)
         SimSettings s = SimSettings::fromParams(p);
         Simulation sim(s, sampleSources({target}, s.spacing, 0.f, 1));
         sim.setTarget(field);

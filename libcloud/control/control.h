@@ -76,6 +76,10 @@ struct ControlParams {
     float fillLength = defaults::kH;
     /// m, within this of a hole's cell centre the cloud coasts (no steering)
     float coastLength = 0.5f * defaults::kSpacing;
+    /// control.inside_drive: the share of Eq 16's drive that acts inside the target (the fill
+    /// guide does the filling; at 1 the drive spreads a resting cloud's surface outward and
+    /// thins its interior)
+    float insideDrive = 0.f;
 };
 
 /// The density a target filled at rest density shows at signed distance phi (kg/m^3).
@@ -133,17 +137,26 @@ CLOUD_HD_INLINE Vec3f paperDrive(const ControlParams& c, float phi, const Vec3f&
     return fixedDirection(gHat, n, phi, c.flip) * mag;  // Eq 16
 }
 
+/// Whether controlForce reads the colour-field normal (Eq 16's flip): the paper's controller
+/// with a flip rule, unless the arrival steering has switched Eq 16 off.
+inline bool controlReadsNormal(const ControlParams& c) {
+    if (c.controller != Controller::Paper || c.flip == FlipRule::None) return false;
+    return c.approach != Approach::Arrive || c.insideDrive > 0.f;
+}
+
 /// The control acceleration (m/s^2) on a particle at signed distance `phi` (m) with unit
 /// gradient `grad`, density `rho`, colour-field normal `n` and velocity `u`; `fill` is the fill
 /// guide sampled there (arrivalVelocity; fill.phi < 0: none).
-/// control.approach = arrive (controller paper): Eq 16's drive inside the target, and
-/// responseRate (u* - u) in place of Eq 15's travel outside and of Eq 17's damping.
+/// control.approach = arrive (controller paper): Eq 16's drive inside the target (scaled by
+/// insideDrive), and responseRate (u* - u) in place of Eq 15's travel outside and of Eq 17's
+/// damping.
 /// control.approach = printed: Eqs 15-17 (or the potential's drive), with the optional ramp.
 CLOUD_HD_INLINE Vec3f controlForce(const ControlParams& c, float phi, const Vec3f& grad, float rho, const Vec3f& n,
                                    const Vec3f& u, const SdfSample& fill = SdfSample{-1.f, Vec3f(0.f, 0.f, 0.f)}) {
     const Vec3f gHat = targetDirection(phi, grad);
     if (c.controller == Controller::Paper && c.approach == Approach::Arrive) {
-        const Vec3f drive = phi <= 0.f ? paperDrive(c, phi, gHat, rho, n) : Vec3f(0.f, 0.f, 0.f);
+        const Vec3f drive =
+            phi <= 0.f && c.insideDrive > 0.f ? paperDrive(c, phi, gHat, rho, n) * c.insideDrive : Vec3f(0.f, 0.f, 0.f);
         // In an unfilled part of the target the cloud coasts on (steered to rest there, the
         // front would stop at the hole's edge and the holes fill only as fast as pressure pushes).
         if (phi <= 0.f && fill.phi >= 0.f && fill.phi < c.coastLength) return drive;

@@ -92,6 +92,7 @@ void filledRestPass(const Exec& ex, std::size_t n, const Vec3f* p, SdfFieldView 
 /// Algorithm 1 step 2: v += dt F_con (Eqs 15-17); predict p = x + dt v.
 /// Field: SdfFieldView (what the simulation uses) or NanoSdfView (libcloud/geometry/sdf_nano.h).
 /// `guide`: the fill guide of control.approach = arrive (libcloud/control/arrival.h); invalid: none.
+/// `normal` may be null where controlReadsNormal(c) is false.
 template <typename Exec, typename Field>
 void controlPredictPass(const Exec& ex, ParticlesView P, const float* rho, const Vec3f* normal, Field sdf,
                         ControlParams c, float dt, bool haveTarget, SdfFieldView guide = SdfFieldView()) {
@@ -103,7 +104,8 @@ void controlPredictPass(const Exec& ex, ParticlesView P, const float* rho, const
             const SdfSample g = !useGuide                ? SdfSample{-1.f, Vec3f(0.f, 0.f, 0.f)}
                                 : guide.contains(P.x[i]) ? guide.sample(P.x[i])
                                                          : SdfSample{kBeyondGuide, Vec3f(0.f, 0.f, 0.f)};
-            v += controlForce(c, s.phi, s.grad, rho[i], normal[i], v, g) * dt;
+            const Vec3f n = normal ? normal[i] : Vec3f(0.f, 0.f, 0.f);
+            v += controlForce(c, s.phi, s.grad, rho[i], n, v, g) * dt;
         }
         P.v[i] = v;
         P.p[i] = P.x[i] + v * dt;

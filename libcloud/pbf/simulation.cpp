@@ -121,6 +121,7 @@ SimSettings SimSettings::fromParams(const ParamSet& p) {
     c.fillSpeed = float(p.getFloat("control.fill_speed"));
     c.fillLength = float(p.getFloat("control.fill_length")) * s.h;
     c.coastLength = 0.5f * s.spacing;  // half a fill-guide cell (libcloud/control/arrival.h)
+    c.insideDrive = float(p.getFloat("control.inside_drive"));
     if (!(s.spacing > 0) || !std::isfinite(s.spacing))
         CLOUD_THROW(ValueError, "particles.spacing/particles.mass give a spacing of " << s.spacing << " m");
     return s;

@@ -107,7 +107,8 @@ struct StepScratch {
 private:
     template <typename A, typename F>
     static void visit(A& a, const SimSettings* s, F&& f) {
-        f("refPos", a.refPos), f("normal", a.normal), f("dp", a.dp), f("tmpV", a.tmpV);
+        f("refPos", a.refPos), f("dp", a.dp), f("tmpV", a.tmpV);
+        if (!s || controlReadsNormal(s->control)) f("normal", a.normal);
         f("rho", a.rho), f("lambda", a.lambda), f("tmpF", a.tmpF), f("tmpU", a.tmpU);
         if (!s || s->vorticity > 0) f("omega", a.omega);
         if (!s || s->xsph > 0) f("vtmp", a.vtmp);
@@ -191,6 +192,7 @@ public:
     /// Whether the optional buffers exist (they are allocated only when their effect is on).
     bool hasVorticityBuffers() const { return !mW.omega.empty(); }
     bool hasXsphBuffers() const { return !mW.vtmp.empty(); }
+    bool hasNormalBuffer() const { return !mW.normal.empty(); }
     bool hasThetaBuffer() const { return mP.hasTheta(); }
     long stepCount() const { return mC.steps; }
     /// How often the neighbour lists were rebuilt (a skin > 0 lets steps reuse them).

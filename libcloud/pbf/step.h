@@ -100,7 +100,7 @@ void algorithm1Step(B& b) {
     refreshNeighbors(b, false);
     std::size_t n = b.count();
     const bool control = st.target != nullptr;
-    const bool needNormal = control && S.control.controller == Controller::Paper && S.control.flip != FlipRule::None;
+    const bool needNormal = control && controlReadsNormal(S.control);
     ParticlesView P = b.view();
     {
         auto t = b.stage("density");
@@ -118,9 +118,10 @@ void algorithm1Step(B& b) {
     // 2. F_con = F_drv + F_dam; v += dt F; predict (or a comparison controller's force)
     if (!(control && b.comparisonControl(dt))) {
         auto t = b.stage(control ? "control" : "predict");
-        // The normal is read by the kernel only when the flip rule needs it.
-        controlPredictPass(ex, P, b.rho(), b.normal(), control ? controlField(b.targetView(), S) : SdfFieldView(),
-                           S.control, dt, control, control ? b.guideView() : SdfFieldView());
+        // The normal exists (and is read) only where the control reads it.
+        controlPredictPass(ex, P, b.rho(), needNormal ? b.normal() : nullptr,
+                           control ? controlField(b.targetView(), S) : SdfFieldView(), S.control, dt, control,
+                           control ? b.guideView() : SdfFieldView());
     }
     // 3. neighbours again at the predicted positions
     refreshNeighbors(b, true);
