@@ -69,6 +69,7 @@ void dilate(const std::vector<uint64_t>& in, uint64_t s, std::vector<uint64_t>& 
 struct CellCopy {
     std::vector<uint32_t> count, start;
     std::vector<float> px, py, pz, w;
+    std::vector<uint64_t> filled;
     SplatCells build(const GridView& g, const std::vector<uint64_t>& occ, const Vec3f* x, const float* mass,
                      const float* q) {
         const std::size_t n = occ.size();
@@ -95,13 +96,18 @@ struct CellCopy {
                 ow[o] = mass[j] * (q ? q[j] : 1.f);
             }
         });
-        return {key, n, st, ox, oy, oz, ow};
+        filled.assign((std::size_t(g.mask) + 64) / 64, 0);
+        for (std::size_t i = 0; i < n; ++i) {
+            const uint32_t b = bucketOf(i);
+            filled[b >> 6] |= uint64_t(1) << (b & 63u);
+        }
+        return {key, n, st, ox, oy, oz, ow, filled.data()};
     }
 };
 
 /// splatRound's voxels and bits by a task per brick: the bricks from the occupied cells by
 /// three axis dilations (no sort of 27 keys a cell), the occupied cells' particles copied
-/// out in cell order, gatherBrick into room for every voxel of a brick, then the kept
+/// out in cell order, gatherRun into room for every voxel of a brick, then the kept
 /// voxels packed in brick order.
 SparseVoxels splat(const Vec3f* x, const float* mass, const float* q, std::size_t n, float h, float vs, float rho0) {
     static_assert(sizeof(SparseVoxels().ijk[0]) == 3 * sizeof(int32_t), "voxel coordinates are packed");
@@ -145,15 +151,29 @@ SparseVoxels splat(const Vec3f* x, const float* mass, const float* q, std::size_
     float* v = val.get();
     int32_t* c = ijk.get();
     uint32_t* k = kept.data();
-    // A task per run of kRun bricks, in key order (each brick's columns a step on from the last's).
+    // A task per kRun bricks in key order, gathered in runs of up to kRunBricks of a column
+    // (consecutive keys: z + 1, same x and y) that fill at most kGroups groups of voxels
+    // together; each run's columns a step on from the last's.
     constexpr std::size_t kRun = 32;
+    const uint32_t* rm = room.data();
     TbbExec{}.parallelFor(
         "splat", (nBricks + kRun - 1) / kRun,
         [=](std::size_t r) {
             std::size_t hint[25] = {};
-            for (std::size_t i = r * kRun; i < std::min(nBricks, (r + 1) * kRun); ++i)
-                k[i] = uint32_t(splat_detail::gatherBrick(g, cells, x, mass, q, bk[i], h, vs, per, rho0, v + st[i],
-                                                          c + 3 * std::size_t(st[i]), hint));
+            const std::size_t end = std::min(nBricks, (r + 1) * kRun);
+            for (std::size_t i = r * kRun; i < end;) {
+                constexpr uint32_t kBatch = splat_detail::kGroups * splat_detail::kLanes;
+                constexpr uint64_t kZ = (uint64_t(1) << 21) - 1;  // packCell's z field
+                std::size_t e = i + 1;
+                for (uint32_t voxels = rm[i];
+                     e < end && e - i < std::size_t(splat_detail::kRunBricks) && bk[e] == bk[e - 1] + 1 &&
+                     (bk[e - 1] & kZ) != kZ && voxels + rm[e] <= kBatch;
+                     ++e)
+                    voxels += rm[e];
+                splat_detail::gatherRun(g, cells, x, mass, q, bk + i, int(e - i), h, vs, per, rho0, v, c, st + i, k + i,
+                                        hint);
+                i = e;
+            }
         },
         1);
     HostOps{}.scan(kept.data(), at.data(), nBricks);

@@ -13,8 +13,8 @@
 //  3. one thread per brick voxel: the gather;
 //  4. the voxels with a value > 0 selected, in brick order (k, then j, then i inside).
 // Only the compacted voxels (ijk + value, 16 bytes each) leave the device. The host's
-// schedule (splat.cpp) finds the same bricks without sorting pairs and runs gatherBrick,
-// a task per brick: the same voxels in the same order, each the same sum in the same order.
+// schedule (splat.cpp) finds the same bricks without sorting pairs and runs gatherRun,
+// a task per run of bricks: the same voxels in the same order, each the same sum in the same order.
 #pragma once
 
 #include <array>
@@ -77,8 +77,15 @@ CLOUD_HD_INLINE int ctz32(uint32_t m) {
     return __builtin_ctz(m);
 #endif
 }
+CLOUD_HD_INLINE int ctz64(uint64_t m) {
+#if defined(__CUDA_ARCH__)
+    return __ffsll((long long)m) - 1;
+#else
+    return __builtin_ctzll(m);
+#endif
+}
 
-/// Voxels a candidate particle is tested against at once (gatherBrick).
+/// Voxels a candidate particle is tested against at once, a group (candidateLanes).
 constexpr int kLanes = 8;
 
 /// The candidates of one grid bucket, in its order (GridView's cellStart and order).
@@ -117,6 +124,10 @@ struct SplatCells {
     std::size_t n = 0;
     const uint32_t* start = nullptr;
     const float *px = nullptr, *py = nullptr, *pz = nullptr, *w = nullptr;
+    /// A bit per grid bucket (GridView::mask + 1 of them): whether an occupied cell hashes
+    /// there, i.e. whether the bucket holds a particle (a small table read before the grid's).
+    const uint64_t* filled = nullptr;
+    CLOUD_HD_INLINE bool bucketFilled(uint32_t b) const { return filled[b >> 6] >> (b & 63u) & 1u; }
     /// The first cell with a key >= k (n if none).
     CLOUD_HD_INLINE std::size_t lowerBound(uint64_t k) const { return bisect(0, n, k); }
     /// lowerBound(k), searched from `hint` (a nearby answer: the last one of a brick before).
@@ -173,95 +184,142 @@ CLOUD_HD_INLINE void nearLanes(const GridView& g, const float* px, const float* 
 #endif
 }
 
+/// Voxel groups of kLanes that candidateLanes takes at once, at most.
+constexpr int kGroups = 4;
+
 /// acc[l] = splatAdd(acc[l], m_j q_j, W(|p_l - x_j|)) for the candidates j of `src`, in its
 /// order, in the lanes l of `on` (a bit a lane) that are closer than h: kLanes voxels at
-/// (px, py, pz) against each candidate. `coef` is SphKernel(h).poly6.
-template <class Src>
-CLOUD_HD_INLINE void candidateLanes(const Src& src, uint32_t on, const float* px, const float* py, const float* pz,
-                                    float h, float coef, float* acc) {
+/// (px, py, pz) against each candidate. G such groups at once: group e's voxels start at
+/// lane at[e] of px, py, pz and acc, its lanes are on[e] (G independent chains of adds, each
+/// candidate read once). `coef` is SphKernel(h).poly6.
+template <int G, class Src>
+CLOUD_HD_INLINE void candidateLanes(const Src& src, const uint32_t* on, const int* at, const float* px, const float* py,
+                                    const float* pz, float h, float coef, float* acc) {
     const float h2 = h * h;
     const uint32_t end = src.end();
 #if defined(CLOUD_HAVE_AVX2_LANES)
     // The scalar branch below in AVX2, with its fused multiply-adds and roundings.
-    const __m256 vx = _mm256_loadu_ps(px), vy = _mm256_loadu_ps(py), vz = _mm256_loadu_ps(pz);
+    __m256 vx[G], vy[G], vz[G], live[G], sum[G];
     const __m256 vh2 = _mm256_set1_ps(h2), vcoef = _mm256_set1_ps(coef), zero = _mm256_setzero_ps();
     const __m256i bits = _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128);
-    const __m256 live =
-        _mm256_castsi256_ps(_mm256_cmpeq_epi32(_mm256_and_si256(_mm256_set1_epi32(int(on)), bits), bits));
-    __m256 sum = _mm256_loadu_ps(acc);
+    for (int e = 0; e < G; ++e) {
+        vx[e] = _mm256_loadu_ps(px + at[e]), vy[e] = _mm256_loadu_ps(py + at[e]), vz[e] = _mm256_loadu_ps(pz + at[e]);
+        live[e] = _mm256_castsi256_ps(_mm256_cmpeq_epi32(_mm256_and_si256(_mm256_set1_epi32(int(on[e])), bits), bits));
+        sum[e] = _mm256_loadu_ps(acc + at[e]);
+    }
     for (uint32_t k = src.begin(); k < end; ++k) {
         Vec3f xj;
         float wj;
         src.at(k, xj, wj);
-        const __m256 w = _mm256_set1_ps(wj);
-        const __m256 dx = _mm256_sub_ps(vx, _mm256_set1_ps(xj.x)), dy = _mm256_sub_ps(vy, _mm256_set1_ps(xj.y)),
-                     dz = _mm256_sub_ps(vz, _mm256_set1_ps(xj.z));
-        const __m256 r2 = _mm256_fmadd_ps(dz, dz, _mm256_fmadd_ps(dx, dx, _mm256_mul_ps(dy, dy)));
-        const __m256 d = _mm256_max_ps(_mm256_sub_ps(vh2, r2), zero);
-        const __m256 W = _mm256_mul_ps(_mm256_mul_ps(_mm256_mul_ps(vcoef, d), d), d);
-        // Out of range or off, a lane adds 0 * 0: its sum keeps its bits (sums start at +0 and
-        // an exact zero rounds to +0, so a sum is never -0, and s + 0 = s for every other s);
-        // the masks stay off the chain of adds, one fused multiply-add a candidate.
-        const __m256 in = _mm256_and_ps(live, _mm256_cmp_ps(r2, vh2, _CMP_LT_OQ));
-        sum = _mm256_fmadd_ps(_mm256_and_ps(in, w), _mm256_and_ps(in, W), sum);
-    }
-    _mm256_storeu_ps(acc, sum);
-#else
-    for (uint32_t k = src.begin(); k < end; ++k) {
-        Vec3f xj;
-        float w;
-        src.at(k, xj, w);
-        for (int l = 0; l < kLanes; ++l) {
-            const float r2 = splatR2(px[l] - xj.x, py[l] - xj.y, pz[l] - xj.z);
-            const float d = laneMax(h2 - r2, 0.f);
-            acc[l] = (on >> l & 1u) && r2 < h2 ? splatAdd(acc[l], w, coef * d * d * d) : acc[l];
+        const __m256 w = _mm256_set1_ps(wj), bx = _mm256_set1_ps(xj.x), by = _mm256_set1_ps(xj.y),
+                     bz = _mm256_set1_ps(xj.z);
+        for (int e = 0; e < G; ++e) {
+            const __m256 dx = _mm256_sub_ps(vx[e], bx), dy = _mm256_sub_ps(vy[e], by), dz = _mm256_sub_ps(vz[e], bz);
+            const __m256 r2 = _mm256_fmadd_ps(dz, dz, _mm256_fmadd_ps(dx, dx, _mm256_mul_ps(dy, dy)));
+            const __m256 d = _mm256_max_ps(_mm256_sub_ps(vh2, r2), zero);
+            const __m256 W = _mm256_mul_ps(_mm256_mul_ps(_mm256_mul_ps(vcoef, d), d), d);
+            // Out of range or off, a lane adds 0 * 0: its sum keeps its bits (sums start at +0
+            // and an exact zero rounds to +0, so a sum is never -0, and s + 0 = s for every
+            // other s); the masks stay off the chain of adds, one fused multiply-add a candidate.
+            const __m256 in = _mm256_and_ps(live[e], _mm256_cmp_ps(r2, vh2, _CMP_LT_OQ));
+            sum[e] = _mm256_fmadd_ps(_mm256_and_ps(in, w), _mm256_and_ps(in, W), sum[e]);
         }
     }
+    for (int e = 0; e < G; ++e) _mm256_storeu_ps(acc + at[e], sum[e]);
+#else
+    for (int e = 0; e < G; ++e)
+        for (uint32_t k = src.begin(); k < end; ++k) {
+            Vec3f xj;
+            float w;
+            src.at(k, xj, w);
+            for (int l = at[e]; l < at[e] + kLanes; ++l) {
+                const float r2 = splatR2(px[l] - xj.x, py[l] - xj.y, pz[l] - xj.z);
+                const float d = laneMax(h2 - r2, 0.f);
+                acc[l] = (on[e] >> (l - at[e]) & 1u) && r2 < h2 ? splatAdd(acc[l], w, coef * d * d * d) : acc[l];
+            }
+        }
 #endif
 }
 
-/// The voxels of the brick `key` (a cell of size h; `per` as in brickRange) whose value is
-/// > 0, in brick order: their values into val, their coordinates into ijk (3 a voxel);
-/// returns their count (at most per^3). q = nullptr: density / rho0, else the quantity.
+/// candidateLanes<n> for a count n of groups known only at run time (1 .. kGroups).
+template <class Src>
+CLOUD_HD_INLINE void candidateGroups(int n, const Src& src, const uint32_t* on, const int* at, const float* px,
+                                     const float* py, const float* pz, float h, float coef, float* acc) {
+    switch (n) {
+        case 1:
+            return candidateLanes<1>(src, on, at, px, py, pz, h, coef, acc);
+        case 2:
+            return candidateLanes<2>(src, on, at, px, py, pz, h, coef, acc);
+        case 3:
+            return candidateLanes<3>(src, on, at, px, py, pz, h, coef, acc);
+        default:
+            return candidateLanes<kGroups>(src, on, at, px, py, pz, h, coef, acc);
+    }
+}
+
+/// Bricks that gatherRun takes at once, at most.
+constexpr int kRunBricks = 4;
+
+/// The voxels of `nb` bricks (1 .. kRunBricks) of one column: keys[b] = keys[0] + b (cell z
+/// + b, same x and y; `per` as in brickRange), at most kGroups kLanes voxels in all when nb
+/// > 1. Brick b's voxels whose value is > 0, in brick order, go to val[start[b] + e] and
+/// ijk[3 (start[b] + e) ..] for e < kept[b]. q = nullptr: density / rho0, else the quantity.
 /// `hint` (25 entries, 0 at first) carries the cell columns' positions in `cells` from one
-/// brick to the next (bricks in key order find theirs a step or two on).
+/// run to the next (runs in key order find theirs a step or two on).
 ///
 /// Each voxel sums what splatRound's gather sums, in its order: the buckets that
 /// GridView::forCellsWithin visits from the voxel's centre, each in its particle order. That
-/// order is ascending in the cells' (z, y, x), whatever cell holds the voxel's centre (the
-/// brick's, or a neighbour where rounding puts the centre across a face), so the brick walks
-/// the cells around it once in that order, each bucket's candidates against every voxel
-/// that visits it, kLanes voxels at a time.
-CLOUD_HD_INLINE int gatherBrick(const GridView& g, const SplatCells& cells, const Vec3f* x, const float* mass,
-                                const float* q, uint64_t key, float h, float vs, int per, float rho0, float* val,
-                                int32_t* ijk, std::size_t hint[25]) {
-    constexpr int kBatch = 4 * kLanes;  // voxels gathered together (a brick at voxel h/2 has 8)
-    constexpr int kSide = 5;            // the cells around the brick: its own +- 2
-    int c[3], lo[3], hi[3], len[3];
-    unpackCell(key, c);
-    for (int a = 0; a < 3; ++a) {
-        brickRange(c[a], h, vs, per, lo[a], hi[a]);
-        len[a] = hi[a] - lo[a] + 1;
-        if (len[a] <= 0) return 0;
+/// order is ascending in the cells' (z, y, x), whatever cell holds the voxel's centre (its
+/// brick's, or a neighbour where rounding puts the centre across a face), so the run walks
+/// the cells around its bricks once in that order, each bucket's candidates against every
+/// voxel that visits it, up to kGroups groups of kLanes voxels at a time (a cell between two
+/// bricks serves both).
+CLOUD_HD_INLINE void gatherRun(const GridView& g, const SplatCells& cells, const Vec3f* x, const float* mass,
+                               const float* q, const uint64_t* keys, int nb, float h, float vs, int per, float rho0,
+                               float* val, int32_t* ijk, const uint32_t* start, uint32_t* kept, std::size_t hint[25]) {
+    constexpr int kBatch = kGroups * kLanes;         // voxels gathered together
+    constexpr int kSide = 5;                         // the cells around a brick: its own +- 2
+    constexpr int kDepth = kSide + kRunBricks - 1;   // ... and along the run
+    constexpr int kWindow = kSide * kSide * kDepth;  // window cell: x + 5 y + 25 z, from c - 2
+    int c[3], lo[kRunBricks][3], len[kRunBricks][3], total[kRunBricks];
+    unpackCell(keys[0], c);  // brick b is the cell (c0, c1, c2 + b)
+    int all = 0;
+    for (int b = 0; b < nb; ++b) {
+        total[b] = 1;
+        for (int a = 0; a < 3; ++a) {
+            brickRange(c[a] + (a == 2 ? b : 0), h, vs, per, lo[b][a], len[b][a]);
+            len[b][a] = len[b][a] - lo[b][a] + 1;
+            total[b] = len[b][a] > 0 ? total[b] * len[b][a] : 0;
+        }
+        kept[b] = 0;
+        all += total[b];
     }
-    const int total = len[0] * len[1] * len[2];
     const float h2 = h * h, coef = SphKernel(h).poly6;
-    int kept = 0;
-    for (int t0 = 0; t0 < total; t0 += kBatch) {
-        const int nv = total - t0 < kBatch ? total - t0 : kBatch;
+    int cb = 0, ci = 0, cj = 0, ck = 0;  // the next voxel: brick cb, offsets (ci, cj, ck) in it
+    while (cb < nb && total[cb] == 0) ++cb;
+    for (int t0 = 0; t0 < all; t0 += kBatch) {
+        const int nv = all - t0 < kBatch ? all - t0 : kBatch;
+        const int padded = (nv + kLanes - 1) / kLanes * kLanes;
         float px[kBatch], py[kBatch], pz[kBatch], acc[kBatch];
-        int cv[kBatch][3];
+        int cv[kBatch][3], vox[kBatch][3], brick[kBatch];
         uint32_t alone = 0;  // voxels gathered on their own
-        for (int v = 0; v < kBatch; ++v) {
-            const int t = t0 + (v < nv ? v : 0);
-            const Vec3f p = Vec3f(float(lo[0] + t % len[0]), float(lo[1] + (t / len[0]) % len[1]),
-                                  float(lo[2] + t / (len[0] * len[1]))) *
-                            vs;
+        for (int v = 0; v < nv; ++v) {
+            vox[v][0] = lo[cb][0] + ci, vox[v][1] = lo[cb][1] + cj, vox[v][2] = lo[cb][2] + ck;
+            brick[v] = cb;
+            if (++ci == len[cb][0] && ((ci = 0), ++cj == len[cb][1]) && ((cj = 0), ++ck == len[cb][2])) {
+                ck = 0;
+                do ++cb;
+                while (cb < nb && total[cb] == 0);
+            }
+            const Vec3f p = Vec3f(float(vox[v][0]), float(vox[v][1]), float(vox[v][2])) * vs;
             px[v] = p.x, py[v] = p.y, pz[v] = p.z, acc[v] = 0.f;
             CellKey::cellOf(p, g.invCell, cv[v]);
             bool far = false;
-            for (int a = 0; a < 3; ++a) far |= cv[v][a] - c[a] < -1 || cv[v][a] - c[a] > 1;
-            if (v >= nv || !far) continue;
+            for (int a = 0; a < 3; ++a) {
+                const int d = cv[v][a] - c[a] - (a == 2 ? brick[v] : 0);
+                far |= d < -1 || d > 1;
+            }
+            if (!far) continue;
             // A centre farther than a cell from its brick (rounding at huge coordinates).
             alone |= 1u << v;
             float sum = 0.f;
@@ -272,8 +330,13 @@ CLOUD_HD_INLINE int gatherBrick(const GridView& g, const SplatCells& cells, cons
             });
             acc[v] = sum;
         }
-        uint32_t lanes[kSide * kSide * kSide] = {};  // per cell around: the voxels that visit it
-        uint32_t bucket[kSide * kSide * kSide];
+        for (int v = nv; v < padded; ++v) {  // lanes past the last voxel: read, never on
+            px[v] = px[0], py[v] = py[0], pz[v] = pz[0], acc[v] = 0.f;
+            cv[v][0] = cv[0][0], cv[v][1] = cv[0][1], cv[v][2] = cv[0][2];
+        }
+        uint32_t lanes[kWindow];  // per window cell: the voxels that visit it (where used)
+        uint32_t bucket[kWindow];
+        uint64_t used[(kWindow + 63) / 64] = {};
         // GridView::forCellsWithin's visits for the voxels of one cell: its near cells, less
         // those whose bucket an earlier visited cell had (same[o]: the earlier offsets of o's
         // bucket; none but where the table's hash puts two of the 27 cells together).
@@ -294,9 +357,15 @@ CLOUD_HD_INLINE int gatherBrick(const GridView& g, const SplatCells& cells, cons
                 if (cell0[0] != tableCell[0] || cell0[1] != tableCell[1] || cell0[2] != tableCell[2]) {
                     tableCell[0] = cell0[0], tableCell[1] = cell0[1], tableCell[2] = cell0[2];
                     anySame = 0;
+                    // CellKey::hash's terms per axis, xor-ed: bucketAt(cell0, o) for each o.
+                    uint32_t hx[3], hy[3], hz[3];
+                    for (int a = 0; a < 3; ++a)
+                        hx[a] = CellKey::hash(cell0[0] + a - 1, 0, 0, ~0u),
+                        hy[a] = CellKey::hash(0, cell0[1] + a - 1, 0, ~0u),
+                        hz[a] = CellKey::hash(0, 0, cell0[2] + a - 1, ~0u);
                     uint64_t low = 0;  // the buckets' low 6 bits seen: a repeat is checked exactly
                     for (int o = 0; o < 27; ++o) {
-                        ob[o] = g.bucketAt(cell0, o);
+                        ob[o] = (hx[o % 3] ^ hy[o / 3 % 3] ^ hz[o / 9]) & g.mask;
                         same[o] = 0;
                         const uint64_t bit = uint64_t(1) << (ob[o] & 63u);
                         if (low & bit)
@@ -311,11 +380,19 @@ CLOUD_HD_INLINE int gatherBrick(const GridView& g, const SplatCells& cells, cons
                     vis[o] = near[o] & group;
                     if (anySame)
                         for (uint32_t m = same[o]; m; m &= m - 1) vis[o] &= ~vis[ctz32(m)];
-                    if (!vis[o]) continue;
-                    const int cell = (d0 + o % 3) + kSide * (d1 + o / 3 % 3) + kSide * kSide * (d2 + o / 9);
-                    lanes[cell] |= vis[o] << l0;
-                    bucket[cell] = ob[o];
                 }
+                for (int dz = 0, o = 0; dz < 3; ++dz)
+                    for (int dy = 0; dy < 3; ++dy) {
+                        const int row = d0 + kSide * (d1 + dy) + kSide * kSide * (d2 + dz);
+                        for (int dx = 0; dx < 3; ++dx, ++o) {
+                            if (!vis[o]) continue;
+                            const int cell = row + dx;
+                            const uint64_t bit = uint64_t(1) << (cell & 63);
+                            lanes[cell] = (used[cell >> 6] & bit ? lanes[cell] : 0u) | vis[o] << l0;
+                            used[cell >> 6] |= bit;
+                            bucket[cell] = ob[o];
+                        }
+                    }
             }
         }
         // The cells around in (z, y, x) order: an occupied one's particles from `cells` (a
@@ -323,45 +400,40 @@ CLOUD_HD_INLINE int gatherBrick(const GridView& g, const SplatCells& cells, cons
         // holds particles of cells elsewhere that the hash put there).
         std::size_t column[kSide * kSide];
         for (int k = 0; k < kSide * kSide; ++k) column[k] = ~std::size_t(0);
-        for (int cell = 0; cell < kSide * kSide * kSide; ++cell) {
-            if (!lanes[cell]) continue;
-            const int ax = cell % kSide - 2, ay = cell / kSide % kSide - 2, az = cell / (kSide * kSide) - 2;
-            const uint64_t k = packCell(c[0] + ax, c[1] + ay, c[2] + az);
-            std::size_t& col = column[cell % (kSide * kSide)];
-            if (col == ~std::size_t(0))
-                col = hint[cell % (kSide * kSide)] =
-                    cells.lowerBoundFrom(hint[cell % (kSide * kSide)], packCell(c[0] + ax, c[1] + ay, c[2] - 2));
-            while (col < cells.n && cells.key[col] < k) ++col;
-            const bool occupied = col < cells.n && cells.key[col] == k;
-            const BucketSource grid{g, x, mass, q, bucket[cell]};
-            if (!occupied && grid.begin() == grid.end()) continue;
-            const SpanSource span{cells.px,
-                                  cells.py,
-                                  cells.pz,
-                                  cells.w,
-                                  occupied ? cells.start[col] : 0u,
-                                  occupied ? cells.start[col + 1] : 0u};
-            for (int l0 = 0; l0 < kBatch && lanes[cell] >> l0; l0 += kLanes) {
-                const uint32_t on = lanes[cell] >> l0 & ((1u << kLanes) - 1);
-                if (!on) continue;
-                if (occupied)
-                    candidateLanes(span, on, px + l0, py + l0, pz + l0, h, coef, acc + l0);
-                else
-                    candidateLanes(grid, on, px + l0, py + l0, pz + l0, h, coef, acc + l0);
+        for (int word = 0; word < (kWindow + 63) / 64; ++word)
+            for (uint64_t m = used[word]; m; m &= m - 1) {
+                const int cell = 64 * word + ctz64(m);
+                const int ax = cell % kSide - 2, ay = cell / kSide % kSide - 2, az = cell / (kSide * kSide) - 2;
+                const uint64_t k = packCell(c[0] + ax, c[1] + ay, c[2] + az);
+                std::size_t& col = column[cell % (kSide * kSide)];
+                if (col == ~std::size_t(0))
+                    col = hint[cell % (kSide * kSide)] =
+                        cells.lowerBoundFrom(hint[cell % (kSide * kSide)], packCell(c[0] + ax, c[1] + ay, c[2] - 2));
+                while (col < cells.n && cells.key[col] < k) ++col;
+                const bool occupied = col < cells.n && cells.key[col] == k;
+                if (!occupied && !cells.bucketFilled(bucket[cell])) continue;
+                const BucketSource grid{g, x, mass, q, bucket[cell]};
+                uint32_t on[kGroups];
+                int at[kGroups], groups = 0;
+                for (int l0 = 0; l0 < kBatch; l0 += kLanes)
+                    if (const uint32_t o = lanes[cell] >> l0 & ((1u << kLanes) - 1)) on[groups] = o, at[groups++] = l0;
+                if (occupied) {
+                    const SpanSource span{cells.px, cells.py,         cells.pz,
+                                          cells.w,  cells.start[col], cells.start[col + 1]};
+                    candidateGroups(groups, span, on, at, px, py, pz, h, coef, acc);
+                } else {
+                    candidateGroups(groups, grid, on, at, px, py, pz, h, coef, acc);
+                }
             }
-        }
         for (int v = 0; v < nv; ++v) {
             const float value = acc[v] / rho0;
             if (!(value > 0.f)) continue;
-            const int t = t0 + v;
-            val[kept] = value;
-            ijk[3 * kept] = lo[0] + t % len[0];
-            ijk[3 * kept + 1] = lo[1] + (t / len[0]) % len[1];
-            ijk[3 * kept + 2] = lo[2] + t / (len[0] * len[1]);
-            ++kept;
+            const int b = brick[v];
+            const std::size_t e = std::size_t(start[b]) + kept[b]++;
+            val[e] = value;
+            ijk[3 * e] = vox[v][0], ijk[3 * e + 1] = vox[v][1], ijk[3 * e + 2] = vox[v][2];
         }
     }
-    return kept;
 }
 
 /// Sort `n` keys and keep one of each (scratch slots slot .. slot + 5); returns the count,
