@@ -17,34 +17,59 @@ using splat_detail::packCell;
 using splat_detail::SplatCells;
 
 /// The sorted distinct cells of size 1/invH that hold the particles. A task per chunk of
-/// the particles drops the repeats of consecutive particles (the simulation keeps them in
-/// Morton order, so most are), sorts and dedups its keys; the chunks' keys are then merged.
+/// the particles drops the repeats that a small table of recent keys catches (the simulation
+/// keeps the particles in Morton order, so most are), sorts and dedups what is left; the
+/// chunks' sorted runs are then merged pairwise, the pairs of a round in parallel.
 void occupiedCells(const Vec3f* x, std::size_t n, float invH, std::vector<uint64_t>& keys, std::vector<uint64_t>& out) {
     constexpr std::size_t kChunk = 4096;
+    constexpr uint32_t kRecent = 64;  // keys remembered, by their low bits
     const std::size_t chunks = (n + kChunk - 1) / kChunk;
     keys.resize(n);
-    std::vector<std::size_t> count(chunks);
+    out.resize(n);
+    std::vector<std::size_t> runEnd(chunks);
     uint64_t* k = keys.data();
-    std::size_t* cnt = count.data();
+    std::size_t* re = runEnd.data();
     TbbExec{}.parallelFor(
         "splat-cells", chunks,
         [=](std::size_t ch) {
             const std::size_t b = ch * kChunk, e = std::min(n, b + kChunk);
+            uint64_t recent[kRecent];
+            for (uint64_t& r : recent) r = ~uint64_t(0);  // no cell packs to all ones
             std::size_t m = 0;
             for (std::size_t i = b; i < e; ++i) {
                 int c[3];
                 CellKey::cellOf(x[i], invH, c);
                 const uint64_t key = packCell(c[0], c[1], c[2]);
-                if (m == 0 || k[b + m - 1] != key) k[b + m++] = key;
+                uint64_t& r = recent[(key ^ key >> 21 ^ key >> 42) % kRecent];
+                k[b + m] = key;  // kept where it is new (no branch: hits and misses mix)
+                m += r != key;
+                r = key;
             }
             std::sort(k + b, k + b + m);
-            cnt[ch] = std::size_t(std::unique(k + b, k + b + m) - (k + b));
+            re[ch] = b + std::size_t(std::unique(k + b, k + b + m) - (k + b));
         },
         1);
-    out.clear();
-    for (std::size_t ch = 0; ch < chunks; ++ch) out.insert(out.end(), k + ch * kChunk, k + ch * kChunk + cnt[ch]);
-    std::sort(out.begin(), out.end());
-    out.erase(std::unique(out.begin(), out.end()), out.end());
+    // A run of w chunks from chunk a: from[a kChunk, re[a]); two runs merged into `to` there.
+    uint64_t *from = keys.data(), *to = out.data();
+    for (std::size_t w = 1; w < chunks; w *= 2) {
+        TbbExec{}.parallelFor(
+            "splat-cells-merge", (chunks + 2 * w - 1) / (2 * w),
+            [=](std::size_t p) {
+                const std::size_t a = 2 * p * w, b = a + w;
+                if (b >= chunks) {
+                    std::copy(from + a * kChunk, from + re[a], to + a * kChunk);
+                    return;
+                }
+                re[a] = std::size_t(
+                    std::set_union(from + a * kChunk, from + re[a], from + b * kChunk, from + re[b], to + a * kChunk) -
+                    to);
+            },
+            1);
+        std::swap(from, to);
+    }
+    const std::size_t count = chunks ? re[0] : 0;
+    if (from != out.data()) std::copy(from, from + count, out.data());
+    out.resize(count);
 }
 
 /// out = the sorted distinct keys of in - s, in and in + s (in sorted, distinct): the cells
