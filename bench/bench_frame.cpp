@@ -15,7 +15,9 @@
 // order, and moved off the lattice). Prints the fastest and the median wall time of R
 // repeats, the least CPU time (all threads; with --threads 1 the splat's work even on a loaded
 // machine), the voxel count and a checksum of the voxels' coordinates and value bits (the same checksum
-// before and after a change of schedule means the same voxels and bits).
+// before and after a change of schedule means the same voxels and bits); then the fastest of R
+// overlap() calls on those voxels (the frame's IoU and coverage of the cube's target) and
+// their values.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -61,8 +63,10 @@ std::unique_ptr<Simulation> cube(int count) {
 }
 
 void benchSplat(const std::vector<int>& counts, int threads, int reps) {
-    std::printf("| particles | threads | voxels | splat ms (best) | splat ms (median) | cpu ms (best) | checksum |\n");
-    std::printf("|---|---|---|---|---|---|---|\n");
+    std::printf(
+        "| particles | threads | voxels | splat ms (best) | splat ms (median) | cpu ms (best) | checksum | overlap ms "
+        "(best) | iou, coverage |\n");
+    std::printf("|---|---|---|---|---|---|---|---|---|\n");
     for (int count : counts) {
         const std::unique_ptr<Simulation> sim = cube(count);
         const float vs = 0.5f * sim->settings().h;
@@ -77,8 +81,21 @@ void benchSplat(const std::vector<int>& counts, int threads, int reps) {
         }
         std::sort(ms.begin(), ms.end());
         std::sort(cpu.begin(), cpu.end());
-        std::printf("| %zu | %d | %zu | %.2f | %.2f | %.2f | %016llx |\n", sim->particles().size(), threads,
-                    v.value.size(), ms.front(), ms[ms.size() / 2], cpu.front(), (unsigned long long)checksum(v));
+        // The frame's IoU and coverage of the cube's target (run_scene.cpp: the interior
+        // counted once a target).
+        const SdfFieldView target = sim->target()->view();
+        const std::size_t interior = countInterior(target, vs);
+        std::vector<double> oms;
+        OverlapStats o;
+        for (int r = 0; r < reps; ++r) {
+            const auto t0 = std::chrono::steady_clock::now();
+            o = overlap(v, 0.5f, target, interior);
+            oms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+        }
+        std::sort(oms.begin(), oms.end());
+        std::printf("| %zu | %d | %zu | %.2f | %.2f | %.2f | %016llx | %.2f | %.9g, %.9g |\n", sim->particles().size(),
+                    threads, v.value.size(), ms.front(), ms[ms.size() / 2], cpu.front(),
+                    (unsigned long long)checksum(v), oms.front(), o.iou, o.coverage);
         std::fflush(stdout);
     }
 }
