@@ -96,11 +96,22 @@ struct SdfFieldView {
             if (f->grad) g += f->grad[id] * w;
         }
     };
+    /// Fetch's distance alone (no gradient read).
+    struct PhiFetch {
+        const SdfFieldView* f;
+        CLOUD_HD_INLINE void operator()(int i, int j, int k, float w, float& ph, Vec3f&) const {
+            ph += w * f->phi[f->index(i, j, k)];
+        }
+    };
     /// Signed distance and unit gradient at world point p (m).
     CLOUD_HD SdfSample sample(const Vec3f& p) const {
         SdfSample s = sampleSdfBox(origin, voxel, n, Fetch{this}, p);
         s.phi += phiOffset;
         return s;
+    }
+    /// sample(p).phi, the same bits, without reading the gradients (m).
+    CLOUD_HD float phiAt(const Vec3f& p) const {
+        return sampleSdfBox(origin, voxel, n, PhiFetch{this}, p).phi + phiOffset;
     }
 };
 

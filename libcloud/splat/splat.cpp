@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <memory>
+#include <utility>
 
 #include <tbb/parallel_reduce.h>
 
@@ -239,8 +240,7 @@ std::size_t countInterior(const SdfFieldView& t, float vs) {
         [&](const tbb::blocked_range<int>& r, std::size_t acc) {
             for (int k = r.begin(); k < r.end(); ++k)
                 for (int j = a0[1]; j <= a1[1]; ++j)
-                    for (int i = a0[0]; i <= a1[0]; ++i)
-                        acc += t.sample(Vec3f(float(i), float(j), float(k)) * vs).phi < 0.f;
+                    for (int i = a0[0]; i <= a1[0]; ++i) acc += t.phiAt(Vec3f(float(i), float(j), float(k)) * vs) < 0.f;
             return acc;
         },
         std::plus<std::size_t>());
@@ -249,12 +249,23 @@ std::size_t countInterior(const SdfFieldView& t, float vs) {
 OverlapStats overlap(const SparseVoxels& v, float threshold, const SdfFieldView& t, std::size_t targetVoxels) {
     OverlapStats s;
     s.targetVoxels = targetVoxels != ~std::size_t(0) ? targetVoxels : countInterior(t, v.voxelSize);
-    for (std::size_t i = 0; i < v.value.size(); ++i) {
-        if (!(v.value[i] > threshold)) continue;
-        ++s.cloudVoxels;
-        const auto& c = v.ijk[i];
-        if (t.valid() && t.sample(Vec3f(float(c[0]), float(c[1]), float(c[2])) * v.voxelSize).phi < 0.f) ++s.both;
-    }
+    // Counts, so a parallel sum is exact: the same numbers whatever the thread count.
+    using Counts = std::pair<std::size_t, std::size_t>;  // cloud voxels, and those inside
+    const Counts sum = tbb::parallel_reduce(
+        tbb::blocked_range<std::size_t>(0, v.value.size(), 4096), Counts(0, 0),
+        [&](const tbb::blocked_range<std::size_t>& r, Counts acc) {
+            for (std::size_t i = r.begin(); i < r.end(); ++i) {
+                if (!(v.value[i] > threshold)) continue;
+                ++acc.first;
+                const auto& c = v.ijk[i];
+                if (t.valid() && t.phiAt(Vec3f(float(c[0]), float(c[1]), float(c[2])) * v.voxelSize) < 0.f)
+                    ++acc.second;
+            }
+            return acc;
+        },
+        [](Counts a, const Counts& b) { return Counts(a.first + b.first, a.second + b.second); });
+    s.cloudVoxels = sum.first;
+    s.both = sum.second;
     const double uni = double(s.cloudVoxels) + double(s.targetVoxels) - double(s.both);
     s.iou = uni > 0 ? s.both / uni : 0;
     s.coverage = s.targetVoxels ? double(s.both) / s.targetVoxels : 0;
