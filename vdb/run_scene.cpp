@@ -547,12 +547,15 @@ private:
         r.frame = frame;
         r.time = frame / double(mSum.settings.fps);
         r.metrics = mSim.metrics(mOut.eta);
-        {
+        const bool thisFrame = frame == mOut.frames || (mOut.vdbEvery > 0 && frame % mOut.vdbEvery == 0);
+        const bool files = thisFrame && (mOut.vdb || mOut.nvdb || mOut.vol);
+        // The density splat serves the IoU and coverage (with a target) and the files: a frame
+        // with neither skips it.
+        if (mSim.target() || files) {
             ScopedStage t(&mSim.stageTimes(), "splat");
             SparseVoxels vox = mSim.splat(SplatField::Density, mOut.voxel);  // on the simulation's device
             if (mSim.target()) overlapWithTarget(vox, r.metrics);
-            const bool thisFrame = frame == mOut.frames || (mOut.vdbEvery > 0 && frame % mOut.vdbEvery == 0);
-            if (thisFrame && (mOut.vdb || mOut.nvdb || mOut.vol)) writeFiles(r, std::move(vox));
+            if (files) writeFiles(r, std::move(vox));
         }
         r.msStage = stageDelta(mSim.stageTimes(), before);
         r.msFrame = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
