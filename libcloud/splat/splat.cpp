@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <memory>
+#include <utility>
 
 #include <tbb/parallel_reduce.h>
 
@@ -17,34 +18,59 @@ using splat_detail::packCell;
 using splat_detail::SplatCells;
 
 /// The sorted distinct cells of size 1/invH that hold the particles. A task per chunk of
-/// the particles drops the repeats of consecutive particles (the simulation keeps them in
-/// Morton order, so most are), sorts and dedups its keys; the chunks' keys are then merged.
+/// the particles drops the repeats that a small table of recent keys catches (the simulation
+/// keeps the particles in Morton order, so most are), sorts and dedups what is left; the
+/// chunks' sorted runs are then merged pairwise, the pairs of a round in parallel.
 void occupiedCells(const Vec3f* x, std::size_t n, float invH, std::vector<uint64_t>& keys, std::vector<uint64_t>& out) {
     constexpr std::size_t kChunk = 4096;
+    constexpr uint32_t kRecent = 64;  // keys remembered, by their low bits
     const std::size_t chunks = (n + kChunk - 1) / kChunk;
     keys.resize(n);
-    std::vector<std::size_t> count(chunks);
+    out.resize(n);
+    std::vector<std::size_t> runEnd(chunks);
     uint64_t* k = keys.data();
-    std::size_t* cnt = count.data();
+    std::size_t* re = runEnd.data();
     TbbExec{}.parallelFor(
         "splat-cells", chunks,
         [=](std::size_t ch) {
             const std::size_t b = ch * kChunk, e = std::min(n, b + kChunk);
+            uint64_t recent[kRecent];
+            for (uint64_t& r : recent) r = ~uint64_t(0);  // no cell packs to all ones
             std::size_t m = 0;
             for (std::size_t i = b; i < e; ++i) {
                 int c[3];
                 CellKey::cellOf(x[i], invH, c);
                 const uint64_t key = packCell(c[0], c[1], c[2]);
-                if (m == 0 || k[b + m - 1] != key) k[b + m++] = key;
+                uint64_t& r = recent[(key ^ key >> 21 ^ key >> 42) % kRecent];
+                k[b + m] = key;  // kept where it is new (no branch: hits and misses mix)
+                m += r != key;
+                r = key;
             }
             std::sort(k + b, k + b + m);
-            cnt[ch] = std::size_t(std::unique(k + b, k + b + m) - (k + b));
+            re[ch] = b + std::size_t(std::unique(k + b, k + b + m) - (k + b));
         },
         1);
-    out.clear();
-    for (std::size_t ch = 0; ch < chunks; ++ch) out.insert(out.end(), k + ch * kChunk, k + ch * kChunk + cnt[ch]);
-    std::sort(out.begin(), out.end());
-    out.erase(std::unique(out.begin(), out.end()), out.end());
+    // A run of w chunks from chunk a: from[a kChunk, re[a]); two runs merged into `to` there.
+    uint64_t *from = keys.data(), *to = out.data();
+    for (std::size_t w = 1; w < chunks; w *= 2) {
+        TbbExec{}.parallelFor(
+            "splat-cells-merge", (chunks + 2 * w - 1) / (2 * w),
+            [=](std::size_t p) {
+                const std::size_t a = 2 * p * w, b = a + w;
+                if (b >= chunks) {
+                    std::copy(from + a * kChunk, from + re[a], to + a * kChunk);
+                    return;
+                }
+                re[a] = std::size_t(
+                    std::set_union(from + a * kChunk, from + re[a], from + b * kChunk, from + re[b], to + a * kChunk) -
+                    to);
+            },
+            1);
+        std::swap(from, to);
+    }
+    const std::size_t count = chunks ? re[0] : 0;
+    if (from != out.data()) std::copy(from, from + count, out.data());
+    out.resize(count);
 }
 
 /// out = the sorted distinct keys of in - s, in and in + s (in sorted, distinct): the cells
@@ -69,6 +95,7 @@ void dilate(const std::vector<uint64_t>& in, uint64_t s, std::vector<uint64_t>& 
 struct CellCopy {
     std::vector<uint32_t> count, start;
     std::vector<float> px, py, pz, w;
+    std::vector<uint64_t> filled;
     SplatCells build(const GridView& g, const std::vector<uint64_t>& occ, const Vec3f* x, const float* mass,
                      const float* q) {
         const std::size_t n = occ.size();
@@ -95,13 +122,18 @@ struct CellCopy {
                 ow[o] = mass[j] * (q ? q[j] : 1.f);
             }
         });
-        return {key, n, st, ox, oy, oz, ow};
+        filled.assign((std::size_t(g.mask) + 64) / 64, 0);
+        for (std::size_t i = 0; i < n; ++i) {
+            const uint32_t b = bucketOf(i);
+            filled[b >> 6] |= uint64_t(1) << (b & 63u);
+        }
+        return {key, n, st, ox, oy, oz, ow, filled.data()};
     }
 };
 
 /// splatRound's voxels and bits by a task per brick: the bricks from the occupied cells by
 /// three axis dilations (no sort of 27 keys a cell), the occupied cells' particles copied
-/// out in cell order, gatherBrick into room for every voxel of a brick, then the kept
+/// out in cell order, gatherRun into room for every voxel of a brick, then the kept
 /// voxels packed in brick order.
 SparseVoxels splat(const Vec3f* x, const float* mass, const float* q, std::size_t n, float h, float vs, float rho0) {
     static_assert(sizeof(SparseVoxels().ijk[0]) == 3 * sizeof(int32_t), "voxel coordinates are packed");
@@ -145,15 +177,29 @@ SparseVoxels splat(const Vec3f* x, const float* mass, const float* q, std::size_
     float* v = val.get();
     int32_t* c = ijk.get();
     uint32_t* k = kept.data();
-    // A task per run of kRun bricks, in key order (each brick's columns a step on from the last's).
+    // A task per kRun bricks in key order, gathered in runs of up to kRunBricks of a column
+    // (consecutive keys: z + 1, same x and y) that fill at most kGroups groups of voxels
+    // together; each run's columns a step on from the last's.
     constexpr std::size_t kRun = 32;
+    const uint32_t* rm = room.data();
     TbbExec{}.parallelFor(
         "splat", (nBricks + kRun - 1) / kRun,
         [=](std::size_t r) {
             std::size_t hint[25] = {};
-            for (std::size_t i = r * kRun; i < std::min(nBricks, (r + 1) * kRun); ++i)
-                k[i] = uint32_t(splat_detail::gatherBrick(g, cells, x, mass, q, bk[i], h, vs, per, rho0, v + st[i],
-                                                          c + 3 * std::size_t(st[i]), hint));
+            const std::size_t end = std::min(nBricks, (r + 1) * kRun);
+            for (std::size_t i = r * kRun; i < end;) {
+                constexpr uint32_t kBatch = splat_detail::kGroups * splat_detail::kLanes;
+                constexpr uint64_t kZ = (uint64_t(1) << 21) - 1;  // packCell's z field
+                std::size_t e = i + 1;
+                for (uint32_t voxels = rm[i];
+                     e < end && e - i < std::size_t(splat_detail::kRunBricks) && bk[e] == bk[e - 1] + 1 &&
+                     (bk[e - 1] & kZ) != kZ && voxels + rm[e] <= kBatch;
+                     ++e)
+                    voxels += rm[e];
+                splat_detail::gatherRun(g, cells, x, mass, q, bk + i, int(e - i), h, vs, per, rho0, v, c, st + i, k + i,
+                                        hint);
+                i = e;
+            }
         },
         1);
     HostOps{}.scan(kept.data(), at.data(), nBricks);
@@ -194,8 +240,7 @@ std::size_t countInterior(const SdfFieldView& t, float vs) {
         [&](const tbb::blocked_range<int>& r, std::size_t acc) {
             for (int k = r.begin(); k < r.end(); ++k)
                 for (int j = a0[1]; j <= a1[1]; ++j)
-                    for (int i = a0[0]; i <= a1[0]; ++i)
-                        acc += t.sample(Vec3f(float(i), float(j), float(k)) * vs).phi < 0.f;
+                    for (int i = a0[0]; i <= a1[0]; ++i) acc += t.phiAt(Vec3f(float(i), float(j), float(k)) * vs) < 0.f;
             return acc;
         },
         std::plus<std::size_t>());
@@ -204,12 +249,23 @@ std::size_t countInterior(const SdfFieldView& t, float vs) {
 OverlapStats overlap(const SparseVoxels& v, float threshold, const SdfFieldView& t, std::size_t targetVoxels) {
     OverlapStats s;
     s.targetVoxels = targetVoxels != ~std::size_t(0) ? targetVoxels : countInterior(t, v.voxelSize);
-    for (std::size_t i = 0; i < v.value.size(); ++i) {
-        if (!(v.value[i] > threshold)) continue;
-        ++s.cloudVoxels;
-        const auto& c = v.ijk[i];
-        if (t.valid() && t.sample(Vec3f(float(c[0]), float(c[1]), float(c[2])) * v.voxelSize).phi < 0.f) ++s.both;
-    }
+    // Counts, so a parallel sum is exact: the same numbers whatever the thread count.
+    using Counts = std::pair<std::size_t, std::size_t>;  // cloud voxels, and those inside
+    const Counts sum = tbb::parallel_reduce(
+        tbb::blocked_range<std::size_t>(0, v.value.size(), 4096), Counts(0, 0),
+        [&](const tbb::blocked_range<std::size_t>& r, Counts acc) {
+            for (std::size_t i = r.begin(); i < r.end(); ++i) {
+                if (!(v.value[i] > threshold)) continue;
+                ++acc.first;
+                const auto& c = v.ijk[i];
+                if (t.valid() && t.phiAt(Vec3f(float(c[0]), float(c[1]), float(c[2])) * v.voxelSize) < 0.f)
+                    ++acc.second;
+            }
+            return acc;
+        },
+        [](Counts a, const Counts& b) { return Counts(a.first + b.first, a.second + b.second); });
+    s.cloudVoxels = sum.first;
+    s.both = sum.second;
     const double uni = double(s.cloudVoxels) + double(s.targetVoxels) - double(s.both);
     s.iou = uni > 0 ? s.both / uni : 0;
     s.coverage = s.targetVoxels ? double(s.both) / s.targetVoxels : 0;
