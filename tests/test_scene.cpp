@@ -2,7 +2,11 @@
 // non-zero exit, and no output directory.
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <cstdlib>
+#include <sstream>
+#include <string>
+#include <vector>
 
 #include "libcloud/core/error.h"
 #include "libcloud/scene/scene.h"
@@ -141,4 +145,33 @@ TEST_CASE("simulate writes a 4-digit VDB sequence with metrics in one-line mode"
     CHECK(std::count(csv.begin(), csv.end(), '\n') == 5);
     CHECK(std::filesystem::exists(dir / "out/metrics.jsonl"));
     CHECK_THAT(r.out, Catch::Contains("stage") && Catch::Contains("pbf") && Catch::Contains("neighbors"));
+    // The stage columns are the union of the frames' stages (frame 0 runs no PBF), every row
+    // has the header's cells, and a frame's stage time is the one its JSON line holds.
+    auto cells = [](const std::string& line) {
+        std::vector<std::string> out(1);
+        for (char ch : line)
+            if (ch == ',')
+                out.emplace_back();
+            else
+                out.back().push_back(ch);
+        return out;
+    };
+    std::istringstream rows(csv), json(testutil::slurp(dir / "out/metrics.jsonl"));
+    std::string line;
+    std::getline(rows, line);
+    const std::vector<std::string> header = cells(line);
+    const auto pbf = std::find(header.begin(), header.end(), "ms_pbf");
+    REQUIRE(pbf != header.end());
+    for (int f = 0; f <= 3; ++f) {
+        INFO("frame " << f);
+        REQUIRE(std::getline(rows, line));
+        const std::vector<std::string> row = cells(line);
+        CHECK(row.size() == header.size());
+        REQUIRE(std::getline(json, line));
+        const std::size_t at = line.find("\"pbf\":");
+        const std::string inJson =
+            at == std::string::npos ? "0" : line.substr(at + 6, line.find_first_of(",}", at) - at - 6);
+        CHECK(row[pbf - header.begin()] == inJson);
+        CHECK((f == 0) == (at == std::string::npos));
+    }
 }

@@ -54,57 +54,81 @@ void forEachFileMetric(const Metrics& m, bool theta, F&& f) {
     });
 }
 
-void writeMetricsCsv(std::ostream& os, const std::vector<FrameReport>& frames, bool theta,
-                     const std::vector<std::string>& stages) {
+void csvHeader(std::ostream& os, bool theta, const std::vector<std::string>& stages) {
     os << "frame,time_s";
     forEachFileMetric(Metrics(), theta, [&](const char* key, const auto&) { os << "," << key; });
     os << ",ms_frame";
     for (auto& s : stages) os << ",ms_" << s;
-    os << "\n" << std::setprecision(9);
-    for (const auto& f : frames) {
-        os << f.frame << "," << f.time;
-        forEachFileMetric(f.metrics, theta, [&](const char*, const auto& v) { os << "," << v; });
-        os << "," << f.msFrame;
-        for (auto& s : stages) {
-            auto it = f.msStage.find(s);
-            os << "," << (it == f.msStage.end() ? 0.0 : it->second);
-        }
-        os << "\n";
+    os << "\n";
+}
+
+void csvLine(std::ostream& os, const FrameReport& f, bool theta, const std::vector<std::string>& stages) {
+    os << f.frame << "," << f.time;
+    forEachFileMetric(f.metrics, theta, [&](const char*, const auto& v) { os << "," << v; });
+    os << "," << f.msFrame;
+    for (auto& s : stages) {
+        auto it = f.msStage.find(s);
+        os << "," << (it == f.msStage.end() ? 0.0 : it->second);
     }
+    os << "\n";
 }
 
 // One JSON object a line, its numbers at 9 significant digits as in metrics.csv (so written
 // by hand: nlohmann's dump prints 17).
-void writeMetricsJsonl(std::ostream& os, const std::vector<FrameReport>& frames, bool theta) {
-    os << std::setprecision(9);
-    for (const auto& f : frames) {
-        os << "{\"frame\":" << f.frame << ",\"time\":" << f.time;
-        forEachFileMetric(f.metrics, theta, [&](const char* key, const auto& v) { os << ",\"" << key << "\":" << v; });
-        os << ",\"ms_frame\":" << f.msFrame << ",\"ms_stage\":{";
-        bool first = true;
-        for (const auto& kv : f.msStage)
-            os << (first ? "" : ",") << "\"" << kv.first << "\":" << kv.second, first = false;
-        os << "}}\n";
-    }
+void jsonlLine(std::ostream& os, const FrameReport& f, bool theta) {
+    os << "{\"frame\":" << f.frame << ",\"time\":" << f.time;
+    forEachFileMetric(f.metrics, theta, [&](const char* key, const auto& v) { os << ",\"" << key << "\":" << v; });
+    os << ",\"ms_frame\":" << f.msFrame << ",\"ms_stage\":{";
+    bool first = true;
+    for (const auto& kv : f.msStage) os << (first ? "" : ",") << "\"" << kv.first << "\":" << kv.second, first = false;
+    os << "}}\n";
 }
 
-void writeMetrics(const std::string& dir, const std::vector<FrameReport>& frames) {
-    std::vector<std::string> stages;
-    for (const auto& f : frames)
-        for (const auto& kv : f.msStage)
-            if (std::find(stages.begin(), stages.end(), kv.first) == stages.end()) stages.push_back(kv.first);
-    std::sort(stages.begin(), stages.end());
-    const bool theta = !frames.empty() && frames.front().metrics.hasTheta;
-    auto write = [&](const char* file, const std::function<void(std::ostream&)>& body) {
+/// metrics.csv and metrics.jsonl, each rewritten whole (atomically) after every frame from
+/// lines formatted once: a frame's lines when it is added, the CSV's again only when a stage
+/// appears that earlier frames lacked (its columns are the union of the frames' stages).
+/// (Formatting all frames' lines at every frame would cost the square of the frame count.)
+class MetricsFiles {
+public:
+    void write(const std::string& dir, const std::vector<FrameReport>& frames) {
+        if (frames.size() < mDone) *this = MetricsFiles();
+        if (mDone == 0 && !frames.empty()) mTheta = frames.front().metrics.hasTheta;
+        std::vector<std::string> stages = mStages;
+        for (std::size_t k = mDone; k < frames.size(); ++k)
+            for (const auto& kv : frames[k].msStage)
+                if (std::find(stages.begin(), stages.end(), kv.first) == stages.end()) stages.push_back(kv.first);
+        std::sort(stages.begin(), stages.end());
+        std::ostringstream csv, jsonl;
+        csv << std::setprecision(9);
+        jsonl << std::setprecision(9);
+        const bool reformat = stages != mStages;
+        if (reformat) mStages = std::move(stages), mCsv.clear();
+        for (std::size_t k = reformat ? 0 : mDone; k < frames.size(); ++k) csvLine(csv, frames[k], mTheta, mStages);
+        for (std::size_t k = mDone; k < frames.size(); ++k) jsonlLine(jsonl, frames[k], mTheta);
+        mCsv += csv.str();
+        mJsonl += jsonl.str();
+        mDone = frames.size();
+        put(dir, "metrics.csv", [&](std::ostream& os) {
+            csvHeader(os, mTheta, mStages);
+            os << mCsv;
+        });
+        put(dir, "metrics.jsonl", [&](std::ostream& os) { os << mJsonl; });
+    }
+
+private:
+    static void put(const std::string& dir, const char* file, const std::function<void(std::ostream&)>& body) {
         writeAtomically((std::filesystem::path(dir) / file).string(), [&](const std::string& tmp) {
             std::ofstream os(tmp);
             body(os);
             if (!os.flush()) CLOUD_THROW(IoError, qpath(tmp) << ": write failed (disk full?)");
         });
-    };
-    write("metrics.csv", [&](std::ostream& os) { writeMetricsCsv(os, frames, theta, stages); });
-    write("metrics.jsonl", [&](std::ostream& os) { writeMetricsJsonl(os, frames, theta); });
-}
+    }
+
+    std::vector<std::string> mStages;
+    std::size_t mDone = 0;  ///< frames whose lines are formatted
+    bool mTheta = false;
+    std::string mCsv, mJsonl;  ///< the files' lines (the CSV's without its header)
+};
 
 }  // namespace
 
@@ -560,7 +584,7 @@ private:
         r.msStage = stageDelta(mSim.stageTimes(), before);
         r.msFrame = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
         mSum.frames.push_back(r);
-        if (mOut.metrics) writeMetrics(mOut.dir, mSum.frames);
+        if (mOut.metrics) mMetricsFiles.write(mOut.dir, mSum.frames);
         if (mPlan.opt.onFrame) mPlan.opt.onFrame(r, mOut.frames);
     }
 
@@ -605,6 +629,7 @@ private:
     const SdfField* mInteriorOf = nullptr;
     std::size_t mInteriorVoxels = 0;
     FrameWriter mWriter;
+    MetricsFiles mMetricsFiles;
 };
 
 }  // namespace
