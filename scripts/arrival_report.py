@@ -17,7 +17,7 @@ import re
 import subprocess
 import sys
 
-READINGS = [("arrive", "defaults (control.approach = arrive)"), ("printed", "control.approach = printed (Eqs 15-17)"),
+READINGS = [("arrive", "defaults (control.approach = arrive)"), ("printed", "control.approach = printed, surface_offset = 0 (Eqs 15-17)"),
             ("cp", "control.controller = control-particles")]
 TAIL = 30  # frames of the momentum tail
 

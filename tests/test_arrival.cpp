@@ -125,6 +125,7 @@ TEST_CASE("Arrival: growth fills a thin limb to its far end", "[arrival][phase]"
 
     Scene printed = sc;
     printed.params.set("control.approach", "printed");
+    printed.params.set("control.surface_offset", "0");
     const RunSummary p = runScene(printed, o);
     CHECK(p.frames.back().metrics.coverage < m.coverage - 0.1);
 }

@@ -68,14 +68,14 @@ TEST_CASE("Short runs of the reference scenes keep their density bits", "[golden
     const bool reference = CLOUD_GOLDEN_REFERENCE_BUILD;
     const bool print = std::getenv("CLOUD_GOLDEN_PRINT") != nullptr;
     const std::vector<GoldenRun> runs = {
-        {"default", "data/default.json", 8, {}, 0xed26aacc47a2e2eeull},
-        {"growth", "bench/scenes/growth.json", 10, {}, 0x96631b19473dcb03ull},
-        {"shrink", "bench/scenes/shrink.json", 10, {}, 0x81a282624bc84aa1ull},
+        {"default", "data/default.json", 8, {}, 0xc715c3e15152f097ull},
+        {"growth", "bench/scenes/growth.json", 10, {}, 0x19a2a4177e709a6bull},
+        {"shrink", "bench/scenes/shrink.json", 10, {}, 0x7cb62343d8d5e784ull},
         {"control-particles",
          "bench/scenes/sphere_to_cube.json",
          6,
          {"control.controller=control-particles"},
-         0xeb8658de13774be6ull},
+         0x2c4e5f22c37fb274ull},
         {"kessler", "data/warm_bubble.json", 6, {}, 0x59bebad6c9d8f28full},
     };
     for (const GoldenRun& r : runs) {

@@ -200,6 +200,10 @@ TEST_CASE("Relocation: with both phase controls on, the budget's exchange moves 
         sc.targets[0].shape = box(Vec3f(-0.3f, 0, -0.3f), Vec3f(0.3f, 0.5f, 0.3f));
         sc.params.set("particles.spacing", "0.05");
         sc.params.set("phase.condensation", condense);
+        // The printed control barely moves the cloud in 30 frames (the arrival steering
+        // would carry it in): what brings cloud into the target here is the exchange.
+        sc.params.set("control.approach", "printed");
+        sc.params.set("control.surface_offset", "0");
         return runScene(sc, RunOptions());
     };
     RunSummary evap = run("auto"), both = run("on");

@@ -101,6 +101,11 @@ TEST_CASE("Sphere to cube of equal volume: the paper's control reaches IoU 0.9 a
             makeScene({sphere(Vec3f(0, 0, 0), R)}, {at(0, box(Vec3f(-a, -a, -a), Vec3f(a, a, a)))}, frames, 0.04f);
         sc.params.set("control.controller", controller);
         sc.params.set("control.approach", "printed");  // Eqs 15-17 as the paper prints them
+        sc.params.set("control.surface_offset", "0");
+        // The control alone: the lattice counts of the two shapes differ by a few percent,
+        // which phase.auto_tolerance would otherwise make up by condensation.
+        sc.params.set("phase.condensation", "off");
+        sc.params.set("phase.evaporation", "off");
         return runScene(sc, RunOptions());
     };
     // Mean momentum over the last 40 frames, over its peak (the paper's Fig 16).
@@ -169,6 +174,9 @@ TEST_CASE("Sphere to cube with XSPH 0.2 and alpha 0.24: IoU 0.9, then the moment
 TEST_CASE("Two sources merge into one target", "[sim][control]") {
     Scene sc = makeScene({sphere(Vec3f(-0.25f, 0, 0), 0.2f), sphere(Vec3f(0.25f, 0, 0), 0.2f)},
                          {at(0, sphere(Vec3f(0, 0, 0), 0.252f))}, 300, 0.04f);
+    // Equal volumes: the count is conserved (the lattice counts differ by 3%, which
+    // phase.auto_tolerance would make up by condensation).
+    sc.params.set("phase.condensation", "off");
     RunSummary r = runScene(sc, RunOptions());
     const auto& first = r.frames.front().metrics;
     double best = 0;
@@ -210,8 +218,13 @@ TEST_CASE("A target switch continues without a jump in positions", "[sim][contro
     sim.advanceFrame();
     auto p2 = positions();
     const float before = maxStep(p0, p1), across = maxStep(p1, p2);
-    // A frame's displacement is bounded by what the control acceleration can add in a frame.
-    const float dtFrame = 1.f / s.fps, bound = before + (s.control.alpha + s.control.beta) * dtFrame * dtFrame * 2;
+    // A frame's displacement is bounded by what the control acceleration can add in a frame:
+    // under the arrival steering responseRate (u* - u), at most 2 responseRate times the
+    // largest steered speed; under the printed control alpha + beta.
+    const ControlParams& c = s.control;
+    const float aMax = c.approach == Approach::Arrive ? 2.f * c.responseRate * std::max(c.approachSpeed, c.fillSpeed)
+                                                      : c.alpha + c.beta;
+    const float dtFrame = 1.f / s.fps, bound = before + aMax * dtFrame * dtFrame * 2;
     INFO("max displacement: frame before " << before << " m, across the switch " << across << " m");
     CHECK(across <= bound);
     CHECK(across < 0.5f * s.spacing);

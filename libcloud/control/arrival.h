@@ -30,8 +30,10 @@ struct FillGuideSettings {
     /// are at most this fraction of the cells inside it: single cells that open and close as
     /// the cloud settles would otherwise keep it stirring.
     float formedFraction = 0.01f;
-    /// The cloud slows as the unfilled cells fall from this fraction to formedFraction.
-    float slowFraction = 0.3f;
+    /// The cloud slows as the unfilled cells fall from this fraction to formedFraction (lower:
+    /// a thin target's far parts keep filling at speed; at 0.3 the arrival suite's torus still
+    /// fills at its last frame, docs/READINGS.md).
+    float slowFraction = 0.1f;
     /// control.fill_patience in frames: when the unfilled share has not fallen by
     /// kFillProgress for this long, the fill drive fades out over as long again (0 = never).
     float patienceFrames = 30.f;

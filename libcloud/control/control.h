@@ -61,19 +61,20 @@ struct ControlParams {
     bool linearDamping = false;
     /// control.surface_offset, m: the control force and the cohesion profile read phi +
     /// surfaceOffset (SdfFieldView::phiOffset), so the surface they drive the cloud's particle
-    /// centres to lies this far inside the target's (0 = as printed). The phase sites and the
-    /// metrics read the target itself (sites on the shrunk target condense ~9% too few).
-    float surfaceOffset = 0.f;
+    /// centres to lies this far inside the target's: half a spacing by default, where a
+    /// lattice fill's outer layer lies (0 = as printed). The phase sites and the metrics read
+    /// the target itself (sites on the shrunk target would condense ~9% too few).
+    float surfaceOffset = 0.5f * defaults::kSpacing;
 
     // --- control.approach = arrive (libcloud/control/arrival.h builds the fill guide) -------------
     Approach approach = Approach::Arrive;
     float approachSpeed = 0.3f;  ///< m/s, the travel speed cap for the current target (ArrivalSteer)
     float fillScale = 1.f;       ///< the fill speed's share while the target fills (ArrivalSteer)
-    float approachRate = 1.f;    ///< 1/s, u* = min(approachSpeed, approachRate phi) outside
-    float responseRate = 8.f;    ///< 1/s, a = responseRate (u* - u): at least 4 x approachRate, no overshoot
+    float approachRate = 4.f;    ///< 1/s, u* = min(approachSpeed, approachRate phi) outside
+    float responseRate = 16.f;   ///< 1/s, a = responseRate (u* - u): at least 4 x approachRate, no overshoot
     float fillSpeed = 0.3f;      ///< m/s, |u*| toward the nearest unfilled part of the target
     /// m, u* toward a hole falls off linearly within this of it
-    float fillLength = defaults::kH;
+    float fillLength = 2.f * defaults::kH;
     /// m, within this of a hole's cell centre the cloud coasts (no steering)
     float coastLength = 0.5f * defaults::kSpacing;
     /// control.inside_drive: the share of Eq 16's drive that acts inside the target (the fill

@@ -69,7 +69,7 @@ struct PhaseSettings {
     /// m (control.surface_offset): with filledProfile, evaporation counts cloud within this
     /// of the target's surface as surplus, compared with the profile at phi + surplusOffset, as
     /// the control force reads the surface; condensation reads the target itself.
-    float surplusOffset = 0.f;
+    float surplusOffset = 0.5f * defaults::kSpacing;
     /// The number of cloud particles that fills the current target at spacing d (0 = not
     /// known). With `budget`, a frame condenses at most fillCount - count particles and
     /// evaporates at most count - fillCount.
