@@ -1,7 +1,7 @@
 // Arrival (control.approach = arrive, libcloud/control/arrival.h): a displaced pair formed by its
 // arrival frame without overshoot, the same pair far from the origin, a thin limb filled by
-// growth, the fill guide's holes and directions, the water a condensed particle carries, and
-// the readings' determinism.
+// growth, a settled cloud's surface held inside a thin target, the fill guide's holes and
+// directions, the water a condensed particle carries, and the readings' determinism.
 #include <catch2/catch.hpp>
 
 #include <algorithm>
@@ -298,4 +298,38 @@ TEST_CASE("A target's arrival frame is checked where the scene gives it", "[arri
         parseScene(scene(R"({"frame": 0, "arrive": 60, "sphere": {"center": [1, 0, 0], "radius": 0.3}})"), "s.json");
     CHECK(ok.targets.front().arrive == 60);
     CHECK(sceneFromJson(sceneToJson(ok), "record").targets.front().arrive == 60);  // checkpoints keep it
+}
+
+TEST_CASE("The steering holds a settled cloud's surface layer inside a thin target", "[arrival]") {
+    // A slab five spacings thick (its outer layers are 40% of it), filled 10% above rest
+    // density (at 0.97 d, as an arriving cloud is pressed together) and left 90 frames on
+    // itself as the target: the pressure pushes the surface layer outward. No fill guide is
+    // built here (the target counts as formed), so the steering alone holds the cloud: it aims
+    // at control.surface_offset inside the surface at control.approach_rate per metre of
+    // distance. Measured: defaults 0 outside; offset 0, 29%; offset 0 with approach rate 1,
+    // 47% (approach rate 1 with the offset: 0).
+    auto outsideShare = [](ParamSet p) {
+        p.set("particles.spacing", "0.05");
+        p.set("sdf.resolution", "48");
+        const SimSettings s = SimSettings::fromParams(p);
+        const ShapeSpec slab = ShapeSpec::box(Vec3f(-0.6f, -0.125f, -0.3f), Vec3f(0.6f, 0.125f, 0.3f));
+        TargetCache cache(sdfSettingsFromParams(p));
+        const auto target = cache.get(slab);
+        Simulation sim(s, sampleSources({slab}, 0.97f * s.spacing, 0.2f, 1));
+        sim.setTarget(target);
+        for (int f = 0; f < 90; ++f) sim.advanceFrame();
+        const SdfFieldView view = target->view();
+        std::size_t out = 0;
+        for (const Vec3f& x : sim.particles().x) out += view.sample(x).phi > 0.f;
+        return double(out) / double(sim.particles().size());
+    };
+    const double held = outsideShare(ParamSet());
+    ParamSet loose;
+    loose.set("control.surface_offset", "0");
+    loose.set("control.approach_rate", "1");
+    loose.set("control.response_rate", "8");
+    const double looseShare = outsideShare(loose);
+    INFO("share of particles outside the slab: defaults " << held << ", offset 0 and approach rate 1 " << looseShare);
+    CHECK(held <= 0.01);
+    CHECK(looseShare > held + 0.05);
 }
