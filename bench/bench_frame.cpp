@@ -1,5 +1,5 @@
 // bench/bench_frame.cpp - ms per frame and per frame stage of the CPU backend.
-//   bench_frame [--threads N] [--frames F] [particles...]
+//   bench_frame [--threads N] [--frames F] [--stages] [particles...]
 //   (default: all threads, 5 frames, 30000 100000 300000)
 //   bench_frame --splat [--threads N] [--reps R] [particles...]
 //   (default: all threads, 9 repeats, 5832 30000 100000)
@@ -10,6 +10,8 @@
 // fill guide), PBF (neighbours, density, colour normals, iterations, velocity, XSPH, vorticity,
 // commit), phase (the round and the rest profile), splat (density splat and overlap), metrics,
 // write (the files, overlapping the next frame; its wait is in the frame) and the rest.
+// --stages: also every stage of each run, ms per frame, largest first (a stage that runs in
+// several places of a step, e.g. neighbors or density, is their sum).
 // --splat: the density splat alone (Simulation::splat at the frame's voxel of h/2) of a cube
 // of particles at the paper's spacing (h = 2d), after 3 steps (so in the simulation's Morton
 // order, and moved off the lattice). Prints the fastest and the median wall time of R
@@ -117,6 +119,7 @@ const char* groupOf(const std::string& stage) {
                                                               {"vorticity", "pbf"},
                                                               {"commit", "pbf"},
                                                               {"phase", "phase"},
+                                                              {"phase-neighbors", "phase"},
                                                               {"filled-rest", "phase"},
                                                               {"splat", "splat"},
                                                               {"metrics", "metrics"},
@@ -125,7 +128,7 @@ const char* groupOf(const std::string& stage) {
     return it == groups.end() ? "other" : it->second;
 }
 
-void benchFrames(const std::vector<int>& counts, int threads, int frames) {
+void benchFrames(const std::vector<int>& counts, int threads, int frames, bool stages) {
     const char* columns[] = {"control", "pbf", "phase", "splat", "metrics", "write", "other"};
     std::printf(
         "| scene | particles (first, last) | threads | ms/frame | control | pbf | phase | splat | metrics | write "
@@ -149,17 +152,28 @@ void benchFrames(const std::vector<int>& counts, int threads, int frames) {
             ro.outDir = dir;
             std::filesystem::remove_all(dir);
             const RunSummary sum = runScene(scene, ro);
-            std::map<std::string, double> ms;
+            std::map<std::string, double> ms, stage;
             double frameMs = 0;
             for (std::size_t f = 1; f < sum.frames.size(); ++f) {
                 frameMs += sum.frames[f].msFrame;
-                for (const auto& kv : sum.frames[f].msStage) ms[groupOf(kv.first)] += kv.second;
+                for (const auto& kv : sum.frames[f].msStage) {
+                    ms[groupOf(kv.first)] += kv.second;
+                    stage[kv.first] += kv.second;
+                }
             }
             const double n = double(sum.frames.size() - 1);
             std::printf("| %s | %zu, %zu | %d | %.1f", grow ? "growth" : "shrink", sum.frames.front().metrics.count,
                         sum.frames.back().metrics.count, threads, frameMs / n);
             for (const char* c : columns) std::printf(" | %.1f", ms[c] / n);
             std::printf(" |\n");
+            if (stages) {
+                std::vector<std::pair<double, std::string>> by;
+                for (const auto& kv : stage) by.emplace_back(kv.second / n, kv.first);
+                std::sort(by.rbegin(), by.rend());
+                std::printf("|   stages ms/frame:");
+                for (const auto& [t, name] : by) std::printf(" %s %.2f,", name.c_str(), t);
+                std::printf(" |\n");
+            }
             std::fflush(stdout);
         }
     std::filesystem::remove_all(dir);
@@ -170,7 +184,7 @@ void benchFrames(const std::vector<int>& counts, int threads, int frames) {
 int main(int argc, char** argv) {
     std::vector<int> counts;
     int threads = 0, reps = 9, frames = 5;
-    bool splat = false;
+    bool splat = false, stages = false;
     for (int i = 1; i < argc; ++i) {
         const bool more = i + 1 < argc;
         if (!std::strcmp(argv[i], "--threads") && more)
@@ -181,6 +195,8 @@ int main(int argc, char** argv) {
             frames = std::max(1, std::atoi(argv[++i]));
         else if (!std::strcmp(argv[i], "--splat"))
             splat = true;
+        else if (!std::strcmp(argv[i], "--stages"))
+            stages = true;
         else
             counts.push_back(std::atoi(argv[i]));
     }
@@ -194,7 +210,7 @@ int main(int argc, char** argv) {
         benchSplat(counts, threads, reps);
     } else {
         if (counts.empty()) counts = {30000, 100000, 300000};
-        benchFrames(counts, threads, frames);
+        benchFrames(counts, threads, frames, stages);
     }
     return 0;
 }
