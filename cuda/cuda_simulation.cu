@@ -494,6 +494,7 @@ struct DeviceStep {
     SdfFieldView targetView() const { return m.core.target ? m.targetView : SdfFieldView(); }
     SdfFieldView guideView() const { return m.guide.view; }
     PhaseStats phaseRound(float dt) { return m.phaseOnDevice(dt); }
+    bool patchLists(float, float) { return false; }  // the device rebuilds after a round
     void pbf(const FluidParams& fluid) {
         if (m.core.S.cudaGraphs && !m.ex.debugSync && m.pbfLaunched)
             m.pbfGraph(fluid);

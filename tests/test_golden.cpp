@@ -69,8 +69,8 @@ TEST_CASE("Short runs of the reference scenes keep their density bits", "[golden
     const bool print = std::getenv("CLOUD_GOLDEN_PRINT") != nullptr;
     const std::vector<GoldenRun> runs = {
         {"default", "data/default.json", 8, {}, 0xed26aacc47a2e2eeull},
-        {"growth", "bench/scenes/growth.json", 10, {}, 0x96631b19473dcb03ull},
-        {"shrink", "bench/scenes/shrink.json", 10, {}, 0x81a282624bc84aa1ull},
+        {"growth", "bench/scenes/growth.json", 10, {}, 0xfdd7d89e99839d2cull},
+        {"shrink", "bench/scenes/shrink.json", 10, {}, 0x777245809104ca18ull},
         {"control-particles",
          "bench/scenes/sphere_to_cube.json",
          6,

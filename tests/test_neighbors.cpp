@@ -177,3 +177,92 @@ TEST_CASE("The host's lane blocks give the one-lane results, lists in the same o
     CHECK(worstN < 1e-5 * scaleN);
     CHECK(worstD < 1e-5 * scaleD);
 }
+
+namespace {
+/// Every row of a and b (n of them) holds the same particles in the same order.
+bool sameRows(const NeighborView& a, const NeighborView& b, std::size_t n) {
+    for (std::size_t i = 0; i < n; ++i)
+        if (!std::equal(a.index + a.begin(i), a.index + a.end(i), b.index + b.begin(i), b.index + b.end(i)))
+            return false;
+    return true;
+}
+
+/// What a phase round hands the lists: particles removed (keepAt), some kept ones moved, new
+/// ones appended; the patched lists against a build at the references patchNeighbors gives.
+struct PatchCase {
+    std::vector<Vec3f> ref, pos, newRef;
+    std::vector<uint32_t> keepAt;
+    std::size_t nOld = 0, n = 0;
+    NeighborGrid lists;
+    bool patched = false;
+
+    PatchCase(std::size_t nOld_, int removeEvery, int moveEvery, std::size_t added, float h, float skin) : nOld(nOld_) {
+        // The lists built at ref, filtered at positions within skin/2 of it (the step's p).
+        ref = cloudOf(nOld, 11);
+        std::mt19937 rng(5);
+        std::uniform_real_distribution<float> u(-0.2f * skin, 0.2f * skin);
+        std::vector<Vec3f> before(nOld);
+        for (std::size_t i = 0; i < nOld; ++i) before[i] = ref[i] + Vec3f(u(rng), u(rng), u(rng));
+        lists.build(ref.data(), nOld, h + skin);
+        lists.buildNeighbors(ref.data(), nOld, h + skin);
+        lists.filterNeighbors(before.data(), nOld, h);
+        keepAt.assign(nOld + 1, 0);
+        for (std::size_t i = 0; i < nOld; ++i) {
+            const bool removed = removeEvery > 0 && int(i % removeEvery) == 1;
+            keepAt[i + 1] = keepAt[i] + (removed ? 0u : 1u);
+            if (removed) continue;
+            Vec3f p = before[i];
+            if (moveEvery > 0 && int(i % moveEvery) == 2) p += Vec3f(0.3f * h, 0, 0);  // merged: moved
+            pos.push_back(p);
+        }
+        for (const Vec3f& p : cloudOf(added, 12)) pos.push_back(p);
+        n = pos.size();
+        newRef.resize(n);
+        patched = lists.patchNeighbors(ref.data(), nOld, keepAt.data(), pos.data(), n, h + skin, 0.25f * skin * skin, h,
+                                       newRef.data());
+    }
+};
+}  // namespace
+
+TEST_CASE("Lists patched after removals, moves and additions equal a build at the new references", "[neighbors]") {
+    const float h = 0.05f, skin = 0.2f * h;
+    for (const int removeEvery : {0, 9}) {
+        INFO("removing every " << removeEvery << "th");
+        PatchCase c(3000, removeEvery, removeEvery ? 13 : 0, 300, h, skin);
+        REQUIRE(c.patched);
+        // References: kept where the particle stayed within skin/2, the position elsewhere.
+        std::size_t placed = 0;
+        for (std::size_t i = 0; i < c.nOld; ++i) {
+            if (c.keepAt[i] == c.keepAt[i + 1]) continue;
+            const std::size_t w = c.keepAt[i];
+            const bool moved = removeEvery && i % 13 == 2;
+            const Vec3f want = moved ? c.pos[w] : c.ref[i];
+            REQUIRE((c.newRef[w].x == want.x && c.newRef[w].y == want.y && c.newRef[w].z == want.z));
+            placed += moved;
+        }
+        for (std::size_t w = c.keepAt[c.nOld]; w < c.n; ++w)
+            REQUIRE((c.newRef[w].x == c.pos[w].x && c.newRef[w].y == c.pos[w].y && c.newRef[w].z == c.pos[w].z));
+        CHECK((removeEvery ? placed > 100 : placed == 0));
+        NeighborGrid fresh;
+        fresh.build(c.newRef.data(), c.n, h + skin);
+        fresh.buildNeighbors(c.newRef.data(), c.n, h + skin);
+        fresh.filterNeighbors(c.pos.data(), c.n, h);
+        CHECK(sameRows(c.lists.candidates(), fresh.candidates(), c.n));
+        CHECK(sameRows(c.lists.neighbors(), fresh.neighbors(), c.n));
+        CHECK(fresh.neighborCount() > 2 * c.n);
+    }
+}
+
+TEST_CASE("A patch that would change the cell table's size is refused (the lists are rebuilt)", "[neighbors]") {
+    const float h = 0.05f, skin = 0.2f * h;
+    // 3000 -> about 1000 particles: a table of 2048 buckets instead of 8192.
+    PatchCase c(3000, 0, 0, 0, h, skin);  // nothing changed: patched
+    CHECK(c.patched);
+    std::vector<uint32_t> keepAt(3001, 0);
+    for (std::size_t i = 0; i < 3000; ++i) keepAt[i + 1] = keepAt[i] + (i % 3 == 0 ? 1u : 0u);
+    std::vector<Vec3f> pos, ref(1000);
+    for (std::size_t i = 0; i < 3000; ++i)
+        if (i % 3 == 0) pos.push_back(c.ref[i]);
+    CHECK(!c.lists.patchNeighbors(c.ref.data(), 3000, keepAt.data(), pos.data(), pos.size(), h + skin,
+                                  0.25f * skin * skin, h, ref.data()));
+}

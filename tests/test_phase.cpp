@@ -46,6 +46,26 @@ ParticleStore overDenseLattice(const SimSettings& s) {
     return P;
 }
 
+/// overDenseLattice as a round reads it: p = x, at rest, every particle water, ids in order.
+ParticleStore readyLattice(const SimSettings& s) {
+    ParticleStore P = overDenseLattice(s);
+    const std::size_t n = P.size();
+    P.p = P.x;
+    P.v.assign(n, Vec3f(0, 0, 0));
+    P.mass.assign(n, s.mass), P.water.assign(n, s.mass), P.vapor.assign(n, 0.f);
+    for (uint32_t i = 0; i < n; ++i) P.id.push_back(i);
+    return P;
+}
+
+/// Evaporation alone, at the settings' kernel, spacing and units.
+PhaseSettings evaporationOnly(const SimSettings& s) {
+    PhaseSettings ph;
+    ph.evaporate = true;
+    ph.h = s.h, ph.spacing = s.spacing, ph.restDensity = s.fluid.restDensity;
+    ph.densityUnit = s.control.densityUnit;
+    return ph;
+}
+
 void checkConserved(const RunSummary& r) {
     const Metrics& m0 = r.frames.front().metrics;
     for (const auto& f : r.frames) {
@@ -112,18 +132,11 @@ TEST_CASE("A phase round reuses its workspace: rounds of the same size allocate 
     ParamSet p;
     p.set("particles.spacing", "0.05");
     const SimSettings s = SimSettings::fromParams(p);
-    ParticleStore P0 = overDenseLattice(s);
+    const ParticleStore P0 = readyLattice(s);
     const std::size_t n = P0.size();
-    P0.p = P0.x;
-    P0.v.assign(n, Vec3f(0, 0, 0));
-    P0.mass.assign(n, s.mass), P0.water.assign(n, s.mass), P0.vapor.assign(n, 0.f);
-    for (uint32_t i = 0; i < n; ++i) P0.id.push_back(i);
     NeighborGrid g;
     const std::vector<float> rho = testutil::exactDensities(g, P0, s.h);
-    PhaseSettings ph;
-    ph.evaporate = true;
-    ph.h = s.h, ph.spacing = s.spacing, ph.restDensity = s.fluid.restDensity;
-    ph.densityUnit = s.control.densityUnit;
+    const PhaseSettings ph = evaporationOnly(s);
     PhaseWorkspace ws;
     std::vector<std::size_t> growths, counts;
     ParticleStore P;  // the simulation's state: kept, as Simulation keeps its own
@@ -255,4 +268,56 @@ TEST_CASE("Shrink with control.surface_offset 0.5: evaporation still reaches the
                    << m.iou << ", mean " << m.meanDensity);
     CHECK(std::abs(double(m.count) - fill) <= 0.02 * fill);
     CHECK(m.leakage < 0.05);  // still settling at frame 80 (2%)
+}
+
+TEST_CASE("After an evaporation round the patched neighbour lists equal a build at their references",
+          "[phase][neighbors]") {
+    // The over-dense lattice: the round removes particles and moves the merged ones, which
+    // NeighborGrid::patchNeighbors places anew; the rest keep their references and rows.
+    ParamSet p;
+    p.set("particles.spacing", "0.05");
+    const SimSettings s = SimSettings::fromParams(p);
+    ParticleStore P = readyLattice(s);
+    const std::size_t n0 = P.size();
+    const float skin = s.skin * s.h, r = s.h + skin;
+    const std::vector<Vec3f> ref0 = P.p;
+    NeighborGrid g;
+    g.build(ref0.data(), n0, r);
+    g.buildNeighbors(ref0.data(), n0, r);
+    g.filterNeighbors(ref0.data(), n0, s.h);
+    std::vector<float> rho(n0);
+    densityPass(TbbExec{}, n0, P.p.data(), P.mass.data(), g.neighbors(), s.h, rho.data());
+    PhaseSettings ph = evaporationOnly(s);
+    ph.budget = true;
+    ph.fillCount = n0 - 300;  // 300 merges: the cell table keeps its size
+    PhaseWorkspace ws;
+    AirParcels air;
+    uint32_t nextId = uint32_t(n0);
+    const PhaseStats st =
+        applyPhaseTransitions(ws, ph, P, air, rho.data(), g.neighbors(), SdfFieldView(), s.dt(), 0, nextId);
+    const std::size_t n = P.size();
+    REQUIRE(st.evaporated == 300);
+    REQUIRE(CellKey::tableSize(n) == CellKey::tableSize(n0));
+    std::vector<Vec3f> ref(n);
+    REQUIRE(g.patchNeighbors(ref0.data(), n0, ws.keepAt(), P.p.data(), n, r, 0.25f * skin * skin, s.h, ref.data()));
+    NeighborGrid fresh;
+    fresh.build(ref.data(), n, r);
+    fresh.buildNeighbors(ref.data(), n, r);
+    fresh.filterNeighbors(P.p.data(), n, s.h);
+    for (std::size_t i = 0; i < n; ++i) {
+        const NeighborView a = g.candidates(), b = fresh.candidates();
+        const NeighborView ea = g.neighbors(), eb = fresh.neighbors();
+        INFO("particle " << i);
+        REQUIRE(std::equal(a.index + a.begin(i), a.index + a.end(i), b.index + b.begin(i), b.index + b.end(i)));
+        REQUIRE(std::equal(ea.index + ea.begin(i), ea.index + ea.end(i), eb.index + eb.begin(i), eb.index + eb.end(i)));
+    }
+    // The exact lists hold the pairs closer than h at the new positions.
+    const NeighborView e = g.neighbors();
+    for (std::size_t i = 0; i < n; i += 37) {
+        std::vector<uint32_t> got(e.index + e.begin(i), e.index + e.end(i)), want;
+        for (std::size_t j = 0; j < n; ++j)
+            if (j != i && length2(P.p[i] - P.p[j]) < s.h * s.h) want.push_back(uint32_t(j));
+        std::sort(got.begin(), got.end());
+        REQUIRE(got == want);
+    }
 }

@@ -266,13 +266,24 @@ struct HostStep {
     SdfFieldView guideView() const { return s.mC.guide ? s.mC.guide->view() : SdfFieldView(); }
     PhaseStats phaseRound(float dt) {
         if (!s.mPhaseWs) s.mPhaseWs = std::make_unique<PhaseWorkspace>();
+        const std::size_t before = count();
         const PhaseStats ps = applyPhaseTransitions(*s.mPhaseWs, s.mC.phase, s.mP, s.mAir, rho(), lists(), targetView(),
                                                     dt, s.mC.frame, s.mC.nextId);
         if (ps.condensed || ps.evaporated) {
             prepareStep();
-            s.mW.refPos.clear();  // the lists no longer match the particles
+            s.mRoundFrom = before;  // the lists (and refPos) hold the particles before the round
         }
         return ps;
+    }
+    bool patchLists(float radius, float keep2) {
+        const std::size_t n = count(), before = s.mRoundFrom;
+        if (s.mW.refPos.size() != before) return false;
+        std::vector<Vec3f>& ref = s.mW.tmpV;
+        ref.resize(n);
+        const bool ok = s.mGrid.patchNeighbors(s.mW.refPos.data(), before, s.mPhaseWs->keepAt(), s.mP.p.data(), n,
+                                               radius, keep2, s.mC.S.h, ref.data());
+        if (ok) s.mW.refPos.swap(ref);
+        return ok;
     }
     void pbf(const FluidParams& fluid) {
         pbfIterations(ex(), s.mC.S, count(), s.mP.p.data(), s.mP.mass.data(), lists(), fluid, rho(), lambda(), dp());

@@ -227,6 +227,7 @@ private:
     std::shared_ptr<const MedialAxis> mMedial;
     std::vector<std::pair<std::shared_ptr<const SdfField>, std::shared_ptr<const MedialAxis>>> mMedialCache;
     std::unique_ptr<PhaseWorkspace> mPhaseWs;  // made at the first phase round
+    std::size_t mRoundFrom = 0;                // the particle count before the last phase round
     AirParcels mAir;                           // only with condensation
     StageTimes mTimes;
 };

@@ -24,6 +24,10 @@
 //                                               false for the paper's force and potential
 //   SdfFieldView targetView(), guideView()      the fields as this backend's passes read them
 //   PhaseStats phaseRound(float dt)             one phase round (densities at p in rho())
+//   bool patchLists(float r, float keep2)       after a round that changed the particles: the
+//                                               lists patched for what it changed (see
+//                                               NeighborGrid::patchNeighbors), or false where
+//                                               the backend does not (then they are rebuilt)
 //   void pbf(const FluidParams& f)              the PBF iterations (pbfIterations or a replay)
 //   void frameDone()                            end of a frame (stage times resolved)
 #pragma once
@@ -127,14 +131,26 @@ void algorithm1Step(B& b) {
     refreshNeighbors(b, true);
     // 4. phase transitions, once per frame (Kc, Kv are per frame), at the predicted positions
     if (st.phaseOn && st.substep == 0) {
-        auto t = b.stage("phase");
-        P = b.view();
-        densityPass(ex, n, P.p, P.mass, b.lists(), h, b.rho());
-        const PhaseStats ps = b.phaseRound(dt);
+        PhaseStats ps;
+        {
+            auto t = b.stage("phase");
+            P = b.view();
+            densityPass(ex, n, P.p, P.mass, b.lists(), h, b.rho());
+            ps = b.phaseRound(dt);
+        }
         st.framePhase.condensed += ps.condensed;
         st.framePhase.evaporated += ps.evaporated;
+        // The round removed, added or moved particles: the lists are patched for those (the
+        // rest keep their rows), or rebuilt where the backend can't.
+        if (ps.condensed || ps.evaporated) {
+            auto t = b.stage("phase-neighbors");
+            const float skin = S.skin * h;
+            if (!b.patchLists(h + skin, 0.25f * skin * skin)) {
+                b.rebuildLists(true, h + skin);
+                ++st.rebuilds;
+            }
+        }
     }
-    if (!b.listsValid()) refreshNeighbors(b, true);  // a round changed the particles
     n = b.count();
     P = b.view();
     // 5. PBF density constraint iterations

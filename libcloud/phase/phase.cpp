@@ -45,6 +45,9 @@ struct PhaseWorkspace::Impl : HostPhaseOps {};
 PhaseWorkspace::PhaseWorkspace() : mImpl(new Impl) {}
 PhaseWorkspace::~PhaseWorkspace() = default;
 std::size_t PhaseWorkspace::growths() const { return mImpl->growths + mImpl->storeGrowths; }
+const uint32_t* PhaseWorkspace::keepAt() const {
+    return reinterpret_cast<const uint32_t*>(mImpl->slots[int(Scratch::KeepAt)].data());
+}
 std::size_t PhaseWorkspace::bytes() const {
     const HostPhaseOps& o = *mImpl;
     std::size_t b = 0;

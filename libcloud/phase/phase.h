@@ -97,6 +97,10 @@ public:
     std::size_t growths() const;
     /// Bytes it holds (scratch and the spare stores).
     std::size_t bytes() const;
+    /// The last round that changed the particles renumbered them: particle i before it is
+    /// keepAt()[i] after it, removed where keepAt()[i] == keepAt()[i + 1]; the condensed ones
+    /// follow from keepAt()[n] (n + 1 entries, n the count before; valid until the next round).
+    const uint32_t* keepAt() const;
     struct Impl;
 
 private:

@@ -90,16 +90,124 @@ void NeighborGrid::buildNeighbors(const Vec3f* x, std::size_t n, float h) {
     }
 }
 
+bool NeighborGrid::patchNeighbors(const Vec3f* oldRef, std::size_t nOld, const uint32_t* keepAt, const Vec3f* pos,
+                                  std::size_t n, float radius, float keep2, float h, Vec3f* ref) {
+    // The old rows are ordered by the old table's buckets: a table of another size (or
+    // another cell) orders them differently.
+    if (CellKey::tableSize(n) != std::size_t(mMask) + 1 || 1.f / radius != mInvCell || mCount.size() != nOld)
+        return false;
+    const std::size_t kept = keepAt[nOld];
+    mPlaced.resize(n);
+    mOldOf.resize(kept);
+    uint8_t* placed = mPlaced.data();
+    uint32_t* oldOf = mOldOf.data();
+    TbbExec{}.parallelFor("patch-refs", nOld, [=](std::size_t i) {
+        const uint32_t w = keepAt[i];
+        if (w == keepAt[i + 1]) return;  // removed
+        oldOf[w] = uint32_t(i);
+        const bool keep = length2(pos[w] - oldRef[i]) <= keep2;  // NaN is placed
+        placed[w] = keep ? 0 : 1;
+        ref[w] = keep ? oldRef[i] : pos[w];
+    });
+    TbbExec{}.parallelFor("patch-refs", n - kept, [=](std::size_t k) {
+        placed[kept + k] = 1;
+        ref[kept + k] = pos[kept + k];
+    });
+    mPlacedList.clear();
+    for (std::size_t w = 0; w < n; ++w)
+        if (placed[w]) mPlacedList.push_back(uint32_t(w));
+    // Only particles added: the old rows stay where they are and take the new ones in place,
+    // and only the rows that changed are filtered again. Otherwise every row is renumbered
+    // into the exact lists' storage, swapped in and filtered.
+    const bool append = kept == nOld && (mPlacedList.empty() || mPlacedList.front() >= kept);
+
+    build(ref, n, radius);
+    const GridView g = grid();
+    const uint32_t stride = mStride;
+    mIndex.resize(std::max(mIndex.size(), n * stride));
+    mExactIndex.resize(std::max(mExactIndex.size(), n * stride));
+    if (append) mCount.resize(n);
+    mExactCount.resize(n);
+    uint32_t* out = append ? mIndex.data() : mExactIndex.data();
+    uint32_t* ocount = append ? mCount.data() : mExactCount.data();
+    const uint32_t* list = mPlacedList.data();
+    TbbExec{}.parallelFor("patch-gather", mPlacedList.size(), [=](std::size_t k) {
+        const uint32_t t = list[k];
+        ocount[t] = NeighborBodies::gather(g, ref, t, radius, stride, out + std::size_t(t) * stride);
+    });
+    uint32_t most = 0;
+    for (uint32_t t : mPlacedList) most = std::max(most, ocount[t]);
+    if (!NeighborBodies::fits(most, stride)) return false;
+
+    // Every placed t joins the rows of its candidates (the relation is symmetric): counted,
+    // scanned, scattered with t ascending.
+    mInsStart.assign(n + 1, 0);
+    uint32_t* start = mInsStart.data();
+    for (uint32_t t : mPlacedList)
+        for (uint32_t e = 0; e < ocount[t]; ++e) {
+            const uint32_t j = out[std::size_t(t) * stride + e];
+            if (!placed[j]) ++start[j + 1];
+        }
+    for (std::size_t w = 0; w < n; ++w) start[w + 1] += start[w];
+    mIns.resize(start[n]);
+    mScatter.assign(start, start + n);
+    for (uint32_t t : mPlacedList)
+        for (uint32_t e = 0; e < ocount[t]; ++e) {
+            const uint32_t j = out[std::size_t(t) * stride + e];
+            if (!placed[j]) mIns[mScatter[j]++] = t;
+        }
+
+    // The other rows: their old rows renumbered, merged with what joined them.
+    const uint32_t* cand = mIndex.data();
+    const uint32_t* ccount = mCount.data();
+    const uint32_t* key = mKey.data();
+    uint32_t* ins = mIns.data();
+    if (append) {
+        uint32_t* count = mCount.data();
+        TbbExec{}.parallelFor("patch-rows", kept, [=](std::size_t w) {
+            count[w] = NeighborBodies::insertRow(g, ref, w, radius, key, out + w * stride, count[w], ins + start[w],
+                                                 start[w + 1] - start[w], stride);
+        });
+    } else {
+        TbbExec{}.parallelFor("patch-rows", kept, [=](std::size_t w) {
+            if (placed[w]) return;
+            const std::size_t i = oldOf[w];
+            ocount[w] = NeighborBodies::patchRow(g, ref, w, radius, key, cand + i * stride, ccount[i], keepAt, placed,
+                                                 ins + start[w], start[w + 1] - start[w], stride, out + w * stride);
+        });
+    }
+    most = 0;
+    for (std::size_t w = 0; w < kept; ++w) most = std::max(most, ocount[w]);
+    if (!NeighborBodies::fits(most, stride)) return false;
+    if (!append) {
+        mIndex.swap(mExactIndex);
+        mCount.swap(mExactCount);
+        filterNeighbors(pos, n, h);
+        return true;
+    }
+    // The rows that changed: the placed ones and those they joined.
+    mScatter.clear();
+    for (std::size_t w = 0; w < n; ++w)
+        if (placed[w] || start[w + 1] > start[w]) mScatter.push_back(uint32_t(w));
+    filterRows(pos, mScatter.data(), mScatter.size(), h);
+    return true;
+}
+
 void NeighborGrid::filterNeighbors(const Vec3f* x, std::size_t n, float h) {
     mExactCount.resize(n);
     if (mExactIndex.size() < mIndex.size()) mExactIndex.resize(mIndex.size());
+    filterRows(x, nullptr, n, h);
+}
+
+void NeighborGrid::filterRows(const Vec3f* x, const uint32_t* rows, std::size_t count, float h) {
     const uint32_t* cand = mIndex.data();
     const uint32_t* ccount = mCount.data();
     uint32_t* out = mExactIndex.data();
     uint32_t* ocount = mExactCount.data();
     const uint32_t stride = mStride;
     const float h2 = h * h;
-    TbbExec{}.parallelFor("neighbors-filter", n, [=](std::size_t i) {
+    TbbExec{}.parallelFor("neighbors-filter", count, [=](std::size_t k) {
+        const std::size_t i = rows ? rows[k] : k;
         ocount[i] = filterRow(x, i, cand + i * stride, ccount[i], h2, out + i * stride);
     });
 }
@@ -111,9 +219,11 @@ std::size_t NeighborGrid::neighborCount() const {
 }
 
 std::size_t NeighborGrid::bytes() const {
-    return sizeof(uint32_t) *
-           (mKey.capacity() + mCellStart.capacity() + mOrder.capacity() + mIndex.capacity() + mCount.capacity() +
-            mScatter.capacity() + mExactIndex.capacity() + mExactCount.capacity());
+    return mPlaced.capacity() +
+           sizeof(uint32_t) *
+               (mKey.capacity() + mCellStart.capacity() + mOrder.capacity() + mIndex.capacity() + mCount.capacity() +
+                mScatter.capacity() + mExactIndex.capacity() + mExactCount.capacity() + mPlacedList.capacity() +
+                mOldOf.capacity() + mInsStart.capacity() + mIns.capacity());
 }
 
 }  // namespace cloud

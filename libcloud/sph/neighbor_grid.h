@@ -175,6 +175,106 @@ struct NeighborBodies {
         const uint32_t hi = k == n ? table : sortedKeys[k];
         for (uint32_t b = lo; b <= hi; ++b) cellStart[b] = uint32_t(k);
     }
+    /// The buckets forCellsWithin(p, radius) visits, in its order, into bucket[27]; their count.
+    CLOUD_HD_INLINE static int bucketsAround(const GridView& g, const Vec3f& p, float radius, uint32_t* bucket) {
+        int nb = 0;
+        g.forCellsWithin(p, radius, [&](int, uint32_t b) { bucket[nb++] = b; });
+        return nb;
+    }
+    /// The rank of `b` among bucket[0, nb) (nb when absent).
+    CLOUD_HD_INLINE static int rankOf(const uint32_t* bucket, int nb, uint32_t b) {
+        int r = 0;
+        while (r < nb && bucket[r] != b) ++r;
+        return r;
+    }
+    /// Sorts ins[0, nins) (ascending indices) stably by the rank of their buckets key[].
+    CLOUD_HD_INLINE static void sortByRank(const uint32_t* bucket, int nb, const uint32_t* key, uint32_t* ins,
+                                           uint32_t nins) {
+        for (uint32_t a = 1; a < nins; ++a) {
+            const uint32_t v = ins[a];
+            const int rv = rankOf(bucket, nb, key[v]);
+            uint32_t b = a;
+            while (b > 0 && rankOf(bucket, nb, key[ins[b - 1]]) > rv) ins[b] = ins[b - 1], --b;
+            ins[b] = v;
+        }
+    }
+    /// Row w of the candidate lists after a phase round renumbered the particles (old j ->
+    /// keepAt[j], removed where keepAt[j] == keepAt[j + 1]) and placed some anew (`placed`, new
+    /// indices): its old row `old` (old indices; w neither removed nor placed) without the
+    /// removed and placed ones, merged with the placed ones `ins` (ascending, closer than
+    /// `radius` at the reference positions ref) into out[0, stride). The order is gather()'s
+    /// over the grid built at ref: by the rank of a candidate's bucket (key, new indices) in
+    /// forCellsWithin's order around ref[w], then by index; the old row is in that order
+    /// already (its particles kept their references and the table its size). `ins` is sorted
+    /// in place. Returns the count; fits() as for gather().
+    CLOUD_HD_INLINE static uint32_t patchRow(const GridView& g, const Vec3f* ref, std::size_t w, float radius,
+                                             const uint32_t* key, const uint32_t* old, uint32_t nold,
+                                             const uint32_t* keepAt, const uint8_t* placed, uint32_t* ins,
+                                             uint32_t nins, uint32_t stride, uint32_t* out) {
+        const uint32_t last = stride - 1;
+        uint32_t c = 0, e = 0;
+        // The next surviving old candidate, renumbered; false past the last.
+        uint32_t j = 0;
+        int rj = -1;  // j's rank, -1 until needed
+        auto nextOld = [&]() {
+            rj = -1;
+            while (e < nold) {
+                const uint32_t o = old[e++];
+                if (keepAt[o] == keepAt[o + 1] || placed[keepAt[o]]) continue;
+                j = keepAt[o];
+                return true;
+            }
+            return false;
+        };
+        bool haveOld = nextOld();
+        if (nins > 0) {
+            uint32_t bucket[27];
+            const int nb = bucketsAround(g, ref[w], radius, bucket);
+            sortByRank(bucket, nb, key, ins, nins);
+            for (uint32_t k = 0; k < nins; ++k) {
+                const uint32_t t = ins[k];
+                const int rt = rankOf(bucket, nb, key[t]);
+                while (haveOld) {
+                    if (rj < 0) rj = rankOf(bucket, nb, key[j]);
+                    if (rj > rt || (rj == rt && j > t)) break;
+                    out[c < last ? c : last] = j, ++c;
+                    haveOld = nextOld();
+                }
+                out[c < last ? c : last] = t, ++c;
+            }
+        }
+        // The rest of the old row keeps its order.
+        for (; haveOld; haveOld = nextOld()) out[c < last ? c : last] = j, ++c;
+        return c;
+    }
+    /// patchRow where nothing was removed or placed anew among the old rows (only new
+    /// particles joined): row[0, count) merged in place with ins[0, nins); the new count.
+    /// Returns count + nins; when that does not fit the stride the row is left as it was.
+    CLOUD_HD_INLINE static uint32_t insertRow(const GridView& g, const Vec3f* ref, std::size_t w, float radius,
+                                              const uint32_t* key, uint32_t* row, uint32_t count, uint32_t* ins,
+                                              uint32_t nins, uint32_t stride) {
+        const uint32_t total = count + nins;
+        if (nins == 0 || !fits(total, stride)) return total;
+        uint32_t bucket[27];
+        const int nb = bucketsAround(g, ref[w], radius, bucket);
+        sortByRank(bucket, nb, key, ins, nins);
+        // From the back: the larger of the last old entry and the last insert goes last.
+        uint32_t e = count, k = nins, at = total;
+        int rj = -1;  // the rank of row[e - 1], -1 until needed
+        while (k > 0) {
+            const uint32_t t = ins[k - 1];
+            const int rt = rankOf(bucket, nb, key[t]);
+            if (e > 0 && rj < 0) rj = rankOf(bucket, nb, key[row[e - 1]]);
+            const uint32_t j = e > 0 ? row[e - 1] : 0;
+            if (e > 0 && (rj > rt || (rj == rt && j > t))) {
+                row[--at] = row[--e];
+                rj = -1;
+            } else {
+                row[--at] = t, --k;
+            }
+        }
+        return total;
+    }
     /// Keep the candidates cand[0, ncand) of i closer than sqrt(h2) at positions x, in order.
     CLOUD_HD_INLINE static uint32_t filter(const Vec3f* x, std::size_t i, const uint32_t* cand, uint32_t ncand,
                                            float h2, uint32_t* out) {
@@ -200,6 +300,21 @@ public:
     /// slot stride starts at 64 and grows (and the pass repeats) if a particle has 64 or more.
     void buildNeighbors(const Vec3f* x, std::size_t n, float h);
 
+    /// After a phase round: the grid and candidate lists (radius `radius`) of the n particles
+    /// that the round made from the nOld ones these lists hold (old i -> keepAt[i], removed
+    /// where keepAt[i] == keepAt[i + 1], new ones from keepAt[nOld]), then the exact lists
+    /// within h at pos. A kept particle within sqrt(keep2) of its reference position oldRef[i]
+    /// (the skin check's bound) keeps it; a new one, or one the round moved farther, is placed
+    /// at pos. The new references go to ref (n). Only the rows of placed particles are gathered;
+    /// the others are merged from their old rows, giving the same lists, in the same order,
+    /// as build(ref) and buildNeighbors(ref). The exact lists must be the ones at pos of the
+    /// particles the round neither moved nor removed (the step's, filtered at p before the
+    /// round): where the round only added particles, only the rows that changed are filtered
+    /// again. False (the lists unusable: rebuild them) when the cell table would change size
+    /// or a row would overflow the stride.
+    bool patchNeighbors(const Vec3f* oldRef, std::size_t nOld, const uint32_t* keepAt, const Vec3f* pos, std::size_t n,
+                        float radius, float keep2, float h, Vec3f* ref);
+
     /// From the candidate lists of the last buildNeighbors (radius h(1+skin)), keep the
     /// pairs closer than h at positions x: the exact lists the passes read. One cheap pass
     /// over ~2x the neighbours instead of a grid walk over ~6x.
@@ -208,6 +323,8 @@ public:
     GridView grid() const { return {mInvCell, mMask, mCellStart.data(), mOrder.data()}; }
     /// The exact lists (after filterNeighbors).
     NeighborView neighbors() const { return {mStride, mExactCount.data(), mExactIndex.data()}; }
+    /// The candidate lists (of the last buildNeighbors or patchNeighbors).
+    NeighborView candidates() const { return {mStride, mCount.data(), mIndex.data()}; }
     const std::vector<uint32_t>& order() const { return mOrder; }
     std::size_t neighborCount() const;
     std::size_t bytes() const;
@@ -217,10 +334,17 @@ public:
     static std::size_t bytesPerParticle(unsigned stride = 64) { return 4 * 4 + 2 * 16 + 2 * 4 * std::size_t(stride); }
 
 private:
+    /// filterNeighbors of rows[0, count) (rows null: of the first count).
+    void filterRows(const Vec3f* x, const uint32_t* rows, std::size_t count, float h);
+
     float mInvCell = 1.f;
     uint32_t mMask = 0;
     uint32_t mStride = 64;
     std::vector<uint32_t> mKey, mCellStart, mOrder, mIndex, mCount, mScatter, mExactIndex, mExactCount;
+    // patchNeighbors: placed flags and list, the old index of each kept particle, the placed
+    // ones inserted into each row (CSR).
+    std::vector<uint8_t> mPlaced;
+    std::vector<uint32_t> mPlacedList, mOldOf, mInsStart, mIns;
 };
 
 }  // namespace cloud
