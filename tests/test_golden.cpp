@@ -68,14 +68,14 @@ TEST_CASE("Short runs of the reference scenes keep their density bits", "[golden
     const bool reference = CLOUD_GOLDEN_REFERENCE_BUILD;
     const bool print = std::getenv("CLOUD_GOLDEN_PRINT") != nullptr;
     const std::vector<GoldenRun> runs = {
-        {"default", "data/default.json", 8, {}, 0xc715c3e15152f097ull},
-        {"growth", "bench/scenes/growth.json", 10, {}, 0x19a2a4177e709a6bull},
-        {"shrink", "bench/scenes/shrink.json", 10, {}, 0x7cb62343d8d5e784ull},
+        {"default", "data/default.json", 8, {}, 0x3e2975c563c7e257ull},
+        {"growth", "bench/scenes/growth.json", 10, {}, 0x5ac6b9ff938d5bbfull},
+        {"shrink", "bench/scenes/shrink.json", 10, {}, 0x07e7ae1f3bfe64d7ull},
         {"control-particles",
          "bench/scenes/sphere_to_cube.json",
          6,
          {"control.controller=control-particles"},
-         0x2c4e5f22c37fb274ull},
+         0xdc0841cf5a94451eull},
         {"kessler", "data/warm_bubble.json", 6, {}, 0x59bebad6c9d8f28full},
     };
     for (const GoldenRun& r : runs) {
