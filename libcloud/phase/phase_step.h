@@ -285,24 +285,30 @@ CLOUD_HD_INLINE int nearestFreeAir(const GridView& ag, const Vec3f* ax, const ui
     return nc;
 }
 
-/// The density a new particle of mass `mass` at `qa` would sit in (itself, the cloud and
-/// the cell's m new particles `out`); `free`: it keeps the minimum distance to all of them
-/// (no overlap, Figure 5).
-CLOUD_HD_INLINE float densityAt(const GridView& cg, const ParticlesView& P, const NewCloud* out, uint32_t m,
-                                const Vec3f& qa, float mass, float h, float md2, bool& free) {
-    free = true;
-    float rq = mass * poly6(0.f, h);
-    cg.forCandidates(qa, [&](uint32_t j) {
-        const float d2 = length2(P.p[j] - qa);
-        free = free && d2 >= md2;
-        rq += P.mass[j] * poly6(d2, h);
+/// The density a new particle of mass `mass` at `qa` would sit in (itself, the cloud, then
+/// the cell's m new particles `out`), into rq; false, and rq partial, as soon as the particle
+/// overlaps one of them (closer than the minimum distance, Figure 5) or the sum passes
+/// `bound`. The terms are >= 0, so the sum only grows: a sum that passed `bound` ends above
+/// it, and a true has summed every term in the same order.
+CLOUD_HD_INLINE bool densityWithin(const GridView& cg, const ParticlesView& P, const NewCloud* out, uint32_t m,
+                                   const Vec3f& qa, float mass, float h, float md2, float bound, float& rq) {
+    for (uint32_t r = 0; r < m; ++r)
+        if (!(length2(out[r].p - qa) >= md2)) return false;
+    rq = mass * poly6(0.f, h);
+    bool within = !(rq > bound);
+    cg.forCellsWithin(qa, 1e30f, [&](int, uint32_t b) {
+        for (uint32_t k = cg.cellStart[b]; within && k < cg.cellStart[b + 1]; ++k) {
+            const uint32_t j = cg.order[k];
+            const float d2 = length2(P.p[j] - qa);
+            rq += P.mass[j] * poly6(d2, h);
+            within = d2 >= md2 && !(rq > bound);
+        }
     });
-    for (uint32_t r = 0; r < m; ++r) {
-        const float d2 = length2(out[r].p - qa);
-        free = free && d2 >= md2;
-        rq += out[r].mass * poly6(d2, h);
+    for (uint32_t r = 0; within && r < m; ++r) {
+        rq += out[r].mass * poly6(length2(out[r].p - qa), h);
+        within = !(rq > bound);
     }
-    return rq;
+    return within;
 }
 
 /// Condensation (Eqs 18-19), up to `grow` new particles: each cell's sites in index order
@@ -325,6 +331,9 @@ Made<NewCloud> condense(Ops& ops, const PhaseSettings& s, const PhaseState& st, 
     const float kc = s.kc, md2 = s.minDistance * s.minDistance;
     const bool siteWater = s.condensedWater == CondensedWater::Site;
     const bool withTheta = P.theta != nullptr;
+    // Above every (1 - eta) rule.rest(phi): the profile's fraction is 1 at most, up to its
+    // rounding (eta in [0, 1], rho0 > 0), so a trial density past it needs no SDF sample.
+    const float bound = (1.f - eta) * (s.restDensity * 1.001f);
     byColour(ops, kind, budget, "phase-condense", [=] CLOUD_HD(std::size_t g, long long q, NewCloud* out) -> uint32_t {
         uint32_t m = 0;
         for (uint32_t k = c.first[g]; k < c.first[g + 1] && m < q; ++k) {
@@ -342,9 +351,10 @@ Made<NewCloud> condense(Ops& ops, const PhaseSettings& s, const PhaseState& st, 
                 const Vec3f qa = ax[a];
                 // No overlap, and only where the cloud is thin: the density the new
                 // particle would sit in is below (1 - eta) rho0.
-                bool free = true;
-                const float rq = densityAt(cg, P, out, m, qa, am[a], h, md2, free);
-                if (!free || rq > (1.f - eta) * rule.rest(target.sample(qa).phi)) continue;
+                float rq = 0.f;
+                if (!densityWithin(cg, P, out, m, qa, am[a], h, md2, bound, rq) ||
+                    rq > (1.f - eta) * rule.rest(target.sample(qa).phi))
+                    continue;
                 airUsed[a] = 1;
                 const float wv = P.water[i] + P.vapor[i];
                 const float wr = wv > 0.f ? P.water[i] / wv : 0.f;
