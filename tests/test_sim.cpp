@@ -186,7 +186,7 @@ TEST_CASE("Two sources merge into one target", "[sim][control]") {
     }
     INFO("IoU " << first.iou << " -> best " << best);
     CHECK(first.iou < 0.3);
-    CHECK(best > 0.7);  // 0.74 at 300 frames: the damping (velocity_unit 0.1) caps travel at ~6.5 cm/s
+    CHECK(best > 0.7);  // 0.93 with the arrival steering (the printed Eqs 15-17 cap travel near 6.5 cm/s)
 }
 
 TEST_CASE("A target switch continues without a jump in positions", "[sim][control]") {
