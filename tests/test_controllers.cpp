@@ -392,6 +392,20 @@ TEST_CASE("Region coverage counts the target-interior voxels a frame fills", "[c
     CHECK(c[0].targetVoxels > 0);
     CHECK(c[0].fraction() == 0.0);
     CHECK(c[1].fraction() == 1.0);
+    // A frame written with a translation (a scene away from the origin): voxels are placed
+    // by the grid's transform, not by index times voxel size.
+    const Vec3f shift(0.3f, 0.f, 0.f);
+    const SdfField moved = analyticField(shift - Vec3f(0.5f, 0.5f, 0.5f), shift + Vec3f(0.5f, 0.5f, 0.5f), 0.02f,
+                                         [&](const Vec3f& q) { return boxPhi(q - shift, Vec3f(.4f, .4f, .4f)); });
+    auto t = openvdb::math::Transform::createLinearTransform(vs);
+    t->postTranslate(openvdb::Vec3d(shift.x, shift.y, shift.z));
+    g->setTransform(t);
+    const auto cm = regionCoverage(*g, moved.view(), {parseCoverageRegion("whole=0,0,0,1,1,1")}, 0.5f);
+    g->setTransform(openvdb::math::Transform::createLinearTransform(vs));
+    const auto c0 = regionCoverage(*g, f.view(), {parseCoverageRegion("whole=0,0,0,1,1,1")}, 0.5f);
+    REQUIRE(cm.size() == 1);
+    CHECK(cm[0].targetVoxels == c0[0].targetVoxels);
+    CHECK(cm[0].filled == c0[0].filled);
     CHECK_THROWS_AS(parseCoverageRegion("ears=0,0,0,1,1"), ValueError);
     CHECK_THROWS_AS(parseCoverageRegion("ears=0.5,0,0,0.4,1,1"), ValueError);
 }

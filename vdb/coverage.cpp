@@ -1,5 +1,6 @@
 #include "vdb/coverage.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <sstream>
@@ -24,7 +25,9 @@ std::vector<RegionCoverage> regionCoverage(const openvdb::FloatGrid& density, co
                                            const std::vector<CoverageRegion>& regions, float threshold) {
     Vec3f blo, bhi;
     interiorBounds(target, blo, bhi);
-    const float vs = float(density.voxelSize()[0]);
+    // Voxels are read through the grid's transform: a frame of a scene away from the origin
+    // carries the scene's origin as a translation.
+    const openvdb::math::Transform& xf = density.transform();
     auto acc = density.getConstAccessor();
     std::vector<RegionCoverage> out;
     for (const auto& r : regions) {
@@ -34,12 +37,16 @@ std::vector<RegionCoverage> regionCoverage(const openvdb::FloatGrid& density, co
             c.lo[a] = blo[a] + r.lo[a] * (bhi[a] - blo[a]);
             c.hi[a] = blo[a] + r.hi[a] * (bhi[a] - blo[a]);
         }
+        const openvdb::Vec3d ilo = xf.worldToIndex(openvdb::Vec3d(c.lo.x, c.lo.y, c.lo.z));
+        const openvdb::Vec3d ihi = xf.worldToIndex(openvdb::Vec3d(c.hi.x, c.hi.y, c.hi.z));
         int i0[3], i1[3];
-        for (int a = 0; a < 3; ++a) i0[a] = int(std::ceil(c.lo[a] / vs)), i1[a] = int(std::floor(c.hi[a] / vs));
+        for (int a = 0; a < 3; ++a)
+            i0[a] = int(std::ceil(std::min(ilo[a], ihi[a]))), i1[a] = int(std::floor(std::max(ilo[a], ihi[a])));
         for (int k = i0[2]; k <= i1[2]; ++k)
             for (int j = i0[1]; j <= i1[1]; ++j)
                 for (int i = i0[0]; i <= i1[0]; ++i) {
-                    const Vec3f p = Vec3f(float(i), float(j), float(k)) * vs;
+                    const openvdb::Vec3d w = xf.indexToWorld(openvdb::Coord(i, j, k));
+                    const Vec3f p(float(w.x()), float(w.y()), float(w.z()));
                     if (!(target.sample(p).phi < 0.f)) continue;
                     ++c.targetVoxels;
                     if (acc.getValue(openvdb::Coord(i, j, k)) > threshold) ++c.filled;
