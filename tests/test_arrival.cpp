@@ -162,6 +162,65 @@ TEST_CASE("The fill guide finds the unfilled part of a target and points the clo
     CHECK(full.holeCells * 100 <= full.insideCells);
 }
 
+TEST_CASE("The fill guide reads the target's lattice count and does not drain what is not full", "[arrival]") {
+    // A box 12.9 spacings wide: its lattice holds 12^3 points, 81% of its volume over d^3. A
+    // cloud of that count spread evenly over the box has no hole against the count, while
+    // against the volume its thinner parts would count as holes.
+    ParamSet sdf;
+    sdf.set("sdf.resolution", "40");
+    const float d = 0.05f, w = 12.9f * d, o = 0.6f * d;  // the box's faces off the lattice's planes
+    const Vec3f lo(o, o, o);
+    const auto box = buildTargetField(ShapeSpec::box(lo, lo + Vec3f(w, w, w)), sdfSettingsFromParams(sdf));
+    const std::size_t fill = latticeInside(box->view(), d).size();
+    REQUIRE(fill == 12 * 12 * 12);
+    std::vector<Vec3f> x;
+    const float step = w / 12.f;  // the count spread over the whole box, a little thinner than d
+    for (int k = 0; k < 12; ++k)
+        for (int j = 0; j < 12; ++j)
+            for (int i = 0; i < 12; ++i)
+                x.push_back(lo + Vec3f(float(i) + 0.5f, float(j) + 0.5f, float(k) + 0.5f) * step);
+    // Thin it at the box's edges and corners, as a rounded cloud is: 20% of it gone there.
+    std::vector<Vec3f> cloud;
+    for (const Vec3f& p : x) {
+        int outer = 0;
+        for (int a = 0; a < 3; ++a) outer += p[a] - o < 1.5f * step || p[a] - o > w - 1.5f * step;
+        if (outer < 2 || (std::size_t(p.x * 1e3f + p.y * 7e3f) % 5) != 0) cloud.push_back(p);
+    }
+    FillGuideSettings s;
+    s.spacing = d;
+    const FillGuide byVolume = buildFillGuide(box->view(), cloud.data(), cloud.size(), s);
+    const FillGuide byCount = buildFillGuide(box->view(), cloud.data(), cloud.size(), s, fill);
+    INFO("holes by volume " << byVolume.holeCells << ", by count " << byCount.holeCells << " of "
+                            << byCount.insideCells);
+    CHECK(byVolume.holeCells > 4 * byCount.holeCells);
+
+    // The lower half filled but for a band 40% full below its top, the upper half empty: the
+    // band sends its cloud on slower than the full part under it (the fill speed's share is
+    // min(1, phi / fillLength) of the guide's distance phi).
+    x.clear();
+    for (int k = 0; k < 12; ++k)
+        for (int j = 0; j < 6; ++j)
+            for (int i = 0; i < 12; ++i)
+                if (j < 3 || (i + k) % 5 < 2)
+                    x.push_back(lo + Vec3f(float(i) + 0.6f, float(j) + 0.6f, float(k) + 0.6f) * d);
+    s.fillLength = 0.04f;
+    const FillGuide g = buildFillGuide(box->view(), x.data(), x.size(), s, fill);
+    s.fillLength = 0.f;
+    const FillGuide free = buildFillGuide(box->view(), x.data(), x.size(), s, fill);
+    REQUIRE(g.field);
+    REQUIRE(free.field);
+    auto share = [&](const FillGuide& f, const Vec3f& p) {
+        return std::min(1.f, f.field->view().sample(p).phi / 0.04f);
+    };
+    const Vec3f band = lo + Vec3f(6.f, 3.6f, 6.f) * d, full = lo + Vec3f(6.f, 1.1f, 6.f) * d;
+    INFO("fill speed share in the band " << share(g, band) << " (uncapped " << share(free, band)
+                                         << "), in the full part " << share(g, full));
+    CHECK(share(free, band) == 1.f);
+    CHECK(share(g, band) < 0.75f);
+    CHECK(share(g, full) == Approx(1.f));
+    CHECK(-g.field->view().sample(band).grad.y > 0.9f);  // the direction is kept
+}
+
 TEST_CASE("The arrival velocity falls to zero at a full target's surface and steers inside toward holes", "[arrival]") {
     ParamSet p;
     const SimSettings s = SimSettings::fromParams(p);

@@ -68,9 +68,9 @@ TEST_CASE("Short runs of the reference scenes keep their density bits", "[golden
     const bool reference = CLOUD_GOLDEN_REFERENCE_BUILD;
     const bool print = std::getenv("CLOUD_GOLDEN_PRINT") != nullptr;
     const std::vector<GoldenRun> runs = {
-        {"default", "data/default.json", 8, {}, 0x3e2975c563c7e257ull},
-        {"growth", "bench/scenes/growth.json", 10, {}, 0x5ac6b9ff938d5bbfull},
-        {"shrink", "bench/scenes/shrink.json", 10, {}, 0x07e7ae1f3bfe64d7ull},
+        {"default", "data/default.json", 8, {}, 0x61c7e642e15312d1ull},
+        {"growth", "bench/scenes/growth.json", 10, {}, 0x764af9759af4b9c6ull},
+        {"shrink", "bench/scenes/shrink.json", 10, {}, 0xa185481995fadb55ull},
         {"control-particles",
          "bench/scenes/sphere_to_cube.json",
          6,

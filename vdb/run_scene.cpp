@@ -467,6 +467,7 @@ public:
         mMaxApproach = float(P.getFloat("control.max_approach_speed"));
         mGuide.spacing = S.spacing;
         mGuide.holeFraction = float(P.getFloat("control.fill_threshold"));
+        mGuide.fillLength = S.control.fillLength;
         mGuide.patienceFrames = float(P.getFloat("control.fill_patience")) * S.fps;
     }
 
@@ -492,7 +493,7 @@ private:
     void rebuildGuide(float speed, int frame, bool fresh) {
         ScopedStage t(&mSim.stageTimes(), "fill-guide");
         const ParticleStore& ps = mSim.particles();
-        FillGuide g = buildFillGuide(mSim.target()->view(), ps.x.data(), ps.size(), mGuide);
+        FillGuide g = buildFillGuide(mSim.target()->view(), ps.x.data(), ps.size(), mGuide, mFillCount);
         ArrivalSteer s = fresh ? ArrivalSteer{} : mSim.steer();
         s.approachSpeed = speed;
         s.fillScale = fillScaleFor(g, mGuide) * fillPatienceFor(s, g, frame, mGuide);
@@ -501,6 +502,7 @@ private:
 
     void startTarget(std::size_t k, int frame) {
         mSim.setTarget(mPlan.fields[k], mPlan.nTarget[k]);
+        mFillCount = mPlan.nTarget[k];
         if (!mArrive) return;
         const ParticleStore& ps = mSim.particles();
         ArrivalPlan a;
@@ -532,8 +534,10 @@ private:
     int replayTimeline() {
         mSum.frames = mPlan.resumed.reports;
         const int first = mPlan.resumed.frame + 1;
-        for (; mNext < mTargets.size() && mTargets[mNext].frame < first; ++mNext)
+        for (; mNext < mTargets.size() && mTargets[mNext].frame < first; ++mNext) {
             mSim.setTarget(mPlan.fields[mNext], mPlan.nTarget[mNext]);
+            mFillCount = mPlan.nTarget[mNext];
+        }
         return first;
     }
 
@@ -625,7 +629,8 @@ private:
     int mFillEvery = 1;
     float mMinApproach = 0, mMaxApproach = 0;
     FillGuideSettings mGuide;
-    std::size_t mNext = 0;  ///< the next target of the timeline to start
+    std::size_t mNext = 0;       ///< the next target of the timeline to start
+    std::size_t mFillCount = 0;  ///< the lattice fill of the target driving the simulation
     const SdfField* mInteriorOf = nullptr;
     std::size_t mInteriorVoxels = 0;
     FrameWriter mWriter;

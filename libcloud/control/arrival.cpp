@@ -11,7 +11,8 @@
 
 namespace cloud {
 
-FillGuide buildFillGuide(const SdfFieldView& target, const Vec3f* x, std::size_t n, const FillGuideSettings& s) {
+FillGuide buildFillGuide(const SdfFieldView& target, const Vec3f* x, std::size_t n, const FillGuideSettings& s,
+                         std::size_t fillCount) {
     FillGuide out;
     if (!target.valid() || !(s.spacing > 0.f)) return out;
     const Vec3f lo = target.boxMin(), hi = target.boxMax();
@@ -44,16 +45,32 @@ FillGuide buildFillGuide(const SdfFieldView& target, const Vec3f* x, std::size_t
                 phi[index(int(i), int(j), int(k))] =
                     target.sample(origin + Vec3f(float(i), float(j), float(k)) * c).phi;
     });
-    const float perCell = std::pow(c / s.spacing, 3.f);
+    // A cell's part inside the target, estimated from its centre's distance (1/2 on the
+    // surface), and the particles a fill puts there: (c/d)^3 a cell inside, scaled so that
+    // the target holds fillCount.
+    std::vector<float> room(cells);
+    tbb::parallel_for(std::size_t(0), cells,
+                      [&](std::size_t id) { room[id] = std::clamp(0.5f - phi[id] / c, 0.f, 1.f); });
+    float perCell = std::pow(c / s.spacing, 3.f);
+    if (fillCount > 0) {
+        const double inside = tbb::parallel_reduce(
+            tbb::blocked_range<std::size_t>(0, cells), 0.0,
+            [&](const tbb::blocked_range<std::size_t>& r, double a) {
+                for (std::size_t id = r.begin(); id < r.end(); ++id) a += room[id];
+                return a;
+            },
+            [](double a, double b) { return a + b; });
+        if (inside > 0.0) perCell = float(double(fillCount) / inside);
+    }
     std::vector<uint8_t> hole(cells, 0);
+    std::vector<float> fullness(cells, INFINITY);
     tbb::parallel_for(std::size_t(0), nz, [&](std::size_t k) {
         for (std::size_t j = 0; j < ny; ++j)
             for (std::size_t i = 0; i < nx; ++i) {
                 const std::size_t id = index(int(i), int(j), int(k));
                 if (!(phi[id] < -s.depth * c)) continue;
-                // Particles around the cell against what a fill puts in the target's part of it
-                // (a cell's part inside estimated from its centre's distance, 1/2 on the surface).
-                float have = 0.f, room = 0.f;
+                // Particles around the cell against what a fill puts there.
+                float have = 0.f, want = 0.f;
                 for (int dk = -1; dk <= 1; ++dk)
                     for (int dj = -1; dj <= 1; ++dj)
                         for (int di = -1; di <= 1; ++di) {
@@ -61,9 +78,10 @@ FillGuide buildFillGuide(const SdfFieldView& target, const Vec3f* x, std::size_t
                             if (a < 0 || b < 0 || e < 0 || a >= dim[0] || b >= dim[1] || e >= dim[2]) continue;
                             const std::size_t m = index(a, b, e);
                             have += count[m];
-                            room += std::clamp(0.5f - phi[m] / c, 0.f, 1.f);
+                            want += room[m];
                         }
-                hole[id] = have < s.holeFraction * perCell * room;
+                hole[id] = have < s.holeFraction * perCell * want;
+                fullness[id] = have / (perCell * want);  // cells not tested keep the full speed
             }
     });
     for (std::size_t id = 0; id < cells; ++id) {
@@ -122,6 +140,14 @@ FillGuide buildFillGuide(const SdfFieldView& target, const Vec3f* x, std::size_t
                 f->grad[index(int(i), int(j), int(k))] = l > 0.f && std::isfinite(l) ? g / l : Vec3f(0, 0, 0);
             }
     });
+    // The speed toward the holes, fillSpeed min(1, phi / fillLength), is capped at the cell's
+    // fullness share through the distance it reads (the gradient keeps the path's direction).
+    if (s.fillLength > 0.f) {
+        const float span = std::max(1e-6f, 1.f - s.holeFraction);
+        tbb::parallel_for(std::size_t(0), cells, [&](std::size_t id) {
+            dist[id] = std::min(dist[id], s.fillLength * std::clamp((fullness[id] - s.holeFraction) / span, 0.f, 1.f));
+        });
+    }
     f->phi = std::move(dist);
     out.field = std::move(f);
     return out;

@@ -37,6 +37,11 @@ struct FillGuideSettings {
     /// control.fill_patience in frames: when the unfilled share has not fallen by
     /// kFillProgress for this long, the fill drive fades out over as long again (0 = never).
     float patienceFrames = 30.f;
+    /// control.fill_length, m: the fill speed falls off linearly within this of a hole. A cell
+    /// that holds less than a full fill around it sends its cloud on slower, from 0 at
+    /// holeFraction to the full speed at a full fill, so that the parts the cloud arrives
+    /// through are not drained into the ones it fills last (0 = every cell at the full speed).
+    float fillLength = 0.f;
     std::size_t maxCells = std::size_t(1) << 23;  ///< the cell grows when the target's box needs more
 };
 
@@ -48,8 +53,13 @@ struct FillGuide {
     std::size_t insideCells = 0, holeCells = 0;
 };
 
-/// The fill guide of the cloud `x` (n positions, m) for `target`.
-FillGuide buildFillGuide(const SdfFieldView& target, const Vec3f* x, std::size_t n, const FillGuideSettings& s);
+/// The fill guide of the cloud `x` (n positions, m) for `target`. `fillCount` is the number of
+/// particles the cloud is steered to (the target's lattice fill, 0 = unknown): a cell's share
+/// of it, estimated from its depth, is scaled so that the cells' shares add up to it. A target
+/// whose lattice holds fewer points than its volume over d^3 (a box 12.9 spacings wide holds
+/// 12^3, 81%) is then not left with holes its count can never close.
+FillGuide buildFillGuide(const SdfFieldView& target, const Vec3f* x, std::size_t n, const FillGuideSettings& s,
+                         std::size_t fillCount = 0);
 
 /// The fill speed's share for a guide (ArrivalSteer::fillScale): 1 while more than
 /// FillGuideSettings::slowFraction of the target's cells are unfilled, falling linearly to 0

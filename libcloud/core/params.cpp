@@ -98,8 +98,8 @@ std::vector<ParamInfo> makeTable() {
         real("control.min_approach_speed", "m/s", "0.3", 0, 1e4, "arrive: the travel speed is at least this, however much time the shot leaves"),
         real("control.inside_drive", "1", "0", 0, 1, "arrive: the share of Eq 16's drive that acts inside the target (0: the fill guide alone fills it and a resting cloud keeps its density; 1: the paper's drive, which spreads the cloud's surface outward and thins its interior)"),
         real("control.fill_speed", "m/s", "0.3", 0, 1e4, "arrive: speed toward the nearest unfilled part of the target, for cloud inside it (0 = no fill drive)"),
-        real("control.fill_length", "h", "2", 0.01, 100, "arrive: the speed toward an unfilled part falls off linearly within this distance of it"),
-        real("control.fill_threshold", "1", "0.5", 0, 1, "arrive: a part of the target is unfilled where it holds less than this fraction of a lattice fill"),
+        real("control.fill_length", "h", "2", 0.01, 100, "arrive: the speed toward an unfilled part falls off linearly within this distance of it; a part holding less than a full fill sends its cloud on slower (from 0 at control.fill_threshold)"),
+        real("control.fill_threshold", "1", "0.5", 0, 1, "arrive: a part of the target is unfilled where it holds less than this fraction of its share of the target's lattice fill"),
         integer("control.fill_every", "frames", "4", 1, 1000, "arrive: the fill guide (distance to the unfilled parts) is rebuilt every this many frames"),
         real("control.fill_patience", "s", "1", 0, 1e4, "arrive: when the target's unfilled share has not fallen by 0.5% of its cells for this long, the fill drive fades out over as long again: the cloud rests where it cannot fill further (0 = never)"),
 
