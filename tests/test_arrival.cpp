@@ -194,14 +194,14 @@ TEST_CASE("The fill guide reads the target's lattice count and does not drain wh
                             << byCount.insideCells);
     CHECK(byVolume.holeCells > 4 * byCount.holeCells);
 
-    // The lower half filled but for a band 40% full below its top, the upper half empty: the
+    // The lower half filled but for a band 20% full below its top, the upper half empty: the
     // band sends its cloud on slower than the full part under it (the fill speed's share is
     // min(1, phi / fillLength) of the guide's distance phi).
     x.clear();
     for (int k = 0; k < 12; ++k)
         for (int j = 0; j < 6; ++j)
             for (int i = 0; i < 12; ++i)
-                if (j < 3 || (i + k) % 5 < 2)
+                if (j < 3 || (i + k) % 5 < 1)
                     x.push_back(lo + Vec3f(float(i) + 0.6f, float(j) + 0.6f, float(k) + 0.6f) * d);
     s.fillLength = 0.04f;
     const FillGuide g = buildFillGuide(box->view(), x.data(), x.size(), s, fill);

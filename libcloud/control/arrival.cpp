@@ -141,9 +141,10 @@ FillGuide buildFillGuide(const SdfFieldView& target, const Vec3f* x, std::size_t
             }
     });
     // The speed toward the holes, fillSpeed min(1, phi / fillLength), is capped at the cell's
-    // fullness share through the distance it reads (the gradient keeps the path's direction).
+    // share, (fullness - holeFraction) / (sendFraction - holeFraction) within [0, 1], through
+    // the distance it reads (the gradient keeps the path's direction).
     if (s.fillLength > 0.f) {
-        const float span = std::max(1e-6f, 1.f - s.holeFraction);
+        const float span = std::max(1e-6f, s.sendFraction - s.holeFraction);
         tbb::parallel_for(std::size_t(0), cells, [&](std::size_t id) {
             dist[id] = std::min(dist[id], s.fillLength * std::clamp((fullness[id] - s.holeFraction) / span, 0.f, 1.f));
         });

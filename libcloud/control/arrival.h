@@ -38,10 +38,15 @@ struct FillGuideSettings {
     /// kFillProgress for this long, the fill drive fades out over as long again (0 = never).
     float patienceFrames = 30.f;
     /// control.fill_length, m: the fill speed falls off linearly within this of a hole. A cell
-    /// that holds less than a full fill around it sends its cloud on slower, from 0 at
-    /// holeFraction to the full speed at a full fill, so that the parts the cloud arrives
-    /// through are not drained into the ones it fills last (0 = every cell at the full speed).
+    /// that holds less than sendFraction of its share of the fill sends its cloud on slower,
+    /// from 0 at holeFraction to the full speed at sendFraction, so that the parts the cloud
+    /// arrives through are not drained into the ones it fills last (0 = every cell at the full
+    /// speed).
     float fillLength = 0.f;
+    /// At 1 (the full speed only from a full fill) a growing cloud, thinner than its fill
+    /// everywhere, is held back: scene 1 of docs/REPRODUCTION.md ends at IoU 0.857 against
+    /// 0.886 at 0.7 (docs/READINGS.md).
+    float sendFraction = 0.7f;
     std::size_t maxCells = std::size_t(1) << 23;  ///< the cell grows when the target's box needs more
 };
 
