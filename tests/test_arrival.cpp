@@ -243,6 +243,20 @@ TEST_CASE("The arrival velocity falls to zero at a full target's surface and ste
     CHECK(c.responseRate >= 4.f * c.approachRate);
 }
 
+TEST_CASE("The travel speed covers the distance in control.travel_share of the time left", "[arrival]") {
+    ParamSet p;
+    const float share = float(p.getFloat("control.travel_share"));
+    bool late = true;
+    // 1.2 m in 4 s: at the default share (0.5) 0.6 m/s, at 0.3 twice as fast as at 0.6.
+    CHECK(approachSpeedFor(1.2f, 4.f, share, 0.1f, 3.f, &late) == Approx(1.2f / (share * 4.f)));
+    CHECK_FALSE(late);
+    CHECK(approachSpeedFor(1.2f, 4.f, 0.3f, 0.1f, 3.f) == Approx(2.f * approachSpeedFor(1.2f, 4.f, 0.6f, 0.1f, 3.f)));
+    // Clamped: at least the minimum however long the shot; at most the maximum, and late then.
+    CHECK(approachSpeedFor(0.1f, 100.f, share, 0.3f, 3.f) == Approx(0.3f));
+    CHECK(approachSpeedFor(12.f, 2.f, share, 0.3f, 3.f, &late) == Approx(3.f));
+    CHECK(late);
+}
+
 TEST_CASE("The fill drive fades out where filling stalls and returns when it progresses", "[arrival]") {
     FillGuideSettings s;
     s.patienceFrames = 30.f;

@@ -465,6 +465,7 @@ public:
         mFillEvery = P.getInt("control.fill_every");
         mMinApproach = float(P.getFloat("control.min_approach_speed"));
         mMaxApproach = float(P.getFloat("control.max_approach_speed"));
+        mTravelShare = float(P.getFloat("control.travel_share"));
         mGuide.spacing = S.spacing;
         mGuide.holeFraction = float(P.getFloat("control.fill_threshold"));
         mGuide.fillLength = S.control.fillLength;
@@ -514,7 +515,7 @@ private:
         a.distance = farthestFrom(mPlan.fields[k]->view(), ps.x.data(), ps.size());
         const float fps = mSum.settings.fps;
         const float seconds = float(a.arriveFrame - frame) / fps;
-        a.speed = approachSpeedFor(a.distance, seconds, mMinApproach, mMaxApproach, &a.late);
+        a.speed = approachSpeedFor(a.distance, seconds, mTravelShare, mMinApproach, mMaxApproach, &a.late);
         a.travelFrames = int(std::ceil(a.distance / a.speed * fps));
         mSum.arrivals.push_back(a);
         if (mPlan.opt.onArrival) mPlan.opt.onArrival(a);
@@ -627,7 +628,7 @@ private:
     RunSummary& mSum;
     bool mArrive = false;
     int mFillEvery = 1;
-    float mMinApproach = 0, mMaxApproach = 0;
+    float mMinApproach = 0, mMaxApproach = 0, mTravelShare = 0;
     FillGuideSettings mGuide;
     std::size_t mNext = 0;       ///< the next target of the timeline to start
     std::size_t mFillCount = 0;  ///< the lattice fill of the target driving the simulation

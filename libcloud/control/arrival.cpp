@@ -180,8 +180,8 @@ float farthestFrom(const SdfFieldView& target, const Vec3f* x, std::size_t n) {
         [](float a, float b) { return std::max(a, b); });
 }
 
-float approachSpeedFor(float distance, float seconds, float minSpeed, float maxSpeed, bool* late) {
-    const float need = seconds > 0.f ? distance / (0.5f * seconds) : INFINITY;
+float approachSpeedFor(float distance, float seconds, float travelShare, float minSpeed, float maxSpeed, bool* late) {
+    const float need = seconds > 0.f && travelShare > 0.f ? distance / (travelShare * seconds) : INFINITY;
     if (late) *late = need > maxSpeed;
     return std::min(maxSpeed, std::max(minSpeed, need));
 }

@@ -86,8 +86,10 @@ float fillPatienceFor(ArrivalSteer& p, const FillGuide& g, int frame, const Fill
 float farthestFrom(const SdfFieldView& target, const Vec3f* x, std::size_t n);
 
 /// The travel speed (m/s) that brings a cloud whose farthest particle is `distance` m from the
-/// target in `seconds` (half of them travel, the rest the approach's slow end and the fill),
-/// at least `minSpeed` and at most `maxSpeed`. `late` is set when `maxSpeed` is too slow for it.
-float approachSpeedFor(float distance, float seconds, float minSpeed, float maxSpeed, bool* late = nullptr);
+/// target in `seconds`: `travelShare` of them travel (control.travel_share), the rest the
+/// approach's slow end and the fill; at least `minSpeed` and at most `maxSpeed`. `late` is
+/// set when `maxSpeed` is too slow for it.
+float approachSpeedFor(float distance, float seconds, float travelShare, float minSpeed, float maxSpeed,
+                       bool* late = nullptr);
 
 }  // namespace cloud
