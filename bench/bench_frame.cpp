@@ -35,6 +35,7 @@
 #include <tbb/global_control.h>
 
 #include "bench/bench_cube.h"
+#include "bench/bench_main.h"
 #include "libcloud/core/hash.h"
 #include "libcloud/core/params.h"
 #include "libcloud/scene/scene.h"
@@ -182,35 +183,41 @@ void benchFrames(const std::vector<int>& counts, int threads, int frames, bool s
 }  // namespace
 
 int main(int argc, char** argv) {
-    std::vector<int> counts;
-    int threads = 0, reps = 9, frames = 5;
-    bool splat = false, stages = false;
-    for (int i = 1; i < argc; ++i) {
-        const bool more = i + 1 < argc;
-        if (!std::strcmp(argv[i], "--threads") && more)
-            threads = std::atoi(argv[++i]);
-        else if (!std::strcmp(argv[i], "--reps") && more)
-            reps = std::max(1, std::atoi(argv[++i]));
-        else if (!std::strcmp(argv[i], "--frames") && more)
-            frames = std::max(1, std::atoi(argv[++i]));
-        else if (!std::strcmp(argv[i], "--splat"))
-            splat = true;
-        else if (!std::strcmp(argv[i], "--stages"))
-            stages = true;
+    const char* usage =
+        "[--threads T] [--frames F] [--stages] [COUNT ...]   whole frames by stage (default 30000 100000 300000)\n"
+        "       bench_frame --splat [--threads T] [--reps R] [COUNT ...]   the density splat (default 5832 30000 "
+        "100000)\n";
+    return cloud::bench::benchMain("bench_frame", usage, argc, argv, [&] {
+        using cloud::bench::parseInt;
+        std::vector<int> counts;
+        int threads = 0, reps = 9, frames = 5;
+        bool splat = false, stages = false;
+        for (int i = 1; i < argc; ++i) {
+            if (!std::strcmp(argv[i], "--threads"))
+                threads = parseInt("--threads", cloud::bench::valueOf(argc, argv, i), 1, 4096);
+            else if (!std::strcmp(argv[i], "--reps"))
+                reps = parseInt("--reps", cloud::bench::valueOf(argc, argv, i), 1, 100000);
+            else if (!std::strcmp(argv[i], "--frames"))
+                frames = parseInt("--frames", cloud::bench::valueOf(argc, argv, i), 1, 100000);
+            else if (!std::strcmp(argv[i], "--splat"))
+                splat = true;
+            else if (!std::strcmp(argv[i], "--stages"))
+                stages = true;
+            else
+                counts.push_back(parseInt("particle count", argv[i], 8, 100000000));
+        }
+        std::unique_ptr<tbb::global_control> limit;
+        if (threads > 0)
+            limit = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, threads);
         else
-            counts.push_back(std::atoi(argv[i]));
-    }
-    std::unique_ptr<tbb::global_control> limit;
-    if (threads > 0)
-        limit = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, threads);
-    else
-        threads = int(tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism));
-    if (splat) {
-        if (counts.empty()) counts = {5832, 30000, 100000};
-        benchSplat(counts, threads, reps);
-    } else {
-        if (counts.empty()) counts = {30000, 100000, 300000};
-        benchFrames(counts, threads, frames, stages);
-    }
-    return 0;
+            threads = int(tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism));
+        if (splat) {
+            if (counts.empty()) counts = {5832, 30000, 100000};
+            benchSplat(counts, threads, reps);
+        } else {
+            if (counts.empty()) counts = {30000, 100000, 300000};
+            benchFrames(counts, threads, frames, stages);
+        }
+        return 0;
+    });
 }

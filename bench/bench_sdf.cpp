@@ -15,6 +15,7 @@
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 
+#include "bench/bench_main.h"
 #include "libcloud/geometry/mesh_query.h"
 #include "libcloud/geometry/shapes.h"
 #include "vdb/dense_field.h"
@@ -75,29 +76,39 @@ void row(const char* name, const TriMesh& mesh, int res, const RefPoints& ref) {
 }  // namespace
 
 int main(int argc, char** argv) {
-    std::string meshPath = argc > 1 ? argv[1] : "";
-    std::vector<int> res;
-    for (int i = 2; i < argc; ++i) res.push_back(std::atoi(argv[i]));
-    if (res.empty()) res = {32, 64, 128, 256};
-    const size_t n = 200000;
-    std::printf(
-        "| shape | resolution | voxel (m) | voxels | time (ms) | near RMS err (m) | near RMS err (voxels) | "
-        "near max err (m) | far max err (m) | sign errors |\n|---|---|---|---|---|---|---|---|---|---|\n");
-    {
-        const float R = 1.f;
-        TriMesh sphere = makeIcosphere(R, 6);  // 81,920 triangles; faceting error ~7e-5 m
-        RefPoints ref = makeRef(sphere, n, [&](const Vec3f& p) { return length(p) - R; });
-        for (int r : res) row("sphere R=1 m", sphere, r, ref);
-    }
-    if (!meshPath.empty()) {
-        TriMesh mesh = loadMesh(meshPath);
-        MeshQuery q(mesh);
-        RefPoints ref = makeRef(mesh, n, [&](const Vec3f& p) {
-            const float d = q.closestDistance(p, 1e30f);
-            return q.inside(p) ? -d : d;
-        });
-        const std::string name = meshPath.substr(meshPath.find_last_of('/') + 1);
-        for (int r : res) row(name.c_str(), mesh, r, ref);
-    }
-    return 0;
+    const char* usage =
+        "[MESH [RESOLUTION ...]]   mesh2sdf's error against an analytic sphere (and MESH's own distances), "
+        "default resolutions 32 64 128 256\n";
+    return cloud::bench::benchMain("bench_sdf", usage, argc, argv, [&] {
+        std::string meshPath = argc > 1 ? argv[1] : "";
+        if (!meshPath.empty()) {  // before the sphere's rows, which take a while
+            std::FILE* f = std::fopen(meshPath.c_str(), "rb");
+            if (!f) throw cloud::bench::BadArgument("'" + meshPath + "': no such file");
+            std::fclose(f);
+        }
+        std::vector<int> res;
+        for (int i = 2; i < argc; ++i) res.push_back(cloud::bench::parseInt("resolution", argv[i], 4, 4096));
+        if (res.empty()) res = {32, 64, 128, 256};
+        const size_t n = 200000;
+        std::printf(
+            "| shape | resolution | voxel (m) | voxels | time (ms) | near RMS err (m) | near RMS err (voxels) | "
+            "near max err (m) | far max err (m) | sign errors |\n|---|---|---|---|---|---|---|---|---|---|\n");
+        {
+            const float R = 1.f;
+            TriMesh sphere = makeIcosphere(R, 6);  // 81,920 triangles; faceting error ~7e-5 m
+            RefPoints ref = makeRef(sphere, n, [&](const Vec3f& p) { return length(p) - R; });
+            for (int r : res) row("sphere R=1 m", sphere, r, ref);
+        }
+        if (!meshPath.empty()) {
+            TriMesh mesh = loadMesh(meshPath);
+            MeshQuery q(mesh);
+            RefPoints ref = makeRef(mesh, n, [&](const Vec3f& p) {
+                const float d = q.closestDistance(p, 1e30f);
+                return q.inside(p) ? -d : d;
+            });
+            const std::string name = meshPath.substr(meshPath.find_last_of('/') + 1);
+            for (int r : res) row(name.c_str(), mesh, r, ref);
+        }
+        return 0;
+    });
 }
