@@ -257,6 +257,50 @@ TEST_CASE("The travel speed covers the distance in control.travel_share of the t
     CHECK(late);
 }
 
+TEST_CASE("The fill speed covers the target's radius in the time travel leaves", "[arrival]") {
+    ParamSet p;
+    const float share = float(p.getFloat("control.travel_share"));
+    const float floor = float(p.getFloat("control.fill_speed"));
+    // 8000 lattice points at 5 cm: 1 m^3, a sphere of radius 0.620 m.
+    const float radius = std::cbrt(3.f / (4.f * 3.14159265f));
+    // In 2 s, (1 - share) of them to form it: 0.62 m/s at the default share.
+    CHECK(fillSpeedFor(8000, 0.05f, 2.f, share, floor, 3.f) == Approx(radius / ((1.f - share) * 2.f)));
+    // The arrival suite's targets (0.8 m^3 at most in 240 frames or more) fill at control.fill_speed.
+    CHECK(fillSpeedFor(6373, 0.05f, 8.f, share, floor, 3.f) == Approx(floor));
+    // At most the cap, unless control.fill_speed is above it; no time left to form: the cap.
+    CHECK(fillSpeedFor(8000, 0.05f, 0.1f, share, floor, 3.f) == Approx(3.f));
+    CHECK(fillSpeedFor(8000, 0.05f, 0.1f, share, 4.f, 3.f) == Approx(4.f));
+    CHECK(fillSpeedFor(8000, 0.05f, 2.f, 1.f, floor, 3.f) == Approx(3.f));
+    CHECK(fillSpeedFor(0, 0.05f, 2.f, share, floor, 3.f) == Approx(floor));
+    CHECK(fillSpeedFor(8000, 0.05f, 2.f, share, 0.f, 3.f) == 0.f);  // no fill drive stays none
+}
+
+TEST_CASE("Arrival: a large target in a short shot is formed by its arrival frame", "[arrival]") {
+    // Two boxes beside the project's cumulus (1.6 m^3, 2.2 m wide, 1.2 m tall) in a 2 s shot:
+    // the cloud arrives at the cumulus' flanks at 1.3 m/s and must spread through it and up
+    // into its towers in the second half (at control.fill_speed alone it reaches 0.67 of the
+    // ceiling by then).
+    ShapeSpec cloud;
+    cloud.kind = ShapeSpec::Kind::Mesh;
+    cloud.path = std::string(CLOUD_DATA_DIR) + "/cumulus.obj";
+    cloud.where = "cumulus";
+    Scene sc = testutil::quietScene({ShapeSpec::box(Vec3f(-2.f, 0.f, -0.45f), Vec3f(-1.1f, 0.9f, 0.45f)),
+                                     ShapeSpec::box(Vec3f(1.05f, 0.f, -0.45f), Vec3f(1.95f, 0.9f, 0.45f))},
+                                    {TargetSpec::at(0, cloud)}, 60, kSpacing);
+    const double ceiling = ceilingOf(sc);
+    const RunSummary r = runScene(sc, RunOptions());
+    REQUIRE(r.arrivals.size() == 1);
+    CHECK_FALSE(r.arrivals[0].late);
+    // The fill is raised above control.fill_speed for a target this large in 60 frames.
+    CHECK(r.arrivals[0].fillSpeed > 1.5f * float(sc.params.getFloat("control.fill_speed")));
+    const auto iou = iouOf(r);
+    std::ostringstream trace;
+    for (int k = 0; k <= 60; k += 10) trace << " " << k << ":" << iou[k];
+    INFO("ceiling " << ceiling << ", fill at " << r.arrivals[0].fillSpeed << " m/s, IoU" << trace.str());
+    CHECK(iou[60] >= 0.9 * ceiling);
+    CHECK(overshoot(iou) <= 0.02);
+}
+
 TEST_CASE("The fill drive fades out where filling stalls and returns when it progresses", "[arrival]") {
     FillGuideSettings s;
     s.patienceFrames = 30.f;

@@ -32,7 +32,9 @@ for f in "$work/disk/out"/cloud.*.vdb; do "$CLI" info "$f" >/dev/null || fail "$
 echo "full disk after $frames frames: error reported, frames intact"
 cp -r "$work/disk/out" "$work/out"
 "$CLI" simulate --resume "$work/out" --frames 24 -q || fail "resume failed"
-"$CLI" simulate "${common[@]}" --frames 24 -o "$work/ref" || fail "reference run failed"
+# The reference is the same 200-frame shot (its arrival plan, the travel and fill speeds, is
+# made for the shot's length), of which the resumed run computes frames up to 24.
+"$CLI" simulate "${common[@]}" --frames 200 --set output.vdb_every=12 -o "$work/ref" || fail "reference run failed"
 for f in 0012 0024; do
     a=$("$CLI" info "$work/out/cloud.$f.vdb" | tail -n +2)
     b=$("$CLI" info "$work/ref/cloud.$f.vdb" | tail -n +2)

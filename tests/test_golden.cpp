@@ -68,9 +68,9 @@ TEST_CASE("Short runs of the reference scenes keep their density bits", "[golden
     const bool reference = CLOUD_GOLDEN_REFERENCE_BUILD;
     const bool print = std::getenv("CLOUD_GOLDEN_PRINT") != nullptr;
     const std::vector<GoldenRun> runs = {
-        {"default", "data/default.json", 8, {}, 0x9f74202e77052106ull},
-        {"growth", "bench/scenes/growth.json", 10, {}, 0x5c23a86a9fecaed2ull},
-        {"shrink", "bench/scenes/shrink.json", 10, {}, 0x2d8e5a9d1a1f848dull},
+        {"default", "data/default.json", 8, {}, 0x98ca8e7f3af75d3aull},
+        {"growth", "bench/scenes/growth.json", 10, {}, 0xf322638728976a58ull},
+        {"shrink", "bench/scenes/shrink.json", 10, {}, 0xe96642e2c96c6207ull},
         {"control-particles",
          "bench/scenes/sphere_to_cube.json",
          6,

@@ -466,6 +466,7 @@ public:
         mMinApproach = float(P.getFloat("control.min_approach_speed"));
         mMaxApproach = float(P.getFloat("control.max_approach_speed"));
         mTravelShare = float(P.getFloat("control.travel_share"));
+        mFillSpeed = float(P.getFloat("control.fill_speed"));
         mGuide.spacing = S.spacing;
         mGuide.holeFraction = float(P.getFloat("control.fill_threshold"));
         mGuide.fillLength = S.control.fillLength;
@@ -487,16 +488,16 @@ public:
     }
 
 private:
-    // control.approach = arrive: the travel speed is set when a target starts (from how far
-    // the cloud is and how many frames it has), the fill guide rebuilt every fillEvery frames
-    // and at a target's start (`fresh`: the fill's progress starts over); a resumed run has
-    // all of it from its checkpoint.
-    void rebuildGuide(float speed, int frame, bool fresh) {
+    // control.approach = arrive: the travel and fill speeds are set when a target starts (from
+    // how far the cloud is, how large the target and how many frames it has), the fill guide
+    // rebuilt every fillEvery frames and at a target's start (`fresh`, the target's plan: the
+    // fill's progress starts over); a resumed run has all of it from its checkpoint.
+    void rebuildGuide(int frame, const ArrivalPlan* fresh = nullptr) {
         ScopedStage t(&mSim.stageTimes(), "fill-guide");
         const ParticleStore& ps = mSim.particles();
         FillGuide g = buildFillGuide(mSim.target()->view(), ps.x.data(), ps.size(), mGuide, mFillCount);
         ArrivalSteer s = fresh ? ArrivalSteer{} : mSim.steer();
-        s.approachSpeed = speed;
+        if (fresh) s.approachSpeed = fresh->speed, s.fillSpeed = fresh->fillSpeed;
         s.fillScale = fillScaleFor(g, mGuide) * fillPatienceFor(s, g, frame, mGuide);
         mSim.setArrival(std::move(g.field), s);
     }
@@ -517,9 +518,10 @@ private:
         const float seconds = float(a.arriveFrame - frame) / fps;
         a.speed = approachSpeedFor(a.distance, seconds, mTravelShare, mMinApproach, mMaxApproach, &a.late);
         a.travelFrames = int(std::ceil(a.distance / a.speed * fps));
+        a.fillSpeed = fillSpeedFor(mFillCount, mGuide.spacing, seconds, mTravelShare, mFillSpeed, mMaxApproach);
         mSum.arrivals.push_back(a);
         if (mPlan.opt.onArrival) mPlan.opt.onArrival(a);
-        rebuildGuide(a.speed, frame, true);
+        rebuildGuide(frame, &a);
     }
 
     // Frame 0: the initial state, with the targets listed at frame 0.
@@ -551,8 +553,7 @@ private:
             startTarget(mNext, f - 1);
             started = true;
         }
-        if (mArrive && !started && mSim.target() && f > 1 && (f - 1) % mFillEvery == 0)
-            rebuildGuide(mSim.settings().control.approachSpeed, f - 1, false);
+        if (mArrive && !started && mSim.target() && f > 1 && (f - 1) % mFillEvery == 0) rebuildGuide(f - 1);
         mSim.advanceFrame();
         emit(f, t0, before);
         const int frames = mOut.frames, every = mOut.checkpointEvery;
@@ -628,7 +629,7 @@ private:
     RunSummary& mSum;
     bool mArrive = false;
     int mFillEvery = 1;
-    float mMinApproach = 0, mMaxApproach = 0, mTravelShare = 0;
+    float mMinApproach = 0, mMaxApproach = 0, mTravelShare = 0, mFillSpeed = 0;
     FillGuideSettings mGuide;
     std::size_t mNext = 0;       ///< the next target of the timeline to start
     std::size_t mFillCount = 0;  ///< the lattice fill of the target driving the simulation

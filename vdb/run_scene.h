@@ -31,6 +31,7 @@ struct ArrivalPlan {
     float distance = 0;    ///< m, the farthest particle's distance to it then
     float speed = 0;       ///< m/s, the travel speed chosen
     int travelFrames = 0;  ///< frames the farthest particle takes at that speed
+    float fillSpeed = 0;   ///< m/s, the speed toward its unfilled parts (libcloud/control/arrival.h fillSpeedFor)
     bool late = false;     ///< control.max_approach_speed is too slow for the arrival frame
 };
 

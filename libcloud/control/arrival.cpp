@@ -186,4 +186,14 @@ float approachSpeedFor(float distance, float seconds, float travelShare, float m
     return std::min(maxSpeed, std::max(minSpeed, need));
 }
 
+float fillSpeedFor(std::size_t fillCount, float spacing, float seconds, float travelShare, float minSpeed,
+                   float maxSpeed) {
+    if (!(minSpeed > 0.f)) return 0.f;  // control.fill_speed 0: no fill drive
+    const double volume = double(fillCount) * double(spacing) * spacing * spacing;
+    const double radius = std::cbrt(3.0 * volume / (4.0 * 3.14159265358979));
+    const double formSeconds = double(seconds) * (1.0 - double(travelShare));
+    const double need = formSeconds > 0.0 ? radius / formSeconds : double(maxSpeed);
+    return float(std::max(double(minSpeed), std::min(double(maxSpeed), need)));
+}
+
 }  // namespace cloud

@@ -98,7 +98,7 @@ std::vector<ParamInfo> makeTable() {
         real("control.min_approach_speed", "m/s", "0.3", 0, 1e4, "arrive: the travel speed is at least this, however much time the shot leaves"),
         real("control.travel_share", "1", "0.5", 0.05, 1, "arrive: the cloud travels to its target in this share of the time to the target's arrival frame (the travel speed: distance over it) and forms it in the rest"),
         real("control.inside_drive", "1", "0", 0, 1, "arrive: the share of Eq 16's drive that acts inside the target (0: the fill guide alone fills it and a resting cloud keeps its density; 1: the paper's drive, which spreads the cloud's surface outward and thins its interior)"),
-        real("control.fill_speed", "m/s", "0.3", 0, 1e4, "arrive: speed toward the nearest unfilled part of the target, for cloud inside it (0 = no fill drive)"),
+        real("control.fill_speed", "m/s", "0.3", 0, 1e4, "arrive: speed toward the nearest unfilled part of the target, for cloud inside it (0 = no fill drive); raised for a large target in a short shot to its volume's radius over the time travel leaves (1 - control.travel_share), up to control.max_approach_speed"),
         real("control.fill_length", "h", "2", 0.01, 100, "arrive: the speed toward an unfilled part falls off linearly within this distance of it; a part holding less than 0.7 of its share of the fill sends its cloud on slower (0 at control.fill_threshold)"),
         real("control.fill_threshold", "1", "0.5", 0, 1, "arrive: a part of the target is unfilled where it holds less than this fraction of its share of the target's lattice fill"),
         integer("control.fill_every", "frames", "4", 1, 1000, "arrive: the fill guide (distance to the unfilled parts) is rebuilt every this many frames"),

@@ -211,10 +211,12 @@ inline void enablePhase(StepState& st, const PhaseSettings& s, AirParcels& air) 
     for (auto& id : air.id) id = st.nextId++;
 }
 
-/// control.approach = arrive: the travel speed and the fill-guide scale the control force reads.
+/// control.approach = arrive: the travel and fill speeds and the fill-guide scale the control
+/// force reads.
 inline void setSteer(StepState& st, const ArrivalSteer& steer) {
     st.steer = steer;
     st.S.control.approachSpeed = steer.approachSpeed;
+    st.S.control.fillSpeed = steer.fillSpeed;
     st.S.control.fillScale = steer.fillScale;
 }
 

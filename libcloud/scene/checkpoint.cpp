@@ -20,8 +20,9 @@ namespace cloud {
 namespace {
 constexpr uint32_t kStateMagic = 0x4B434D43;  // "CMCK"
 // 2: theta (empty unless microphysics.kessler); 3: the control-particle set; 4: the arrival
-// control's speed and fill guide; 5: the fill's progress (control.fill_patience)
-constexpr uint32_t kStateVersion = 5;
+// control's speed and fill guide; 5: the fill's progress (control.fill_patience); 6: the
+// target's fill speed
+constexpr uint32_t kStateVersion = 6;
 
 template <typename T>
 void putVec(std::ostream& os, const std::vector<T>& v) {

@@ -139,14 +139,15 @@ RunFn addSimulate(CLI::App& app) {
             };
         ro.onArrival = [quiet = o->quiet](const cloud::ArrivalPlan& a) {
             if (quiet && !a.late) return;
-            std::fprintf(
-                stderr,
-                "%starget %d (frame %d): the cloud is up to %.3g m away; travel at %.3g m/s, %d frames, to "
-                "form it by frame %d%s\n",
-                a.late ? "warning: " : "", a.target, a.frame, a.distance, a.speed, a.travelFrames, a.arriveFrame,
-                a.late ? " is not possible at control.max_approach_speed: raise it, or give the target a later "
-                         "\"arrive\" frame"
-                       : "");
+            std::fprintf(stderr,
+                         "%starget %d (frame %d): the cloud is up to %.3g m away; travel at %.3g m/s, %d frames, and "
+                         "fill at %.3g m/s to form it by frame %d%s\n",
+                         a.late ? "warning: " : "", a.target, a.frame, a.distance, a.speed, a.travelFrames, a.fillSpeed,
+                         a.arriveFrame,
+                         a.late
+                             ? " is not possible at control.max_approach_speed: raise it, or give the target a later "
+                               "\"arrive\" frame"
+                             : "");
         };
         cloud::RunSummary sum = cloud::runScene(scene, ro);
         if (!o->quiet) {
