@@ -265,7 +265,7 @@ TEST_CASE("The fill speed covers the target's radius in the time travel leaves",
     const float radius = std::cbrt(3.f / (4.f * 3.14159265f));
     // In 2 s, (1 - share) of them to form it: 0.62 m/s at the default share.
     CHECK(fillSpeedFor(8000, 0.05f, 2.f, share, floor, 3.f) == Approx(radius / ((1.f - share) * 2.f)));
-    // The arrival suite's targets (0.8 m^3 at most in 240 frames or more) fill at control.fill_speed.
+    // A target of a14's size (6373 points at 5 cm, 0.8 m^3) in 240 frames fills at control.fill_speed.
     CHECK(fillSpeedFor(6373, 0.05f, 8.f, share, floor, 3.f) == Approx(floor));
     // At most the cap, unless control.fill_speed is above it; no time left to form: the cap.
     CHECK(fillSpeedFor(8000, 0.05f, 0.1f, share, floor, 3.f) == Approx(3.f));
