@@ -190,7 +190,7 @@ float fillSpeedFor(std::size_t fillCount, float spacing, float seconds, float tr
                    float maxSpeed) {
     if (!(minSpeed > 0.f)) return 0.f;  // control.fill_speed 0: no fill drive
     const double volume = double(fillCount) * double(spacing) * spacing * spacing;
-    const double radius = std::cbrt(3.0 * volume / (4.0 * 3.14159265358979));
+    const double radius = std::cbrt(3.0 * volume / (4.0 * double(kPi)));
     const double formSeconds = double(seconds) * (1.0 - double(travelShare));
     const double need = formSeconds > 0.0 ? radius / formSeconds : double(maxSpeed);
     return float(std::max(double(minSpeed), std::min(double(maxSpeed), need)));
