@@ -254,7 +254,7 @@ public:
     };
 
     // ---- neighbours -----------------------------------------------------------------------
-    NeighborView lists() const { return {stride, exactCount.ptr, exactIndex.ptr}; }
+    NeighborView lists() const { return {stride, exactCount.ptr, exactIndex.ptr, n}; }
 
     template <typename K>
     void radixSort(cub::DoubleBuffer<K>& keys, cub::DoubleBuffer<uint32_t>& vals, int endBit) {

@@ -11,6 +11,9 @@
 #include <random>
 #include <vector>
 
+#include <sys/mman.h>
+#include <unistd.h>
+
 #include "libcloud/sph/neighbor_grid.h"
 #include "libcloud/pbf/passes.h"
 
@@ -176,6 +179,34 @@ TEST_CASE("The host's lane blocks give the one-lane results, lists in the same o
     CHECK(worstLam < 1e-5 * scaleLam);
     CHECK(worstN < 1e-5 * scaleN);
     CHECK(worstD < 1e-5 * scaleD);
+}
+
+TEST_CASE("The host's lane blocks read no byte past the positions' last entry", "[neighbors][lanes]") {
+    // The positions end where a page that may not be read begins: a 16-byte load of the last
+    // entry (index n - 1) faults there.
+    const std::vector<Vec3f> cloud = cloudOf(3000, 5);
+    const std::size_t n = cloud.size(), bytes = n * sizeof(Vec3f);
+    const std::size_t page = std::size_t(sysconf(_SC_PAGESIZE)), span = (bytes + page - 1) / page * page;
+    void* base = mmap(nullptr, span + page, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+    REQUIRE(base != MAP_FAILED);
+    REQUIRE(mprotect(static_cast<char*>(base) + span, page, PROT_NONE) == 0);
+    Vec3f* x = reinterpret_cast<Vec3f*>(static_cast<char*>(base) + span - bytes);
+    std::copy(cloud.begin(), cloud.end(), x);
+    const float h = 0.06f, skin = 0.2f * h;
+    NeighborGrid g;
+    g.build(x, n, h + skin);
+    g.buildNeighbors(x, n, h + skin);
+    g.filterNeighbors(x, n, h);
+    const NeighborView nb = g.neighbors();
+    std::size_t rowsWithLast = 0;
+    for (std::size_t i = 0; i < n; ++i)
+        rowsWithLast += std::count(nb.index + nb.begin(i), nb.index + nb.end(i), uint32_t(n - 1));
+    REQUIRE(rowsWithLast > 0);  // the last particle has neighbours, so its entry is read
+    std::vector<float> mass(n, 1e-4f), rho8(n), rho1(n);
+    densityPass(TbbExec{}, n, x, mass.data(), nb, h, rho8.data());
+    densityPass(OneLaneExec{}, n, x, mass.data(), nb, h, rho1.data());
+    for (std::size_t i = 0; i < n; ++i) REQUIRE(std::abs(rho8[i] - rho1[i]) <= 1e-5f * rho1[i]);
+    munmap(base, span + page);
 }
 
 namespace {

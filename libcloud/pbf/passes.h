@@ -41,7 +41,7 @@ CLOUD_HD_INLINE float densityAt(std::size_t i, const Vec3f* x, const float* mass
     const LaneVec<F> xi(x[i]);
     F r = L::first(mass[i] * poly6(0.f, kn));
     for (std::size_t k = nb.begin(i), ke = nb.end(i); k < ke; k += L::width) {
-        const auto b = L::block(nb.index, k, ke, i);
+        const auto b = L::block(nb.index, k, ke, i, nb.n);
         r += L::gather(mass, b) * poly6(length2(xi - L::gather(x, b)), kn);
     }
     return L::sum(r);
@@ -63,7 +63,7 @@ CLOUD_HD_INLINE Vec3f weightedGradSum(std::size_t i, const Vec3f* x, NeighborVie
     const LaneVec<F> xi(x[i]);
     LaneVec<F> s;
     for (std::size_t k = nb.begin(i), ke = nb.end(i); k < ke; k += L::width) {
-        const auto b = L::block(nb.index, k, ke, i);
+        const auto b = L::block(nb.index, k, ke, i, nb.n);
         const LaneVec<F> r = xi - L::gather(x, b);
         s += r * (spikyGradFactor(length2(r), kn) * weight(b));
     }
@@ -141,7 +141,7 @@ void lambdaPass(const Exec& ex, std::size_t n, const Vec3f* p, const float* mass
         LaneVec<F> gl;
         F sl(0.f);
         for (std::size_t k = nb.begin(i), ke = nb.end(i); k < ke; k += L::width) {
-            const auto b = L::block(nb.index, k, ke, i);
+            const auto b = L::block(nb.index, k, ke, i, nb.n);
             const LaneVec<F> d = pi - L::gather(p, b);
             const F mj = L::gather(mass, b);
             const F d2 = length2(d);
@@ -178,7 +178,7 @@ void deltaPass(const Exec& ex, std::size_t n, const Vec3f* p, const float* mass,
         const float li = lambda[i];
         LaneVec<F> d;
         for (std::size_t k = nb.begin(i), ke = nb.end(i); k < ke; k += L::width) {
-            const auto b = L::block(nb.index, k, ke, i);
+            const auto b = L::block(nb.index, k, ke, i, nb.n);
             const LaneVec<F> r = pi - L::gather(p, b);
             const F r2 = length2(r);
             F s = li + L::gather(lambda, b);
@@ -228,7 +228,7 @@ void xsphPass(const Exec& ex, std::size_t n, const Vec3f* p, const Vec3f* v, con
         const LaneVec<F> pi(p[i]), vi(v[i]);
         LaneVec<F> s;
         for (std::size_t k = nb.begin(i), ke = nb.end(i); k < ke; k += L::width) {
-            const auto b = L::block(nb.index, k, ke, i);
+            const auto b = L::block(nb.index, k, ke, i, nb.n);
             const F w = L::gather(mass, b) / L::gatherOwn(rho, b) * poly6(length2(pi - L::gather(p, b)), kn);
             s += (L::gather(v, b) - vi) * w;
         }
@@ -247,7 +247,7 @@ void vorticityPass(const Exec& ex, std::size_t n, const Vec3f* p, const Vec3f* v
         const LaneVec<F> pi(p[i]), vi(v[i]);
         LaneVec<F> w;
         for (std::size_t k = nb.begin(i), ke = nb.end(i); k < ke; k += L::width) {
-            const auto b = L::block(nb.index, k, ke, i);
+            const auto b = L::block(nb.index, k, ke, i, nb.n);
             const LaneVec<F> r = pi - L::gather(p, b);
             const LaneVec<F> gradJ = r * -spikyGradFactor(length2(r), kn);  // grad_j W_ij
             w += cross(L::gather(v, b) - vi, gradJ) * (L::gather(mass, b) / L::gatherOwn(rho, b));

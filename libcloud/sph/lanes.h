@@ -8,10 +8,13 @@
 // and summed per lane, then across lanes in a fixed order (L::sum): each particle's result
 // depends on its own list only, never on the thread count.
 //   ScalarLanes: one neighbour a step, the device's loop (and any host without AVX2).
-//   Avx2Lanes:   eight neighbours a step with AVX2 gathers, the host's loop when the build
-//                targets x86-64-v3 (CLOUD_MARCH, the default). Lanes past the end of a list
-//                hold the particle itself: masses and other gather() values read 0 there,
-//                positions read the particle's own (a zero distance), so every term is 0.
+//   Avx2Lanes:   eight neighbours a step, the host's loop when the build targets x86-64-v3
+//                (CLOUD_MARCH, the default). Lanes past the end of a list hold the particle
+//                itself: masses and other gather() values read 0 there, positions read the
+//                particle's own (a zero distance), so every term is 0. A block of 3-vectors
+//                is eight 16-byte loads transposed (faster on Zen 3 than three AVX2
+//                gathers); a load reads 4 bytes past its vector, so a block that holds
+//                the array's last entry (n - 1, n given to block()) gathers instead.
 // Both evaluate the same formulas; their sums differ in rounding only (different order).
 #pragma once
 
@@ -64,8 +67,8 @@ struct ScalarLanes {
     struct Block {
         uint32_t j;
     };
-    CLOUD_HD_INLINE static Block block(const uint32_t* index, std::size_t k, std::size_t /*end*/,
-                                       std::size_t /*self*/) {
+    CLOUD_HD_INLINE static Block block(const uint32_t* index, std::size_t k, std::size_t /*end*/, std::size_t /*self*/,
+                                       std::size_t /*n*/) {
         return {index[k]};
     }
     CLOUD_HD_INLINE static F gather(const float* a, const Block& b) { return a[b.j]; }
@@ -109,24 +112,42 @@ struct Avx2Lanes {
     struct Block {
         __m256i j;     ///< neighbour indices; the particle itself past the list's end
         __m256i live;  ///< all ones in the lanes that hold a neighbour
+        bool last;     ///< a lane holds index n - 1 (the 3-vector loads would read past it)
     };
-    static Block block(const uint32_t* index, std::size_t k, std::size_t end, std::size_t self) {
+    /// Lanes k .. min(k + 8, end) of the list `index` of particle `self`, among n particles.
+    static Block block(const uint32_t* index, std::size_t k, std::size_t end, std::size_t self, std::size_t n) {
         const int left = int(end - k);  // >= 1
         const __m256i lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
         const __m256i live = _mm256_cmpgt_epi32(_mm256_set1_epi32(left < 8 ? left : 8), lane);
         // Masked load: never reads past the list (the last row ends the buffer).
-        const __m256i j = _mm256_maskload_epi32(reinterpret_cast<const int*>(index + k), live);
-        return {_mm256_blendv_epi8(_mm256_set1_epi32(int(self)), j, live), live};
+        const __m256i j = _mm256_blendv_epi8(
+            _mm256_set1_epi32(int(self)), _mm256_maskload_epi32(reinterpret_cast<const int*>(index + k), live), live);
+        const bool last = _mm256_movemask_epi8(_mm256_cmpeq_epi32(j, _mm256_set1_epi32(int(n - 1)))) != 0;
+        return {j, live, last};
     }
     static F gather(const float* a, const Block& b) {
         return _mm256_mask_i32gather_ps(_mm256_setzero_ps(), a, b.j, _mm256_castsi256_ps(b.live), 4);
     }
     static F gatherOwn(const float* a, const Block& b) { return _mm256_i32gather_ps(a, b.j, 4); }
     static LaneVec<F> gather(const Vec3f* a, const Block& b) {
-        const float* base = &a->x;
-        const __m256i j3 = _mm256_add_epi32(b.j, _mm256_add_epi32(b.j, b.j));
-        return {_mm256_i32gather_ps(base, j3, 4), _mm256_i32gather_ps(base + 1, j3, 4),
-                _mm256_i32gather_ps(base + 2, j3, 4)};
+        if (b.last) {
+            const float* base = &a->x;
+            const __m256i j3 = _mm256_add_epi32(b.j, _mm256_add_epi32(b.j, b.j));
+            return {_mm256_i32gather_ps(base, j3, 4), _mm256_i32gather_ps(base + 1, j3, 4),
+                    _mm256_i32gather_ps(base + 2, j3, 4)};
+        }
+        alignas(32) uint32_t j[8];
+        _mm256_store_si256(reinterpret_cast<__m256i*>(j), b.j);
+        // Row r holds vectors r (low half) and r + 4 (high half) as x, y, z, (next x).
+        auto rows = [&](int r) {
+            return _mm256_insertf128_ps(_mm256_castps128_ps256(_mm_loadu_ps(&a[j[r]].x)), _mm_loadu_ps(&a[j[r + 4]].x),
+                                        1);
+        };
+        const __m256 r0 = rows(0), r1 = rows(1), r2 = rows(2), r3 = rows(3);
+        const __m256 lo01 = _mm256_unpacklo_ps(r0, r1), hi01 = _mm256_unpackhi_ps(r0, r1);  // x0 x1 y0 y1, z0 z1 . .
+        const __m256 lo23 = _mm256_unpacklo_ps(r2, r3), hi23 = _mm256_unpackhi_ps(r2, r3);
+        return {_mm256_shuffle_ps(lo01, lo23, 0x44), _mm256_shuffle_ps(lo01, lo23, 0xEE),
+                _mm256_shuffle_ps(hi01, hi23, 0x44)};
     }
     static F first(float v) { return _mm256_setr_ps(v, 0.f, 0.f, 0.f, 0.f, 0.f, 0.f, 0.f); }
     /// Lanes summed in a fixed order: ((0+4)+(2+6)) + ((1+5)+(3+7)).

@@ -26,14 +26,15 @@ const CompressTable kCompress;
 
 /// NeighborBodies::filter, eight candidates at a time on an AVX2 host: the same lists in the
 /// same order (a keep mask per block, kept entries packed to the front through a table).
-uint32_t filterRow(const Vec3f* x, std::size_t i, const uint32_t* cand, uint32_t ncand, float h2, uint32_t* out) {
+uint32_t filterRow(const Vec3f* x, std::size_t n, std::size_t i, const uint32_t* cand, uint32_t ncand, float h2,
+                   uint32_t* out) {
 #if defined(CLOUD_HAVE_AVX2_LANES)
     using L = Avx2Lanes;
     const LaneVec<F8> xi(x[i]);
     const __m256i lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
     uint32_t k = 0;
     for (uint32_t e = 0; e < ncand; e += 8) {
-        const L::Block b = L::block(cand, e, ncand, i);
+        const L::Block b = L::block(cand, e, ncand, i, n);
         const F8 d2 = length2(xi - L::gather(x, b));
         const __m256 near =
             _mm256_and_ps(_mm256_cmp_ps(d2.v, _mm256_set1_ps(h2), _CMP_LT_OQ), _mm256_castsi256_ps(b.live));
@@ -47,6 +48,7 @@ uint32_t filterRow(const Vec3f* x, std::size_t i, const uint32_t* cand, uint32_t
     }
     return k;
 #else
+    (void)n;
     return NeighborBodies::filter(x, i, cand, ncand, h2, out);
 #endif
 }
@@ -206,9 +208,10 @@ void NeighborGrid::filterRows(const Vec3f* x, const uint32_t* rows, std::size_t 
     uint32_t* ocount = mExactCount.data();
     const uint32_t stride = mStride;
     const float h2 = h * h;
+    const std::size_t n = mCount.size();
     TbbExec{}.parallelFor("neighbors-filter", count, [=](std::size_t k) {
         const std::size_t i = rows ? rows[k] : k;
-        ocount[i] = filterRow(x, i, cand + i * stride, ccount[i], h2, out + i * stride);
+        ocount[i] = filterRow(x, n, i, cand + i * stride, ccount[i], h2, out + i * stride);
     });
 }
 

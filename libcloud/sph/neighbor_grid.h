@@ -121,6 +121,7 @@ struct NeighborView {
     uint32_t stride = 0;
     const uint32_t* count = nullptr;
     const uint32_t* index = nullptr;
+    std::size_t n = 0;  ///< rows (particles); the host's lane blocks read the arrays' last entry with care
     // 64-bit offsets: n * stride passes 2^32 from 67M particles at stride 64.
     CLOUD_HD_INLINE std::size_t begin(std::size_t i) const { return i * stride; }
     CLOUD_HD_INLINE std::size_t end(std::size_t i) const { return i * stride + count[i]; }
@@ -322,9 +323,9 @@ public:
 
     GridView grid() const { return {mInvCell, mMask, mCellStart.data(), mOrder.data()}; }
     /// The exact lists (after filterNeighbors).
-    NeighborView neighbors() const { return {mStride, mExactCount.data(), mExactIndex.data()}; }
+    NeighborView neighbors() const { return {mStride, mExactCount.data(), mExactIndex.data(), mExactCount.size()}; }
     /// The candidate lists (of the last buildNeighbors or patchNeighbors).
-    NeighborView candidates() const { return {mStride, mCount.data(), mIndex.data()}; }
+    NeighborView candidates() const { return {mStride, mCount.data(), mIndex.data(), mCount.size()}; }
     const std::vector<uint32_t>& order() const { return mOrder; }
     std::size_t neighborCount() const;
     std::size_t bytes() const;
