@@ -125,10 +125,15 @@ struct Avx2Lanes {
         const bool last = _mm256_movemask_epi8(_mm256_cmpeq_epi32(j, _mm256_set1_epi32(int(n - 1)))) != 0;
         return {j, live, last};
     }
+    /// Eight scalar loads (a little faster than an AVX2 gather on Zen 3).
     static F gather(const float* a, const Block& b) {
-        return _mm256_mask_i32gather_ps(_mm256_setzero_ps(), a, b.j, _mm256_castsi256_ps(b.live), 4);
+        return _mm256_and_ps(gatherOwn(a, b).v, _mm256_castsi256_ps(b.live));
     }
-    static F gatherOwn(const float* a, const Block& b) { return _mm256_i32gather_ps(a, b.j, 4); }
+    static F gatherOwn(const float* a, const Block& b) {
+        alignas(32) uint32_t j[8];
+        _mm256_store_si256(reinterpret_cast<__m256i*>(j), b.j);
+        return _mm256_setr_ps(a[j[0]], a[j[1]], a[j[2]], a[j[3]], a[j[4]], a[j[5]], a[j[6]], a[j[7]]);
+    }
     static LaneVec<F> gather(const Vec3f* a, const Block& b) {
         if (b.last) {
             const float* base = &a->x;
