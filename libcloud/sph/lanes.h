@@ -115,13 +115,15 @@ struct Avx2Lanes {
         bool last;     ///< a lane holds index n - 1 (the 3-vector loads would read past it)
     };
     /// Lanes k .. min(k + 8, end) of the list `index` of particle `self`, among n particles.
+    /// The eight slots from k are loaded whole (a masked load stalls the loop on Zen 3) and
+    /// those past `end` replaced: a list's rows are NeighborView::stride slots, a multiple of
+    /// 8, and k - begin is a multiple of 8 below the count, so the load stays in the row.
     static Block block(const uint32_t* index, std::size_t k, std::size_t end, std::size_t self, std::size_t n) {
         const int left = int(end - k);  // >= 1
         const __m256i lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
         const __m256i live = _mm256_cmpgt_epi32(_mm256_set1_epi32(left < 8 ? left : 8), lane);
-        // Masked load: never reads past the list (the last row ends the buffer).
-        const __m256i j = _mm256_blendv_epi8(
-            _mm256_set1_epi32(int(self)), _mm256_maskload_epi32(reinterpret_cast<const int*>(index + k), live), live);
+        const __m256i j = _mm256_blendv_epi8(_mm256_set1_epi32(int(self)),
+                                             _mm256_loadu_si256(reinterpret_cast<const __m256i*>(index + k)), live);
         const bool last = _mm256_movemask_epi8(_mm256_cmpeq_epi32(j, _mm256_set1_epi32(int(n - 1)))) != 0;
         return {j, live, last};
     }

@@ -116,7 +116,8 @@ struct GridView {
 };
 
 /// Neighbour lists in fixed-stride slots: the neighbours of i are
-/// index[i * stride .. i * stride + count[i]). One pass fills them (no count-then-fill).
+/// index[i * stride .. i * stride + count[i]). One pass fills them (no count-then-fill). The
+/// stride is a multiple of 32 (NeighborBodies::grow): the host's lane blocks load 8 slots at once.
 struct NeighborView {
     uint32_t stride = 0;
     const uint32_t* count = nullptr;
