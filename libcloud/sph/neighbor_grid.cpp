@@ -31,7 +31,6 @@ uint32_t filterRow(const Vec3f* x, std::size_t n, std::size_t i, const uint32_t*
 #if defined(CLOUD_HAVE_AVX2_LANES)
     using L = Avx2Lanes;
     const LaneVec<F8> xi(x[i]);
-    const __m256i lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
     uint32_t k = 0;
     for (uint32_t e = 0; e < ncand; e += 8) {
         const L::Block b = L::block(cand, e, ncand, i, n);
@@ -41,9 +40,10 @@ uint32_t filterRow(const Vec3f* x, std::size_t n, std::size_t i, const uint32_t*
         const int m = _mm256_movemask_ps(near);
         const int kept = __builtin_popcount(unsigned(m));
         const __m256i perm = _mm256_load_si256(reinterpret_cast<const __m256i*>(kCompress.perm[m]));
-        // A masked store of the kept entries only: nothing past them is touched.
-        _mm256_maskstore_epi32(reinterpret_cast<int*>(out + k), _mm256_cmpgt_epi32(_mm256_set1_epi32(kept), lane),
-                               _mm256_permutevar8x32_epi32(b.j, perm));
+        // All eight slots are stored (those past the kept ones are overwritten by the next
+        // block or lie past the count): k <= e, a multiple of 8 below the stride, so the
+        // store stays in the row. A masked store is several times slower on AMD's cores.
+        _mm256_storeu_si256(reinterpret_cast<__m256i*>(out + k), _mm256_permutevar8x32_epi32(b.j, perm));
         k += uint32_t(kept);
     }
     return k;
