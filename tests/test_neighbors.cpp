@@ -135,6 +135,13 @@ TEST_CASE("The host's lane blocks give the one-lane results, lists in the same o
     c.filterNeighbors(x.data(), n, h + skin);
     const NeighborView cand = c.neighbors();
     std::vector<uint32_t> row(cand.stride);
+    // The candidate rows: what NeighborBodies::gather (the device's body) stores, in its order.
+    const NeighborView built = c.candidates();
+    for (std::size_t i = 0; i < n; ++i) {
+        const uint32_t k = NeighborBodies::gather(c.grid(), x.data(), i, h + skin, built.stride, row.data());
+        REQUIRE(k == built.count[i]);
+        REQUIRE(std::equal(row.begin(), row.begin() + k, built.index + built.begin(i)));
+    }
     bool lengths[8] = {};
     for (std::size_t i = 0; i < n; ++i) {
         const uint32_t k =

@@ -53,6 +53,55 @@ uint32_t filterRow(const Vec3f* x, std::size_t n, std::size_t i, const uint32_t*
 #endif
 }
 
+/// NeighborBodies::gather, eight candidates of a cell at a time on an AVX2 host: the same
+/// rows in the same order and the same counts (fits() reads them alike). The kept entries of
+/// a block are packed to the front and stored whole while the row has 8 slots left before its
+/// last; past that, one at a time as gather() stores them.
+uint32_t gatherRow(const GridView& g, const Vec3f* x, std::size_t n, std::size_t i, float h, uint32_t stride,
+                   uint32_t* out) {
+#if defined(CLOUD_HAVE_AVX2_LANES)
+    using L = Avx2Lanes;
+    const Vec3f xi = x[i];
+    const LaneVec<F8> xi8(xi);
+    const __m256 h2 = _mm256_set1_ps(h * h);
+    const __m256i lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+    const __m256i self = _mm256_set1_epi32(int(i)), lastIndex = _mm256_set1_epi32(int(n - 1));
+    const uint32_t last = stride - 1;
+    uint32_t c = 0;
+    g.forCellsWithin(xi, h, [&](int, uint32_t bucket) {
+        const uint32_t k1 = g.cellStart[bucket + 1];
+        for (uint32_t k = g.cellStart[bucket]; k < k1; k += 8) {
+            const uint32_t left = k1 - k;
+            const __m256i live = _mm256_cmpgt_epi32(_mm256_set1_epi32(int(left < 8 ? left : 8)), lane);
+            // order[] holds n entries: the eight from k are loaded whole where they lie inside.
+            const __m256i raw = k + 8 <= n ? _mm256_loadu_si256(reinterpret_cast<const __m256i*>(g.order + k))
+                                           : _mm256_maskload_epi32(reinterpret_cast<const int*>(g.order + k), live);
+            const __m256i j = _mm256_blendv_epi8(self, raw, live);
+            const bool lastIn = _mm256_movemask_epi8(_mm256_cmpeq_epi32(j, lastIndex)) != 0;
+            const F8 d2 = length2(xi8 - L::gather(x, L::Block{j, live, lastIn}));
+            const __m256 keep =
+                _mm256_andnot_ps(_mm256_castsi256_ps(_mm256_cmpeq_epi32(j, self)),
+                                 _mm256_and_ps(_mm256_cmp_ps(d2.v, h2, _CMP_LT_OQ), _mm256_castsi256_ps(live)));
+            const int m = _mm256_movemask_ps(keep);
+            if (c + 8 <= last) {
+                const __m256i perm = _mm256_load_si256(reinterpret_cast<const __m256i*>(kCompress.perm[m]));
+                _mm256_storeu_si256(reinterpret_cast<__m256i*>(out + c), _mm256_permutevar8x32_epi32(j, perm));
+                c += uint32_t(__builtin_popcount(unsigned(m)));
+            } else {
+                alignas(32) uint32_t jj[8];
+                _mm256_store_si256(reinterpret_cast<__m256i*>(jj), j);
+                for (int l = 0; l < 8; ++l)
+                    if (m >> l & 1) out[c < last ? c : last] = jj[l], ++c;
+            }
+        }
+    });
+    return c;
+#else
+    (void)n;
+    return NeighborBodies::gather(g, x, i, h, stride, out);
+#endif
+}
+
 }  // namespace
 
 void NeighborGrid::build(const Vec3f* x, std::size_t n, float cell) {
@@ -82,9 +131,8 @@ void NeighborGrid::buildNeighbors(const Vec3f* x, std::size_t n, float h) {
         uint32_t* count = mCount.data();
         uint32_t* index = mIndex.data();
         const uint32_t stride = mStride;
-        TbbExec{}.parallelFor("neighbors", n, [=](std::size_t i) {
-            count[i] = NeighborBodies::gather(g, x, i, h, stride, index + i * stride);
-        });
+        TbbExec{}.parallelFor("neighbors", n,
+                              [=](std::size_t i) { count[i] = gatherRow(g, x, n, i, h, stride, index + i * stride); });
         uint32_t most = 0;
         for (std::size_t i = 0; i < n; ++i) most = std::max(most, count[i]);
         if (NeighborBodies::fits(most, mStride)) return;
@@ -135,7 +183,7 @@ bool NeighborGrid::patchNeighbors(const Vec3f* oldRef, std::size_t nOld, const u
     const uint32_t* list = mPlacedList.data();
     TbbExec{}.parallelFor("patch-gather", mPlacedList.size(), [=](std::size_t k) {
         const uint32_t t = list[k];
-        ocount[t] = NeighborBodies::gather(g, ref, t, radius, stride, out + std::size_t(t) * stride);
+        ocount[t] = gatherRow(g, ref, n, t, radius, stride, out + std::size_t(t) * stride);
     });
     uint32_t most = 0;
     for (uint32_t t : mPlacedList) most = std::max(most, ocount[t]);
