@@ -29,6 +29,7 @@ enum class Scratch : int {
     Budget,
     Removed,
     AirUsed,
+    AirCloudDensity,
     // phase_step.h: each kind's cells, records, counts, quotas and offsets
     CondenseKind,
     CondenseKindLast = CondenseKind + kKindSlots - 1,

@@ -285,15 +285,13 @@ CLOUD_HD_INLINE int nearestFreeAir(const GridView& ag, const Vec3f* ax, const ui
     return nc;
 }
 
-/// The density a new particle of mass `mass` at `qa` would sit in (itself, the cloud, then
-/// the cell's m new particles `out`), into rq; false, and rq partial, as soon as the particle
-/// overlaps one of them (closer than the minimum distance, Figure 5) or the sum passes
-/// `bound`. The terms are >= 0, so the sum only grows: a sum that passed `bound` ends above
-/// it, and a true has summed every term in the same order.
-CLOUD_HD_INLINE bool densityWithin(const GridView& cg, const ParticlesView& P, const NewCloud* out, uint32_t m,
-                                   const Vec3f& qa, float mass, float h, float md2, float bound, float& rq) {
-    for (uint32_t r = 0; r < m; ++r)
-        if (!(length2(out[r].p - qa) >= md2)) return false;
+/// The density a new particle of mass `mass` at `qa` would sit in from itself and the cloud,
+/// into rq; false, and rq partial, as soon as the particle overlaps a cloud particle (closer
+/// than the minimum distance, Figure 5) or the sum passes `bound`. The terms are >= 0, so
+/// the sum only grows: a sum that passed `bound` ends above it, and a true has summed every
+/// term in the same order.
+CLOUD_HD_INLINE bool cloudDensityWithin(const GridView& cg, const ParticlesView& P, const Vec3f& qa, float mass,
+                                        float h, float md2, float bound, float& rq) {
     rq = mass * poly6(0.f, h);
     bool within = !(rq > bound);
     cg.forCellsWithin(qa, 1e30f, [&](int, uint32_t b) {
@@ -304,6 +302,34 @@ CLOUD_HD_INLINE bool densityWithin(const GridView& cg, const ParticlesView& P, c
             within = d2 >= md2 && !(rq > bound);
         }
     });
+    return within;
+}
+
+/// The memo of cloudDensityWithin per air parcel: not yet known, or the sum (<= the bound),
+/// or kAirNotWithin (false).
+constexpr float kAirUnknown = -1.f;
+constexpr float kAirNotWithin = 3e38f;
+
+/// cloudDensityWithin at air parcel a, then the cell's m new particles `out` (no overlap
+/// with them, and their terms added while the sum stays within `bound`). The cloud's part
+/// depends on the parcel alone during a round (the cloud is the round's start, a cell's new
+/// particles are `out`), so it is computed once a round into memo[a]: the sites of one
+/// cell try the same parcels, and a parcel is only tried by one cell of a colour at a time
+/// (same-colour cells are 3h apart), so the memo needs no atomics.
+CLOUD_HD_INLINE bool densityWithin(const GridView& cg, const ParticlesView& P, const NewCloud* out, uint32_t m,
+                                   const Vec3f& qa, float mass, float h, float md2, float bound, float* memo,
+                                   uint32_t a, float& rq) {
+    for (uint32_t r = 0; r < m; ++r)
+        if (!(length2(out[r].p - qa) >= md2)) return false;
+    float cloudPart = memo[a];
+    if (cloudPart == kAirUnknown) {
+        float sum = 0.f;
+        cloudPart = cloudDensityWithin(cg, P, qa, mass, h, md2, bound, sum) ? sum : kAirNotWithin;
+        memo[a] = cloudPart;
+    }
+    if (cloudPart == kAirNotWithin) return false;
+    rq = cloudPart;
+    bool within = true;
     for (uint32_t r = 0; within && r < m; ++r) {
         rq += out[r].mass * poly6(length2(out[r].p - qa), h);
         within = !(rq > bound);
@@ -334,6 +360,8 @@ Made<NewCloud> condense(Ops& ops, const PhaseSettings& s, const PhaseState& st, 
     // Above every (1 - eta) rule.rest(phi): the profile's fraction is 1 at most, up to its
     // rounding (eta in [0, 1], rho0 > 0), so a trial density past it needs no SDF sample.
     const float bound = (1.f - eta) * (s.restDensity * 1.001f);
+    float* memo = ops.template scratch<float>(Scratch::AirCloudDensity, A);
+    ops.ex.parallelFor("phase-clear", A, [=] CLOUD_HD(std::size_t a) { memo[a] = kAirUnknown; });
     byColour(ops, kind, budget, "phase-condense", [=] CLOUD_HD(std::size_t g, long long q, NewCloud* out) -> uint32_t {
         uint32_t m = 0;
         for (uint32_t k = c.first[g]; k < c.first[g + 1] && m < q; ++k) {
@@ -352,7 +380,7 @@ Made<NewCloud> condense(Ops& ops, const PhaseSettings& s, const PhaseState& st, 
                 // No overlap, and only where the cloud is thin: the density the new
                 // particle would sit in is below (1 - eta) rho0.
                 float rq = 0.f;
-                if (!densityWithin(cg, P, out, m, qa, am[a], h, md2, bound, rq) ||
+                if (!densityWithin(cg, P, out, m, qa, am[a], h, md2, bound, memo, a, rq) ||
                     rq > (1.f - eta) * rule.rest(target.sample(qa).phi))
                     continue;
                 airUsed[a] = 1;
