@@ -49,6 +49,39 @@ TEST_CASE("Neighbour lists hold exactly the pairs closer than h, in a fixed orde
     CHECK(pairs > 2 * x.size());  // ~5 neighbours a particle: the test sees real lists
 }
 
+TEST_CASE("Particles sorted by cell get the rows NeighborBodies::gather stores", "[neighbors][lanes]") {
+    // The simulation sorts the particles by cell before a build: runs of one cell share its
+    // candidates on the host. Every row must be gather()'s, entries and order, whether a
+    // run is long or a particle is alone; a small table makes buckets repeat around a cell.
+    for (std::size_t n : {std::size_t(600), std::size_t(5000)}) {
+        std::vector<Vec3f> x = cloudOf(n, unsigned(n) + 3);
+        const float scale = n < 1000 ? 0.4f : 1.f;  // several particles a cell either way
+        for (auto& p : x) p = p * scale;
+        for (std::size_t i = 0; i < 60; ++i) x[i + 100] = x[i];  // coincident pairs
+        const float radius = 0.072f;
+        std::sort(x.begin(), x.end(), [&](const Vec3f& a, const Vec3f& b) {
+            return NeighborBodies::mortonKey(a, 1.f / radius) < NeighborBodies::mortonKey(b, 1.f / radius);
+        });
+        NeighborGrid g;
+        g.build(x.data(), n, radius);
+        g.buildNeighbors(x.data(), n, radius);
+        const NeighborView built = g.candidates();
+        std::vector<uint32_t> row(built.stride);
+        std::size_t inRuns = 0;
+        for (std::size_t i = 0; i < n; ++i) {
+            INFO("n = " << n << ", particle " << i);
+            const uint32_t k = NeighborBodies::gather(g.grid(), x.data(), i, radius, built.stride, row.data());
+            REQUIRE(k == built.count[i]);
+            REQUIRE(std::equal(row.begin(), row.begin() + k, built.index + built.begin(i)));
+            int a[3], b[3];
+            CellKey::cellOf(x[i], 1.f / radius, a);
+            CellKey::cellOf(x[i + 1 < n ? i + 1 : i - 1], 1.f / radius, b);
+            inRuns += a[0] == b[0] && a[1] == b[1] && a[2] == b[2];
+        }
+        CHECK(inRuns > n / 2);  // most particles share their cell with the next one
+    }
+}
+
 TEST_CASE("A row of exactly as many candidates as slots is rebuilt wider, never truncated", "[neighbors]") {
     // 64 neighbours of particle 0 (at the start stride of 64) all in the cell below its own,
     // which the walk visits first: its own cell comes later, and a 64-slot row would keep

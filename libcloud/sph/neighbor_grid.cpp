@@ -2,6 +2,10 @@
 
 #include <algorithm>
 
+#include <tbb/blocked_range.h>
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/parallel_for.h>
+
 #include "libcloud/sph/lanes.h"
 
 namespace cloud {
@@ -53,6 +57,29 @@ uint32_t filterRow(const Vec3f* x, std::size_t n, std::size_t i, const uint32_t*
 #endif
 }
 
+#if defined(CLOUD_HAVE_AVX2_LANES)
+/// A block of eight candidates j (lanes `live`) at squared distances d2 appended to a row of
+/// `last` + 1 slots holding c: those closer than sqrt(h2), the particle itself excepted, in
+/// lane order, as NeighborBodies::gather stores them. Packed to the front and stored whole
+/// while the row has 8 slots before its last; past that one at a time. Returns the new count.
+inline uint32_t appendKept(__m256i j, __m256i live, __m256i self, F8 d2, __m256 h2, uint32_t* out, uint32_t c,
+                           uint32_t last) {
+    const __m256 keep = _mm256_andnot_ps(_mm256_castsi256_ps(_mm256_cmpeq_epi32(j, self)),
+                                         _mm256_and_ps(_mm256_cmp_ps(d2.v, h2, _CMP_LT_OQ), _mm256_castsi256_ps(live)));
+    const int m = _mm256_movemask_ps(keep);
+    if (c + 8 <= last) {
+        const __m256i perm = _mm256_load_si256(reinterpret_cast<const __m256i*>(kCompress.perm[m]));
+        _mm256_storeu_si256(reinterpret_cast<__m256i*>(out + c), _mm256_permutevar8x32_epi32(j, perm));
+        return c + uint32_t(__builtin_popcount(unsigned(m)));
+    }
+    alignas(32) uint32_t jj[8];
+    _mm256_store_si256(reinterpret_cast<__m256i*>(jj), j);
+    for (int l = 0; l < 8; ++l)
+        if (m >> l & 1) out[c < last ? c : last] = jj[l], ++c;
+    return c;
+}
+#endif
+
 /// NeighborBodies::gather, eight candidates of a cell at a time on an AVX2 host: the same
 /// rows in the same order and the same counts (fits() reads them alike). The kept entries of
 /// a block are packed to the front and stored whole while the row has 8 slots left before its
@@ -79,20 +106,7 @@ uint32_t gatherRow(const GridView& g, const Vec3f* x, std::size_t n, std::size_t
             const __m256i j = _mm256_blendv_epi8(self, raw, live);
             const bool lastIn = _mm256_movemask_epi8(_mm256_cmpeq_epi32(j, lastIndex)) != 0;
             const F8 d2 = length2(xi8 - L::gather(x, L::Block{j, live, lastIn}));
-            const __m256 keep =
-                _mm256_andnot_ps(_mm256_castsi256_ps(_mm256_cmpeq_epi32(j, self)),
-                                 _mm256_and_ps(_mm256_cmp_ps(d2.v, h2, _CMP_LT_OQ), _mm256_castsi256_ps(live)));
-            const int m = _mm256_movemask_ps(keep);
-            if (c + 8 <= last) {
-                const __m256i perm = _mm256_load_si256(reinterpret_cast<const __m256i*>(kCompress.perm[m]));
-                _mm256_storeu_si256(reinterpret_cast<__m256i*>(out + c), _mm256_permutevar8x32_epi32(j, perm));
-                c += uint32_t(__builtin_popcount(unsigned(m)));
-            } else {
-                alignas(32) uint32_t jj[8];
-                _mm256_store_si256(reinterpret_cast<__m256i*>(jj), j);
-                for (int l = 0; l < 8; ++l)
-                    if (m >> l & 1) out[c < last ? c : last] = jj[l], ++c;
-            }
+            c = appendKept(j, live, self, d2, h2, out, c, last);
         }
     });
     return c;
@@ -101,6 +115,82 @@ uint32_t gatherRow(const GridView& g, const Vec3f* x, std::size_t n, std::size_t
     return NeighborBodies::gather(g, x, i, h, stride, out);
 #endif
 }
+
+#if defined(CLOUD_HAVE_AVX2_LANES)
+/// The candidates of every particle of one cell c: the particles of the 27 buckets around it
+/// (offset o as in GridView::forCellsWithin), copied once as positions by axis and indices,
+/// so that each particle of the cell tests them with plain loads. A particle's row then
+/// takes the offsets that cellsNear keeps, skipping a bucket an earlier kept offset took:
+/// gather()'s cells in gather()'s order, each bucket's particles in its order.
+struct CellCandidates {
+    std::vector<float> x, y, z;
+    std::vector<uint32_t> j;
+    uint32_t begin[28];
+    uint32_t bucket[27];
+    bool repeats = false;  ///< two offsets share a bucket
+
+    void fill(const GridView& g, const Vec3f* pos, const int c[3]) {
+        uint32_t total = 0;
+        // A bucket seen twice: a set of 64 slots (open addressing on the low bits).
+        uint32_t seen[64];
+        std::fill(seen, seen + 64, ~0u);
+        repeats = false;
+        for (int o = 0; o < 27; ++o) {
+            const uint32_t b = g.bucketAt(c, o);
+            bucket[o] = b;
+            total += g.cellStart[b + 1] - g.cellStart[b];
+            uint32_t k = b & 63u;
+            while (seen[k] != ~0u && seen[k] != b) k = (k + 1) & 63u;
+            repeats |= seen[k] == b;
+            seen[k] = b;
+        }
+        // Eight spare entries: a block's loads at the last segment's end stay inside.
+        if (x.size() < total + 8) x.resize(total + 8), y.resize(total + 8), z.resize(total + 8), j.resize(total + 8);
+        uint32_t at = 0;
+        for (int o = 0; o < 27; ++o) {
+            begin[o] = at;
+            for (uint32_t k = g.cellStart[bucket[o]]; k < g.cellStart[bucket[o] + 1]; ++k, ++at) {
+                const uint32_t q = g.order[k];
+                x[at] = pos[q].x, y[at] = pos[q].y, z[at] = pos[q].z, j[at] = q;
+            }
+        }
+        begin[27] = at;
+    }
+
+    /// The row of particle i (in this cell) within radius h: gatherRow's entries and count.
+    uint32_t row(const GridView& g, const Vec3f* pos, std::size_t i, float h, uint32_t stride, uint32_t* out) const {
+        const Vec3f xi = pos[i];
+        int c[3];
+        const uint32_t near = g.cellsNear(xi, h, c);
+        const __m256 px = _mm256_set1_ps(xi.x), py = _mm256_set1_ps(xi.y), pz = _mm256_set1_ps(xi.z);
+        const __m256 h2 = _mm256_set1_ps(h * h);
+        const __m256i lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7), self = _mm256_set1_epi32(int(i));
+        const uint32_t last = stride - 1;
+        uint32_t c0 = 0;
+        for (int o = 0; o < 27; ++o) {
+            if (!(near >> o & 1u)) continue;
+            if (repeats) {
+                bool dup = false;
+                for (int e = 0; e < o; ++e) dup |= (near >> e & 1u) && bucket[e] == bucket[o];
+                if (dup) continue;
+            }
+            const uint32_t k1 = begin[o + 1];
+            for (uint32_t k = begin[o]; k < k1; k += 8) {
+                const uint32_t left = k1 - k;
+                const __m256i live = _mm256_cmpgt_epi32(_mm256_set1_epi32(int(left < 8 ? left : 8)), lane);
+                const F8 dx = _mm256_sub_ps(px, _mm256_loadu_ps(x.data() + k));
+                const F8 dy = _mm256_sub_ps(py, _mm256_loadu_ps(y.data() + k));
+                const F8 dz = _mm256_sub_ps(pz, _mm256_loadu_ps(z.data() + k));
+                // length2 as gatherRow computes it (the same contraction).
+                const F8 d2 = length2(LaneVec<F8>(dx, dy, dz));
+                const __m256i jj = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(j.data() + k));
+                c0 = appendKept(jj, live, self, d2, h2, out, c0, last);
+            }
+        }
+        return c0;
+    }
+};
+#endif
 
 }  // namespace
 
@@ -131,8 +221,34 @@ void NeighborGrid::buildNeighbors(const Vec3f* x, std::size_t n, float h) {
         uint32_t* count = mCount.data();
         uint32_t* index = mIndex.data();
         const uint32_t stride = mStride;
+#if defined(CLOUD_HAVE_AVX2_LANES)
+        // Runs of particles in one cell (the simulation sorts them by cell before a build)
+        // share its candidates; a particle alone in its run takes gatherRow.
+        tbb::enumerable_thread_specific<CellCandidates> buffers;
+        tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 256), [&](const tbb::blocked_range<std::size_t>& r) {
+            CellCandidates& cc = buffers.local();
+            const float inv = g.invCell;
+            for (std::size_t i = r.begin(); i < r.end();) {
+                int c[3], d[3];
+                CellKey::cellOf(x[i], inv, c);
+                std::size_t e = i + 1;
+                for (; e < r.end(); ++e) {
+                    CellKey::cellOf(x[e], inv, d);
+                    if (d[0] != c[0] || d[1] != c[1] || d[2] != c[2]) break;
+                }
+                if (e - i < 2) {
+                    count[i] = gatherRow(g, x, n, i, h, stride, index + i * stride);
+                } else {
+                    cc.fill(g, x, c);
+                    for (std::size_t k = i; k < e; ++k) count[k] = cc.row(g, x, k, h, stride, index + k * stride);
+                }
+                i = e;
+            }
+        });
+#else
         TbbExec{}.parallelFor("neighbors", n,
                               [=](std::size_t i) { count[i] = gatherRow(g, x, n, i, h, stride, index + i * stride); });
+#endif
         uint32_t most = 0;
         for (std::size_t i = 0; i < n; ++i) most = std::max(most, count[i]);
         if (NeighborBodies::fits(most, mStride)) return;
