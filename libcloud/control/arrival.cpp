@@ -42,8 +42,7 @@ FillGuide buildFillGuide(const SdfFieldView& target, const Vec3f* x, std::size_t
     tbb::parallel_for(std::size_t(0), nz, [&](std::size_t k) {
         for (std::size_t j = 0; j < ny; ++j)
             for (std::size_t i = 0; i < nx; ++i)
-                phi[index(int(i), int(j), int(k))] =
-                    target.sample(origin + Vec3f(float(i), float(j), float(k)) * c).phi;
+                phi[index(int(i), int(j), int(k))] = target.phiAt(origin + Vec3f(float(i), float(j), float(k)) * c);
     });
     // A cell's part inside the target, estimated from its centre's distance (1/2 on the
     // surface), and the particles a fill puts there: (c/d)^3 a cell inside, scaled so that
@@ -174,7 +173,7 @@ float farthestFrom(const SdfFieldView& target, const Vec3f* x, std::size_t n) {
     return tbb::parallel_reduce(
         tbb::blocked_range<std::size_t>(0, n), 0.f,
         [&](const tbb::blocked_range<std::size_t>& r, float m) {
-            for (std::size_t i = r.begin(); i < r.end(); ++i) m = std::max(m, target.sample(x[i]).phi);
+            for (std::size_t i = r.begin(); i < r.end(); ++i) m = std::max(m, target.phiAt(x[i]));
             return m;
         },
         [](float a, float b) { return std::max(a, b); });

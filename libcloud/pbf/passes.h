@@ -86,7 +86,7 @@ void colorNormalPass(const Exec& ex, std::size_t n, const Vec3f* x, const float*
 template <typename Exec>
 void filledRestPass(const Exec& ex, std::size_t n, const Vec3f* p, SdfFieldView sdf, float h, float rho0, float* rest) {
     ex.parallelFor("filled-rest", n,
-                   [=] CLOUD_HD(std::size_t i) { rest[i] = filledDensity(sdf.sample(p[i]).phi, h, rho0); });
+                   [=] CLOUD_HD(std::size_t i) { rest[i] = filledDensity(sdf.phiAt(p[i]), h, rho0); });
 }
 
 /// Algorithm 1 step 2: v += dt F_con (Eqs 15-17); predict p = x + dt v.

@@ -217,7 +217,7 @@ Sites findSites(Ops& ops, const PhaseSettings& s, const ParticlesView& P, const 
     uint64_t* key = ops.template scratch<uint64_t>(Scratch::SiteKey, n);
     const float inv3h = 1.f / (3.f * s.h);
     ex.parallelFor("phase-sites", n, [=] CLOUD_HD(std::size_t i) {
-        const float phi = target.valid() ? target.sample(P.p[i]).phi : 0.f;
+        const float phi = target.valid() ? target.phiAt(P.p[i]) : 0.f;
         flagC[i] = doCondense && phi < 0.f && rho[i] < (1.f - eta) * rule.rest(phi) ? 1 : 0;
         flagE[i] = doEvaporate && rho[i] - rule.surplusRest(phi) > eta * rho0 ? 1 : 0;
         key[i] = siteKey(P.p[i], inv3h);
@@ -367,7 +367,7 @@ Made<NewCloud> condense(Ops& ops, const PhaseSettings& s, const PhaseState& st, 
         for (uint32_t k = c.first[g]; k < c.first[g + 1] && m < q; ++k) {
             const uint32_t i = c.site[k];
             const Vec3f pi = P.p[i];
-            const float want = kc * (rule.rest(target.sample(pi).phi) - rho[i]);  // Eq 21 with Kc
+            const float want = kc * (rule.rest(target.phiAt(pi)) - rho[i]);  // Eq 21 with Kc
             float cd[kMaxCandidates] = {};
             uint32_t ca[kMaxCandidates] = {};
             const int nc = nearestFreeAir(ag, ax, airUsed, pi, h, cd, ca);
@@ -381,7 +381,7 @@ Made<NewCloud> condense(Ops& ops, const PhaseSettings& s, const PhaseState& st, 
                 // particle would sit in is below (1 - eta) rho0.
                 float rq = 0.f;
                 if (!densityWithin(cg, P, out, m, qa, am[a], h, md2, bound, memo, a, rq) ||
-                    rq > (1.f - eta) * rule.rest(target.sample(qa).phi))
+                    rq > (1.f - eta) * rule.rest(target.phiAt(qa)))
                     continue;
                 airUsed[a] = 1;
                 const float wv = P.water[i] + P.vapor[i];
@@ -410,7 +410,7 @@ CLOUD_HD_INLINE bool closestRandomPair(const NeighborView& nb, const ParticlesVi
     int nl = 0;
     for (std::size_t e = nb.begin(i); e < nb.end(i) && nl < kMaxLive; ++e) {
         const uint32_t j = nb.index[e];
-        if (!removed[j] && (!outsideSite || rule.outside(target.sample(P.p[j]).phi))) live[nl++] = j;
+        if (!removed[j] && (!outsideSite || rule.outside(target.phiAt(P.p[j])))) live[nl++] = j;
     }
     if (nl < 2) return false;
     for (int e = 0; e + 1 < nl && e < 6; ++e) {
@@ -480,7 +480,7 @@ Made<NewAir> evaporate(Ops& ops, const PhaseSettings& s, const PhaseState& st, c
         for (uint32_t k = c.first[g]; k < c.first[g + 1] && m < q; ++k) {
             const uint32_t i = c.site[k];
             if (removed[i]) continue;
-            const float phiI = target.valid() ? target.sample(P.p[i]).phi : 0.f;
+            const float phiI = target.valid() ? target.phiAt(P.p[i]) : 0.f;
             const float excess = rho[i] - rule.surplusRest(phiI);
             const bool outsideSite = rule.outside(phiI);
             const float sg = fmaxf(0.f, sigmoid(excess / unit, sgm));  // Eq 20 with control.sigmoid

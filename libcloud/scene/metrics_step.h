@@ -63,7 +63,7 @@ CLOUD_HD_INLINE void addParticleMetrics(const MetricsInput& in, std::size_t i, M
     a.mom += m * sp;
     a.ke += 0.5 * m * sp * sp;
     if (in.target.valid()) {
-        const float phi = in.target.sample(in.x[i]).phi;
+        const float phi = in.target.phiAt(in.x[i]);
         a.leak += phi > in.h;
         if (phi < 0.f) {
             a.inside += 1;
