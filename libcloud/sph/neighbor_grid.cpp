@@ -28,35 +28,6 @@ struct CompressTable {
 const CompressTable kCompress;
 #endif
 
-/// NeighborBodies::filter, eight candidates at a time on an AVX2 host: the same lists in the
-/// same order (a keep mask per block, kept entries packed to the front through a table).
-uint32_t filterRow(const Vec3f* x, std::size_t n, std::size_t i, const uint32_t* cand, uint32_t ncand, float h2,
-                   uint32_t* out) {
-#if defined(CLOUD_HAVE_AVX2_LANES)
-    using L = Avx2Lanes;
-    const LaneVec<F8> xi(x[i]);
-    uint32_t k = 0;
-    for (uint32_t e = 0; e < ncand; e += 8) {
-        const L::Block b = L::block(cand, e, ncand, i, n);
-        const F8 d2 = length2(xi - L::gather(x, b));
-        const __m256 near =
-            _mm256_and_ps(_mm256_cmp_ps(d2.v, _mm256_set1_ps(h2), _CMP_LT_OQ), _mm256_castsi256_ps(b.live));
-        const int m = _mm256_movemask_ps(near);
-        const int kept = __builtin_popcount(unsigned(m));
-        const __m256i perm = _mm256_load_si256(reinterpret_cast<const __m256i*>(kCompress.perm[m]));
-        // All eight slots are stored (those past the kept ones are overwritten by the next
-        // block or lie past the count): k <= e, a multiple of 8 below the stride, so the
-        // store stays in the row. A masked store is several times slower on AMD's cores.
-        _mm256_storeu_si256(reinterpret_cast<__m256i*>(out + k), _mm256_permutevar8x32_epi32(b.j, perm));
-        k += uint32_t(kept);
-    }
-    return k;
-#else
-    (void)n;
-    return NeighborBodies::filter(x, i, cand, ncand, h2, out);
-#endif
-}
-
 #if defined(CLOUD_HAVE_AVX2_LANES)
 /// A block of eight candidates j (lanes `live`) at squared distances d2 appended to a row of
 /// `last` + 1 slots holding c: those closer than sqrt(h2), the particle itself excepted, in
@@ -80,10 +51,29 @@ inline uint32_t appendKept(__m256i j, __m256i live, __m256i self, F8 d2, __m256 
 }
 #endif
 
+/// NeighborBodies::filter, eight candidates at a time on an AVX2 host: the same lists in the
+/// same order (appendKept; a row never holds the particle itself, nor more than stride - 1).
+uint32_t filterRow(const Vec3f* x, std::size_t n, std::size_t i, const uint32_t* cand, uint32_t ncand, float h2,
+                   uint32_t stride, uint32_t* out) {
+#if defined(CLOUD_HAVE_AVX2_LANES)
+    using L = Avx2Lanes;
+    const LaneVec<F8> xi(x[i]);
+    const __m256 h2v = _mm256_set1_ps(h2);
+    const __m256i self = _mm256_set1_epi32(int(i));
+    uint32_t k = 0;
+    for (uint32_t e = 0; e < ncand; e += 8) {
+        const L::Block b = L::block(cand, e, ncand, i, n);
+        k = appendKept(b.j, b.live, self, length2(xi - L::gather(x, b)), h2v, out, k, stride - 1);
+    }
+    return k;
+#else
+    (void)n, (void)stride;
+    return NeighborBodies::filter(x, i, cand, ncand, h2, out);
+#endif
+}
+
 /// NeighborBodies::gather, eight candidates of a cell at a time on an AVX2 host: the same
-/// rows in the same order and the same counts (fits() reads them alike). The kept entries of
-/// a block are packed to the front and stored whole while the row has 8 slots left before its
-/// last; past that, one at a time as gather() stores them.
+/// rows in the same order and the same counts (fits() reads them alike; appendKept).
 uint32_t gatherRow(const GridView& g, const Vec3f* x, std::size_t n, std::size_t i, float h, uint32_t stride,
                    uint32_t* out) {
 #if defined(CLOUD_HAVE_AVX2_LANES)
@@ -375,7 +365,7 @@ void NeighborGrid::filterRows(const Vec3f* x, const uint32_t* rows, std::size_t 
     const std::size_t n = mCount.size();
     TbbExec{}.parallelFor("neighbors-filter", count, [=](std::size_t k) {
         const std::size_t i = rows ? rows[k] : k;
-        ocount[i] = filterRow(x, n, i, cand + i * stride, ccount[i], h2, out + i * stride);
+        ocount[i] = filterRow(x, n, i, cand + i * stride, ccount[i], h2, stride, out + i * stride);
     });
 }
 
