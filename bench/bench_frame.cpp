@@ -19,13 +19,16 @@
 // machine), the voxel count and a checksum of the voxels' coordinates and value bits (the same checksum
 // before and after a change of schedule means the same voxels and bits); then the fastest of R
 // overlap() calls on those voxels (the frame's IoU and coverage of the cube's target) and
-// their values.
+// their values; last the fastest of R written frames' splats with water (the density, the
+// liquid and the vapour) as three splats and as one pass of three fields (checked to give
+// the same voxels and bits).
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <memory>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -68,8 +71,8 @@ std::unique_ptr<Simulation> cube(int count) {
 void benchSplat(const std::vector<int>& counts, int threads, int reps) {
     std::printf(
         "| particles | threads | voxels | splat ms (best) | splat ms (median) | cpu ms (best) | checksum | overlap ms "
-        "(best) | iou, coverage |\n");
-    std::printf("|---|---|---|---|---|---|---|---|---|\n");
+        "(best) | iou, coverage | 3 splats ms (best) | 1 pass of 3 ms (best) |\n");
+    std::printf("|---|---|---|---|---|---|---|---|---|---|---|\n");
     for (int count : counts) {
         const std::unique_ptr<Simulation> sim = cube(count);
         const float vs = 0.5f * sim->settings().h;
@@ -96,9 +99,26 @@ void benchSplat(const std::vector<int>& counts, int threads, int reps) {
             oms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
         }
         std::sort(oms.begin(), oms.end());
-        std::printf("| %zu | %d | %zu | %.2f | %.2f | %.2f | %016llx | %.2f | %.9g, %.9g |\n", sim->particles().size(),
-                    threads, v.value.size(), ms.front(), ms[ms.size() / 2], cpu.front(),
-                    (unsigned long long)checksum(v), oms.front(), o.iou, o.coverage);
+        // A written frame with water: the density, the liquid and the vapour, as three splats
+        // and as one pass (the same voxels and bits, checked here).
+        const std::vector<SplatField> fields{SplatField::Density, SplatField::Liquid, SplatField::Vapor};
+        double three = 1e30, pass = 1e30;
+        for (int r = 0; r < reps; ++r) {
+            auto t0 = std::chrono::steady_clock::now();
+            std::vector<SparseVoxels> one;
+            for (const SplatField f : fields) one.push_back(sim->splat(f, vs));
+            auto t1 = std::chrono::steady_clock::now();
+            const std::vector<SparseVoxels> all = sim->splat(fields, vs);
+            auto t2 = std::chrono::steady_clock::now();
+            three = std::min(three, std::chrono::duration<double, std::milli>(t1 - t0).count());
+            pass = std::min(pass, std::chrono::duration<double, std::milli>(t2 - t1).count());
+            for (int f = 0; f < 3; ++f)
+                if (checksum(one[f]) != checksum(all[f]) || one[f].value.size() != all[f].value.size())
+                    throw std::runtime_error("bench_frame --splat: the pass of 3 fields differs from its splats");
+        }
+        std::printf("| %zu | %d | %zu | %.2f | %.2f | %.2f | %016llx | %.2f | %.9g, %.9g | %.2f | %.2f |\n",
+                    sim->particles().size(), threads, v.value.size(), ms.front(), ms[ms.size() / 2], cpu.front(),
+                    (unsigned long long)checksum(v), oms.front(), o.iou, o.coverage, three, pass);
         std::fflush(stdout);
     }
 }

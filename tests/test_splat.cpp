@@ -8,6 +8,7 @@
 #include <cstdint>
 #include <cstring>
 #include <random>
+#include <string>
 #include <vector>
 
 #include <tbb/global_control.h>
@@ -23,7 +24,18 @@ namespace {
 struct Cloud {
     std::vector<Vec3f> x;
     std::vector<float> mass, q;
+    /// A second quantity, zero on a third of the particles: its voxels are fewer than the
+    /// density's, so the fields of one pass keep different voxels.
+    std::vector<float> q2;
 };
+
+/// Every voxel and value bit of `got` equal to `ref`'s.
+void requireSameVoxels(const SparseVoxels& got, const SparseVoxels& ref) {
+    CHECK(got.voxelSize == ref.voxelSize);
+    REQUIRE(got.ijk == ref.ijk);
+    REQUIRE(got.value.size() == ref.value.size());
+    CHECK(std::memcmp(got.value.data(), ref.value.data(), ref.value.size() * sizeof(float)) == 0);
+}
 
 /// Every voxel and value bit of splatDensity / splatQuantity equal to splatRound's.
 void requireSameAsReference(const Cloud& c, float h, float vs) {
@@ -38,10 +50,36 @@ void requireSameAsReference(const Cloud& c, float h, float vs) {
         INFO(c.x.size() << " particles, h " << h << ", voxel " << vs << (quantity ? ", quantity" : ", density") << ": "
                         << ref.value.size() << " voxels in the reference, " << got.value.size() << " here");
         CHECK(got.voxelSize == vs);
-        REQUIRE(got.ijk == ref.ijk);
-        REQUIRE(got.value.size() == ref.value.size());
-        CHECK(std::memcmp(got.value.data(), ref.value.data(), ref.value.size() * sizeof(float)) == 0);
+        requireSameVoxels(got, ref);
     }
+    // The fields of one pass (host and reference schedules) against each field's splat
+    // alone, in several orders and every count.
+    const float* all[3] = {nullptr, c.q.data(), c.q2.data()};
+    SparseVoxels alone[3];
+    for (int f = 0; f < 3; ++f) {
+        HostOps ops;
+        splatRound(ops, c.x.data(), c.mass.data(), all[f], c.x.size(), h, vs, rho0, alone[f]);
+    }
+    const int orders[][3] = {{0, 1, 2}, {2, 0, 1}, {1, 2, 0}};
+    for (const auto& order : orders)
+        for (int fields = 1; fields <= 3; ++fields) {
+            const float* q[3] = {all[order[0]], all[order[1]], all[order[2]]};
+            const std::vector<SparseVoxels> got =
+                splatFields(c.x.data(), c.mass.data(), q, fields, c.x.size(), h, vs, rho0);
+            SparseVoxels refs[3];
+            HostOps ops;
+            splatRound(ops, c.x.data(), c.mass.data(), q, fields, c.x.size(), h, vs, rho0, refs);
+            REQUIRE(got.size() == std::size_t(fields));
+            for (int f = 0; f < fields; ++f) {
+                const SparseVoxels& want = alone[order[f]];
+                INFO(c.x.size() << " particles, voxel " << vs << ": field " << order[f] << " as " << f + 1 << " of "
+                                << fields << ", " << want.value.size() << " voxels alone, " << got[f].value.size()
+                                << " in the pass, " << refs[f].value.size() << " in the reference's pass");
+                requireSameVoxels(got[f], want);
+                requireSameVoxels(refs[f], want);
+            }
+        }
+    if (!c.x.empty()) CHECK(alone[2].value.size() < alone[0].value.size());
 }
 
 Cloud randomCloud(std::size_t n, Vec3f lo, Vec3f hi, uint32_t seed) {
@@ -53,6 +91,7 @@ Cloud randomCloud(std::size_t n, Vec3f lo, Vec3f hi, uint32_t seed) {
             Vec3f(lo.x + (hi.x - lo.x) * u(rng), lo.y + (hi.y - lo.y) * u(rng), lo.z + (hi.z - lo.z) * u(rng)));
         c.mass.push_back(1e-3f * m(rng));
         c.q.push_back(m(rng) - 0.5f);
+        c.q2.push_back(i % 3 == 0 ? 0.f : 2.f * m(rng));
     }
     return c;
 }
@@ -61,6 +100,7 @@ void append(Cloud& a, const Cloud& b) {
     a.x.insert(a.x.end(), b.x.begin(), b.x.end());
     a.mass.insert(a.mass.end(), b.mass.begin(), b.mass.end());
     a.q.insert(a.q.end(), b.q.begin(), b.q.end());
+    a.q2.insert(a.q2.end(), b.q2.begin(), b.q2.end());
 }
 
 }  // namespace
@@ -77,7 +117,7 @@ TEST_CASE("Splat: no particles, no voxels", "[splat]") {
 TEST_CASE("Splat: one particle, the reference's voxels and bits", "[splat]") {
     for (const Vec3f p : {Vec3f(0.f, 0.f, 0.f), Vec3f(0.013f, -0.27f, 1.1f), Vec3f(-0.05f, 0.05f, 0.1f)}) {
         Cloud c;
-        c.x = {p}, c.mass = {1e-3f}, c.q = {0.7f};
+        c.x = {p}, c.mass = {1e-3f}, c.q = {0.7f}, c.q2 = {0.f};
         for (const float vs : {0.05f, 0.033f, 0.15f}) requireSameAsReference(c, 0.1f, vs);
         const SparseVoxels v = splatDensity(c.x.data(), c.mass.data(), 1, 0.1f, 0.05f, 1.2f);
         CHECK(!v.value.empty());
@@ -107,6 +147,7 @@ TEST_CASE("Splat: particles in many bricks far apart, on cell faces, either thre
             for (int i = 0; i < 6; ++i) {
                 lattice.x.push_back(Vec3f(float(i), float(j), float(k)) * 0.05f + Vec3f(2.f, 0.f, -1.f));
                 lattice.mass.push_back(1e-3f), lattice.q.push_back(0.5f);
+                lattice.q2.push_back((i + j + k) % 4 == 0 ? 0.f : 0.25f);
             }
     append(c, lattice);
     for (const int threads : {1, 2}) {
@@ -114,4 +155,12 @@ TEST_CASE("Splat: particles in many bricks far apart, on cell faces, either thre
         for (const float vs : {0.05f, 0.04f}) requireSameAsReference(c, 0.1f, vs);
         requireSameAsReference(lattice, 0.1f, 0.05f);
     }
+}
+
+TEST_CASE("Splat: a pass of 0 or 4 fields is refused by name", "[splat]") {
+    const Cloud c = randomCloud(10, Vec3f(0.f, 0.f, 0.f), Vec3f(0.1f, 0.1f, 0.1f), 5);
+    const float* q[4] = {nullptr, c.q.data(), c.q2.data(), c.q.data()};
+    for (const int fields : {0, 4})
+        CHECK_THROWS_WITH(splatFields(c.x.data(), c.mass.data(), q, fields, c.x.size(), 0.1f, 0.05f, 1.2f),
+                          "splatFields: " + std::to_string(fields) + " fields, expected 1 to 3");
 }

@@ -580,11 +580,13 @@ private:
         const bool thisFrame = frame == mOut.frames || (mOut.vdbEvery > 0 && frame % mOut.vdbEvery == 0);
         const bool files = thisFrame && (mOut.vdb || mOut.nvdb || mOut.vol);
         // The density splat serves the IoU and coverage (with a target) and the files: a frame
-        // with neither skips it.
+        // with neither skips it. The files' liquid and vapour come from the same pass.
         if (mSim.target() || files) {
             ScopedStage t(&mSim.stageTimes(), "splat");
-            SparseVoxels vox = mSim.splat(SplatField::Density, mOut.voxel);  // on the simulation's device
-            if (mSim.target()) overlapWithTarget(vox, r.metrics);
+            std::vector<SplatField> fields{SplatField::Density};
+            if (files && mOut.vdb && mOut.water) fields.insert(fields.end(), {SplatField::Liquid, SplatField::Vapor});
+            std::vector<SparseVoxels> vox = mSim.splat(fields, mOut.voxel);  // on the simulation's device
+            if (mSim.target()) overlapWithTarget(vox[0], r.metrics);
             if (files) writeFiles(r, std::move(vox));
         }
         r.msStage = stageDelta(mSim.stageTimes(), before);
@@ -605,18 +607,19 @@ private:
         m.coverage = o.coverage;
     }
 
-    // The splats read the simulation, so they run here; building the grids and writing the
-    // files reads only them and may overlap the next frame.
-    void writeFiles(const FrameReport& r, SparseVoxels density) {
+    // The splats read the simulation, so they run in emit(); building the grids and writing
+    // the files reads only them and may overlap the next frame. `vox`: the density, then the
+    // liquid and the vapour where they are written.
+    void writeFiles(const FrameReport& r, std::vector<SparseVoxels> vox) {
         FrameFiles files;
         files.frame = r.frame;
         files.time = r.time;
         files.count = int64_t(r.metrics.count);
-        if (mOut.vdb && mOut.water) {
-            files.liquid = std::make_shared<SparseVoxels>(mSim.splat(SplatField::Liquid, mOut.voxel));
-            files.vapor = std::make_shared<SparseVoxels>(mSim.splat(SplatField::Vapor, mOut.voxel));
+        if (vox.size() == 3) {
+            files.liquid = std::make_shared<SparseVoxels>(std::move(vox[1]));
+            files.vapor = std::make_shared<SparseVoxels>(std::move(vox[2]));
         }
-        files.density = std::make_shared<SparseVoxels>(std::move(density));
+        files.density = std::make_shared<SparseVoxels>(std::move(vox[0]));
         mWriter.wait(mSim.stageTimes());  // one frame in flight at most
         mWriter.start([files, out = mOut, origin = mPlan.origin] { files.write(out, origin); });
         if (!mOut.overlapWrite) mWriter.wait(mSim.stageTimes());

@@ -39,6 +39,7 @@ StageTimes& CudaSimulation::stageTimes() { noCuda(); }
 void CudaSimulation::setStageTiming(bool) { noCuda(); }
 Metrics CudaSimulation::metrics(float) { noCuda(); }
 SparseVoxels CudaSimulation::splat(SplatField, float) { noCuda(); }
+std::vector<SparseVoxels> CudaSimulation::splat(const std::vector<SplatField>&, float) { noCuda(); }
 void CudaSimulation::saveState(std::ostream&) { noCuda(); }
 void CudaSimulation::loadState(std::istream&) { noCuda(); }
 long CudaSimulation::frame() const { noCuda(); }

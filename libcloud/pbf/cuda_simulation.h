@@ -109,6 +109,8 @@ public:
     /// Simulation::splat on the device (libcloud/splat/splat_step.h, the same voxels and bits up to
     /// FMA rounding); only the compacted voxels are copied to the host.
     SparseVoxels splat(SplatField field, float voxelSize);
+    /// Simulation::splat of several fields, in one pass on the device.
+    std::vector<SparseVoxels> splat(const std::vector<SplatField>& fields, float voxelSize);
     void saveState(std::ostream& os);
     void loadState(std::istream& is);
     long frame() const;

@@ -309,11 +309,16 @@ void Simulation::advanceFrame() {
 }
 
 SparseVoxels Simulation::splat(SplatField field, float voxelSize) const {
+    return std::move(splat(std::vector<SplatField>{field}, voxelSize)[0]);
+}
+
+std::vector<SparseVoxels> Simulation::splat(const std::vector<SplatField>& fields, float voxelSize) const {
     const ParticleStore& P = mP;
-    const float rho0 = mC.S.fluid.restDensity;
-    if (field == SplatField::Density) return splatDensity(P.x.data(), P.mass.data(), P.size(), mC.S.h, voxelSize, rho0);
-    const float* q = field == SplatField::Liquid ? P.water.data() : P.vapor.data();
-    return splatQuantity(P.x.data(), P.mass.data(), q, P.size(), mC.S.h, voxelSize, rho0);
+    std::vector<const float*> q;
+    for (const SplatField f : fields)
+        q.push_back(f == SplatField::Density ? nullptr : f == SplatField::Liquid ? P.water.data() : P.vapor.data());
+    return splatFields(P.x.data(), P.mass.data(), q.data(), int(q.size()), P.size(), mC.S.h, voxelSize,
+                       mC.S.fluid.restDensity);
 }
 
 Metrics Simulation::metrics(float eta) {

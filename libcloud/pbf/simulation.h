@@ -170,6 +170,9 @@ public:
     /// The particles splatted with Poly6 onto voxels of `voxelSize` (m): density / rho0, or
     /// the liquid (w) or vapor (v) field (libcloud/splat/splat.h).
     SparseVoxels splat(SplatField field, float voxelSize) const;
+    /// Those splats of 1 to kMaxSplatFields fields in one pass (splatFields): out[f] for
+    /// fields[f], each the voxels and bits of its splat alone.
+    std::vector<SparseVoxels> splat(const std::vector<SplatField>& fields, float voxelSize) const;
     /// Densities (kg/m^3) from the last metrics() call, in particle order.
     const std::vector<float>& densities() const { return mW.rho; }
     /// The full dynamic state (particles in their current order, air parcels, the positions

@@ -1,12 +1,14 @@
 #include "libcloud/splat/splat.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <memory>
 #include <utility>
 
 #include <tbb/parallel_reduce.h>
 
+#include "libcloud/core/error.h"
 #include "libcloud/core/host_ops.h"
 #include "libcloud/splat/splat_step.h"
 
@@ -91,13 +93,14 @@ void dilate(const std::vector<uint64_t>& in, uint64_t s, std::vector<uint64_t>& 
     }
 }
 
-/// The particles of the occupied cells' grid buckets (SplatCells), copied out in cell order.
+/// The particles of the occupied cells' grid buckets (SplatCells), copied out in cell order
+/// with the weights m q[f] of `fields` fields.
 struct CellCopy {
     std::vector<uint32_t> count, start;
-    std::vector<float> px, py, pz, w;
+    std::vector<float> px, py, pz, w[kMaxSplatFields];
     std::vector<uint64_t> filled;
     SplatCells build(const GridView& g, const std::vector<uint64_t>& occ, const Vec3f* x, const float* mass,
-                     const float* q) {
+                     const float* const* q, int fields) {
         const std::size_t n = occ.size();
         count.resize(n + 1), start.resize(n + 1);
         const uint64_t* key = occ.data();
@@ -112,14 +115,17 @@ struct CellCopy {
             cnt[i] = g.cellStart[b + 1] - g.cellStart[b];
         });
         HostOps{}.scan(cnt, st, n);
-        px.resize(st[n]), py.resize(st[n]), pz.resize(st[n]), w.resize(st[n]);
-        float *ox = px.data(), *oy = py.data(), *oz = pz.data(), *ow = w.data();
+        px.resize(st[n]), py.resize(st[n]), pz.resize(st[n]);
+        float *ox = px.data(), *oy = py.data(), *oz = pz.data(), *ow[kMaxSplatFields] = {};
+        for (int f = 0; f < fields; ++f) w[f].resize(st[n]), ow[f] = w[f].data();
+        const float* qf[kMaxSplatFields] = {};
+        for (int f = 0; f < fields; ++f) qf[f] = q[f];
         TbbExec{}.parallelFor("splat-cell-copy", n, [=](std::size_t i) {
             const uint32_t b = bucketOf(i);
             for (uint32_t k = g.cellStart[b], o = st[i]; k < g.cellStart[b + 1]; ++k, ++o) {
                 const uint32_t j = g.order[k];
                 ox[o] = x[j].x, oy[o] = x[j].y, oz[o] = x[j].z;
-                ow[o] = mass[j] * (q ? q[j] : 1.f);
+                for (int f = 0; f < fields; ++f) ow[f][o] = mass[j] * (qf[f] ? qf[f][j] : 1.f);
             }
         });
         filled.assign((std::size_t(g.mask) + 64) / 64, 0);
@@ -127,18 +133,26 @@ struct CellCopy {
             const uint32_t b = bucketOf(i);
             filled[b >> 6] |= uint64_t(1) << (b & 63u);
         }
-        return {key, n, st, ox, oy, oz, ow, filled.data()};
+        SplatCells cells;
+        cells.key = key, cells.n = n, cells.start = st;
+        cells.px = ox, cells.py = oy, cells.pz = oz;
+        for (int f = 0; f < fields; ++f) cells.w[f] = ow[f];
+        cells.filled = filled.data();
+        return cells;
     }
 };
 
-/// splatRound's voxels and bits by a task per brick: the bricks from the occupied cells by
-/// three axis dilations (no sort of 27 keys a cell), the occupied cells' particles copied
-/// out in cell order, gatherRun into room for every voxel of a brick, then the kept
-/// voxels packed in brick order.
-SparseVoxels splat(const Vec3f* x, const float* mass, const float* q, std::size_t n, float h, float vs, float rho0) {
+/// splatRound's voxels and bits by a task per brick, for C fields at once: the bricks from
+/// the occupied cells by three axis dilations (no sort of 27 keys a cell), the occupied
+/// cells' particles copied out in cell order, gatherRun into room for every voxel of a
+/// brick, then each field's kept voxels packed in brick order.
+template <int C>
+std::vector<SparseVoxels> splat(const Vec3f* x, const float* mass, const float* const* q, std::size_t n, float h,
+                                float vs, float rho0) {
     static_assert(sizeof(SparseVoxels().ijk[0]) == 3 * sizeof(int32_t), "voxel coordinates are packed");
-    SparseVoxels out;
-    out.voxelSize = vs;
+    HostOps hostOps;
+    std::vector<SparseVoxels> out(C);
+    for (SparseVoxels& o : out) o.voxelSize = vs;
     if (n == 0) return out;
     NeighborGrid grid;
     grid.build(x, n, h);
@@ -151,10 +165,11 @@ SparseVoxels splat(const Vec3f* x, const float* mass, const float* q, std::size_
     const std::vector<uint64_t>& bricks = a;
     const std::size_t nBricks = bricks.size();
     CellCopy copy;
-    const SplatCells cells = copy.build(g, occ, x, mass, q);
+    const SplatCells cells = copy.build(g, occ, x, mass, q, C);
     const int per = int(std::ceil(h / vs)) + 1;
-    // Room for every voxel of every brick, then the kept ones packed.
-    std::vector<uint32_t> room(nBricks + 1), start(nBricks + 1), kept(nBricks + 1), at(nBricks + 1);
+    // Room for every voxel of every brick, then each field's kept ones packed.
+    std::vector<uint32_t> room(nBricks + 1), start(nBricks + 1), at(nBricks + 1);
+    std::array<std::vector<uint32_t>, C> kept;
     const uint64_t* bk = bricks.data();
     {
         uint32_t* r = room.data();
@@ -169,14 +184,18 @@ SparseVoxels splat(const Vec3f* x, const float* mass, const float* q, std::size_
             r[i] = total;
         });
     }
-    HostOps{}.scan(room.data(), start.data(), nBricks);
+    hostOps.scan(room.data(), start.data(), nBricks);
     const std::size_t voxels = std::max<std::size_t>(start[nBricks], 1);
-    std::unique_ptr<float[]> val(new float[voxels]);
-    std::unique_ptr<int32_t[]> ijk(new int32_t[voxels * 3]);
-    const uint32_t* st = start.data();
-    float* v = val.get();
-    int32_t* c = ijk.get();
-    uint32_t* k = kept.data();
+    std::array<std::unique_ptr<float[]>, C> val;
+    std::array<std::unique_ptr<int32_t[]>, C> ijk;
+    splat_detail::RunOut ro;
+    ro.start = start.data();
+    for (int f = 0; f < C; ++f) {
+        val[f].reset(new float[voxels]);
+        ijk[f].reset(new int32_t[voxels * 3]);
+        kept[f].resize(nBricks + 1);
+        ro.val[f] = val[f].get(), ro.ijk[f] = ijk[f].get(), ro.kept[f] = kept[f].data();
+    }
     // A task per kRun bricks in key order, gathered in runs of up to kRunBricks of a column
     // (consecutive keys: z + 1, same x and y) that fill at most kGroups groups of voxels
     // together; each run's columns a step on from the last's.
@@ -188,7 +207,7 @@ SparseVoxels splat(const Vec3f* x, const float* mass, const float* q, std::size_
             std::size_t hint[25] = {};
             const std::size_t end = std::min(nBricks, (r + 1) * kRun);
             for (std::size_t i = r * kRun; i < end;) {
-                constexpr uint32_t kBatch = splat_detail::kGroups * splat_detail::kLanes;
+                constexpr uint32_t kBatch = splat_detail::kBatch;
                 constexpr uint64_t kZ = (uint64_t(1) << 21) - 1;  // packCell's z field
                 std::size_t e = i + 1;
                 for (uint32_t voxels = rm[i];
@@ -196,38 +215,58 @@ SparseVoxels splat(const Vec3f* x, const float* mass, const float* q, std::size_
                      (bk[e - 1] & kZ) != kZ && voxels + rm[e] <= kBatch;
                      ++e)
                     voxels += rm[e];
-                splat_detail::gatherRun(g, cells, x, mass, q, bk + i, int(e - i), h, vs, per, rho0, v, c, st + i, k + i,
-                                        hint);
+                splat_detail::gatherRun<C>(g, cells, x, mass, q, bk + i, int(e - i), h, vs, per, rho0, ro, i, hint);
                 i = e;
             }
         },
         1);
-    HostOps{}.scan(kept.data(), at.data(), nBricks);
-    const std::size_t m = at[nBricks];
-    out.ijk.resize(m);
-    out.value.resize(m);
-    const uint32_t* o = at.data();
-    float* ov = out.value.data();
-    int32_t* oc = reinterpret_cast<int32_t*>(out.ijk.data());
-    TbbExec{}.parallelFor(
-        "splat-compact", nBricks,
-        [=](std::size_t i) {
-            std::copy(v + st[i], v + st[i] + k[i], ov + o[i]);
-            std::copy(c + 3 * std::size_t(st[i]), c + 3 * (std::size_t(st[i]) + k[i]), oc + 3 * std::size_t(o[i]));
-        },
-        64);
+    const uint32_t* st = start.data();
+    for (int f = 0; f < C; ++f) {
+        hostOps.scan(kept[f].data(), at.data(), nBricks);
+        const std::size_t m = at[nBricks];
+        out[f].ijk.resize(m);
+        out[f].value.resize(m);
+        const uint32_t *o = at.data(), *k = kept[f].data();
+        const float* v = val[f].get();
+        const int32_t* c = ijk[f].get();
+        float* ov = out[f].value.data();
+        int32_t* oc = reinterpret_cast<int32_t*>(out[f].ijk.data());
+        TbbExec{}.parallelFor(
+            "splat-compact", nBricks,
+            [=](std::size_t i) {
+                std::copy(v + st[i], v + st[i] + k[i], ov + o[i]);
+                std::copy(c + 3 * std::size_t(st[i]), c + 3 * (std::size_t(st[i]) + k[i]), oc + 3 * std::size_t(o[i]));
+            },
+            64);
+    }
     return out;
 }
 
 }  // namespace
 
 SparseVoxels splatDensity(const Vec3f* x, const float* mass, std::size_t n, float h, float vs, float rho0) {
-    return splat(x, mass, nullptr, n, h, vs, rho0);
+    const float* q = nullptr;
+    return std::move(splat<1>(x, mass, &q, n, h, vs, rho0)[0]);
 }
 
 SparseVoxels splatQuantity(const Vec3f* x, const float* mass, const float* q, std::size_t n, float h, float vs,
                            float rho0) {
-    return splat(x, mass, q, n, h, vs, rho0);
+    return std::move(splat<1>(x, mass, &q, n, h, vs, rho0)[0]);
+}
+
+std::vector<SparseVoxels> splatFields(const Vec3f* x, const float* mass, const float* const* q, int fields,
+                                      std::size_t n, float h, float vs, float rho0) {
+    static_assert(kMaxSplatFields == 3, "a splat instance per field count");
+    switch (fields) {
+        case 1:
+            return splat<1>(x, mass, q, n, h, vs, rho0);
+        case 2:
+            return splat<2>(x, mass, q, n, h, vs, rho0);
+        case 3:
+            return splat<3>(x, mass, q, n, h, vs, rho0);
+        default:
+            CLOUD_THROW(ValueError, "splatFields: " << fields << " fields, expected 1 to " << kMaxSplatFields);
+    }
 }
 
 std::size_t countInterior(const SdfFieldView& t, float vs) {

@@ -34,6 +34,16 @@ SparseVoxels splatDensity(const Vec3f* x, const float* mass, std::size_t n, floa
 SparseVoxels splatQuantity(const Vec3f* x, const float* mass, const float* q, std::size_t n, float h, float voxelSize,
                            float restDensity);
 
+/// Fields one splat pass sums at most (the density, the liquid and the vapour).
+constexpr int kMaxSplatFields = 3;
+
+/// Several splats in one pass over the bricks and their candidates: out[f] for q[f]
+/// (nullptr: splatDensity, else splatQuantity of q[f]), f < `fields` (1 .. kMaxSplatFields),
+/// each the voxels and value bits of that splat alone. Throws ValueError for another
+/// field count.
+std::vector<SparseVoxels> splatFields(const Vec3f* x, const float* mass, const float* const* q, int fields,
+                                      std::size_t n, float h, float voxelSize, float restDensity);
+
 struct OverlapStats {
     double iou = 0;       ///< |A and B| / |A or B|
     double coverage = 0;  ///< |A and B| / |B|

@@ -15,6 +15,9 @@
 // Only the compacted voxels (ijk + value, 16 bytes each) leave the device. The host's
 // schedule (splat.cpp) finds the same bricks without sorting pairs and runs gatherRun,
 // a task per run of bricks: the same voxels in the same order, each the same sum in the same order.
+// Either schedule sums up to kMaxSplatFields fields (density, liquid, vapour) in one pass: a
+// candidate's distance and kernel are computed once for all of them, and each field's sums
+// are the adds of its splat alone, in its order.
 #pragma once
 
 #include <array>
@@ -88,31 +91,36 @@ CLOUD_HD_INLINE int ctz64(uint64_t m) {
 /// Voxels a candidate particle is tested against at once, a group (candidateLanes).
 constexpr int kLanes = 8;
 
-/// The candidates of one grid bucket, in its order (GridView's cellStart and order).
+/// The candidates of one grid bucket, in its order (GridView's cellStart and order), with
+/// their weights m q_f for C fields (q[f] null: m).
+template <int C>
 struct BucketSource {
     const GridView& g;
     const Vec3f* x;
-    const float *mass, *q;
+    const float* mass;
+    const float* const* q;
     uint32_t b;
     CLOUD_HD_INLINE uint32_t begin() const { return g.cellStart[b]; }
     CLOUD_HD_INLINE uint32_t end() const { return g.cellStart[b + 1]; }
-    CLOUD_HD_INLINE void at(uint32_t k, Vec3f& xj, float& w) const {
+    CLOUD_HD_INLINE void at(uint32_t k, Vec3f& xj, float* w) const {
         const uint32_t jp = g.order[k];
         xj = x[jp];
-        w = mass[jp] * (q ? q[jp] : 1.f);
+        for (int f = 0; f < C; ++f) w[f] = mass[jp] * (q[f] ? q[f][jp] : 1.f);
     }
 };
 
-/// The same candidates copied out per occupied cell (SplatCells): positions and m q in
-/// contiguous arrays, so that neighbouring bricks read neighbouring memory.
+/// The same candidates copied out per occupied cell (SplatCells): positions and the C
+/// fields' m q in contiguous arrays, so that neighbouring bricks read neighbouring memory.
+template <int C>
 struct SpanSource {
-    const float *px, *py, *pz, *w;
+    const float *px, *py, *pz;
+    const float* const* w;
     uint32_t b, e;
     CLOUD_HD_INLINE uint32_t begin() const { return b; }
     CLOUD_HD_INLINE uint32_t end() const { return e; }
-    CLOUD_HD_INLINE void at(uint32_t k, Vec3f& xj, float& wj) const {
+    CLOUD_HD_INLINE void at(uint32_t k, Vec3f& xj, float* wj) const {
         xj = Vec3f(px[k], py[k], pz[k]);
-        wj = w[k];
+        for (int f = 0; f < C; ++f) wj[f] = w[f][k];
     }
 };
 
@@ -123,7 +131,8 @@ struct SplatCells {
     const uint64_t* key = nullptr;
     std::size_t n = 0;
     const uint32_t* start = nullptr;
-    const float *px = nullptr, *py = nullptr, *pz = nullptr, *w = nullptr;
+    const float *px = nullptr, *py = nullptr, *pz = nullptr;
+    const float* w[kMaxSplatFields] = {};  ///< per field: m q (m for the density)
     /// A bit per grid bucket (GridView::mask + 1 of them): whether an occupied cell hashes
     /// there, i.e. whether the bucket holds a particle (a small table read before the grid's).
     const uint64_t* filled = nullptr;
@@ -184,86 +193,122 @@ CLOUD_HD_INLINE void nearLanes(const GridView& g, const float* px, const float* 
 #endif
 }
 
-/// Voxel groups of kLanes that candidateLanes takes at once, at most.
+/// Voxel groups of kLanes that gatherRun gathers together, at most.
 constexpr int kGroups = 4;
+/// The voxels gathered together: gatherRun's accumulators are C rows of kBatch.
+constexpr int kBatch = kGroups * kLanes;
+/// The groups candidateLanes takes at once for C fields (its sums and positions stay in
+/// registers: 3 G positions and C G sums among AVX2's 16).
+template <int C>
+constexpr int groupsAtOnce() {
+    return C == 1 ? kGroups : 2;
+}
 
-/// acc[l] = splatAdd(acc[l], m_j q_j, W(|p_l - x_j|)) for the candidates j of `src`, in its
-/// order, in the lanes l of `on` (a bit a lane) that are closer than h: kLanes voxels at
-/// (px, py, pz) against each candidate. G such groups at once: group e's voxels start at
-/// lane at[e] of px, py, pz and acc, its lanes are on[e] (G independent chains of adds, each
-/// candidate read once). `coef` is SphKernel(h).poly6.
-template <int G, class Src>
+/// acc[f kBatch + l] = splatAdd(acc[f kBatch + l], m_j q_fj, W(|p_l - x_j|)) for the
+/// candidates j of `src`, in its order, for its C fields f, in the lanes l of `on` (a bit a
+/// lane) that are closer than h: kLanes voxels at (px, py, pz) against each candidate. G
+/// such groups at once: group e's voxels start at lane at[e] of px, py, pz and acc, its lanes
+/// are on[e] (G C independent chains of adds, each candidate read once). `coef` is
+/// SphKernel(h).poly6.
+template <int G, int C, class Src>
 CLOUD_HD_INLINE void candidateLanes(const Src& src, const uint32_t* on, const int* at, const float* px, const float* py,
                                     const float* pz, float h, float coef, float* acc) {
     const float h2 = h * h;
     const uint32_t end = src.end();
 #if defined(CLOUD_HAVE_AVX2_LANES)
-    // The scalar branch below in AVX2, with its fused multiply-adds and roundings.
-    __m256 vx[G], vy[G], vz[G], live[G], sum[G];
+    // The scalar branch below in AVX2, with its fused multiply-adds and roundings. A lane
+    // that is off sits far away (1e18 m: its r2 is finite and never below h2), so the range
+    // test is its mask too.
+    __m256 vx[G], vy[G], vz[G], sum[C][G];
     const __m256 vh2 = _mm256_set1_ps(h2), vcoef = _mm256_set1_ps(coef), zero = _mm256_setzero_ps();
+    const __m256 far = _mm256_set1_ps(1e18f);
     const __m256i bits = _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128);
     for (int e = 0; e < G; ++e) {
-        vx[e] = _mm256_loadu_ps(px + at[e]), vy[e] = _mm256_loadu_ps(py + at[e]), vz[e] = _mm256_loadu_ps(pz + at[e]);
-        live[e] = _mm256_castsi256_ps(_mm256_cmpeq_epi32(_mm256_and_si256(_mm256_set1_epi32(int(on[e])), bits), bits));
-        sum[e] = _mm256_loadu_ps(acc + at[e]);
+        const __m256 live =
+            _mm256_castsi256_ps(_mm256_cmpeq_epi32(_mm256_and_si256(_mm256_set1_epi32(int(on[e])), bits), bits));
+        vx[e] = _mm256_blendv_ps(far, _mm256_loadu_ps(px + at[e]), live);
+        vy[e] = _mm256_blendv_ps(far, _mm256_loadu_ps(py + at[e]), live);
+        vz[e] = _mm256_blendv_ps(far, _mm256_loadu_ps(pz + at[e]), live);
+        for (int f = 0; f < C; ++f) sum[f][e] = _mm256_loadu_ps(acc + f * kBatch + at[e]);
     }
     for (uint32_t k = src.begin(); k < end; ++k) {
         Vec3f xj;
-        float wj;
+        float wj[C];
         src.at(k, xj, wj);
-        const __m256 w = _mm256_set1_ps(wj), bx = _mm256_set1_ps(xj.x), by = _mm256_set1_ps(xj.y),
-                     bz = _mm256_set1_ps(xj.z);
+        __m256 w[C];
+        for (int f = 0; f < C; ++f) w[f] = _mm256_set1_ps(wj[f]);
+        const __m256 bx = _mm256_set1_ps(xj.x), by = _mm256_set1_ps(xj.y), bz = _mm256_set1_ps(xj.z);
         for (int e = 0; e < G; ++e) {
             const __m256 dx = _mm256_sub_ps(vx[e], bx), dy = _mm256_sub_ps(vy[e], by), dz = _mm256_sub_ps(vz[e], bz);
             const __m256 r2 = _mm256_fmadd_ps(dz, dz, _mm256_fmadd_ps(dx, dx, _mm256_mul_ps(dy, dy)));
             const __m256 d = _mm256_max_ps(_mm256_sub_ps(vh2, r2), zero);
-            const __m256 W = _mm256_mul_ps(_mm256_mul_ps(_mm256_mul_ps(vcoef, d), d), d);
             // Out of range or off, a lane adds 0 * 0: its sum keeps its bits (sums start at +0
             // and an exact zero rounds to +0, so a sum is never -0, and s + 0 = s for every
-            // other s); the masks stay off the chain of adds, one fused multiply-add a candidate.
-            const __m256 in = _mm256_and_ps(live[e], _mm256_cmp_ps(r2, vh2, _CMP_LT_OQ));
-            sum[e] = _mm256_fmadd_ps(_mm256_and_ps(in, w), _mm256_and_ps(in, W), sum[e]);
+            // other s); the masks stay off the chain of adds, one fused multiply-add a
+            // candidate and field.
+            const __m256 in = _mm256_cmp_ps(r2, vh2, _CMP_LT_OQ);
+            const __m256 W = _mm256_and_ps(in, _mm256_mul_ps(_mm256_mul_ps(_mm256_mul_ps(vcoef, d), d), d));
+            for (int f = 0; f < C; ++f) sum[f][e] = _mm256_fmadd_ps(_mm256_and_ps(in, w[f]), W, sum[f][e]);
         }
     }
-    for (int e = 0; e < G; ++e) _mm256_storeu_ps(acc + at[e], sum[e]);
+    for (int e = 0; e < G; ++e)
+        for (int f = 0; f < C; ++f) _mm256_storeu_ps(acc + f * kBatch + at[e], sum[f][e]);
 #else
     for (int e = 0; e < G; ++e)
         for (uint32_t k = src.begin(); k < end; ++k) {
             Vec3f xj;
-            float w;
+            float w[C];
             src.at(k, xj, w);
             for (int l = at[e]; l < at[e] + kLanes; ++l) {
                 const float r2 = splatR2(px[l] - xj.x, py[l] - xj.y, pz[l] - xj.z);
                 const float d = laneMax(h2 - r2, 0.f);
-                acc[l] = (on[e] >> (l - at[e]) & 1u) && r2 < h2 ? splatAdd(acc[l], w, coef * d * d * d) : acc[l];
+                if (!((on[e] >> (l - at[e]) & 1u) && r2 < h2)) continue;
+                for (int f = 0; f < C; ++f) acc[f * kBatch + l] = splatAdd(acc[f * kBatch + l], w[f], coef * d * d * d);
             }
         }
 #endif
 }
 
-/// candidateLanes<n> for a count n of groups known only at run time (1 .. kGroups).
-template <class Src>
+/// candidateLanes for a count n of groups known only at run time (1 .. kGroups), in chunks
+/// of groupsAtOnce<C>().
+template <int C, class Src>
 CLOUD_HD_INLINE void candidateGroups(int n, const Src& src, const uint32_t* on, const int* at, const float* px,
                                      const float* py, const float* pz, float h, float coef, float* acc) {
-    switch (n) {
-        case 1:
-            return candidateLanes<1>(src, on, at, px, py, pz, h, coef, acc);
-        case 2:
-            return candidateLanes<2>(src, on, at, px, py, pz, h, coef, acc);
-        case 3:
-            return candidateLanes<3>(src, on, at, px, py, pz, h, coef, acc);
-        default:
-            return candidateLanes<kGroups>(src, on, at, px, py, pz, h, coef, acc);
+    constexpr int kAtOnce = groupsAtOnce<C>();
+    for (int e = 0; e < n; e += kAtOnce) {
+        switch (n - e < kAtOnce ? n - e : kAtOnce) {
+            case 1:
+                candidateLanes<1, C>(src, on + e, at + e, px, py, pz, h, coef, acc);
+                break;
+            case 2:
+                candidateLanes<2 < kAtOnce ? 2 : kAtOnce, C>(src, on + e, at + e, px, py, pz, h, coef, acc);
+                break;
+            case 3:
+                candidateLanes<3 < kAtOnce ? 3 : kAtOnce, C>(src, on + e, at + e, px, py, pz, h, coef, acc);
+                break;
+            default:
+                candidateLanes<kAtOnce, C>(src, on + e, at + e, px, py, pz, h, coef, acc);
+        }
     }
 }
 
 /// Bricks that gatherRun takes at once, at most.
 constexpr int kRunBricks = 4;
 
-/// The voxels of `nb` bricks (1 .. kRunBricks) of one column: keys[b] = keys[0] + b (cell z
-/// + b, same x and y; `per` as in brickRange), at most kGroups kLanes voxels in all when nb
-/// > 1. Brick b's voxels whose value is > 0, in brick order, go to val[start[b] + e] and
-/// ijk[3 (start[b] + e) ..] for e < kept[b]. q = nullptr: density / rho0, else the quantity.
+/// Where gatherRun writes field f's voxels of brick b (an index into the bricks of the whole
+/// splat): val[f][start[b] + e] and ijk[f][3 (start[b] + e) ..] for e < kept[f][b].
+struct RunOut {
+    float* val[kMaxSplatFields] = {};
+    int32_t* ijk[kMaxSplatFields] = {};
+    uint32_t* kept[kMaxSplatFields] = {};
+    const uint32_t* start = nullptr;
+};
+
+/// The voxels of `nb` bricks (1 .. kRunBricks) of one column, the splat's bricks first ..
+/// first + nb - 1: keys[b] = keys[0] + b (cell z + b, same x and y; `per` as in brickRange),
+/// at most kGroups kLanes voxels in all when nb > 1. For each of the C fields f (q[f] null:
+/// density / rho0, else that quantity) brick b's voxels whose value is > 0, in brick order,
+/// go to `out` (RunOut).
 /// `hint` (25 entries, 0 at first) carries the cell columns' positions in `cells` from one
 /// run to the next (runs in key order find theirs a step or two on).
 ///
@@ -274,10 +319,10 @@ constexpr int kRunBricks = 4;
 /// the cells around its bricks once in that order, each bucket's candidates against every
 /// voxel that visits it, up to kGroups groups of kLanes voxels at a time (a cell between two
 /// bricks serves both).
+template <int C>
 CLOUD_HD_INLINE void gatherRun(const GridView& g, const SplatCells& cells, const Vec3f* x, const float* mass,
-                               const float* q, const uint64_t* keys, int nb, float h, float vs, int per, float rho0,
-                               float* val, int32_t* ijk, const uint32_t* start, uint32_t* kept, std::size_t hint[25]) {
-    constexpr int kBatch = kGroups * kLanes;         // voxels gathered together
+                               const float* const* q, const uint64_t* keys, int nb, float h, float vs, int per,
+                               float rho0, const RunOut& out, std::size_t first, std::size_t hint[25]) {
     constexpr int kSide = 5;                         // the cells around a brick: its own +- 2
     constexpr int kDepth = kSide + kRunBricks - 1;   // ... and along the run
     constexpr int kWindow = kSide * kSide * kDepth;  // window cell: x + 5 y + 25 z, from c - 2
@@ -291,7 +336,7 @@ CLOUD_HD_INLINE void gatherRun(const GridView& g, const SplatCells& cells, const
             len[b][a] = len[b][a] - lo[b][a] + 1;
             total[b] = len[b][a] > 0 ? total[b] * len[b][a] : 0;
         }
-        kept[b] = 0;
+        for (int f = 0; f < C; ++f) out.kept[f][first + b] = 0;
         all += total[b];
     }
     const float h2 = h * h, coef = SphKernel(h).poly6;
@@ -300,7 +345,7 @@ CLOUD_HD_INLINE void gatherRun(const GridView& g, const SplatCells& cells, const
     for (int t0 = 0; t0 < all; t0 += kBatch) {
         const int nv = all - t0 < kBatch ? all - t0 : kBatch;
         const int padded = (nv + kLanes - 1) / kLanes * kLanes;
-        float px[kBatch], py[kBatch], pz[kBatch], acc[kBatch];
+        float px[kBatch], py[kBatch], pz[kBatch], acc[C * kBatch];
         int cv[kBatch][3], vox[kBatch][3], brick[kBatch];
         uint32_t alone = 0;  // voxels gathered on their own
         for (int v = 0; v < nv; ++v) {
@@ -312,7 +357,8 @@ CLOUD_HD_INLINE void gatherRun(const GridView& g, const SplatCells& cells, const
                 while (cb < nb && total[cb] == 0);
             }
             const Vec3f p = Vec3f(float(vox[v][0]), float(vox[v][1]), float(vox[v][2])) * vs;
-            px[v] = p.x, py[v] = p.y, pz[v] = p.z, acc[v] = 0.f;
+            px[v] = p.x, py[v] = p.y, pz[v] = p.z;
+            for (int f = 0; f < C; ++f) acc[f * kBatch + v] = 0.f;
             CellKey::cellOf(p, g.invCell, cv[v]);
             bool far = false;
             for (int a = 0; a < 3; ++a) {
@@ -322,16 +368,18 @@ CLOUD_HD_INLINE void gatherRun(const GridView& g, const SplatCells& cells, const
             if (!far) continue;
             // A centre farther than a cell from its brick (rounding at huge coordinates).
             alone |= 1u << v;
-            float sum = 0.f;
             g.forCandidatesWithin(p, h, [&](uint32_t jp) {
                 const Vec3f dj = p - x[jp];
                 const float r2 = splatR2(dj.x, dj.y, dj.z);
-                if (r2 < h2) sum = splatAdd(sum, mass[jp] * (q ? q[jp] : 1.f), poly6(r2, h));
+                if (!(r2 < h2)) return;
+                for (int f = 0; f < C; ++f)
+                    acc[f * kBatch + v] =
+                        splatAdd(acc[f * kBatch + v], mass[jp] * (q[f] ? q[f][jp] : 1.f), poly6(r2, h));
             });
-            acc[v] = sum;
         }
         for (int v = nv; v < padded; ++v) {  // lanes past the last voxel: read, never on
-            px[v] = px[0], py[v] = py[0], pz[v] = pz[0], acc[v] = 0.f;
+            px[v] = px[0], py[v] = py[0], pz[v] = pz[0];
+            for (int f = 0; f < C; ++f) acc[f * kBatch + v] = 0.f;
             cv[v][0] = cv[0][0], cv[v][1] = cv[0][1], cv[v][2] = cv[0][2];
         }
         uint32_t lanes[kWindow];  // per window cell: the voxels that visit it (where used)
@@ -412,27 +460,29 @@ CLOUD_HD_INLINE void gatherRun(const GridView& g, const SplatCells& cells, const
                 while (col < cells.n && cells.key[col] < k) ++col;
                 const bool occupied = col < cells.n && cells.key[col] == k;
                 if (!occupied && !cells.bucketFilled(bucket[cell])) continue;
-                const BucketSource grid{g, x, mass, q, bucket[cell]};
+                const BucketSource<C> grid{g, x, mass, q, bucket[cell]};
                 uint32_t on[kGroups];
                 int at[kGroups], groups = 0;
                 for (int l0 = 0; l0 < kBatch; l0 += kLanes)
                     if (const uint32_t o = lanes[cell] >> l0 & ((1u << kLanes) - 1)) on[groups] = o, at[groups++] = l0;
                 if (occupied) {
-                    const SpanSource span{cells.px, cells.py,         cells.pz,
-                                          cells.w,  cells.start[col], cells.start[col + 1]};
-                    candidateGroups(groups, span, on, at, px, py, pz, h, coef, acc);
+                    const SpanSource<C> span{cells.px, cells.py,         cells.pz,
+                                             cells.w,  cells.start[col], cells.start[col + 1]};
+                    candidateGroups<C>(groups, span, on, at, px, py, pz, h, coef, acc);
                 } else {
-                    candidateGroups(groups, grid, on, at, px, py, pz, h, coef, acc);
+                    candidateGroups<C>(groups, grid, on, at, px, py, pz, h, coef, acc);
                 }
             }
-        for (int v = 0; v < nv; ++v) {
-            const float value = acc[v] / rho0;
-            if (!(value > 0.f)) continue;
-            const int b = brick[v];
-            const std::size_t e = std::size_t(start[b]) + kept[b]++;
-            val[e] = value;
-            ijk[3 * e] = vox[v][0], ijk[3 * e + 1] = vox[v][1], ijk[3 * e + 2] = vox[v][2];
-        }
+        for (int f = 0; f < C; ++f)
+            for (int v = 0; v < nv; ++v) {
+                const float value = acc[f * kBatch + v] / rho0;
+                if (!(value > 0.f)) continue;
+                const std::size_t b = first + std::size_t(brick[v]);
+                const std::size_t e = std::size_t(out.start[b]) + out.kept[f][b]++;
+                out.val[f][e] = value;
+                int32_t* o = out.ijk[f] + 3 * e;
+                o[0] = vox[v][0], o[1] = vox[v][1], o[2] = vox[v][2];
+            }
     }
 }
 
@@ -460,16 +510,20 @@ std::size_t uniqueKeys(Ops& ops, uint64_t* keys, std::size_t n, Scratch slot, co
 
 }  // namespace splat_detail
 
-/// The splat into `out` (host memory): the voxels with a value > 0, in brick order.
-/// q = nullptr: density / rho0; else sum_j m_j / rho0 q_j W (a per-particle quantity, w or v).
+/// The splats of `fields` fields (1 .. kMaxSplatFields) into out[0 .. fields) (host memory):
+/// each the voxels with a value > 0, in brick order. q[f] = nullptr: density / rho0; else
+/// sum_j m_j / rho0 q_fj W (a per-particle quantity, w or v). One gather a voxel sums every
+/// field, each in the order a splat of that field alone sums it.
 template <class Ops>
-void splatRound(Ops& ops, const Vec3f* x, const float* mass, const float* q, std::size_t n, float h, float vs,
-                float rho0, SparseVoxels& out) {
-    static_assert(sizeof(out.ijk[0]) == 3 * sizeof(int32_t), "voxel coordinates are packed");
+void splatRound(Ops& ops, const Vec3f* x, const float* mass, const float* const* q, int fields, std::size_t n, float h,
+                float vs, float rho0, SparseVoxels* out) {
+    static_assert(sizeof(out[0].ijk[0]) == 3 * sizeof(int32_t), "voxel coordinates are packed");
     using namespace splat_detail;
     const auto& ex = ops.ex;
-    out.voxelSize = vs;
-    out.ijk.clear(), out.value.clear();
+    for (int f = 0; f < fields; ++f) {
+        out[f].voxelSize = vs;
+        out[f].ijk.clear(), out[f].value.clear();
+    }
     if (n == 0) return;
     const GridView g = ops.grid(GridSlot::Splat, x, n, h);
     const float invH = 1.f / h;
@@ -491,43 +545,63 @@ void splatRound(Ops& ops, const Vec3f* x, const float* mass, const float* q, std
     const uint64_t* bricks = nullptr;
     const std::size_t nBricks = uniqueKeys(ops, dil, nOcc * 27, Scratch::SplatBricks, &bricks);
     const int per = int(std::ceil(h / vs)) + 1;
-    const std::size_t slots = std::size_t(per) * per * per;
-    float* val = ops.template scratch<float>(Scratch::SplatValues, nBricks * slots);
-    int32_t* ijk = ops.template scratch<int32_t>(Scratch::SplatCoords, nBricks * slots * 3);
-    uint8_t* keep = ops.template scratch<uint8_t>(Scratch::SplatKeep, nBricks * slots);
+    const std::size_t slots = std::size_t(per) * per * per, total = nBricks * slots;
+    // Field f's values and keep flags at f * total + s.
+    float* val = ops.template scratch<float>(Scratch::SplatValues, total * fields);
+    int32_t* ijk = ops.template scratch<int32_t>(Scratch::SplatCoords, total * 3);
+    uint8_t* keep = ops.template scratch<uint8_t>(Scratch::SplatKeep, total * fields);
     const float h2 = h * h;
-    ex.parallelFor("splat", nBricks * slots, [=] CLOUD_HD(std::size_t s) {
+    const float* q0 = fields > 0 ? q[0] : nullptr;
+    const float* q1 = fields > 1 ? q[1] : nullptr;
+    const float* q2 = fields > 2 ? q[2] : nullptr;
+    static_assert(kMaxSplatFields == 3, "the fields' pointers are captured one by one");
+    ex.parallelFor("splat", total, [=] CLOUD_HD(std::size_t s) {
         int c[3];
         unpackCell(bricks[s / slots], c);
         int lo[3], hi[3], len[3];
         for (int a = 0; a < 3; ++a) brickRange(c[a], h, vs, per, lo[a], hi[a]), len[a] = hi[a] - lo[a] + 1;
         const int t = int(s % slots);
-        keep[s] = 0;
+        for (int f = 0; f < fields; ++f) keep[f * total + s] = 0;
         if (t >= len[0] * len[1] * len[2]) return;
         const int i = lo[0] + t % len[0], j = lo[1] + (t / len[0]) % len[1], k = lo[2] + t / (len[0] * len[1]);
         const Vec3f p = Vec3f(float(i), float(j), float(k)) * vs;
-        float sum = 0.f;
+        const float* qf[kMaxSplatFields] = {q0, q1, q2};
+        float sum[kMaxSplatFields] = {0.f, 0.f, 0.f};
         g.forCandidatesWithin(p, h, [&](uint32_t jp) {
             const float r2 = length2(p - x[jp]);
-            if (r2 < h2) sum += mass[jp] * (q ? q[jp] : 1.f) * poly6(r2, h);
+            if (!(r2 < h2)) return;
+            const float W = poly6(r2, h);
+            for (int f = 0; f < fields; ++f) sum[f] += mass[jp] * (qf[f] ? qf[f][jp] : 1.f) * W;
         });
-        val[s] = sum / rho0;
+        for (int f = 0; f < fields; ++f) {
+            val[f * total + s] = sum[f] / rho0;
+            keep[f * total + s] = val[f * total + s] > 0.f ? 1 : 0;
+        }
         ijk[3 * s] = i, ijk[3 * s + 1] = j, ijk[3 * s + 2] = k;
-        keep[s] = val[s] > 0.f ? 1 : 0;
     });
-    uint32_t* at = ops.template scratch<uint32_t>(Scratch::SplatKeptAt, nBricks * slots);
-    const std::size_t m = ops.select(keep, nBricks * slots, at);
-    float* cv = ops.template scratch<float>(Scratch::SplatKeptValues, m);
-    int32_t* cijk = ops.template scratch<int32_t>(Scratch::SplatKeptCoords, m * 3);
-    ex.parallelFor("splat-compact", m, [=] CLOUD_HD(std::size_t e) {
-        const uint32_t s = at[e];
-        cv[e] = val[s];
-        cijk[3 * e] = ijk[3 * s], cijk[3 * e + 1] = ijk[3 * s + 1], cijk[3 * e + 2] = ijk[3 * s + 2];
-    });
-    out.ijk.resize(m);
-    out.value.resize(m);
-    ops.read(reinterpret_cast<int32_t*>(out.ijk.data()), cijk, m * 3);
-    ops.read(out.value.data(), cv, m);
+    for (int f = 0; f < fields; ++f) {
+        uint32_t* at = ops.template scratch<uint32_t>(Scratch::SplatKeptAt, total);
+        const std::size_t m = ops.select(keep + f * total, total, at);
+        float* cv = ops.template scratch<float>(Scratch::SplatKeptValues, m);
+        int32_t* cijk = ops.template scratch<int32_t>(Scratch::SplatKeptCoords, m * 3);
+        const float* fv = val + f * total;
+        ex.parallelFor("splat-compact", m, [=] CLOUD_HD(std::size_t e) {
+            const uint32_t s = at[e];
+            cv[e] = fv[s];
+            cijk[3 * e] = ijk[3 * s], cijk[3 * e + 1] = ijk[3 * s + 1], cijk[3 * e + 2] = ijk[3 * s + 2];
+        });
+        out[f].ijk.resize(m);
+        out[f].value.resize(m);
+        ops.read(reinterpret_cast<int32_t*>(out[f].ijk.data()), cijk, m * 3);
+        ops.read(out[f].value.data(), cv, m);
+    }
+}
+
+/// splatRound of one field (q = nullptr: the density).
+template <class Ops>
+void splatRound(Ops& ops, const Vec3f* x, const float* mass, const float* q, std::size_t n, float h, float vs,
+                float rho0, SparseVoxels& out) {
+    splatRound(ops, x, mass, &q, 1, n, h, vs, rho0, &out);
 }
 
 }  // namespace cloud

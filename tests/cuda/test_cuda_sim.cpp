@@ -183,6 +183,19 @@ TEST_CASE("CUDA: the device splat gives the CPU's voxels, the same bits twice", 
     const SparseVoxels wa = cpu.splat(SplatField::Liquid, 0.5f * s.h), wb = gpu.splat(SplatField::Liquid, 0.5f * s.h);
     REQUIRE(wa.ijk == wb.ijk);
     for (std::size_t k = 0; k < wa.value.size(); ++k) CHECK(wa.value[k] == Approx(wb.value[k]).margin(1e-5));
+    // One pass of three fields: on each side every field's voxels and bits of its splat alone.
+    const std::vector<SplatField> fields{SplatField::Vapor, SplatField::Density, SplatField::Liquid};
+    const std::vector<SparseVoxels> cpuPass = cpu.splat(fields, 0.5f * s.h), gpuPass = gpu.splat(fields, 0.5f * s.h);
+    REQUIRE(cpuPass.size() == 3);
+    REQUIRE(gpuPass.size() == 3);
+    for (int f = 0; f < 3; ++f) {
+        const SparseVoxels one = gpu.splat(fields[f], 0.5f * s.h), cpuOne = cpu.splat(fields[f], 0.5f * s.h);
+        INFO("field " << f << " of the pass: " << one.value.size() << " voxels alone on the GPU");
+        CHECK(gpuPass[f].ijk == one.ijk);
+        CHECK(gpuPass[f].value == one.value);
+        CHECK(cpuPass[f].ijk == cpuOne.ijk);
+        CHECK(cpuPass[f].value == cpuOne.value);
+    }
 }
 
 TEST_CASE("CUDA: the PBF iterations replayed as a CUDA graph give the launches' bits", "[cuda][graphs]") {
