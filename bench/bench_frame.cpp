@@ -8,8 +8,9 @@
 // (a sphere of 0.6 times, evaporation on), F frames each after frame 0; prints ms per frame
 // (wall) and per stage, summed over the stages of each group: control (control, predict,
 // fill guide), PBF (neighbours, density, colour normals, iterations, velocity, XSPH, vorticity,
-// commit), phase (the round and the rest profile), splat (density splat and overlap), metrics,
-// write (the files, overlapping the next frame; its wait is in the frame) and the rest.
+// commit), phase (the round and the rest profile), splat (the splats and the overlap), metrics,
+// write (the files on the writer's thread, overlapping the next frame), write wait (a frame
+// waiting for the last frame's files before it hands over its own) and the rest.
 // --stages: also every stage of each run, ms per frame, largest first (a stage that runs in
 // several places of a step, e.g. neighbors or density, is their sum).
 // --splat: the density splat alone (Simulation::splat at the frame's voxel of h/2) of a cube
@@ -144,17 +145,18 @@ const char* groupOf(const std::string& stage) {
                                                               {"filled-rest", "phase"},
                                                               {"splat", "splat"},
                                                               {"metrics", "metrics"},
-                                                              {"write", "write"}};
+                                                              {"write", "write"},
+                                                              {"write-wait", "write wait"}};
     auto it = groups.find(stage);
     return it == groups.end() ? "other" : it->second;
 }
 
 void benchFrames(const std::vector<int>& counts, int threads, int frames, bool stages) {
-    const char* columns[] = {"control", "pbf", "phase", "splat", "metrics", "write", "other"};
+    const char* columns[] = {"control", "pbf", "phase", "splat", "metrics", "write", "write wait", "other"};
     std::printf(
         "| scene | particles (first, last) | threads | ms/frame | control | pbf | phase | splat | metrics | write "
-        "| other |\n");
-    std::printf("|---|---|---|---|---|---|---|---|---|---|---|\n");
+        "| write wait | other |\n");
+    std::printf("|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     const std::string dir = (std::filesystem::temp_directory_path() / "bench_frame").string();
     for (int count : counts)
         for (const bool grow : {true, false}) {

@@ -582,11 +582,15 @@ private:
         // The density splat serves the IoU and coverage (with a target) and the files: a frame
         // with neither skips it. The files' liquid and vapour come from the same pass.
         if (mSim.target() || files) {
-            ScopedStage t(&mSim.stageTimes(), "splat");
-            std::vector<SplatField> fields{SplatField::Density};
-            if (files && mOut.vdb && mOut.water) fields.insert(fields.end(), {SplatField::Liquid, SplatField::Vapor});
-            std::vector<SparseVoxels> vox = mSim.splat(fields, mOut.voxel);  // on the simulation's device
-            if (mSim.target()) overlapWithTarget(vox[0], r.metrics);
+            std::vector<SparseVoxels> vox;
+            {
+                ScopedStage t(&mSim.stageTimes(), "splat");
+                std::vector<SplatField> fields{SplatField::Density};
+                if (files && mOut.vdb && mOut.water)
+                    fields.insert(fields.end(), {SplatField::Liquid, SplatField::Vapor});
+                vox = mSim.splat(fields, mOut.voxel);  // on the simulation's device
+                if (mSim.target()) overlapWithTarget(vox[0], r.metrics);
+            }
             if (files) writeFiles(r, std::move(vox));
         }
         r.msStage = stageDelta(mSim.stageTimes(), before);
@@ -620,7 +624,11 @@ private:
             files.vapor = std::make_shared<SparseVoxels>(std::move(vox[2]));
         }
         files.density = std::make_shared<SparseVoxels>(std::move(vox[0]));
-        mWriter.wait(mSim.stageTimes());  // one frame in flight at most
+        {
+            // One frame in flight at most: the frame waits here for the last one's files.
+            ScopedStage t(&mSim.stageTimes(), "write-wait");
+            mWriter.wait(mSim.stageTimes());
+        }
         mWriter.start([files, out = mOut, origin = mPlan.origin] { files.write(out, origin); });
         if (!mOut.overlapWrite) mWriter.wait(mSim.stageTimes());
     }
