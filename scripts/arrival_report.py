@@ -99,10 +99,15 @@ def judge(rows, seg, ceiling, fill):
     mom = [x["mean_momentum"] for x in r]
     tail = sum(mom[-TAIL:]) / len(mom[-TAIL:]) / max(max(mom), 1e-30)
     last = r[-1]
+    # A target no deeper than h anywhere (a plank 2h thick) has no interior particles: its
+    # density is then judged by the mean over all particles (the issue's own measure).
+    interior, kind = last["interior_density"], "interior"
+    if interior == 0:
+        interior, kind = last["mean_density"], "all"
     return {"iou": at["iou"], "ceiling": ceiling, "ok_iou": at["iou"] >= goal, "frames": reached,
             "overshoot": drop, "ok_overshoot": drop <= 0.02, "tail": tail, "ok_tail": tail <= 0.02,
-            "density": last["mean_density"], "interior": last["interior_density"],
-            "ok_density": abs(last["interior_density"] - 1) <= 0.05, "count": int(last["count"]), "fill": fill,
+            "density": last["mean_density"], "interior": interior, "interior_kind": kind,
+            "ok_density": abs(interior - 1) <= 0.05, "count": int(last["count"]), "fill": fill,
             "ok_count": fill > 0 and abs(last["count"] - fill) <= 0.01 * fill,
             "ms": sum(x["ms_frame"] for x in rows[1:]) / max(1, len(rows) - 1), "arrive": arrive}
 
@@ -127,7 +132,8 @@ def report(out, scenes):
       "the same spacing and splatted the same way; the frame it first reaches 0.9 x ceiling; the **overshoot** "
       "(the largest IoU drop after the first frame within 2%% of the segment's best); the momentum **tail** (mean "
       "momentum of the segment's last %d frames over its peak); the mean density rho/rho0 of all particles and of "
-      "those deeper than h (interior); the count against the target's lattice fill; ms per frame on this "
+      "those deeper than h (interior; for a target with none deeper than h, the mean over all particles is "
+      "judged); the count against the target's lattice fill; ms per frame on this "
       "machine (2 cores, whole frame: control, PBF, phase, splat, metrics)." % TAIL)
     p("\nCriteria (issue #17): IoU >= 0.9 x ceiling by the arrival frame; overshoot <= 0.02; tail <= 2%; "
       "interior density within 5% of rho0 (the mean over all particles counts the surface layer, whose kernel "
@@ -158,10 +164,12 @@ def report(out, scenes):
         a = row["arrive"]
         ok = a["ok_iou"] and a["ok_overshoot"] and a["ok_tail"] and a["ok_density"] and a["ok_count"]
         passed += ok
-        p("| %s | %d | %.3f | %.3f @ %d | %s | %s | %.3f %s | %.1f%% %s | %.3f (%.3f) %s | %d / %d %s | %.1f |" %
+        p("| %s | %d | %.3f | %.3f @ %d | %s | %s | %.3f %s | %.1f%% %s | %.3f (%s) %s | %d / %d %s | %.1f |" %
           (name, k, a["ceiling"], a["iou"], a["arrive"], mark(a["ok_iou"]),
            "-" if a["frames"] is None else str(a["frames"]), a["overshoot"], mark(a["ok_overshoot"]),
-           100 * a["tail"], mark(a["ok_tail"]), a["density"], a["interior"], mark(a["ok_density"]), a["count"],
+           100 * a["tail"], mark(a["ok_tail"]), a["density"],
+           ("%.3f" if a["interior_kind"] == "interior" else "none: all %.3f") % a["interior"], mark(a["ok_density"]),
+           a["count"],
            a["fill"], mark(a["ok_count"]), a["ms"]))
     p("\nAll five criteria met: %d of %d pair-targets." % (passed, len(results)))
     if skipped:
