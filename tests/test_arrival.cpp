@@ -278,7 +278,7 @@ TEST_CASE("The fill speed covers the target's radius in the time travel leaves",
 TEST_CASE("Arrival: a large target in a short shot is formed by its arrival frame", "[arrival]") {
     // Two boxes beside the project's cumulus (1.6 m^3, 2.2 m wide, 1.2 m tall) in a 2 s shot:
     // the cloud arrives at the cumulus' flanks at 1.3 m/s and must spread through it and up
-    // into its towers in the second half (at control.fill_speed alone it reaches 0.67 of the
+    // into its towers in the second half (with a fill at 0.3 m/s it reaches 0.67 of the
     // ceiling by then).
     ShapeSpec cloud;
     cloud.kind = ShapeSpec::Kind::Mesh;
@@ -292,7 +292,7 @@ TEST_CASE("Arrival: a large target in a short shot is formed by its arrival fram
     REQUIRE(r.arrivals.size() == 1);
     CHECK_FALSE(r.arrivals[0].late);
     // The fill is raised above control.fill_speed for a target this large in 60 frames.
-    CHECK(r.arrivals[0].fillSpeed > 1.5f * float(sc.params.getFloat("control.fill_speed")));
+    CHECK(r.arrivals[0].fillSpeed > 1.2f * float(sc.params.getFloat("control.fill_speed")));
     const auto iou = iouOf(r);
     std::ostringstream trace;
     for (int k = 0; k <= 60; k += 10) trace << " " << k << ":" << iou[k];

@@ -97,10 +97,9 @@ float approachSpeedFor(float distance, float seconds, float travelShare, float m
 /// radius of a sphere of the target's volume over that time, at most `maxSpeed` and at
 /// least `minSpeed` (control.fill_speed, which wins where the two cross; 0: no fill drive).
 /// Cloud arrives through one side of a target and flows on inside it to the far parts: a
-/// large target in a short shot needs a faster fill than a small one (docs/REPRODUCTION.md's
-/// two boxes -> cloud, 1.5 m^3 in 100 frames, fills at 0.43 m/s; the arrival suite's a15,
-/// 2.1 m^3 in 120 frames, at 0.40 m/s), while the suite's other targets, 0.8 m^3 at most in
-/// 240 frames or more, fill at control.fill_speed.
+/// large target in a short shot needs a faster fill than a small one (a 1.6 m^3 cumulus in
+/// 60 frames fills at 0.72 m/s), while every target of the arrival suite and of
+/// docs/REPRODUCTION.md (2.1 m^3 in 120 frames at most) fills at control.fill_speed.
 float fillSpeedFor(std::size_t fillCount, float spacing, float seconds, float travelShare, float minSpeed,
                    float maxSpeed);
 

@@ -29,7 +29,7 @@ enum class Approach : int { Arrive = 0, Printed = 1 };
 /// it is formed instead of stopping all at once).
 struct ArrivalSteer {
     float approachSpeed = 1.f;  ///< m/s
-    float fillSpeed = 0.3f;     ///< m/s (libcloud/control/arrival.h fillSpeedFor)
+    float fillSpeed = 0.5f;     ///< m/s (libcloud/control/arrival.h fillSpeedFor)
     float fillScale = 1.f;      ///< [0, 1]
     /// control.fill_patience: the lowest unfilled share of the current target's cells seen
     /// (-1: none yet) and the frame it last fell by kFillProgress (libcloud/control/arrival.h).
@@ -73,7 +73,7 @@ struct ControlParams {
     float fillScale = 1.f;       ///< the fill speed's share while the target fills (ArrivalSteer)
     float approachRate = 4.f;    ///< 1/s, u* = min(approachSpeed, approachRate phi) outside
     float responseRate = 16.f;   ///< 1/s, a = responseRate (u* - u): at least 4 x approachRate, no overshoot
-    float fillSpeed = 0.3f;      ///< m/s, |u*| toward the nearest unfilled part of the target (ArrivalSteer)
+    float fillSpeed = 0.5f;      ///< m/s, |u*| toward the nearest unfilled part of the target (ArrivalSteer)
     /// m, u* toward a hole falls off linearly within this of it
     float fillLength = 2.f * defaults::kH;
     /// m, within this of a hole's cell centre the cloud coasts (no steering)
