@@ -626,12 +626,8 @@ SparseVoxels CudaSimulation::splat(SplatField field, float voxelSize) {
 
 std::vector<SparseVoxels> CudaSimulation::splat(const std::vector<SplatField>& fields, float voxelSize) {
     CudaSimImpl& s = *m;
-    if (fields.empty() || fields.size() > std::size_t(kMaxSplatFields))
-        CLOUD_THROW(ValueError, "splat: " << fields.size() << " fields, expected 1 to " << kMaxSplatFields);
+    const std::vector<const float*> q = splatFieldArrays(fields, s.water.ptr, s.vapor.ptr);
     std::vector<SparseVoxels> out(fields.size());
-    std::vector<const float*> q;
-    for (const SplatField f : fields)
-        q.push_back(f == SplatField::Density ? nullptr : f == SplatField::Liquid ? s.water.ptr : s.vapor.ptr);
     splatRound(s.ops, s.x.ptr, s.mass.ptr, q.data(), int(q.size()), s.n, s.core.S.h, voxelSize,
                s.core.S.fluid.restDensity, out.data());
     return out;

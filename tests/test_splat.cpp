@@ -164,3 +164,13 @@ TEST_CASE("Splat: a pass of 0 or 4 fields is refused by name", "[splat]") {
         CHECK_THROWS_WITH(splatFields(c.x.data(), c.mass.data(), q, fields, c.x.size(), 0.1f, 0.05f, 1.2f),
                           "splatFields: " + std::to_string(fields) + " fields, expected 1 to 3");
 }
+
+TEST_CASE("Splat: the fields of a pass map to their arrays, and a list of 0 or 4 is refused", "[splat]") {
+    const float water[1] = {0.5f}, vapor[1] = {0.25f};
+    const std::vector<const float*> q =
+        splatFieldArrays({SplatField::Vapor, SplatField::Density, SplatField::Liquid}, water, vapor);
+    CHECK(q == std::vector<const float*>{vapor, nullptr, water});
+    CHECK_THROWS_WITH(splatFieldArrays({}, water, vapor), "splat: 0 fields, expected 1 to 3");
+    CHECK_THROWS_WITH(splatFieldArrays(std::vector<SplatField>(4, SplatField::Density), water, vapor),
+                      "splat: 4 fields, expected 1 to 3");
+}

@@ -314,9 +314,7 @@ SparseVoxels Simulation::splat(SplatField field, float voxelSize) const {
 
 std::vector<SparseVoxels> Simulation::splat(const std::vector<SplatField>& fields, float voxelSize) const {
     const ParticleStore& P = mP;
-    std::vector<const float*> q;
-    for (const SplatField f : fields)
-        q.push_back(f == SplatField::Density ? nullptr : f == SplatField::Liquid ? P.water.data() : P.vapor.data());
+    const std::vector<const float*> q = splatFieldArrays(fields, P.water.data(), P.vapor.data());
     return splatFields(P.x.data(), P.mass.data(), q.data(), int(q.size()), P.size(), mC.S.h, voxelSize,
                        mC.S.fluid.restDensity);
 }

@@ -269,6 +269,16 @@ std::vector<SparseVoxels> splatFields(const Vec3f* x, const float* mass, const f
     }
 }
 
+std::vector<const float*> splatFieldArrays(const std::vector<SplatField>& fields, const float* water,
+                                           const float* vapor) {
+    if (fields.empty() || fields.size() > std::size_t(kMaxSplatFields))
+        CLOUD_THROW(ValueError, "splat: " << fields.size() << " fields, expected 1 to " << kMaxSplatFields);
+    std::vector<const float*> q;
+    for (const SplatField f : fields)
+        q.push_back(f == SplatField::Density ? nullptr : f == SplatField::Liquid ? water : vapor);
+    return q;
+}
+
 std::size_t countInterior(const SdfFieldView& t, float vs) {
     if (!t.valid()) return 0;
     const Vec3f lo = t.boxMin(), hi = t.boxMax();

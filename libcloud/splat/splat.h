@@ -44,6 +44,12 @@ constexpr int kMaxSplatFields = 3;
 std::vector<SparseVoxels> splatFields(const Vec3f* x, const float* mass, const float* const* q, int fields,
                                       std::size_t n, float h, float voxelSize, float restDensity);
 
+/// The per-particle arrays that `fields` splat, for splatFields or the device's splatRound:
+/// nullptr for the density, `water` for the liquid, `vapor` for the vapour. Throws ValueError
+/// unless there are 1 .. kMaxSplatFields fields.
+std::vector<const float*> splatFieldArrays(const std::vector<SplatField>& fields, const float* water,
+                                           const float* vapor);
+
 struct OverlapStats {
     double iou = 0;       ///< |A and B| / |A or B|
     double coverage = 0;  ///< |A and B| / |B|
