@@ -3,6 +3,7 @@
 //   (default: all threads, 5 frames, 30000 100000 300000)
 //   bench_frame --splat [--threads N] [--reps R] [particles...]
 //   (default: all threads, 9 repeats, 5832 30000 100000)
+//   bench_frame --splat --state DIR [--threads N] [--reps R]
 // Whole frames (runScene, the VDB of every frame written to a temporary directory): a growth
 // (a box of particles, a sphere target of 1.5 times its volume, condensation on) and a shrink
 // (a sphere of 0.6 times, evaporation on), F frames each after frame 0; prints ms per frame
@@ -23,6 +24,9 @@
 // their values; last the fastest of R written frames' splats with water (the density, the
 // liquid and the vapour) as three splats and as one pass of three fields (checked to give
 // the same voxels and bits).
+// --splat --state DIR: the density splat of the particles in DIR/checkpoint.cmck (a run's
+// checkpoint, `output.checkpoint_every`) at its scene's h and voxel of h/2: a real cloud's
+// thin parts and stray particles, which a cube has none of. Prints the same first columns.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -42,6 +46,7 @@
 #include "bench/bench_main.h"
 #include "libcloud/core/hash.h"
 #include "libcloud/core/params.h"
+#include "libcloud/scene/checkpoint.h"
 #include "libcloud/scene/scene.h"
 #include "libcloud/pbf/simulation.h"
 #include "vdb/run_scene.h"
@@ -122,6 +127,35 @@ void benchSplat(const std::vector<int>& counts, int threads, int reps) {
                     (unsigned long long)checksum(v), oms.front(), o.iou, o.coverage, three, pass);
         std::fflush(stdout);
     }
+}
+
+/// The density splat of a checkpoint's particles (--state DIR), timed as benchSplat times a cube's.
+void benchSplatState(const std::string& dir, int threads, int reps) {
+    const Scene scene = sceneFromCheckpoint(dir);
+    CheckpointInfo info;
+    const std::unique_ptr<std::istream> is = openCheckpoint(scene, dir, scene.params.getInt("frames"), info);
+    SimState state;
+    ParticleStore P;
+    AirParcels air;
+    readSimState(*is, state, P, air, scene.params.getBool("microphysics.kessler"));
+    const SimSettings S = SimSettings::fromParams(scene.params);
+    const float vs = 0.5f * S.h;
+    std::vector<double> ms, cpu;
+    SparseVoxels v;
+    for (int r = 0; r < reps; ++r) {
+        const double c0 = StageTimes::processCpuMs();
+        const auto t0 = std::chrono::steady_clock::now();
+        v = splatDensity(P.x.data(), P.mass.data(), P.size(), S.h, vs, S.fluid.restDensity);
+        ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+        cpu.push_back(StageTimes::processCpuMs() - c0);
+    }
+    std::sort(ms.begin(), ms.end());
+    std::sort(cpu.begin(), cpu.end());
+    std::printf(
+        "| state | frame | particles | threads | voxels | splat ms (best) | splat ms (median) | cpu ms (best) | "
+        "checksum |\n|---|---|---|---|---|---|---|---|---|\n");
+    std::printf("| %s | %d | %zu | %d | %zu | %.2f | %.2f | %.2f | %016llx |\n", dir.c_str(), int(info.frame), P.size(),
+                threads, v.value.size(), ms.front(), ms[ms.size() / 2], cpu.front(), (unsigned long long)checksum(v));
 }
 
 /// Which column of the frame table a stage adds to.
@@ -208,12 +242,14 @@ int main(int argc, char** argv) {
     const char* usage =
         "[--threads T] [--frames F] [--stages] [COUNT ...]   whole frames by stage (default 30000 100000 300000)\n"
         "       bench_frame --splat [--threads T] [--reps R] [COUNT ...]   the density splat (default 5832 30000 "
-        "100000)\n";
+        "100000)\n"
+        "       bench_frame --splat --state DIR [--threads T] [--reps R]   the density splat of DIR's checkpoint\n";
     return cloud::bench::benchMain("bench_frame", usage, argc, argv, [&] {
         using cloud::bench::parseInt;
         std::vector<int> counts;
         int threads = 0, reps = 9, frames = 5;
         bool splat = false, stages = false;
+        std::string state;
         for (int i = 1; i < argc; ++i) {
             if (!std::strcmp(argv[i], "--threads"))
                 threads = parseInt("--threads", cloud::bench::valueOf(argc, argv, i), 1, 4096);
@@ -223,6 +259,8 @@ int main(int argc, char** argv) {
                 frames = parseInt("--frames", cloud::bench::valueOf(argc, argv, i), 1, 100000);
             else if (!std::strcmp(argv[i], "--splat"))
                 splat = true;
+            else if (!std::strcmp(argv[i], "--state"))
+                state = cloud::bench::valueOf(argc, argv, i);
             else if (!std::strcmp(argv[i], "--stages"))
                 stages = true;
             else
@@ -233,7 +271,11 @@ int main(int argc, char** argv) {
             limit = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, threads);
         else
             threads = int(tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism));
-        if (splat) {
+        if (!state.empty() && !(splat && counts.empty()))
+            throw std::invalid_argument("bench_frame: --state DIR goes with --splat and no particle counts");
+        if (!state.empty()) {
+            benchSplatState(state, threads, reps);
+        } else if (splat) {
             if (counts.empty()) counts = {5832, 30000, 100000};
             benchSplat(counts, threads, reps);
         } else {
