@@ -243,6 +243,31 @@ TEST_CASE("The arrival velocity falls to zero at a full target's surface and ste
     CHECK(c.responseRate >= 4.f * c.approachRate);
 }
 
+TEST_CASE("In an unfilled cell the cloud coasts while the fill drive runs and is damped as it fades", "[arrival]") {
+    ParamSet p;
+    const SimSettings s = SimSettings::fromParams(p);
+    ControlParams c = s.control;
+    REQUIRE(c.approach == Approach::Arrive);
+    REQUIRE(c.insideDrive == 0.f);
+    const Vec3f grad(0, 1, 0), n(0, 0, 0), u(0.2f, 0, 0);
+    // Inside the target, within the coast length of a hole.
+    const SdfSample inHole{0.25f * c.coastLength, Vec3f(1, 0, 0)};
+    c.fillScale = 1.f;  // filling: no steering, the cloud coasts on
+    CHECK(length(controlForce(c, -0.2f, grad, c.restDensity, n, u, inHole)) == 0.f);
+    c.fillScale = 0.f;  // the drive faded out (formed, or control.fill_patience): damped to rest
+    const Vec3f f0 = controlForce(c, -0.2f, grad, c.restDensity, n, u, inHole);
+    CHECK(f0.x == Approx(-u.x * c.responseRate));
+    CHECK(f0.y == 0.f);
+    c.fillScale = 0.25f;  // fading: a share of the damping, toward the faded fill speed
+    const Vec3f f1 = controlForce(c, -0.2f, grad, c.restDensity, n, u, inHole);
+    const float target = -c.fillSpeed * c.fillScale * (inHole.phi / c.fillLength);
+    CHECK(f1.x == Approx((target - u.x) * c.responseRate * 0.75f));
+    // Away from a hole the damping is whole at any fill scale.
+    const SdfSample far{10.f * c.fillLength, Vec3f(1, 0, 0)};
+    c.fillScale = 1.f;
+    CHECK(controlForce(c, -0.2f, grad, c.restDensity, n, u, far).x == Approx((-c.fillSpeed - u.x) * c.responseRate));
+}
+
 TEST_CASE("The travel speed covers the distance in control.travel_share of the time left", "[arrival]") {
     ParamSet p;
     const float share = float(p.getFloat("control.travel_share"));

@@ -159,10 +159,14 @@ CLOUD_HD_INLINE Vec3f controlForce(const ControlParams& c, float phi, const Vec3
     if (c.controller == Controller::Paper && c.approach == Approach::Arrive) {
         const Vec3f drive =
             phi <= 0.f && c.insideDrive > 0.f ? paperDrive(c, phi, gHat, rho, n) * c.insideDrive : Vec3f(0.f, 0.f, 0.f);
-        // In an unfilled part of the target the cloud coasts on (steered to rest there, the
-        // front would stop at the hole's edge and the holes fill only as fast as pressure pushes).
-        if (phi <= 0.f && fill.phi >= 0.f && fill.phi < c.coastLength) return drive;
-        return drive + (arrivalVelocity(c, phi, grad, fill) - u) * c.responseRate;
+        // In an unfilled part of the target the cloud coasts on while the fill drive runs
+        // (steered to rest there, the front would stop at the hole's edge and the holes fill
+        // only as fast as pressure pushes); as the drive fades (fillScale: the target formed,
+        // or control.fill_patience) the damping returns, so that the cloud comes to rest.
+        const float rate = phi <= 0.f && fill.phi >= 0.f && fill.phi < c.coastLength
+                               ? c.responseRate * (1.f - fminf(1.f, fmaxf(0.f, c.fillScale)))
+                               : c.responseRate;
+        return drive + (arrivalVelocity(c, phi, grad, fill) - u) * rate;
     }
     Vec3f f = c.controller == Controller::Paper
                   ? paperDrive(c, phi, gHat, rho, n)
