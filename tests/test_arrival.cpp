@@ -162,6 +162,53 @@ TEST_CASE("The fill guide finds the unfilled part of a target and points the clo
     CHECK(full.holeCells * 100 <= full.insideCells);
 }
 
+TEST_CASE("The fill guide tests the cells of a part too thin to hold a deep one, not a face layer", "[arrival]") {
+    // A slab 4 cm thick (centred on a guide cell's centre, 2 cm inside: no cell is half a
+    // 5 cm cell deep), as an ear or a spout is at the suite's spacing; the cloud fills the half
+    // y < 0.3 m of its mid-plane.
+    const float d = 0.05f, centre = 0.275f, half = 0.02f;
+    SdfField slab;
+    slab.origin = Vec3f(0, 0, 0);
+    slab.voxel = 0.01f;
+    slab.n[0] = slab.n[1] = slab.n[2] = 61;
+    slab.phi.resize(std::size_t(61) * 61 * 61);
+    for (int k = 0; k < 61; ++k)
+        for (int j = 0; j < 61; ++j)
+            for (int i = 0; i < 61; ++i)
+                slab.phi[slab.view().index(i, j, k)] = std::fabs(float(i) * slab.voxel - centre) - half;
+    std::vector<Vec3f> x;
+    for (int k = 0; k < 12; ++k)
+        for (int j = 0; j < 6; ++j) x.push_back(Vec3f(centre, (float(j) + 0.6f) * d, (float(k) + 0.6f) * d));
+    FillGuideSettings s;
+    s.spacing = d;
+    s.thinReach = 0;  // only the deep cells: the slab has none, and its empty half never draws the cloud
+    const FillGuide deepOnly = buildFillGuide(slab.view(), x.data(), x.size(), s, 2 * x.size());
+    CHECK(deepOnly.insideCells == 0);
+    CHECK_FALSE(deepOnly.field);
+    s.thinReach = FillGuideSettings().thinReach;
+    REQUIRE(s.thinReach > 0);
+    const FillGuide thin = buildFillGuide(slab.view(), x.data(), x.size(), s, 2 * x.size());
+    CHECK(thin.insideCells > 0);
+    REQUIRE(thin.field);
+    CHECK(thin.holeCells > 0);
+    // In the filled half the way to the holes is up the slab (+y).
+    const SdfSample low = thin.field->view().sample(Vec3f(centre, 0.1f, 0.3f));
+    CHECK(low.phi > 0.f);
+    CHECK(-low.grad.y > 0.9f);
+    // A box's surface layer lies next to its deep cells: the same cells are tested either way.
+    ParamSet sdf;
+    sdf.set("sdf.resolution", "40");
+    const auto box =
+        buildTargetField(ShapeSpec::box(Vec3f(0, 0, 0), Vec3f(0.6f, 0.6f, 0.6f)), sdfSettingsFromParams(sdf));
+    s.thinReach = 0;
+    const FillGuide boxDeep = buildFillGuide(box->view(), x.data(), x.size(), s);
+    s.thinReach = FillGuideSettings().thinReach;
+    const FillGuide boxThin = buildFillGuide(box->view(), x.data(), x.size(), s);
+    CHECK(boxDeep.insideCells > 0);
+    CHECK(boxThin.insideCells == boxDeep.insideCells);
+    CHECK(boxThin.holeCells == boxDeep.holeCells);
+}
+
 TEST_CASE("The fill guide reads the target's lattice count and does not drain what is not full", "[arrival]") {
     // A box 12.9 spacings wide: its lattice holds 12^3 points, 81% of its volume over d^3. A
     // cloud of that count spread evenly over the box has no hole against the count, while

@@ -61,13 +61,39 @@ FillGuide buildFillGuide(const SdfFieldView& target, const Vec3f* x, std::size_t
             [](double a, double b) { return a + b; });
         if (inside > 0.0) perCell = float(double(fillCount) / inside);
     }
+    // The cells that can be unfilled: those at least `depth` cells deep, and the cells of a
+    // part too thin to hold one (an ear, a spout: inside, with no deep cell within thinReach
+    // cells along each axis). A thick part's surface layer lies next to its deep cells and is
+    // left out: its cells hold the half share a surface cell has room for, and testing them
+    // would stir the cloud toward it for the rest of the shot (docs/READINGS.md).
+    std::vector<uint8_t> eligible(cells, 0), near(cells, 0);
+    for (std::size_t id = 0; id < cells; ++id) near[id] = eligible[id] = phi[id] < -s.depth * c;
+    const int reach = s.thinReach;
+    if (reach > 0) {
+        // The deep cells dilated by `reach` along each axis in turn (a cube of side 2 reach + 1).
+        std::vector<uint8_t> tmp(cells);
+        for (int a = 0; a < 3; ++a) {
+            const std::size_t stride = a == 0 ? 1 : a == 1 ? nx : nx * ny;
+            const int len = dim[a];
+            for (std::size_t id = 0; id < cells; ++id) {
+                const int pos = int(a == 0 ? id % nx : a == 1 ? (id / nx) % ny : id / (nx * ny));
+                uint8_t v = 0;
+                for (int d = -reach; d <= reach && !v; ++d)
+                    if (pos + d >= 0 && pos + d < len)
+                        v = near[std::size_t(int64_t(id) + int64_t(d) * int64_t(stride))];
+                tmp[id] = v;
+            }
+            near.swap(tmp);
+        }
+        for (std::size_t id = 0; id < cells; ++id) eligible[id] |= phi[id] < 0.f && !near[id];
+    }
     std::vector<uint8_t> hole(cells, 0);
     std::vector<float> fullness(cells, INFINITY);
     tbb::parallel_for(std::size_t(0), nz, [&](std::size_t k) {
         for (std::size_t j = 0; j < ny; ++j)
             for (std::size_t i = 0; i < nx; ++i) {
                 const std::size_t id = index(int(i), int(j), int(k));
-                if (!(phi[id] < -s.depth * c)) continue;
+                if (!eligible[id]) continue;
                 // Particles around the cell against what a fill puts there.
                 float have = 0.f, want = 0.f;
                 for (int dk = -1; dk <= 1; ++dk)
@@ -84,7 +110,7 @@ FillGuide buildFillGuide(const SdfFieldView& target, const Vec3f* x, std::size_t
             }
     });
     for (std::size_t id = 0; id < cells; ++id) {
-        out.insideCells += phi[id] < -s.depth * c;
+        out.insideCells += eligible[id];
         out.holeCells += hole[id];
     }
     if (out.holeCells == 0 || double(out.holeCells) <= double(s.formedFraction) * double(out.insideCells)) return out;

@@ -23,6 +23,10 @@ struct FillGuideSettings {
     float holeFraction = 0.5f;
     /// Cells whose centre lies at least this many cells inside the target can be unfilled.
     float depth = 0.5f;
+    /// ... and the cells inside it with no such deep cell within this many cells along each
+    /// axis: the parts too thin to hold one (the bunny's ears, a teapot's spout and handle),
+    /// which a fill at the spacing still reaches. 0: only the deep cells.
+    int thinReach = 1;
     /// Paths through cells outside the target cost this many times their length, so that the
     /// guide leads through the target (along a limb) rather than across free space.
     float outsideCost = 3.f;
@@ -55,6 +59,7 @@ struct FillGuide {
     /// cells, with its unit gradient (pointing away from the holes); null when the target is
     /// formed (FillGuideSettings::formedFraction).
     std::shared_ptr<const SdfField> field;
+    /// The cells that can be unfilled (FillGuideSettings::depth, thinReach), and those that are.
     std::size_t insideCells = 0, holeCells = 0;
 };
 
