@@ -11,7 +11,10 @@ CudaDeviceInfo queryCudaDevices() {
     int n = 0;
     cudaError_t err = cudaGetDeviceCount(&n);
     if (err != cudaSuccess || n == 0) {
-        info.whyNone = err != cudaSuccess ? std::string(cudaGetErrorString(err)) : "no CUDA device";
+        int runtime = 0;
+        cudaRuntimeGetVersion(&runtime);
+        info.whyNone = err != cudaSuccess ? cudaUnavailableReason(int(err), cudaGetErrorString(err), runtime)
+                                          : "the NVIDIA driver sees no GPU";
         cudaGetLastError();
         return info;
     }

@@ -421,6 +421,19 @@ TEST_CASE("Device cuda without a device is a typed error; device auto says it pi
     CHECK(a.err.find("device auto -> cpu") != std::string::npos);
 }
 
+TEST_CASE("A missing CUDA driver or GPU is named as such", "[sim][device]") {
+    CHECK(cudaUnavailableReason(kCudaErrorInsufficientDriver,
+                                "CUDA driver version is insufficient for CUDA runtime version", 13000) ==
+          "no NVIDIA driver for CUDA 13.0 is loaded: none is installed, or it is older");
+    CHECK(cudaUnavailableReason(kCudaErrorNoDevice, "no CUDA-capable device is detected", 12080) ==
+          "the NVIDIA driver sees no GPU");
+    CHECK(cudaUnavailableReason(999, "unknown error", 13000) == "CUDA runtime: unknown error");
+    CHECK(cudaUnavailableReason(999, nullptr, 13000) == "CUDA runtime: unknown error");
+    // This machine's own reason, whatever it is, never reads as an old driver alone.
+    const CudaDeviceInfo dev = queryCudaDevices();
+    if (dev.count == 0) CHECK(dev.whyNone.find("insufficient") == std::string::npos);
+}
+
 TEST_CASE("Eq 17's damping: zero at rest, quadratic at low speed as printed, linear with damping_speed=linear",
           "[control]") {
     ControlParams c;
