@@ -74,6 +74,23 @@ std::unique_ptr<Simulation> cube(int count) {
     return sim;
 }
 
+/// `reps` runs of `splat` (a SparseVoxels a run): wall and CPU ms of each into ms and cpu,
+/// sorted; the last run's voxels.
+template <class F>
+SparseVoxels timedSplats(int reps, std::vector<double>& ms, std::vector<double>& cpu, const F& splat) {
+    SparseVoxels v;
+    for (int r = 0; r < reps; ++r) {
+        const double c0 = StageTimes::processCpuMs();
+        const auto t0 = std::chrono::steady_clock::now();
+        v = splat();
+        ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+        cpu.push_back(StageTimes::processCpuMs() - c0);
+    }
+    std::sort(ms.begin(), ms.end());
+    std::sort(cpu.begin(), cpu.end());
+    return v;
+}
+
 void benchSplat(const std::vector<int>& counts, int threads, int reps) {
     std::printf(
         "| particles | threads | voxels | splat ms (best) | splat ms (median) | cpu ms (best) | checksum | overlap ms "
@@ -83,16 +100,7 @@ void benchSplat(const std::vector<int>& counts, int threads, int reps) {
         const std::unique_ptr<Simulation> sim = cube(count);
         const float vs = 0.5f * sim->settings().h;
         std::vector<double> ms, cpu;
-        SparseVoxels v;
-        for (int r = 0; r < reps; ++r) {
-            const double c0 = StageTimes::processCpuMs();
-            const auto t0 = std::chrono::steady_clock::now();
-            v = sim->splat(SplatField::Density, vs);
-            ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
-            cpu.push_back(StageTimes::processCpuMs() - c0);
-        }
-        std::sort(ms.begin(), ms.end());
-        std::sort(cpu.begin(), cpu.end());
+        const SparseVoxels v = timedSplats(reps, ms, cpu, [&] { return sim->splat(SplatField::Density, vs); });
         // The frame's IoU and coverage of the cube's target (run_scene.cpp: the interior
         // counted once a target).
         const SdfFieldView target = sim->target()->view();
@@ -141,16 +149,8 @@ void benchSplatState(const std::string& dir, int threads, int reps) {
     const SimSettings S = SimSettings::fromParams(scene.params);
     const float vs = 0.5f * S.h;
     std::vector<double> ms, cpu;
-    SparseVoxels v;
-    for (int r = 0; r < reps; ++r) {
-        const double c0 = StageTimes::processCpuMs();
-        const auto t0 = std::chrono::steady_clock::now();
-        v = splatDensity(P.x.data(), P.mass.data(), P.size(), S.h, vs, S.fluid.restDensity);
-        ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
-        cpu.push_back(StageTimes::processCpuMs() - c0);
-    }
-    std::sort(ms.begin(), ms.end());
-    std::sort(cpu.begin(), cpu.end());
+    const SparseVoxels v = timedSplats(
+        reps, ms, cpu, [&] { return splatDensity(P.x.data(), P.mass.data(), P.size(), S.h, vs, S.fluid.restDensity); });
     std::printf(
         "| state | frame | particles | threads | voxels | splat ms (best) | splat ms (median) | cpu ms (best) | "
         "checksum |\n|---|---|---|---|---|---|---|---|---|\n");

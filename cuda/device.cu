@@ -5,6 +5,10 @@
 
 namespace cloud {
 
+static_assert(kCudaErrorInsufficientDriver == int(cudaErrorInsufficientDriver) &&
+                  kCudaErrorNoDevice == int(cudaErrorNoDevice),
+              "device.h's cudaError_t values");
+
 CudaDeviceInfo queryCudaDevices() {
     CudaDeviceInfo info;
     info.compiled = true;
@@ -13,8 +17,8 @@ CudaDeviceInfo queryCudaDevices() {
     if (err != cudaSuccess || n == 0) {
         int runtime = 0;
         cudaRuntimeGetVersion(&runtime);
-        info.whyNone = err != cudaSuccess ? cudaUnavailableReason(int(err), cudaGetErrorString(err), runtime)
-                                          : "the NVIDIA driver sees no GPU";
+        const cudaError_t why = err != cudaSuccess ? err : cudaErrorNoDevice;
+        info.whyNone = cudaUnavailableReason(int(why), cudaGetErrorString(why), runtime);
         cudaGetLastError();
         return info;
     }

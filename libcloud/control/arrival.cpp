@@ -75,14 +75,14 @@ FillGuide buildFillGuide(const SdfFieldView& target, const Vec3f* x, std::size_t
         for (int a = 0; a < 3; ++a) {
             const std::size_t stride = a == 0 ? 1 : a == 1 ? nx : nx * ny;
             const int len = dim[a];
-            for (std::size_t id = 0; id < cells; ++id) {
+            tbb::parallel_for(std::size_t(0), cells, [&](std::size_t id) {
                 const int pos = int(a == 0 ? id % nx : a == 1 ? (id / nx) % ny : id / (nx * ny));
                 uint8_t v = 0;
                 for (int d = -reach; d <= reach && !v; ++d)
                     if (pos + d >= 0 && pos + d < len)
                         v = near[std::size_t(int64_t(id) + int64_t(d) * int64_t(stride))];
                 tmp[id] = v;
-            }
+            });
             near.swap(tmp);
         }
         for (std::size_t id = 0; id < cells; ++id) eligible[id] |= phi[id] < 0.f && !near[id];
