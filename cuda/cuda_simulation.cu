@@ -91,7 +91,7 @@ public:
     // cuda.graphs: the PBF iterations' executable graph and the buffers and sizes it was
     // captured with (p and mass stay in place through a re-sort, so the key changes only when
     // n, the stride or a buffer's size does)
-    static constexpr int kGraphKey = 10;
+    static constexpr int kGraphKey = 11;
     cudaGraphExec_t pbfExec = nullptr;
     const void* pbfKey[kGraphKey] = {};
     bool pbfLaunched = false;  // the first step launches (block sizes are chosen outside a capture)
@@ -398,6 +398,7 @@ public:
                                       lambda.ptr,
                                       dp.ptr,
                                       fluid.cohesionRest,
+                                      fluid.surfaceRest,
                                       reinterpret_cast<const void*>(std::uintptr_t(n)),
                                       reinterpret_cast<const void*>(std::uintptr_t(stride))};
         if (!pbfExec || !std::equal(key, key + kGraphKey, pbfKey)) {
@@ -478,6 +479,10 @@ struct DeviceStep {
     float* rest() {
         m.ensure(m.rest, m.n, false, m.n);
         return m.rest.ptr;
+    }
+    float* surfaceRest() {
+        m.ensure(m.surfaceRest, m.n, false, m.n);
+        return m.surfaceRest.ptr;
     }
     Vec3f* omega() { return m.omega.ptr; }
     Vec3f* vtmp() { return m.vtmp.ptr; }

@@ -522,3 +522,47 @@ TEST_CASE("The steering holds a settled cloud's surface layer inside a thin targ
     CHECK(held <= 0.01);
     CHECK(looseShare > held + 0.05);
 }
+
+TEST_CASE("fluid.surface_rest below 1: the outer layer holds a fill's share, so the same cloud covers more",
+          "[arrival]") {
+    // With rho0 everywhere the outer layer packs until its half-empty kernel support reaches
+    // rho0; measured against the filled profile (no less than 0.8 rho0) it spreads, and the
+    // cloud of the fill's count reaches further into the target.
+    Scene sc = besidePair(Vec3f(0, 0, 0), 150, 100);
+    const RunSummary a = runScene(sc, RunOptions());
+    sc.params.set("fluid.surface_rest", "0.8");
+    const RunSummary b = runScene(sc, RunOptions());
+    const Metrics &ma = a.frames.back().metrics, &mb = b.frames.back().metrics;
+    INFO("rho0 everywhere: IoU " << ma.iou << ", coverage " << ma.coverage << ", mean " << ma.meanDensity
+                                 << "; surface profile: IoU " << mb.iou << ", coverage " << mb.coverage << ", mean "
+                                 << mb.meanDensity);
+    CHECK(ma.count == mb.count);
+    CHECK(mb.meanDensity < ma.meanDensity - 0.03);
+    CHECK(mb.coverage > ma.coverage + 0.01);
+    CHECK(mb.iou > ma.iou);
+    // The profile's pass runs only where it is asked for.
+    CHECK(a.times.ms.count("surface-rest") == 0);
+    CHECK(b.times.ms.count("surface-rest") == 1);
+}
+
+TEST_CASE("The surface rest profile: the filled profile inside, no lower than its floor, rho0 once outside",
+          "[arrival]") {
+    const float h = 0.1f, rho0 = 1.f, ramp = 0.025f;
+    for (float floorShare : {0.f, 0.8f, 1.f}) {
+        CAPTURE(floorShare);
+        CHECK(surfaceRestDensity(-h, h, rho0, floorShare, ramp) == Approx(1.f));
+        CHECK(surfaceRestDensity(ramp, h, rho0, floorShare, ramp) == Approx(1.f));
+        CHECK(surfaceRestDensity(1.f, h, rho0, floorShare, ramp) == Approx(1.f));
+        const float at0 = surfaceRestDensity(0.f, h, rho0, floorShare, ramp);
+        CHECK(at0 == Approx(std::max(floorShare, filledDensity(0.f, h, rho0))));
+        CHECK(surfaceRestDensity(1e-6f, h, rho0, floorShare, ramp) == Approx(at0).margin(1e-4));
+        float last = at0;
+        for (float phi = -0.005f; phi >= -h; phi -= 0.005f) {
+            const float r = surfaceRestDensity(phi, h, rho0, floorShare, ramp);
+            CHECK(r >= floorShare * rho0 - 1e-6f);
+            CHECK(r >= last - 1e-6f);  // deeper: no lower
+            last = r;
+        }
+    }
+    CHECK(surfaceRestDensity(0.f, h, rho0, 0.f, ramp) < 0.7f);  // the half-space's share at the surface
+}

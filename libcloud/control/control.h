@@ -87,6 +87,19 @@ struct ControlParams {
 /// The density a target filled at rest density shows at signed distance phi (kg/m^3).
 CLOUD_HD_INLINE float filledDensity(float phi, float h, float rho0) { return rho0 * poly6HalfSpaceFraction(-phi, h); }
 
+/// The rest density of the unilateral constraint at signed distance phi (fluid.surface_rest):
+/// inside the target the density a filled target shows there, but no less than floorShare
+/// rho0; outside it rising linearly to rho0 over `ramp` m. With rho0 everywhere a cloud's outer
+/// layer, whose kernel support is half empty, packs until its density reaches rho0: it then
+/// holds more particles than a fill puts there, and a cloud of the fill's count leaves the
+/// target's far parts short (docs/READINGS.md). A travelling cloud (phi >= ramp) keeps rho0.
+CLOUD_HD_INLINE float surfaceRestDensity(float phi, float h, float rho0, float floorShare, float ramp) {
+    const float lowest = floorShare * rho0;
+    if (phi <= 0.f) return fmaxf(lowest, filledDensity(phi, h, rho0));
+    const float atSurface = fmaxf(lowest, filledDensity(0.f, h, rho0));
+    return atSurface + (rho0 - atSurface) * fminf(1.f, phi / ramp);
+}
+
 /// S(x): tanh reading 2/(1+e^-x) - 1 (0 at 0, saturates at 1) or the logistic 1/(1+e^-x).
 CLOUD_HD_INLINE float sigmoid(float x, Sigmoid s) {
     return s == Sigmoid::Tanh ? 2.f / (1.f + expf(-x)) - 1.f : 1.f / (1.f + expf(-x));

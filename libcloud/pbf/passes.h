@@ -25,6 +25,11 @@ struct FluidParams {
     /// Per particle, the density under-density is measured against (nullptr: rho0): the
     /// filled-target profile, so that cohesion does not pull in a surface lying on the target's.
     const float* cohesionRest = nullptr;
+    /// fluid.surface_rest: the share of rho0 below which the surface profile does not fall
+    /// (1: off), and per particle the density over-density is then measured against
+    /// (surfaceRestDensity; nullptr: rho0).
+    float surfaceFloor = 1.f;
+    const float* surfaceRest = nullptr;
     float scorrK = 0.f, scorrN = 4.f, scorrW = defaults::kScorrW;  ///< s_corr: k, n, 1/W(dq)
 };
 
@@ -87,6 +92,15 @@ template <typename Exec>
 void filledRestPass(const Exec& ex, std::size_t n, const Vec3f* p, SdfFieldView sdf, float h, float rho0, float* rest) {
     ex.parallelFor("filled-rest", n,
                    [=] CLOUD_HD(std::size_t i) { rest[i] = filledDensity(sdf.phiAt(p[i]), h, rho0); });
+}
+
+/// The density over-density is measured against near the target (fluid.surface_rest).
+template <typename Exec>
+void surfaceRestPass(const Exec& ex, std::size_t n, const Vec3f* p, SdfFieldView sdf, float h, float rho0,
+                     float floorShare, float ramp, float* rest) {
+    ex.parallelFor("surface-rest", n, [=] CLOUD_HD(std::size_t i) {
+        rest[i] = surfaceRestDensity(sdf.phiAt(p[i]), h, rho0, floorShare, ramp);
+    });
 }
 
 /// Algorithm 1 step 2: v += dt F_con (Eqs 15-17); predict p = x + dt v.
@@ -154,7 +168,7 @@ void lambdaPass(const Exec& ex, std::size_t n, const Vec3f* p, const float* mass
         const float sum2 = L::sum(sl) + length2(gi);
         const float r = L::sum(rl);
         rho[i] = r;
-        float C = r * inv - 1.f;
+        float C = (f.surfaceRest ? r / f.surfaceRest[i] : r * inv) - 1.f;
         if (f.unilateral && C < 0.f) {
             const float rest = f.cohesionRest ? f.cohesionRest[i] : f.restDensity;
             C = r < rest ? (r / rest - 1.f) * f.cohesion : 0.f;

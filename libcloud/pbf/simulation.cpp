@@ -82,6 +82,7 @@ SimSettings SimSettings::fromParams(const ParamSet& p) {
     s.fluid.restDensity = rho0;
     s.fluid.unilateral = choiceOf<bool>(p, "fluid.constraint", {{"unilateral", true}, {"bilateral", false}});
     s.fluid.cohesion = float(p.getFloat("fluid.cohesion"));
+    s.fluid.surfaceFloor = float(p.getFloat("fluid.surface_rest"));
     // epsilon relative to the denominator at rest, so the softening is scale-free.
     s.fluid.relaxation = float(p.getFloat("fluid.relaxation")) * latticeGradSum(s.spacing, s.h, s.mass, rho0);
     const float dq = float(p.getFloat("fluid.scorr_dq")) * s.h;
@@ -219,6 +220,7 @@ struct HostStep {
     Vec3f* dp() { return s.mW.dp.data(); }
     Vec3f* normal() { return sized(s.mW.normal); }
     float* rest() { return sized(s.mW.rest); }
+    float* surfaceRest() { return sized(s.mW.surfaceRest); }
     Vec3f* omega() { return sized(s.mW.omega); }
     Vec3f* vtmp() { return sized(s.mW.vtmp); }
     void swapVelocity() { s.mP.v.swap(s.mW.vtmp); }

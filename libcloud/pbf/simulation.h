@@ -83,9 +83,10 @@ struct StepScratch {
     Array<Vec3f> normal, dp, tmpV;
     Array<float> rho, lambda, tmpF;
     Array<uint32_t> tmpU;
-    Array<Vec3f> omega;  ///< only with fluid.vorticity
-    Array<Vec3f> vtmp;   ///< only with fluid.xsph
-    Array<float> rest;   ///< only with fluid.cohesion toward the filled profile (made at first use)
+    Array<Vec3f> omega;        ///< only with fluid.vorticity
+    Array<Vec3f> vtmp;         ///< only with fluid.xsph
+    Array<float> rest;         ///< only with fluid.cohesion toward the filled profile (made at first use)
+    Array<float> surfaceRest;  ///< only with fluid.surface_rest < 1 and a target (made at first use)
 
     /// The spare array of `a`'s element type (tmpV, tmpF or tmpU): a gather of `a` writes
     /// into it, then swaps it in (the Morton re-sort of both backends).
@@ -112,7 +113,7 @@ private:
         f("rho", a.rho), f("lambda", a.lambda), f("tmpF", a.tmpF), f("tmpU", a.tmpU);
         if (!s || s->vorticity > 0) f("omega", a.omega);
         if (!s || s->xsph > 0) f("vtmp", a.vtmp);
-        if (!s) f("rest", a.rest);
+        if (!s) f("rest", a.rest), f("surfaceRest", a.surfaceRest);
     }
 };
 

@@ -11,7 +11,7 @@
 //   ParticlesView view()                        the particle arrays (x, v, p, mass, ...)
 //   float* rho(); float* lambda(); Vec3f* dp()  per-step scratch, n entries
 //   Vec3f* normal()                             the colour-field normal, n entries
-//   float* rest(); Vec3f* omega(); Vec3f* vtmp() optional scratch, made on first use
+//   float* rest(); float* surfaceRest(); Vec3f* omega(); Vec3f* vtmp() optional scratch, made on first use
 //   void swapVelocity()                         v <-> vtmp (after XSPH)
 //   NeighborView lists() const                  the exact neighbour lists
 //   auto stage(const char* name)                a scope timed into the stage times
@@ -47,6 +47,12 @@ namespace cloud {
 /// added to phi (the phase round and the metrics read the target itself).
 inline SdfFieldView controlField(const SdfFieldView& target, const SimSettings& s) {
     return target.offsetBy(s.control.surfaceOffset);
+}
+
+/// fluid.surface_rest: over-density measured against the surface profile (it then needs
+/// surfaceRest()).
+inline bool surfaceProfile(const StepState& st) {
+    return st.S.fluid.unilateral && st.S.fluid.surfaceFloor < 1.f && st.target;
 }
 
 /// fluid.cohesion measured against the filled-target profile (it then needs rest()).
@@ -159,6 +165,13 @@ void algorithm1Step(B& b) {
         auto t = b.stage("filled-rest");
         filledRestPass(ex, n, P.p, controlField(b.targetView(), S), h, S.fluid.restDensity, b.rest());
         fluid.cohesionRest = b.rest();
+    }
+    if (surfaceProfile(st)) {
+        auto t = b.stage("surface-rest");
+        // The ramp outside: half a spacing, the depth of a fill's outer layer.
+        surfaceRestPass(ex, n, P.p, controlField(b.targetView(), S), h, S.fluid.restDensity, S.fluid.surfaceFloor,
+                        0.5f * S.spacing, b.surfaceRest());
+        fluid.surfaceRest = b.surfaceRest();
     }
     {
         auto t = b.stage("pbf");
