@@ -566,3 +566,18 @@ TEST_CASE("The surface rest profile: the filled profile inside, no lower than it
     }
     CHECK(surfaceRestDensity(0.f, h, rho0, 0.f, ramp) < 0.7f);  // the half-space's share at the surface
 }
+
+TEST_CASE("fluid.surface_rest: a lattice fill of the target stays at rest", "[arrival]") {
+    // A fill's density at depth -phi is the filled profile of the target's own surface: the
+    // profile pushes nothing apart in it (read at the control's offset surface instead, the
+    // fill is denser than the profile at every depth and creeps: ~0.8 mm/s after 150 frames).
+    const ShapeSpec box = ShapeSpec::box(Vec3f(-0.3f, -0.3f, -0.3f), Vec3f(0.3f, 0.3f, 0.3f));
+    Scene sc = testutil::quietScene({box}, {TargetSpec::at(0, box)}, 150, 0.05f);
+    sc.params.set("fluid.surface_rest", "0.8");
+    const RunSummary r = runScene(sc, RunOptions());
+    double late = 0;
+    for (int k = 121; k <= 150; ++k) late += r.frames[k].metrics.meanMomentum / 30;
+    const double speed = late / r.settings.mass;  // m/s
+    INFO("mean speed over frames 121-150: " << speed * 1e3 << " mm/s");
+    CHECK(speed < 0.5e-3);
+}

@@ -168,9 +168,11 @@ void algorithm1Step(B& b) {
     }
     if (surfaceProfile(st)) {
         auto t = b.stage("surface-rest");
-        // The ramp outside: half a spacing, the depth of a fill's outer layer.
-        surfaceRestPass(ex, n, P.p, controlField(b.targetView(), S), h, S.fluid.restDensity, S.fluid.surfaceFloor,
-                        0.5f * S.spacing, b.surfaceRest());
+        // The target itself, not the control's offset surface: a lattice fill's density at
+        // depth -phi is rho0 F(-phi/h) (its cells end on the surface), so a fill at rest
+        // stays at rest. The ramp outside: half a spacing, the depth of a fill's outer layer.
+        surfaceRestPass(ex, n, P.p, b.targetView(), h, S.fluid.restDensity, S.fluid.surfaceFloor, 0.5f * S.spacing,
+                        b.surfaceRest());
         fluid.surfaceRest = b.surfaceRest();
     }
     {
