@@ -286,6 +286,22 @@ TEST_CASE("The arrival velocity falls to zero at a full target's surface and ste
     CHECK(arrivalVelocity(c, 0.01f, up, beyond).y == Approx(-c.fillSpeed));
     const SdfSample toHole{1.f, Vec3f(1, 0, 0)};
     CHECK(arrivalVelocity(c, -0.2f, up, toHole).x == Approx(-c.fillSpeed));
+    // By default the guide's path right up to the surface; with control.surface_steer =
+    // inward, near the surface held in at the settling speed (not carried along the surface
+    // at it) plus the inside's speed toward the hole, the guide's path alone from fillLength
+    // out, and continuous across the surface.
+    const float nearPhi = 0.01f;
+    CHECK(arrivalVelocity(c, nearPhi, up, toHole).y == 0.f);
+    ControlParams in = c;
+    in.steerInward = true;
+    const Vec3f atSurface = arrivalVelocity(in, nearPhi, up, toHole);
+    const float t = nearPhi / in.fillLength;
+    CHECK(atSurface.y == Approx(-(1.f - t) * nearPhi * in.approachRate));
+    CHECK(atSurface.x == Approx(-in.fillSpeed));
+    const Vec3f far = arrivalVelocity(in, 2.f * in.fillLength, up, toHole);
+    CHECK(far.y == 0.f);
+    CHECK(far.x == Approx(-in.approachSpeed));
+    CHECK(length(arrivalVelocity(in, -1e-6f, up, toHole) - arrivalVelocity(in, 1e-6f, up, toHole)) < 1e-4f);
     // The steering never overshoots with the defaults (response >= 4 x approach rate).
     CHECK(c.responseRate >= 4.f * c.approachRate);
 }

@@ -74,6 +74,9 @@ struct ControlParams {
     float approachRate = 4.f;    ///< 1/s, u* = min(approachSpeed, approachRate phi) outside
     float responseRate = 16.f;   ///< 1/s, a = responseRate (u* - u): at least 4 x approachRate, no overshoot
     float fillSpeed = 0.5f;      ///< m/s, |u*| toward the nearest unfilled part of the target (ArrivalSteer)
+    /// control.surface_steer = inward: within fillLength outside the control's surface the
+    /// guide's path gives way to -grad phi (arrivalVelocity); guide: the path all the way in.
+    bool steerInward = false;
     /// m, u* toward a hole falls off linearly within this of it
     float fillLength = 2.f * defaults::kH;
     /// m, within this of a hole's cell centre the cloud coasts (no steering)
@@ -128,19 +131,26 @@ CLOUD_HD_INLINE Vec3f fixedDirection(const Vec3f& gHat, const Vec3f& n, float ph
 /// has, but the particle is beyond the guide's box).
 ///  * Outside the target: along -grad phi (or the guide's path where the guide reaches) at
 ///    min(approachSpeed, approachRate phi), which falls to zero at the surface (no overshoot)
-///    when the target is full, and to no less than fillSpeed while it lacks cloud.
+///    when the target is full, and to no less than fillSpeed while it lacks cloud. With
+///    steerInward, within fillLength of the surface the guide's path gives way to -grad phi
+///    at the settling speed plus the inside's speed toward the holes: a particle of the outer
+///    layer (phi + offset > 0) is held in while the target fills, instead of streaming along
+///    the surface at approachRate phi for as long as any part lacks cloud (docs/READINGS.md).
 ///  * Inside: toward the nearest unfilled part at fillSpeed (falling off linearly within
 ///    fillLength of it); zero (at rest) when the target is full.
 constexpr float kBeyondGuide = 1e30f;
 CLOUD_HD_INLINE Vec3f arrivalVelocity(const ControlParams& c, float phi, const Vec3f& grad, const SdfSample& fill) {
     const bool lacking = fill.phi >= 0.f, reached = lacking && fill.phi < kBeyondGuide;
     const float fillSpeed = c.fillSpeed * c.fillScale;
+    const float toHoles = reached ? fillSpeed * fminf(1.f, fill.phi / c.fillLength) : 0.f;
     if (phi > 0.f) {
         const float speed = fminf(c.approachSpeed, fmaxf(lacking ? fillSpeed : 0.f, c.approachRate * phi));
-        return (reached ? fill.grad : grad) * -speed;
+        if (!reached || !c.steerInward) return (reached ? fill.grad : grad) * -speed;
+        const float t = fminf(1.f, phi / c.fillLength);  // 0 at the surface, 1 from fillLength out
+        const Vec3f near = grad * -fminf(c.approachSpeed, c.approachRate * phi) - fill.grad * toHoles;
+        return fill.grad * (-speed * t) + near * (1.f - t);
     }
-    if (!reached) return Vec3f(0.f, 0.f, 0.f);
-    return fill.grad * -(fillSpeed * fminf(1.f, fill.phi / c.fillLength));
+    return fill.grad * -toHoles;
 }
 
 /// Eqs 15-16: the paper's drive on a particle at signed distance `phi` with target direction

@@ -121,6 +121,7 @@ SimSettings SimSettings::fromParams(const ParamSet& p) {
     c.responseRate = float(p.getFloat("control.response_rate"));
     c.fillSpeed = float(p.getFloat("control.fill_speed"));
     c.fillLength = float(p.getFloat("control.fill_length")) * s.h;
+    c.steerInward = choiceOf<bool>(p, "control.surface_steer", {{"guide", false}, {"inward", true}});
     c.coastLength = 0.5f * s.spacing;  // half a fill-guide cell (libcloud/control/arrival.h)
     c.insideDrive = float(p.getFloat("control.inside_drive"));
     if (!(s.spacing > 0) || !std::isfinite(s.spacing))
