@@ -1,20 +1,21 @@
 #!/usr/bin/env bash
 # scripts/arrival.sh - the arrival suite: every scene of bench/scenes/arrival/ run with the
 # defaults (control.approach = arrive), with the printed Eqs 15-17 (control.approach = printed,
-# control.surface_offset = 0) and with Madill & Mould's control particles, plus each target's
+# control.surface_offset = 0), with Madill & Mould's control particles and with the surface
+# profile (fluid.surface_rest 0.8, control.surface_steer inward), plus each target's
 # lattice-fill ceiling (the target filled on the lattice at the same spacing, splatted the same
 # way); then docs/ARRIVAL.md from the metrics (scripts/arrival_report.py) with preview
 # contact sheets.
 #   bash scripts/arrival.sh [SCENE.json ...]      (default: every scene of the suite)
 # Environment: CLOUD_CLI (default build/tools/cloudmorph), ARRIVAL_OUT (default out/arrival),
-# ARRIVAL_READINGS (default "arrive printed cp"), ARRIVAL_REPORT (default docs/ARRIVAL.md),
+# ARRIVAL_READINGS (default "arrive printed cp profile"), ARRIVAL_REPORT (default docs/ARRIVAL.md),
 # CLOUD_MESH_DIR (the optional test meshes, scripts/fetch_meshes.sh; scenes that need a
 # missing mesh are reported as skipped).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 CLI=${CLOUD_CLI:-build/tools/cloudmorph}
 OUT=${ARRIVAL_OUT:-out/arrival}
-READINGS=${ARRIVAL_READINGS:-arrive printed cp}
+READINGS=${ARRIVAL_READINGS:-arrive printed cp profile}
 REPORT=${ARRIVAL_REPORT:-docs/ARRIVAL.md}
 [ -x "$CLI" ] || { echo "arrival.sh: $CLI not found (build first: bash scripts/build.sh)" >&2; exit 2; }
 command -v python3 >/dev/null || { echo "arrival.sh: python3 is needed for the report (bash scripts/setup.sh --with-python)" >&2; exit 2; }
@@ -35,7 +36,8 @@ for scene in "${scenes[@]}"; do
             arrive) sets=(--set output.vdb_every=$((frames / 4)) --set output.target_sdf=true) ;;
             printed) sets=(--set control.approach=printed --set control.surface_offset=0 --set output.vdb=false) ;;
             cp) sets=(--set control.controller=control-particles --set output.vdb=false) ;;
-            *) echo "arrival.sh: unknown reading '$reading' (expected arrive, printed, cp)" >&2; exit 2 ;;
+            profile) sets=(--set fluid.surface_rest=0.8 --set control.surface_steer=inward --set output.vdb=false) ;;
+            *) echo "arrival.sh: unknown reading '$reading' (expected arrive, printed, cp, profile)" >&2; exit 2 ;;
         esac
         dir="$OUT/$reading/$name"
         mkdir -p "$OUT/$reading"

@@ -4,7 +4,7 @@
   --check-meshes SCENE          exit 1 when a mesh the scene names is missing
   --ceiling-scenes SCENE STEM   write STEM.K.tmp.json, one scene per target K whose source is that
                                 target; print "K PATH" per scene
-  --report OUT SCENE...         docs/ARRIVAL.md (Markdown on stdout) from OUT/{arrive,printed,cp,ceiling}
+  --report OUT SCENE...         docs/ARRIVAL.md (Markdown on stdout) from OUT/{arrive,printed,cp,profile,ceiling}
 
 Every number comes from the runs' metrics.csv and logs; every verdict is computed from them by
 the rules stated in the report. Python 3 standard library only.
@@ -18,7 +18,8 @@ import subprocess
 import sys
 
 READINGS = [("arrive", "defaults (control.approach = arrive)"), ("printed", "control.approach = printed, surface_offset = 0 (Eqs 15-17)"),
-            ("cp", "control.controller = control-particles")]
+            ("cp", "control.controller = control-particles"),
+            ("profile", "fluid.surface_rest = 0.8, control.surface_steer = inward")]
 TAIL = 30  # frames of the momentum tail
 
 
@@ -186,6 +187,10 @@ def report(out, scenes):
             cells.append("-" if a is None else "%.3f (%.2f), %.3f, %.1f%%" %
                          (a["iou"], a["iou"] / max(a["ceiling"], 1e-9), a["overshoot"], 100 * a["tail"]))
         p("| %s | %d | %s |" % (name, k, " | ".join(cells)))
+    p("\nAll five criteria met, per reading: " + "; ".join(
+        "%s %d of %d" % (reading, sum(1 for row in results.values() if reading in row and all(
+            row[reading][c] for c in ("ok_iou", "ok_overshoot", "ok_tail", "ok_density", "ok_count"))),
+            sum(1 for row in results.values() if reading in row)) for reading, _ in READINGS) + ".")
     p("\n## Previews\n")
     p("Front view, the target's silhouette in red, frames at quarters of the shot (defaults).\n")
     for path in scenes:
