@@ -43,6 +43,10 @@ TEST_CASE("Values are checked against kind and range, with the key in the messag
                       Catch::StartsWith("scene.json: 'control.alpha' = '-1': expected a number in [0, 10000] m/s^2"));
     CHECK_THROWS_WITH(p.set("fluid.iterations", "2.5"),
                       Catch::Contains("'fluid.iterations' = '2.5': expected an integer"));
+    CHECK_THROWS_WITH(p.set("fluid.surface_rest", "1.5"),
+                      Catch::Contains("'fluid.surface_rest' = '1.5': expected a number in [0, 1] rho0"));
+    CHECK_THROWS_WITH(p.set("control.surface_steer", "sideways"),
+                      Catch::Contains("'control.surface_steer' = 'sideways': expected one of guide|inward"));
     CHECK_THROWS_WITH(p.set("control.sigmoid", "relu"), Catch::Contains("expected one of tanh|logistic"));
     CHECK_THROWS_WITH(p.set("fluid.scorr", "maybe"), Catch::Contains("expected true or false"));
     CHECK_THROWS_WITH(p.set("fps", "nan"), Catch::Contains("expected a finite number"));

@@ -269,34 +269,35 @@ TEST_CASE("CUDA: the arrival control (travel, fill guide, rest) tracks the CPU",
     CHECK(d.iou < 1e-2);
 }
 
+namespace {
+
+/// A sphere settling into a box for 20 frames with one parameter set (a pass that reads the
+/// target per particle), on both backends, within the tolerances of the plain scene above
+/// (such a pass adds no reduction).
+void checkSettlingTracksCpu(const char* key, const char* value) {
+    Scene sc = sceneOf({ShapeSpec::sphere(Vec3f(0, 0.3f, 0), 0.3f)},
+                       ShapeSpec::box(Vec3f(-0.3f, 0.05f, -0.25f), Vec3f(0.3f, 0.55f, 0.25f)), 20, 0.04f);
+    sc.params.set(key, value);
+    const RunSummary a = runOn(sc, Backend::Cpu), b = runOn(sc, Backend::Cuda);
+    const FrameDiffs d = compareFrames(a, b);
+    std::printf("%s %s, %zu particles, 20 frames: worst mean-density rel diff %.3g, IoU %.3g\n", key, value,
+                a.particles, d.rho, d.iou);
+    CHECK(d.rho < 1e-3);
+    CHECK(d.iou < 1e-2);
+}
+
+}  // namespace
+
 TEST_CASE("CUDA: partial cohesion toward the filled profile tracks the CPU", "[cuda][sim]") {
     // fluid.cohesion corrects under-density against the filled-target profile (the
     // "filled-rest" pass, one SDF sample a particle): the same pass bodies on both backends.
-    Scene sc = sceneOf({ShapeSpec::sphere(Vec3f(0, 0.3f, 0), 0.3f)},
-                       ShapeSpec::box(Vec3f(-0.3f, 0.05f, -0.25f), Vec3f(0.3f, 0.55f, 0.25f)), 20, 0.04f);
-    sc.params.set("fluid.cohesion", "0.1");
-    const RunSummary a = runOn(sc, Backend::Cpu), b = runOn(sc, Backend::Cuda);
-    const FrameDiffs d = compareFrames(a, b);
-    std::printf("cohesion 0.1, %zu particles, 20 frames: worst mean-density rel diff %.3g, IoU %.3g\n", a.particles,
-                d.rho, d.iou);
-    // The same tolerances as the plain scene above (the pass adds no reduction).
-    CHECK(d.rho < 1e-3);
-    CHECK(d.iou < 1e-2);
+    checkSettlingTracksCpu("fluid.cohesion", "0.1");
 }
 
 TEST_CASE("CUDA: over-density against the surface profile tracks the CPU", "[cuda][sim]") {
     // fluid.surface_rest: the "surface-rest" pass (one SDF sample a particle) and the lambda
     // pass reading its array; the same pass bodies on both backends, inside the CUDA graph.
-    Scene sc = sceneOf({ShapeSpec::sphere(Vec3f(0, 0.3f, 0), 0.3f)},
-                       ShapeSpec::box(Vec3f(-0.3f, 0.05f, -0.25f), Vec3f(0.3f, 0.55f, 0.25f)), 20, 0.04f);
-    sc.params.set("fluid.surface_rest", "0.8");
-    const RunSummary a = runOn(sc, Backend::Cpu), b = runOn(sc, Backend::Cuda);
-    const FrameDiffs d = compareFrames(a, b);
-    std::printf("surface rest 0.8, %zu particles, 20 frames: worst mean-density rel diff %.3g, IoU %.3g\n", a.particles,
-                d.rho, d.iou);
-    // The same tolerances as the plain scene above (the pass adds no reduction).
-    CHECK(d.rho < 1e-3);
-    CHECK(d.iou < 1e-2);
+    checkSettlingTracksCpu("fluid.surface_rest", "0.8");
 }
 
 TEST_CASE("CUDA: phase transitions conserve count, mass and water and track the CPU", "[cuda][phase]") {
