@@ -417,6 +417,74 @@ TEST_CASE("The fill drive fades out where filling stalls and returns when it pro
     CHECK(at(100, 500, p) == 1.f);
 }
 
+TEST_CASE("The fill drive fades out before a target's last settle frames, when the shot has time for it", "[arrival]") {
+    // control.settle_time: 1 until 1.5 settles before the end, 0 from one settle before it,
+    // read at the last frame the guide drives (rebuilt every 4 frames here).
+    CHECK(settleShareFor(100, 240, 60.f, 4) == 1.f);
+    CHECK(settleShareFor(146, 240, 60.f, 4) == 1.f);
+    CHECK(settleShareFor(161, 240, 60.f, 4) == Approx(0.5f));
+    CHECK(settleShareFor(176, 240, 60.f, 4) == 0.f);
+    CHECK(settleShareFor(239, 240, 60.f, 4) == 0.f);
+    CHECK(settleShareFor(239, 240, 0.f, 4) == 1.f);  // 0: the fill runs to the end
+    for (int f = 140; f < 180; f += 4) CHECK(settleShareFor(f + 4, 240, 60.f, 4) <= settleShareFor(f, 240, 60.f, 4));
+
+    // In the settle a nearly formed target (under slowFraction unfilled) comes to rest, one
+    // that lacks more fills on at full speed.
+    FillGuideSettings s;
+    FillGuide g;
+    g.field = std::make_shared<SdfField>();
+    g.insideCells = 1000;
+    g.holeCells = 50;
+    const float open = fillScaleFor(g, s, 1.f);
+    CHECK(open == Approx((0.05f - s.formedFraction) / (s.slowFraction - s.formedFraction)));
+    CHECK(fillScaleFor(g, s, 0.5f) < open);
+    CHECK(fillScaleFor(g, s, 0.f) == 0.f);
+    g.holeCells = 150;
+    CHECK(fillScaleFor(g, s, 0.f) == 1.f);
+
+    // The settle takes the time the fill does not need: a 2.2 m^3 target filled at 0.5 m/s
+    // (radius 0.81 m, 1.6 s) in 8 s of which half are travel leaves 2.4 s, so it settles for
+    // control.settle_time's 2 s; in 4 s it has 0.4 s; a fill raised to cross the target in
+    // the time left (fillSpeedFor) leaves none.
+    const std::size_t count = 17600;  // 2.2 m^3 at 5 cm
+    const float radius = std::cbrt(3.f * 2.2f / (4.f * kPi));
+    CHECK(settleSecondsFor(count, 0.05f, 8.f, 0.5f, 0.5f, 2.f) == Approx(2.f));
+    CHECK(settleSecondsFor(count, 0.05f, 4.f, 0.5f, 0.5f, 2.f) == Approx(2.f - radius / 0.5f).margin(1e-3));
+    const float raised = fillSpeedFor(count, 0.05f, 2.f, 0.5f, 0.5f, 3.f);
+    CHECK(raised > 0.5f);
+    CHECK(settleSecondsFor(count, 0.05f, 2.f, 0.5f, raised, 2.f) == Approx(0.f).margin(1e-4));
+    // Frames past the target's arrival frame add to it; 0 turns it off.
+    CHECK(settleSecondsFor(count, 0.05f, 2.f, 0.5f, raised, 2.f, 1.5f) == Approx(1.5f).margin(1e-4));
+    CHECK(settleSecondsFor(count, 0.05f, 8.f, 0.5f, 0.5f, 0.f) == 0.f);
+}
+
+TEST_CASE("Arrival: a target whose fill never ends is at rest as its shot ends", "[arrival]") {
+    // A plank thinner than two spacings: its guide keeps cells the cloud never fills, so
+    // without the settle the fill stirs the cloud to the last frame.
+    Scene sc = testutil::quietScene(
+        {ShapeSpec::sphere(Vec3f(0, 0, 0), 0.3f)},
+        {TargetSpec::at(0, ShapeSpec::box(Vec3f(0.5f, -0.6f, -0.05f), Vec3f(1.7f, 0.6f, 0.05f)))}, 150, kSpacing);
+    sc.params.set("output.metrics", "true");
+    auto tail = [](const RunSummary& r) {
+        double peak = 0, t = 0;
+        for (const auto& f : r.frames) peak = std::max(peak, f.metrics.meanMomentum);
+        for (int k = 121; k <= 150; ++k) t += r.frames[k].metrics.meanMomentum / 30;
+        return t / peak;
+    };
+    const RunSummary settled = runScene(sc, RunOptions());
+    REQUIRE(settled.arrivals.size() == 1);
+    // 150 frames leave the fill time to spare: most of control.settle_time's 2 s.
+    CHECK(settled.arrivals[0].settle > 1.5f);
+    CHECK(settled.arrivals[0].settle <= float(sc.params.getFloat("control.settle_time")));
+    Scene stirring = sc;
+    stirring.params.set("control.settle_time", "0");
+    const RunSummary s = runScene(stirring, RunOptions());
+    INFO("momentum of the last 30 frames over the peak: " << tail(settled) << " with the settle, " << tail(s)
+                                                          << " without");
+    CHECK(tail(settled) < 0.5 * tail(s));
+    CHECK(tail(s) > 0.05);
+}
+
 TEST_CASE("A condensed particle carries its site's water fraction of the parcel's vapor", "[arrival][phase]") {
     ParamSet p;
     p.set("particles.spacing", "0.05");

@@ -70,7 +70,7 @@ TEST_CASE("Short runs of the reference scenes keep their density bits", "[golden
     const std::vector<GoldenRun> runs = {
         {"default", "data/default.json", 8, {}, 0x98ca8e7f3af75d3aull},
         {"growth", "bench/scenes/growth.json", 10, {}, 0xf322638728976a58ull},
-        {"shrink", "bench/scenes/shrink.json", 10, {}, 0x969550186c83ec79ull},
+        {"shrink", "bench/scenes/shrink.json", 10, {}, 0x87d3ccc2db42ef7dull},
         {"control-particles",
          "bench/scenes/sphere_to_cube.json",
          6,

@@ -471,6 +471,7 @@ public:
         mGuide.holeFraction = float(P.getFloat("control.fill_threshold"));
         mGuide.fillLength = S.control.fillLength;
         mGuide.patienceFrames = float(P.getFloat("control.fill_patience")) * S.fps;
+        mSettleTime = float(P.getFloat("control.settle_time"));
     }
 
     void run() {
@@ -497,10 +498,20 @@ private:
         const ParticleStore& ps = mSim.particles();
         FillGuide g = buildFillGuide(mSim.target()->view(), ps.x.data(), ps.size(), mGuide, mFillCount);
         ArrivalSteer s = fresh ? ArrivalSteer{} : mSim.steer();
-        if (fresh) s.approachSpeed = fresh->speed, s.fillSpeed = fresh->fillSpeed;
-        s.fillScale = fillScaleFor(g, mGuide) * fillPatienceFor(s, g, frame, mGuide);
+        if (fresh) {
+            s.approachSpeed = fresh->speed, s.fillSpeed = fresh->fillSpeed;
+            s.settleFrames = fresh->settle * mSum.settings.fps, s.endFrame = segmentEnd(std::size_t(fresh->target));
+        }
+        const float settle = settleShareFor(frame, s.endFrame, s.settleFrames, mFillEvery);
+        s.fillScale = fillScaleFor(g, mGuide, settle) * fillPatienceFor(s, g, frame, mGuide);
+        // A fill that has faded out steers nothing: the cloud outside the control's surface
+        // (its outer layer) follows -grad phi to rest, not the guide's paths along the surface.
+        if (!(s.fillScale > 0.f)) g.field.reset();
         mSim.setArrival(std::move(g.field), s);
     }
+
+    // The frame the target listed at k drives the simulation to: the next target's, or the last.
+    int segmentEnd(std::size_t k) const { return k + 1 < mTargets.size() ? mTargets[k + 1].frame : mOut.frames; }
 
     void startTarget(std::size_t k, int frame) {
         mSim.setTarget(mPlan.fields[k], mPlan.nTarget[k]);
@@ -510,15 +521,16 @@ private:
         ArrivalPlan a;
         a.target = int(k);
         a.frame = frame;
-        a.arriveFrame = mTargets[k].arrive >= 0   ? mTargets[k].arrive
-                        : k + 1 < mTargets.size() ? mTargets[k + 1].frame
-                                                  : mOut.frames;
+        const int end = segmentEnd(k);
+        a.arriveFrame = mTargets[k].arrive >= 0 ? mTargets[k].arrive : end;
         a.distance = farthestFrom(mPlan.fields[k]->view(), ps.x.data(), ps.size());
         const float fps = mSum.settings.fps;
         const float seconds = float(a.arriveFrame - frame) / fps;
         a.speed = approachSpeedFor(a.distance, seconds, mTravelShare, mMinApproach, mMaxApproach, &a.late);
         a.travelFrames = int(std::ceil(a.distance / a.speed * fps));
         a.fillSpeed = fillSpeedFor(mFillCount, mGuide.spacing, seconds, mTravelShare, mFillSpeed, mMaxApproach);
+        a.settle = settleSecondsFor(mFillCount, mGuide.spacing, seconds, mTravelShare, a.fillSpeed, mSettleTime,
+                                    float(end - a.arriveFrame) / fps);
         mSum.arrivals.push_back(a);
         if (mPlan.opt.onArrival) mPlan.opt.onArrival(a);
         rebuildGuide(frame, &a);
@@ -640,6 +652,7 @@ private:
     RunSummary& mSum;
     bool mArrive = false;
     int mFillEvery = 1;
+    float mSettleTime = 0.f;  ///< control.settle_time, s
     float mMinApproach = 0, mMaxApproach = 0, mTravelShare = 0, mFillSpeed = 0;
     FillGuideSettings mGuide;
     std::size_t mNext = 0;       ///< the next target of the timeline to start

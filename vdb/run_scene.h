@@ -32,6 +32,7 @@ struct ArrivalPlan {
     float speed = 0;       ///< m/s, the travel speed chosen
     int travelFrames = 0;  ///< frames the farthest particle takes at that speed
     float fillSpeed = 0;   ///< m/s, the speed toward its unfilled parts (libcloud/control/arrival.h fillSpeedFor)
+    float settle = 0;      ///< s, the cloud comes to rest in this much of its last frames (settleSecondsFor)
     bool late = false;     ///< control.max_approach_speed is too slow for the arrival frame
 };
 

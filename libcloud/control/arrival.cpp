@@ -179,11 +179,15 @@ FillGuide buildFillGuide(const SdfFieldView& target, const Vec3f* x, std::size_t
     return out;
 }
 
-float fillScaleFor(const FillGuide& g, const FillGuideSettings& s) {
+float fillScaleFor(const FillGuide& g, const FillGuideSettings& s, float settle) {
     if (!g.field || g.insideCells == 0) return 0.f;
     const double f = double(g.holeCells) / double(g.insideCells);
-    return float(
-        std::clamp((f - s.formedFraction) / std::max(1e-9, double(s.slowFraction - s.formedFraction)), 0.0, 1.0));
+    // In the settle the share that counts as formed rises from formedFraction to slowFraction.
+    const double t = std::clamp(double(settle), 0.0, 1.0);
+    const double formed = double(s.formedFraction) + (1.0 - t) * double(s.slowFraction - s.formedFraction);
+    const double span = double(s.slowFraction) - formed;
+    if (span <= 1e-9) return f > double(s.slowFraction) ? 1.f : 0.f;
+    return float(std::clamp((f - formed) / span, 0.0, 1.0));
 }
 
 float fillPatienceFor(ArrivalSteer& p, const FillGuide& g, int frame, const FillGuideSettings& s) {
@@ -192,6 +196,25 @@ float fillPatienceFor(ArrivalSteer& p, const FillGuide& g, int frame, const Fill
     if (!(s.patienceFrames > 0.f)) return 1.f;
     const float waited = float(frame - p.improvedFrame) - s.patienceFrames;
     return std::clamp(1.f - waited / s.patienceFrames, 0.f, 1.f);
+}
+
+float settleShareFor(int frame, int endFrame, float settleFrames, int every) {
+    if (!(settleFrames > 0.f)) return 1.f;
+    // The share at the end of the frames this guide drives, so that none of them fills late.
+    const float last = float(frame + std::max(1, every));
+    const float left = float(endFrame) - settleFrames - last;
+    return std::clamp(left / (0.5f * settleFrames), 0.f, 1.f);
+}
+
+float settleSecondsFor(std::size_t fillCount, float spacing, float seconds, float travelShare, float fillSpeed,
+                       float settleTime, float spareSeconds) {
+    if (!(settleTime > 0.f)) return 0.f;
+    if (!(fillSpeed > 0.f)) return settleTime;  // no fill drive: nothing to fade
+    const double volume = double(fillCount) * double(spacing) * spacing * spacing;
+    const double radius = std::cbrt(3.0 * volume / (4.0 * double(kPi)));
+    const double slack = double(seconds) * (1.0 - double(travelShare)) - radius / double(fillSpeed) +
+                         double(std::max(0.f, spareSeconds));
+    return float(std::clamp(slack, 0.0, double(settleTime)));
 }
 
 float farthestFrom(const SdfFieldView& target, const Vec3f* x, std::size_t n) {

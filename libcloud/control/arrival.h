@@ -73,8 +73,10 @@ FillGuide buildFillGuide(const SdfFieldView& target, const Vec3f* x, std::size_t
 
 /// The fill speed's share for a guide (ArrivalSteer::fillScale): 1 while more than
 /// FillGuideSettings::slowFraction of the target's cells are unfilled, falling linearly to 0
-/// at formedFraction.
-float fillScaleFor(const FillGuide& g, const FillGuideSettings& s);
+/// at formedFraction. `settle` (settleShareFor) below 1 raises the share that counts as formed
+/// toward slowFraction: as its target's frames end, a cloud that is nearly formed comes to
+/// rest, while one that still lacks more than slowFraction fills on (its shape matters more).
+float fillScaleFor(const FillGuide& g, const FillGuideSettings& s, float settle = 1.f);
 
 /// How much the unfilled share of a target's cells must fall to count as progress.
 constexpr float kFillProgress = 0.005f;
@@ -86,6 +88,13 @@ constexpr float kFillProgress = 0.005f;
 /// the cloud cannot fill the rest (parts thinner than the kernel, cells that open and close
 /// as it settles), it comes to rest instead of stirring on.
 float fillPatienceFor(ArrivalSteer& p, const FillGuide& g, int frame, const FillGuideSettings& s);
+
+/// How far from its settle a target is on `frame` (fillScaleFor's `settle`; the fill guide
+/// is rebuilt every `every` frames, and the share holds until the next rebuild): 1 until
+/// 1.5 settleFrames before `endFrame`, falling linearly to 0 at settleFrames before it, so that
+/// the cloud comes to rest in the last settleFrames of its target's frames; 1 when
+/// settleFrames is 0.
+float settleShareFor(int frame, int endFrame, float settleFrames, int every);
 
 /// The largest signed distance (m) of the positions to the target (0 when all are inside).
 float farthestFrom(const SdfFieldView& target, const Vec3f* x, std::size_t n);
@@ -107,5 +116,15 @@ float approachSpeedFor(float distance, float seconds, float travelShare, float m
 /// docs/REPRODUCTION.md (2.1 m^3 in 120 frames at most) fills at control.fill_speed.
 float fillSpeedFor(std::size_t fillCount, float spacing, float seconds, float travelShare, float minSpeed,
                    float maxSpeed);
+
+/// The settle (s) of a target whose lattice fill holds `fillCount` particles at `spacing` m,
+/// `seconds` from its start to its arrival frame, filled at `fillSpeed` (fillSpeedFor), with
+/// `spareSeconds` more to the end of its frames: the time that (1 - travelShare) seconds and
+/// the spare ones leave once the fill has crossed the target's radius, at most `settleTime`
+/// (control.settle_time). A shot with time to spare ends at rest; one whose fill had to be
+/// raised to form its target in time (a large target in a short shot) fills to its end,
+/// since its shape matters more than its rest.
+float settleSecondsFor(std::size_t fillCount, float spacing, float seconds, float travelShare, float fillSpeed,
+                       float settleTime, float spareSeconds = 0.f);
 
 }  // namespace cloud

@@ -35,6 +35,11 @@ struct ArrivalSteer {
     /// (-1: none yet) and the frame it last fell by kFillProgress (libcloud/control/arrival.h).
     float bestUnfilled = -1.f;
     int improvedFrame = 0;
+    /// control.settle_time: the frames at the end of the target's that the cloud rests in
+    /// (libcloud/control/arrival.h settleSecondsFor), and the frame they end at (the next
+    /// target's, or the shot's last, as planned when the target started).
+    float settleFrames = 0.f;
+    int endFrame = 0;
 };
 
 /// Default-constructed: the parameter table's defaults (SimSettings::fromParams fills it).

@@ -141,9 +141,9 @@ RunFn addSimulate(CLI::App& app) {
             if (quiet && !a.late) return;
             std::fprintf(stderr,
                          "%starget %d (frame %d): the cloud is up to %.3g m away; travel at %.3g m/s, %d frames, and "
-                         "fill at %.3g m/s to form it by frame %d%s\n",
+                         "fill at %.3g m/s to form it by frame %d, at rest over its last %.3g s%s\n",
                          a.late ? "warning: " : "", a.target, a.frame, a.distance, a.speed, a.travelFrames, a.fillSpeed,
-                         a.arriveFrame,
+                         a.arriveFrame, a.settle,
                          a.late
                              ? " is not possible at control.max_approach_speed: raise it, or give the target a later "
                                "\"arrive\" frame"
