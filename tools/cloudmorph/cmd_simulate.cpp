@@ -139,15 +139,20 @@ RunFn addSimulate(CLI::App& app) {
             };
         ro.onArrival = [quiet = o->quiet](const cloud::ArrivalPlan& a) {
             if (quiet && !a.late) return;
+            char settle[96] = "";
+            if (a.settle > 0.f)
+                std::snprintf(settle, sizeof settle, "; it comes to rest over the last %.3g s of the target's frames",
+                              a.settle);
             std::fprintf(stderr,
                          "%starget %d (frame %d): the cloud is up to %.3g m away; travel at %.3g m/s, %d frames, and "
-                         "fill at %.3g m/s to form it by frame %d, at rest over its last %.3g s%s\n",
+                         "fill at %.3g m/s to form it by frame %d%s%s\n",
                          a.late ? "warning: " : "", a.target, a.frame, a.distance, a.speed, a.travelFrames, a.fillSpeed,
-                         a.arriveFrame, a.settle,
+                         a.arriveFrame,
                          a.late
                              ? " is not possible at control.max_approach_speed: raise it, or give the target a later "
                                "\"arrive\" frame"
-                             : "");
+                             : "",
+                         settle);
         };
         cloud::RunSummary sum = cloud::runScene(scene, ro);
         if (!o->quiet) {
