@@ -11,6 +11,17 @@
 
 namespace cloud {
 
+namespace {
+
+/// The radius (m) of a sphere of the volume that `fillCount` lattice points at `spacing` m
+/// fill: how far the fill carries cloud across a target.
+double fillRadius(std::size_t fillCount, float spacing) {
+    const double volume = double(fillCount) * double(spacing) * spacing * spacing;
+    return std::cbrt(3.0 * volume / (4.0 * double(kPi)));
+}
+
+}  // namespace
+
 FillGuide buildFillGuide(const SdfFieldView& target, const Vec3f* x, std::size_t n, const FillGuideSettings& s,
                          std::size_t fillCount) {
     FillGuide out;
@@ -210,8 +221,7 @@ float settleSecondsFor(std::size_t fillCount, float spacing, float seconds, floa
                        float settleTime, float spareSeconds) {
     if (!(settleTime > 0.f)) return 0.f;
     if (!(fillSpeed > 0.f)) return settleTime;  // no fill drive: nothing to fade
-    const double volume = double(fillCount) * double(spacing) * spacing * spacing;
-    const double radius = std::cbrt(3.0 * volume / (4.0 * double(kPi)));
+    const double radius = fillRadius(fillCount, spacing);
     const double slack = double(seconds) * (1.0 - double(travelShare)) - radius / double(fillSpeed) +
                          double(std::max(0.f, spareSeconds));
     return float(std::clamp(slack, 0.0, double(settleTime)));
@@ -237,8 +247,7 @@ float approachSpeedFor(float distance, float seconds, float travelShare, float m
 float fillSpeedFor(std::size_t fillCount, float spacing, float seconds, float travelShare, float minSpeed,
                    float maxSpeed) {
     if (!(minSpeed > 0.f)) return 0.f;  // control.fill_speed 0: no fill drive
-    const double volume = double(fillCount) * double(spacing) * spacing * spacing;
-    const double radius = std::cbrt(3.0 * volume / (4.0 * double(kPi)));
+    const double radius = fillRadius(fillCount, spacing);
     const double formSeconds = double(seconds) * (1.0 - double(travelShare));
     const double need = formSeconds > 0.0 ? radius / formSeconds : double(maxSpeed);
     return float(std::max(double(minSpeed), std::min(double(maxSpeed), need)));
