@@ -1,11 +1,11 @@
 #!/usr/bin/env bash
 # scripts/arrival.sh - the arrival suite: every scene of bench/scenes/arrival/ run with the
-# defaults (control.approach = arrive), with the printed Eqs 15-17 (control.approach = printed,
-# control.surface_offset = 0), with Madill & Mould's control particles and with the surface
-# profile (fluid.surface_rest 0.8, control.surface_steer inward), plus each target's
-# lattice-fill ceiling (the target filled on the lattice at the same spacing, splatted the same
-# way); then docs/ARRIVAL.md from the metrics (scripts/arrival_report.py) with preview
-# contact sheets.
+# defaults (control.approach = arrive), with the printed Eqs 15-17 and PBF (control.approach =
+# printed, control.surface_offset = 0, fluid.surface_rest = 1), with Madill & Mould's control
+# particles and with the surface profile at 0.8 (fluid.surface_rest 0.8, control.surface_steer
+# inward), plus each target's lattice-fill ceiling (the target filled on the lattice at the same
+# spacing, splatted the same way); then docs/ARRIVAL.md from the metrics
+# (scripts/arrival_report.py) with preview contact sheets.
 #   bash scripts/arrival.sh [SCENE.json ...]      (default: every scene of the suite)
 # Environment: CLOUD_CLI (default build/tools/cloudmorph), ARRIVAL_OUT (default out/arrival),
 # ARRIVAL_READINGS (default "arrive printed cp profile"), ARRIVAL_REPORT (default docs/ARRIVAL.md),
@@ -34,7 +34,7 @@ for scene in "${scenes[@]}"; do
     for reading in $READINGS; do
         case $reading in
             arrive) sets=(--set output.vdb_every=$((frames / 4)) --set output.target_sdf=true) ;;
-            printed) sets=(--set control.approach=printed --set control.surface_offset=0 --set output.vdb=false) ;;
+            printed) sets=(--set control.approach=printed --set control.surface_offset=0 --set fluid.surface_rest=1 --set output.vdb=false) ;;
             cp) sets=(--set control.controller=control-particles --set output.vdb=false) ;;
             profile) sets=(--set fluid.surface_rest=0.8 --set control.surface_steer=inward --set output.vdb=false) ;;
             *) echo "arrival.sh: unknown reading '$reading' (expected arrive, printed, cp, profile)" >&2; exit 2 ;;

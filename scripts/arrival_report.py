@@ -17,7 +17,7 @@ import re
 import subprocess
 import sys
 
-READINGS = [("arrive", "defaults (control.approach = arrive)"), ("printed", "control.approach = printed, surface_offset = 0 (Eqs 15-17)"),
+READINGS = [("arrive", "defaults (control.approach = arrive)"), ("printed", "control.approach = printed, surface_offset = 0, fluid.surface_rest = 1 (Eqs 15-17)"),
             ("cp", "control.controller = control-particles"),
             ("profile", "fluid.surface_rest = 0.8, control.surface_steer = inward")]
 TAIL = 30  # frames of the momentum tail

@@ -613,20 +613,28 @@ TEST_CASE("fluid.surface_rest below 1: the outer layer holds a fill's share, so 
     // rho0; measured against the filled profile (no less than 0.8 rho0) it spreads, and the
     // cloud of the fill's count reaches further into the target.
     Scene sc = besidePair(Vec3f(0, 0, 0), 150, 100);
+    const RunSummary d = runScene(sc, RunOptions());  // the default, 0.95
+    sc.params.set("fluid.surface_rest", "1");
     const RunSummary a = runScene(sc, RunOptions());
     sc.params.set("fluid.surface_rest", "0.8");
     const RunSummary b = runScene(sc, RunOptions());
-    const Metrics &ma = a.frames.back().metrics, &mb = b.frames.back().metrics;
+    const Metrics &ma = a.frames.back().metrics, &mb = b.frames.back().metrics, &md = d.frames.back().metrics;
     INFO("rho0 everywhere: IoU " << ma.iou << ", coverage " << ma.coverage << ", mean " << ma.meanDensity
-                                 << "; surface profile: IoU " << mb.iou << ", coverage " << mb.coverage << ", mean "
-                                 << mb.meanDensity);
+                                 << "; floor 0.95: IoU " << md.iou << ", coverage " << md.coverage << ", mean "
+                                 << md.meanDensity << "; floor 0.8: IoU " << mb.iou << ", coverage " << mb.coverage
+                                 << ", mean " << mb.meanDensity);
     CHECK(ma.count == mb.count);
+    CHECK(ma.count == md.count);
     CHECK(mb.meanDensity < ma.meanDensity - 0.03);
+    CHECK(md.meanDensity < ma.meanDensity);
     CHECK(mb.coverage > ma.coverage + 0.01);
+    CHECK(md.coverage > ma.coverage);
     CHECK(mb.iou > ma.iou);
+    CHECK(md.iou > ma.iou);
     // The profile's pass runs only where it is asked for.
     CHECK(a.times.ms.count("surface-rest") == 0);
     CHECK(b.times.ms.count("surface-rest") == 1);
+    CHECK(d.times.ms.count("surface-rest") == 1);
 }
 
 TEST_CASE("The surface rest profile: the filled profile inside, no lower than its floor, rho0 once outside",

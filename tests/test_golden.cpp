@@ -68,14 +68,14 @@ TEST_CASE("Short runs of the reference scenes keep their density bits", "[golden
     const bool reference = CLOUD_GOLDEN_REFERENCE_BUILD;
     const bool print = std::getenv("CLOUD_GOLDEN_PRINT") != nullptr;
     const std::vector<GoldenRun> runs = {
-        {"default", "data/default.json", 8, {}, 0x98ca8e7f3af75d3aull},
-        {"growth", "bench/scenes/growth.json", 10, {}, 0xf322638728976a58ull},
-        {"shrink", "bench/scenes/shrink.json", 10, {}, 0x87d3ccc2db42ef7dull},
+        {"default", "data/default.json", 8, {}, 0xeb9748202b9f8356ull},
+        {"growth", "bench/scenes/growth.json", 10, {}, 0x12ce09c303026daaull},
+        {"shrink", "bench/scenes/shrink.json", 10, {}, 0xae55bc355ea0d573ull},
         {"control-particles",
          "bench/scenes/sphere_to_cube.json",
          6,
          {"control.controller=control-particles"},
-         0xdc0841cf5a94451eull},
+         0xacd9b273b3c3760eull},
         {"kessler", "data/warm_bubble.json", 6, {}, 0x59bebad6c9d8f28full},
     };
     for (const GoldenRun& r : runs) {

@@ -102,6 +102,7 @@ TEST_CASE("Sphere to cube of equal volume: the paper's control reaches IoU 0.9 a
         sc.params.set("control.controller", controller);
         sc.params.set("control.approach", "printed");  // Eqs 15-17 as the paper prints them
         sc.params.set("control.surface_offset", "0");
+        sc.params.set("fluid.surface_rest", "1");  // the paper's PBF: rho0 everywhere
         // The control alone: the lattice counts of the two shapes differ by a few percent,
         // which phase.auto_tolerance would otherwise make up by condensation.
         sc.params.set("phase.condensation", "off");

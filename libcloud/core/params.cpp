@@ -66,7 +66,7 @@ std::vector<ParamInfo> makeTable() {
         integer("fluid.substeps", "1", "2", 1, 100, "time steps per frame (dt = 1/(fps*substeps))"),
         choice("fluid.constraint", "unilateral", {"unilateral", "bilateral"}, "unilateral: only over-density is corrected; bilateral: C_i = 0 both ways"),
         real("fluid.cohesion", "1", "0", 0, 1, "unilateral constraint: under-density C_i < 0 is corrected with this weight (0 = not at all, 1 = bilateral)"),
-        real("fluid.surface_rest", "rho0", "1", 0, 1, "unilateral constraint, with a target: over-density near the target's surface is measured against the density a filled target shows there, but no less than this share of rho0, so that the cloud's outer layer holds a fill's share instead of packing a dense skin (1 = rho0 everywhere, as PBF; 0.8 fills thin and far parts further but settles slower, docs/READINGS.md)"),
+        real("fluid.surface_rest", "rho0", "0.95", 0, 1, "unilateral constraint, with a target: over-density near the target's surface is measured against the density a filled target shows there, but no less than this share of rho0, so that the cloud's outer layer holds a fill's share instead of packing a dense skin and leaving far parts short (1 = rho0 everywhere, as the paper's PBF; 0.8 fills thin and far parts further but settles slower, docs/READINGS.md)"),
         real("fluid.relaxation", "1", "0.01", 0, 100, "PBF relaxation epsilon, as a fraction of the lambda denominator at rest"),
         flag("fluid.scorr", "false", "PBF artificial pressure s_corr (tensile instability)"),
         real("fluid.scorr_k", "1", "0.001", 0, 1, "s_corr strength k"),
