@@ -69,7 +69,7 @@ TEST_CASE("Short runs of the reference scenes keep their density bits", "[golden
     const bool print = std::getenv("CLOUD_GOLDEN_PRINT") != nullptr;
     const std::vector<GoldenRun> runs = {
         {"default", "data/default.json", 8, {}, 0xeb9748202b9f8356ull},
-        {"growth", "bench/scenes/growth.json", 10, {}, 0x12ce09c303026daaull},
+        {"growth", "bench/scenes/growth.json", 10, {}, 0xb770ed1b825271bdull},
         {"shrink", "bench/scenes/shrink.json", 10, {}, 0xae55bc355ea0d573ull},
         {"control-particles",
          "bench/scenes/sphere_to_cube.json",

@@ -92,13 +92,39 @@ TEST_CASE("Growth: condensation fills the target and stops near its particle cou
     for (const auto& f : r.frames) most = std::max(most, f.metrics.count);
     INFO("source " << first.count << ", target " << target << ", most " << most << ", final "
                    << r.frames.back().metrics.count << ", IoU " << r.frames.back().metrics.iou);
-    // A disordered cloud at rest holds ~2% fewer particles than the lattice fill whose
-    // density defines rho0, and every air parcel of that lattice then lies within 0.6 d of
-    // a particle: this growth stops at 98.0% (fluid.surface_rest 1) or 97.96% (0.95).
-    CHECK(double(most) >= 0.975 * target);
+    CHECK(double(most) >= 0.99 * target);  // issue #17: the count within 1% of the fill
     CHECK(double(most) <= 1.10 * target);
     CHECK(r.frames.back().metrics.iou > 0.8);
     CHECK(r.frames.back().msStage.count("phase") == 1);
+}
+
+TEST_CASE("A growth of 4.6x in place reaches its count: air parcels condense beside their lattice points", "[phase]") {
+    // A disordered cloud at rest comes within phase.min_distance (0.6 d) of nearly every
+    // lattice point, where the air parcels lie: condensing there alone, this growth stops at
+    // 98% of its fill (4,150 of 4,224).
+    Scene sc;
+    sc.sources = {sphere(Vec3f(0, 0, 0), 0.3f)};
+    TargetSpec t;
+    t.shape = sphere(Vec3f(0, 0, 0), 0.5f);
+    sc.targets = {t};
+    sc.params.set("frames", "60");
+    sc.params.set("particles.spacing", "0.05");
+    sc.params.set("output.vdb", "false");
+    sc.params.set("output.metrics", "false");
+    const RunSummary cell = runScene(sc, RunOptions());
+    sc.params.set("phase.air_spots", "point");
+    const RunSummary point = runScene(sc, RunOptions());
+    const double fill = double(cell.targetParticles.at(0));
+    const Metrics &mc = cell.frames.back().metrics, &mp = point.frames.back().metrics;
+    INFO("fill " << fill << ": cell spots " << mc.count << " (IoU " << mc.iou << ", mean " << mc.meanDensity
+                 << "), lattice points only " << mp.count << " (IoU " << mp.iou << ")");
+    REQUIRE(cell.frames.front().metrics.count < 0.25 * fill);
+    checkConserved(cell);
+    CHECK(double(mc.count) >= 0.99 * fill);
+    CHECK(double(mc.count) <= fill);
+    CHECK(double(mp.count) < 0.99 * fill);
+    CHECK(mc.meanDensity < 1.0);
+    CHECK(mc.iou > 0.9);
 }
 
 TEST_CASE("Evaporation merges an over-dense cloud toward rest density, conserving everything", "[phase]") {

@@ -131,6 +131,7 @@ std::vector<ParamInfo> makeTable() {
         choice("phase.budget", "target", {"none", "target"}, "target: a frame condenses (evaporates) at most as many particles as the target still lacks (holds too many); none: only the local rates of Eqs 18-21"),
         choice("phase.condensed_water", "site", {"site", "eq18"}, "water of a condensed particle: site = the air parcel's vapor split as its site's w/(w+v) (the paper's text); eq18 = w = Kc w/(w+v) q_v of its site, the rest vapor"),
         real("phase.min_distance", "d", "0.6", 0, 2, "a condensed particle keeps this distance (fraction of the spacing) from every cloud particle"),
+        choice("phase.air_spots", "cell", {"cell", "point"}, "where an air parcel condenses: point = at its lattice point only; cell = a site with room at none of its parcels' lattice points tries, for its 8 nearest parcels, the points half a spacing from the lattice point along the axes (inside the target): a disordered cloud comes within min_distance of nearly every lattice point, and a large growth stops short of its count"),
 
         // --- natural warm-cloud microphysics (paper Section 3.2, Eqs 4-6; libcloud/phase/microphysics.h) ----
         flag("microphysics.kessler", "false", "the Kessler scheme (condensation Eq 4, evaporation Eq 6, latent heat, buoyancy) for free, uncontrolled cloud behaviour; a scene may then have no target"),

@@ -142,6 +142,7 @@ PhaseSettings phaseSettingsFromParams(const ParamSet& p, const SimSettings& s) {
     ph.condensedWater = choiceOf<CondensedWater>(p, "phase.condensed_water",
                                                  {{"site", CondensedWater::Site}, {"eq18", CondensedWater::Eq18}});
     ph.minDistance = float(p.getFloat("phase.min_distance")) * s.spacing;
+    ph.cellSpots = choiceOf<bool>(p, "phase.air_spots", {{"cell", true}, {"point", false}});
     ph.seed = uint64_t(p.getInt("particles.seed"));
     ph.filledProfile = choiceOf<bool>(p, "phase.rest_profile", {{"filled", true}, {"constant", false}});
     ph.surplusOffset = s.control.surfaceOffset;

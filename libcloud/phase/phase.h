@@ -61,6 +61,9 @@ struct PhaseSettings {
     CondensedWater condensedWater = CondensedWater::Site;
     /// m; condensed particles keep this from every cloud particle
     float minDistance = 0.6f * defaults::kSpacing;
+    /// phase.air_spots = cell: an air parcel whose lattice point has no room condenses at a
+    /// point half a spacing from it along an axis, inside the target, where there is.
+    bool cellSpots = true;
     uint64_t seed = 1;
     /// Sites compare rho with the density a filled target shows at their depth (see
     /// filledDensity in control.h) instead of rho0: the surface layer of a filled target is

@@ -310,10 +310,22 @@ CLOUD_HD_INLINE bool cloudDensityWithin(const GridView& cg, const ParticlesView&
 constexpr float kAirUnknown = -1.f;
 constexpr float kAirNotWithin = 3e38f;
 
-/// cloudDensityWithin at air parcel a, then the cell's m new particles `out` (no overlap
-/// with them, and their terms added while the sum stays within `bound`). The cloud's part
-/// depends on the parcel alone during a round (the cloud is the round's start, a cell's new
-/// particles are `out`), so it is computed once a round into memo[a]: the sites of one
+/// Spot k of an air parcel's d^3 cell where it may condense: its lattice point q (k = 0),
+/// then the six points half a spacing away along the axes (-x, +x, -y, +y, -z, +z). A
+/// disordered cloud at rest comes within phase.min_distance of nearly every lattice point, so
+/// a large growth that may use the lattice points alone stops short of its count.
+constexpr int kAirSpots = 7;
+/// A site tries the other spots of its nearest this-many parcels' cells at most.
+constexpr int kSpotParcels = 8;
+CLOUD_HD_INLINE Vec3f airSpot(const Vec3f& q, int k, float half) {
+    const float o = (k & 1) ? half : -half;
+    return k == 0 ? q : Vec3f(q.x + (k <= 2 ? o : 0.f), q.y + (k == 3 || k == 4 ? o : 0.f), q.z + (k >= 5 ? o : 0.f));
+}
+
+/// cloudDensityWithin at qa, then the cell's m new particles `out` (no overlap with them,
+/// and their terms added while the sum stays within `bound`). The cloud's part depends on
+/// the spot alone during a round (the cloud is the round's start, a cell's new particles
+/// are `out`), so it is computed once a round into memo[a] (a: the spot's slot): the sites of one
 /// cell try the same parcels, and a parcel is only tried by one cell of a colour at a time
 /// (same-colour cells are 3h apart), so the memo needs no atomics.
 CLOUD_HD_INLINE bool densityWithin(const GridView& cg, const ParticlesView& P, const NewCloud* out, uint32_t m,
@@ -337,8 +349,32 @@ CLOUD_HD_INLINE bool densityWithin(const GridView& cg, const ParticlesView& P, c
     return within;
 }
 
+/// Whether air parcel a (lattice point q, mass `mass`) has room at one of its spots [k0, k1):
+/// no overlap with the cloud or the cell's new particles `out`, and the density the new
+/// particle would sit in below (1 - eta) of the rest profile there; a spot other than the
+/// lattice point must lie inside the target. memo[k]: the cloud part at spot k (the parcel's
+/// row of the round's memo).
+CLOUD_HD_INLINE bool airRoom(const GridView& cg, const ParticlesView& P, const NewCloud* out, uint32_t m,
+                             const SdfFieldView& target, const RestRule& rule, const Vec3f& q, float mass, float h,
+                             float md2, float bound, float eta, float half, int k0, int k1, float* memo, Vec3f& at) {
+    for (int k = k0; k < k1; ++k) {
+        const Vec3f qk = airSpot(q, k, half);
+        float phi = 0.f;
+        if (k > 0 && !((phi = target.phiAt(qk)) < 0.f)) continue;
+        float rq = 0.f;
+        if (!densityWithin(cg, P, out, m, qk, mass, h, md2, bound, memo, uint32_t(k), rq)) continue;
+        if (k == 0) phi = target.phiAt(qk);  // sampled only for a trial within the bound
+        if (rq > (1.f - eta) * rule.rest(phi)) continue;
+        at = qk;
+        return true;
+    }
+    return false;
+}
+
 /// Condensation (Eqs 18-19), up to `grow` new particles: each cell's sites in index order
-/// turn their nearest free air parcels into cloud (marked in airUsed).
+/// turn their nearest free air parcels into cloud (marked in airUsed), at the parcels'
+/// lattice points or (PhaseSettings::cellSpots, a site with room at none) other spots of
+/// their cells.
 template <class Ops>
 Made<NewCloud> condense(Ops& ops, const PhaseSettings& s, const PhaseState& st, const float* rho,
                         const SdfFieldView& target, const RestRule& rule, const Sites& sites, long long grow,
@@ -357,11 +393,15 @@ Made<NewCloud> condense(Ops& ops, const PhaseSettings& s, const PhaseState& st, 
     const float kc = s.kc, md2 = s.minDistance * s.minDistance;
     const bool siteWater = s.condensedWater == CondensedWater::Site;
     const bool withTheta = P.theta != nullptr;
+    const int passes = s.cellSpots ? 2 : 1;
+    const float half = 0.5f * s.spacing;
     // Above every (1 - eta) rule.rest(phi): the profile's fraction is 1 at most, up to its
     // rounding (eta in [0, 1], rho0 > 0), so a trial density past it needs no SDF sample.
     const float bound = (1.f - eta) * (s.restDensity * 1.001f);
-    float* memo = ops.template scratch<float>(Scratch::AirCloudDensity, A);
-    ops.ex.parallelFor("phase-clear", A, [=] CLOUD_HD(std::size_t a) { memo[a] = kAirUnknown; });
+    // The cloud part at each spot a parcel may take, once a round (a row per parcel).
+    const int per = s.cellSpots ? kAirSpots : 1;
+    float* memo = ops.template scratch<float>(Scratch::AirCloudDensity, A * std::size_t(per));
+    ops.ex.parallelFor("phase-clear", A * std::size_t(per), [=] CLOUD_HD(std::size_t a) { memo[a] = kAirUnknown; });
     byColour(ops, kind, budget, "phase-condense", [=] CLOUD_HD(std::size_t g, long long q, NewCloud* out) -> uint32_t {
         uint32_t m = 0;
         for (uint32_t k = c.first[g]; k < c.first[g + 1] && m < q; ++k) {
@@ -373,27 +413,27 @@ Made<NewCloud> condense(Ops& ops, const PhaseSettings& s, const PhaseState& st, 
             const int nc = nearestFreeAir(ag, ax, airUsed, pi, h, cd, ca);
             float added = 0.f;
             int here = 0;
-            for (int t = 0; t < nc; ++t) {
-                if (added >= want || m >= q || here >= kMaxPerSite) break;
-                const uint32_t a = ca[t];
-                const Vec3f qa = ax[a];
-                // No overlap, and only where the cloud is thin: the density the new
-                // particle would sit in is below (1 - eta) rho0.
-                float rq = 0.f;
-                if (!densityWithin(cg, P, out, m, qa, am[a], h, md2, bound, memo, a, rq) ||
-                    rq > (1.f - eta) * rule.rest(target.phiAt(qa)))
-                    continue;
-                airUsed[a] = 1;
-                const float wv = P.water[i] + P.vapor[i];
-                const float wr = wv > 0.f ? P.water[i] / wv : 0.f;
-                const float qv = aq[a];
-                // The parcel's vapor becomes the particle's w + v, split as its site's
-                // (phase.condensed_water = site), or w = Eq 18's Kc w/(w+v) q_v (eq18).
-                const float w = siteWater ? wr * qv : fminf(qv, kc * wr * qv);
-                out[m++] = {qa, P.v[i], am[a], w, qv - w, withTheta ? P.theta[i] : 0.f};
-                ++here;
-                added += am[a] * poly6(cd[t], h);
-            }
+            // The parcels' lattice points first; a site that found room at none of them
+            // tries the other spots of their cells.
+            for (int pass = 0; pass < passes && here == 0; ++pass)
+                for (int t = 0; t < (pass == 0 ? nc : (nc < kSpotParcels ? nc : kSpotParcels)); ++t) {
+                    if (added >= want || m >= q || here >= kMaxPerSite) break;
+                    const uint32_t a = ca[t];
+                    Vec3f qa;
+                    if (!airRoom(cg, P, out, m, target, rule, ax[a], am[a], h, md2, bound, eta, half, pass == 0 ? 0 : 1,
+                                 pass == 0 ? 1 : kAirSpots, memo + std::size_t(a) * per, qa))
+                        continue;
+                    airUsed[a] = 1;
+                    const float wv = P.water[i] + P.vapor[i];
+                    const float wr = wv > 0.f ? P.water[i] / wv : 0.f;
+                    const float qv = aq[a];
+                    // The parcel's vapor becomes the particle's w + v, split as its site's
+                    // (phase.condensed_water = site), or w = Eq 18's Kc w/(w+v) q_v (eq18).
+                    const float w = siteWater ? wr * qv : fminf(qv, kc * wr * qv);
+                    out[m++] = {qa, P.v[i], am[a], w, qv - w, withTheta ? P.theta[i] : 0.f};
+                    ++here;
+                    added += am[a] * poly6(cd[t], h);
+                }
         }
         return m;
     });
