@@ -17,6 +17,7 @@ CLI=${CLOUD_CLI:-build/tools/cloudmorph}
 OUT=${ARRIVAL_OUT:-out/arrival}
 READINGS=${ARRIVAL_READINGS:-arrive printed cp profile}
 REPORT=${ARRIVAL_REPORT:-docs/ARRIVAL.md}
+source scripts/ceilings.sh
 [ -x "$CLI" ] || { echo "arrival.sh: $CLI not found (build first: bash scripts/build.sh)" >&2; exit 2; }
 command -v python3 >/dev/null || { echo "arrival.sh: python3 is needed for the report (bash scripts/setup.sh --with-python)" >&2; exit 2; }
 scenes=("$@")
@@ -50,12 +51,7 @@ for scene in "${scenes[@]}"; do
         fi
     done
     # The ceiling of each target: a run of one frame whose source is the target.
-    mkdir -p "$OUT/ceiling"
-    python3 scripts/arrival_report.py --ceiling-scenes "$scene" "$OUT/ceiling/$name" | while read -r k cscene; do
-        "$CLI" simulate "$cscene" --frames 1 -q -o "$OUT/ceiling/$name.$k" --set output.vdb=false \
-            --set phase.condensation=off --set phase.evaporation=off
-        rm -f "$cscene"
-    done
+    ceilings "$CLI" "$scene" "$OUT/ceiling"
 done
 python3 scripts/arrival_report.py --report "$OUT" bench/scenes/arrival/*.json >"$REPORT.tmp.md"
 mv "$REPORT.tmp.md" "$REPORT"

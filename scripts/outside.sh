@@ -9,6 +9,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 CLI=${CLOUD_CLI:-build/tools/cloudmorph}
 OUT=${OUTSIDE_OUT:-out/outside}
+source scripts/ceilings.sh
 [ -x "$CLI" ] || { echo "outside.sh: $CLI not found (build first: bash scripts/build.sh)" >&2; exit 2; }
 mkdir -p "$OUT/arrive" "$OUT/ceiling"
 scenes=()
@@ -19,12 +20,7 @@ for scene in bench/scenes/outside/*.json; do
     echo "outside.sh: $name"
     "$CLI" simulate "$scene" -o "$OUT/arrive/$name" --set output.vdb=false "$@" >"$OUT/arrive/$name.log" 2>&1 ||
         { echo "outside.sh: $name failed:"; tail -5 "$OUT/arrive/$name.log"; exit 1; }
-    [ -f "$OUT/ceiling/$name.0/metrics.csv" ] && continue
-    python3 scripts/arrival_report.py --ceiling-scenes "$scene" "$OUT/ceiling/$name" | while read -r k cscene; do
-        "$CLI" simulate "$cscene" --frames 1 -q -o "$OUT/ceiling/$name.$k" --set output.vdb=false \
-            --set phase.condensation=off --set phase.evaporation=off
-        rm -f "$cscene"
-    done
+    [ -f "$OUT/ceiling/$name.0/metrics.csv" ] || ceilings "$CLI" "$scene" "$OUT/ceiling"
 done
 [ ${#scenes[@]} -gt 0 ] || { echo "outside.sh: no scene has its meshes (set CLOUD_MESH_DIR)" >&2; exit 2; }
 python3 scripts/arrival_report.py --report "$OUT" "${scenes[@]}" >"$OUT/report.md"
