@@ -11,6 +11,7 @@ CLI=${CLOUD_CLI:-build/tools/cloudmorph}
 OUT=${OUTSIDE_OUT:-out/outside}
 source scripts/ceilings.sh
 [ -x "$CLI" ] || { echo "outside.sh: $CLI not found (build first: bash scripts/build.sh)" >&2; exit 2; }
+command -v python3 >/dev/null || { echo "outside.sh: python3 is needed for the report (bash scripts/setup.sh --with-python)" >&2; exit 2; }
 mkdir -p "$OUT/arrive" "$OUT/ceiling"
 scenes=()
 for scene in bench/scenes/outside/*.json; do

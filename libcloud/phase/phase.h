@@ -61,8 +61,9 @@ struct PhaseSettings {
     CondensedWater condensedWater = CondensedWater::Site;
     /// m; condensed particles keep this from every cloud particle
     float minDistance = 0.6f * defaults::kSpacing;
-    /// phase.air_spots = cell: an air parcel whose lattice point has no room condenses at a
-    /// point half a spacing from it along an axis, inside the target, where there is.
+    /// phase.air_spots = cell: a site that finds room at none of its parcels' lattice points
+    /// tries, for its nearest parcels, the points half a spacing from the lattice point along
+    /// the axes (inside the target).
     bool cellSpots = true;
     uint64_t seed = 1;
     /// Sites compare rho with the density a filled target shows at their depth (see

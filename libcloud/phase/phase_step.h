@@ -311,7 +311,7 @@ constexpr float kAirUnknown = -1.f;
 constexpr float kAirNotWithin = 3e38f;
 
 /// Spot k of an air parcel's d^3 cell where it may condense: its lattice point q (k = 0),
-/// then the six points half a spacing away along the axes (-x, +x, -y, +y, -z, +z). A
+/// then the six points half a spacing away along the axes (+x, -x, +y, -y, +z, -z). A
 /// disordered cloud at rest comes within phase.min_distance of nearly every lattice point, so
 /// a large growth that may use the lattice points alone stops short of its count.
 constexpr int kAirSpots = 7;
@@ -414,9 +414,10 @@ Made<NewCloud> condense(Ops& ops, const PhaseSettings& s, const PhaseState& st, 
             float added = 0.f;
             int here = 0;
             // The parcels' lattice points first; a site that found room at none of them
-            // tries the other spots of their cells.
+            // tries the other spots of its nearest kSpotParcels parcels' cells.
+            const int spotParcels = nc < kSpotParcels ? nc : kSpotParcels;
             for (int pass = 0; pass < passes && here == 0; ++pass)
-                for (int t = 0; t < (pass == 0 ? nc : (nc < kSpotParcels ? nc : kSpotParcels)); ++t) {
+                for (int t = 0; t < (pass == 0 ? nc : spotParcels); ++t) {
                     if (added >= want || m >= q || here >= kMaxPerSite) break;
                     const uint32_t a = ca[t];
                     Vec3f qa;
