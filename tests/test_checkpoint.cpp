@@ -170,14 +170,17 @@ TEST_CASE("A state saved without microphysics does not load into a simulation wi
     CHECK_NOTHROW(sim("on")->loadState(again));
 }
 
-TEST_CASE("SIGINT stops the CLI after a frame with a checkpoint; --resume DIR finishes it identically",
+TEST_CASE("SIGINT stops the CLI after a frame with a checkpoint: --resume DIR finishes it identically",
           "[checkpoint][cli]") {
     testutil::TempDir dir("sigint");
-    const std::string scene = R"('{"sphere": {"center": [0, 0, 0], "radius": 0.3}}')";
-    const std::string common =
-        " --source " + scene +
-        " --target '{\"box\": {\"min\": [-0.25,-0.25,-0.25], \"max\": "
-        "[0.25,0.25,0.25]}}' --spacing 0.05 -q --set sdf.resolution=32 --set output.checkpoint_every=0";
+    // A resumed run keeps the arrival plan it started with (from how many frames the shot
+    // had), so the target names its arrival frame and the shot has no settle: the run
+    // stopped in a shot of 100000 frames plans as the straight one of 12 does.
+    testutil::writeText(dir / "scene.json", R"({"particles": {"spacing": 0.05}, "sdf": {"resolution": 32},
+        "control": {"settle_time": 0}, "output": {"checkpoint_every": 0},
+        "sources": [{"sphere": {"center": [0, 0, 0], "radius": 0.3}}],
+        "targets": [{"frame": 0, "arrive": 12, "box": {"min": [-0.25, -0.25, -0.25], "max": [0.25, 0.25, 0.25]}}]})");
+    const std::string common = " '" + (dir / "scene.json") + "' -q";
     // Run long, signal once frame 3 exists, then resume only to frame 12.
     const std::string script =
         "'" + std::string(CLOUD_CLI) + "' simulate" + common + " --frames 100000 -o '" + (dir / "a") +

@@ -8,7 +8,7 @@
 
 using testutil::runCli;
 
-TEST_CASE("mesh2sdf writes sdf and sdf_gradient with metadata; info describes them", "[cli][sdf]") {
+TEST_CASE("mesh2sdf writes sdf and sdf_gradient with metadata: info describes them", "[cli][sdf]") {
     testutil::TempDir dir("m2s");
     cloud::writeObj(cloud::makeIcosphere(1.f, 3), dir / "ball.obj");
     auto r = runCli("mesh2sdf '" + (dir / "ball.obj") + "' -o '" + (dir / "ball.vdb") +

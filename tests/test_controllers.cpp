@@ -316,7 +316,7 @@ TEST_CASE("Each comparison controller drives a cloud toward its target (IoU rise
     }
 }
 
-TEST_CASE("Only the selected controller allocates its data; the medial axis is swapped with the target",
+TEST_CASE("Only the selected controller allocates its data: the medial axis is swapped with the target",
           "[controllers][effects]") {
     ParamSet p;
     p.set("particles.spacing", "0.05");

@@ -5,7 +5,7 @@
 
 using namespace cloud;
 
-TEST_CASE("Poly6 integrates to one; Spiky's gradient sums to zero and matches the value's slope", "[kernels]") {
+TEST_CASE("Poly6 integrates to one: Spiky's gradient sums to zero and matches the value's slope", "[kernels]") {
     for (float h : {0.05f, 0.074f, 1.f}) {
         const int m = 80;  // lattice points per h
         const float dx = h / m;

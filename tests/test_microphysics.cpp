@@ -158,7 +158,7 @@ TEST_CASE("Buoyancy: a warm bubble rises, a cold one sinks", "[microphysics]") {
     CHECK(std::abs(neutral) < 0.002);
 }
 
-TEST_CASE("Microphysics off: no theta buffer, no stage; on: both", "[microphysics][effects]") {
+TEST_CASE("Microphysics off leaves no theta buffer and no stage, on makes both", "[microphysics][effects]") {
     auto run = [](bool on) {
         ParamSet p;
         p.set("particles.spacing", "0.05");

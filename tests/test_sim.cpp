@@ -69,7 +69,7 @@ TEST_CASE("PBF relaxes a block compressed to 1.5 rho0 within a few steps", "[sim
     CHECK(sim.metrics(0.1f).finite);
 }
 
-TEST_CASE("fluid.cohesion pulls an under-dense block together; the unilateral constraint leaves it", "[sim][pbf]") {
+TEST_CASE("fluid.cohesion pulls an under-dense block together: the unilateral constraint leaves it", "[sim][pbf]") {
     auto meanRho = [](const std::string& cohesion) {
         ParamSet p;
         p.set("particles.spacing", "0.05");
@@ -398,7 +398,7 @@ TEST_CASE("On a target filled at rest, the filled-profile drive vanishes where t
     CHECK(filled < 0.07);  // the edges: 152
 }
 
-TEST_CASE("Device cuda without a device is a typed error; device auto says it picked the CPU", "[sim][device]") {
+TEST_CASE("Device cuda without a device is a typed error: device auto says it picked the CPU", "[sim][device]") {
     const CudaDeviceInfo dev = queryCudaDevices();
     if (dev.count > 0) {
         WARN("a CUDA device is present (" << dev.name << "): the no-device path is not checked here");

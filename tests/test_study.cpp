@@ -36,7 +36,7 @@ TEST_CASE("The Pareto front keeps exactly the rows no other row beats on both ti
     CHECK(rows[3].pareto);
 }
 
-TEST_CASE("A study runs every setting; its job list and merge give the same table", "[study][cli]") {
+TEST_CASE("A study runs every setting: its job list and merge give the same table", "[study][cli]") {
     testutil::TempDir dir("study");
     writeObj(makeIcosphere(0.25f, 2), dir / "ball.obj");
     testutil::writeText(dir / "scene.json", R"({"sources": [{"mesh": "ball.obj"}],
