@@ -162,6 +162,70 @@ TEST_CASE("The fill guide finds the unfilled part of a target and points the clo
     CHECK(full.holeCells * 100 <= full.insideCells);
 }
 
+TEST_CASE("The fill guide finds a clump of unfilled cells too few to count against the target's cells", "[arrival]") {
+    // A box 1.2 m wide filled on the lattice but for a cube of 4^3 points by one face (a part the
+    // cloud has not reached), the points it lacks moved into the middle: fewer than 1% of the
+    // cells read unfilled, so the share alone counts the target as formed.
+    ParamSet sdf;
+    sdf.set("sdf.resolution", "64");
+    const float d = 0.05f, o = 0.3f * d;  // the box's faces off the lattice's planes
+    const Vec3f lo(-o, -o, -o);
+    const auto box =
+        buildTargetField(ShapeSpec::box(lo, lo + Vec3f(24.f * d, 24.f * d, 24.f * d)), sdfSettingsFromParams(sdf));
+    std::vector<Vec3f> x;
+    std::size_t moved = 0;
+    for (int k = 0; k < 24; ++k)
+        for (int j = 0; j < 24; ++j)
+            for (int i = 0; i < 24; ++i) {
+                const Vec3f p = Vec3f(float(i) + 0.5f, float(j) + 0.5f, float(k) + 0.5f) * d;
+                const bool clump = i >= 18 && i < 22 && j >= 10 && j < 14 && k >= 10 && k < 14;
+                if (!clump) {
+                    x.push_back(p);
+                    continue;
+                }
+                // Into the middle, a quarter spacing off its lattice points.
+                x.push_back(Vec3f(0.6f, 0.6f, 0.6f) +
+                            Vec3f(float(moved % 4), float(moved / 4 % 4), float(moved / 16)) * (0.25f * d));
+                ++moved;
+            }
+    const std::size_t fill = x.size();
+    FillGuideSettings s;
+    s.spacing = d;
+    s.fillLength = 0.2f;
+    const FillGuide none = buildFillGuide(box->view(), x.data(), x.size(), s, fill);
+    INFO("unfilled " << none.holeCells << " of " << none.insideCells);
+    REQUIRE(none.holeCells > 0);
+    CHECK(double(none.holeCells) <= 0.01 * double(none.insideCells));
+    CHECK_FALSE(none.field);
+    CHECK(clumpScaleFor(none, s) == 0.f);
+
+    s.clumpVolume = 0.1f * 0.1f * 0.1f;  // h^3 at h = 2d: 8 cells
+    const FillGuide g = buildFillGuide(box->view(), x.data(), x.size(), s, fill);
+    INFO("largest clump " << g.largestClump << " cells");
+    CHECK(g.holeCells == none.holeCells);
+    CHECK(g.largestClump >= 8);
+    CHECK(g.clump);
+    CHECK(g.clumpFill);
+    REQUIRE(g.field);
+    CHECK(fillScaleFor(g, s) == 0.f);                    // the share reads formed ...
+    CHECK(clumpScaleFor(g, s) == Approx(s.clumpScale));  // ... the clump still fills
+    CHECK(clumpScaleFor(g, s, 0.f) == 0.f);              // but not in the settle
+    // The middle holds more than its share and sends toward the clump (+x); a cell holding its
+    // share stays put (speed share min(1, phi / fillLength) = 0).
+    const SdfSample mid = g.field->view().sample(Vec3f(0.64f, 0.64f, 0.64f));
+    INFO("middle: phi " << mid.phi << ", grad " << mid.grad.x);
+    CHECK(mid.phi > 0.5f * s.fillLength);
+    CHECK(-mid.grad.x > 0.7f);
+    CHECK(g.field->view().sample(Vec3f(0.3f, 0.3f, 0.3f)).phi == Approx(0.f).margin(1e-6));
+
+    // A clump smaller than clumpVolume leaves the target formed.
+    s.clumpVolume = float(g.largestClump + 1) * d * d * d;
+    const FillGuide small = buildFillGuide(box->view(), x.data(), x.size(), s, fill);
+    CHECK(small.largestClump == g.largestClump);
+    CHECK_FALSE(small.clump);
+    CHECK_FALSE(small.field);
+}
+
 TEST_CASE("The fill guide tests the cells of a part too thin to hold a deep one, not a face layer", "[arrival]") {
     // A slab 4 cm thick (centred on a guide cell's centre, 2 cm inside: no cell is half a
     // 5 cm cell deep), as an ear or a spout is at the suite's spacing; the cloud fills the half

@@ -471,6 +471,7 @@ public:
         mGuide.holeFraction = float(P.getFloat("control.fill_threshold"));
         mGuide.fillLength = S.control.fillLength;
         mGuide.patienceFrames = float(P.getFloat("control.fill_patience")) * S.fps;
+        mGuide.clumpVolume = float(P.getFloat("control.fill_clump")) * S.h * S.h * S.h;
         mSettleTime = float(P.getFloat("control.settle_time"));
     }
 
@@ -496,14 +497,19 @@ private:
     void rebuildGuide(int frame, const ArrivalPlan* fresh = nullptr) {
         ScopedStage t(&mSim.stageTimes(), "fill-guide");
         const ParticleStore& ps = mSim.particles();
-        FillGuide g = buildFillGuide(mSim.target()->view(), ps.x.data(), ps.size(), mGuide, mFillCount);
         ArrivalSteer s = fresh ? ArrivalSteer{} : mSim.steer();
         if (fresh) {
             s.approachSpeed = fresh->speed, s.fillSpeed = fresh->fillSpeed;
             s.settleFrames = fresh->settle * mSum.settings.fps, s.endFrame = segmentEnd(std::size_t(fresh->target));
         }
+        FillGuideSettings gs = mGuide;
+        if (ps.size() != s.guideCount) gs.clumpVolume = 0.f;  // the count still changes: no clumps yet
+        s.guideCount = ps.size();
+        FillGuide g = buildFillGuide(mSim.target()->view(), ps.x.data(), ps.size(), gs, mFillCount);
         const float settle = settleShareFor(frame, s.endFrame, s.settleFrames, mFillEvery);
-        s.fillScale = fillScaleFor(g, mGuide, settle) * fillPatienceFor(s, g, frame, mGuide);
+        // Where the share of unfilled cells reads formed, a clump still fills (clumpScaleFor).
+        const float ramp = fillScaleFor(g, mGuide, settle);
+        s.fillScale = (ramp > 0.f ? ramp : clumpScaleFor(g, mGuide, settle)) * fillPatienceFor(s, g, frame, mGuide);
         // A fill that has faded out steers nothing: the cloud outside the control's surface
         // (its outer layer) follows -grad phi to rest, not the guide's paths along the surface.
         if (!(s.fillScale > 0.f)) g.field.reset();

@@ -124,7 +124,37 @@ FillGuide buildFillGuide(const SdfFieldView& target, const Vec3f* x, std::size_t
         out.insideCells += eligible[id];
         out.holeCells += hole[id];
     }
-    if (out.holeCells == 0 || double(out.holeCells) <= double(s.formedFraction) * double(out.insideCells)) return out;
+    if (out.holeCells == 0) return out;
+    // Below slowFraction the fill slows with the share of unfilled cells, and a part the cloud
+    // has not reached may be too small to count in it: the connected sets of them.
+    const double clumpCells = double(s.clumpVolume) / (double(c) * c * c);
+    if (s.clumpVolume > 0.f && double(out.holeCells) <= double(s.slowFraction) * double(out.insideCells)) {
+        std::vector<uint8_t> seen(cells, 0);
+        std::vector<uint32_t> stack;
+        for (std::size_t id = 0; id < cells; ++id) {
+            if (!hole[id] || seen[id]) continue;
+            std::size_t size = 0;
+            seen[id] = 1;
+            stack.assign(1, uint32_t(id));
+            while (!stack.empty()) {
+                const uint32_t q = stack.back();
+                stack.pop_back();
+                ++size;
+                const int i = int(q % nx), j = int((q / nx) % ny), k = int(q / (nx * ny));
+                for (int d = 0; d < 27; ++d) {
+                    const int a = i + d % 3 - 1, b = j + (d / 3) % 3 - 1, e = k + d / 9 - 1;
+                    if (a < 0 || b < 0 || e < 0 || a >= dim[0] || b >= dim[1] || e >= dim[2]) continue;
+                    const std::size_t m = index(a, b, e);
+                    if (hole[m] && !seen[m]) seen[m] = 1, stack.push_back(uint32_t(m));
+                }
+            }
+            out.largestClump = std::max(out.largestClump, size);
+        }
+        out.clump = double(out.largestClump) >= clumpCells;
+    }
+    const bool formed = double(out.holeCells) <= double(s.formedFraction) * double(out.insideCells);
+    if (formed && !out.clump) return out;
+    out.clumpFill = formed;
 
     // Dijkstra from the unfilled cells over the 26-neighbourhood; a step through a cell outside
     // the target costs outsideCost times its length.
@@ -178,11 +208,13 @@ FillGuide buildFillGuide(const SdfFieldView& target, const Vec3f* x, std::size_t
     });
     // The speed toward the holes, fillSpeed min(1, phi / fillLength), is capped at the cell's
     // share, (fullness - holeFraction) / (sendFraction - holeFraction) within [0, 1], through
-    // the distance it reads (the gradient keeps the path's direction).
+    // the distance it reads (the gradient keeps the path's direction); toward a clump of a formed
+    // target only the cells over their share send (clumpSendFrom, clumpSendFull).
     if (s.fillLength > 0.f) {
-        const float span = std::max(1e-6f, s.sendFraction - s.holeFraction);
+        const float lo = out.clumpFill ? s.clumpSendFrom : s.holeFraction;
+        const float span = std::max(1e-6f, (out.clumpFill ? s.clumpSendFull : s.sendFraction) - lo);
         tbb::parallel_for(std::size_t(0), cells, [&](std::size_t id) {
-            dist[id] = std::min(dist[id], s.fillLength * std::clamp((fullness[id] - s.holeFraction) / span, 0.f, 1.f));
+            dist[id] = std::min(dist[id], s.fillLength * std::clamp((fullness[id] - lo) / span, 0.f, 1.f));
         });
     }
     f->phi = std::move(dist);
@@ -199,6 +231,10 @@ float fillScaleFor(const FillGuide& g, const FillGuideSettings& s, float settle)
     const double span = double(s.slowFraction) - formed;
     if (span <= 1e-9) return f > double(s.slowFraction) ? 1.f : 0.f;
     return float(std::clamp((f - formed) / span, 0.0, 1.0));
+}
+
+float clumpScaleFor(const FillGuide& g, const FillGuideSettings& s, float settle) {
+    return g.field && g.clump ? std::clamp(settle, 0.f, 1.f) * s.clumpScale : 0.f;
 }
 
 float fillPatienceFor(ArrivalSteer& p, const FillGuide& g, int frame, const FillGuideSettings& s) {

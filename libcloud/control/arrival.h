@@ -52,6 +52,17 @@ struct FillGuideSettings {
     /// 0.886 at 0.7 (docs/READINGS.md).
     float sendFraction = 0.7f;
     std::size_t maxCells = std::size_t(1) << 23;  ///< the cell grows when the target's box needs more
+    /// m^3 (control.fill_clump): unfilled cells connected (26-neighbourhood) over at least this
+    /// volume are a clump, a part the cloud has not reached (the far tip of a target beside the
+    /// source), too few cells to count against formedFraction. A target with a clump is not
+    /// formed (0: no clumps).
+    float clumpVolume = 0.f;
+    /// The fill speed's share while a clump is filled (clumpScaleFor).
+    float clumpScale = 0.5f;
+    /// A target formed but for a clump fills it from the cells holding more than their share:
+    /// a cell sends its cloud from 0 at clumpSendFrom of its share to the full speed at
+    /// clumpSendFull, and the rest of the cloud stays where it is.
+    float clumpSendFrom = 1.f, clumpSendFull = 1.2f;
 };
 
 struct FillGuide {
@@ -61,6 +72,12 @@ struct FillGuide {
     std::shared_ptr<const SdfField> field;
     /// The cells that can be unfilled (FillGuideSettings::depth, thinReach), and those that are.
     std::size_t insideCells = 0, holeCells = 0;
+    /// The largest connected set of unfilled cells (searched only while they are at most
+    /// slowFraction of the cells), whether it is a clump (FillGuideSettings::clumpVolume), and
+    /// whether the field sends the cloud to it from the cells over their share (the target reads
+    /// formed but for the clump).
+    std::size_t largestClump = 0;
+    bool clump = false, clumpFill = false;
 };
 
 /// The fill guide of the cloud `x` (n positions, m) for `target`. `fillCount` is the number of
@@ -77,6 +94,11 @@ FillGuide buildFillGuide(const SdfFieldView& target, const Vec3f* x, std::size_t
 /// toward slowFraction: as its target's frames end, a cloud that is nearly formed comes to
 /// rest, while one that still lacks more than slowFraction fills on (its shape matters more).
 float fillScaleFor(const FillGuide& g, const FillGuideSettings& s, float settle = 1.f);
+
+/// The fill speed's share for a guide with a clump, where fillScaleFor gives 0 (the target reads
+/// formed but for it): clumpScale, falling with `settle` as fillScaleFor's formed share rises;
+/// 0 without a clump.
+float clumpScaleFor(const FillGuide& g, const FillGuideSettings& s, float settle = 1.f);
 
 /// How much the unfilled share of a target's cells must fall to count as progress.
 constexpr float kFillProgress = 0.005f;

@@ -40,6 +40,10 @@ struct ArrivalSteer {
     /// target's, or the shot's last, as planned when the target started).
     float settleFrames = 0.f;
     int endFrame = 0;
+    /// The cloud's count when the guide was last built: a clump (FillGuideSettings::clumpVolume)
+    /// is looked for only while the count holds between two guides; while the phase
+    /// transitions still change it they are still filling (thinning) the target.
+    uint64_t guideCount = 0;
 };
 
 /// Default-constructed: the parameter table's defaults (SimSettings::fromParams fills it).

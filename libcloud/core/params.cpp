@@ -105,6 +105,7 @@ std::vector<ParamInfo> makeTable() {
         real("control.fill_threshold", "1", "0.5", 0, 1, "arrive: a part of the target is unfilled where it holds less than this fraction of its share of the target's lattice fill"),
         integer("control.fill_every", "frames", "4", 1, 1000, "arrive: the fill guide (distance to the unfilled parts) is rebuilt every this many frames"),
         real("control.settle_time", "s", "2", 0, 1e4, "arrive: the cloud comes to rest in the last this-many seconds of a target's frames (to the next target's frame, or the last), as far as the fill has time to spare: before them a target with at most 10% of its parts unfilled stops filling (0 = the fill runs to the end)"),
+        real("control.fill_clump", "h^3", "1", 0, 1e3, "arrive: unfilled parts of the target connected over at least this volume are a clump, a part the cloud has not reached (the far tip of a target beside the source); once the cloud's count holds, a target formed but for a clump fills it from the parts holding more than their share, at half the fill speed (0 = the share of unfilled parts alone decides)"),
         real("control.fill_patience", "s", "1", 0, 1e4, "arrive: when the target's unfilled share has not fallen by 0.5% of its cells for this long, the fill drive fades out over as long again: the cloud rests where it cannot fill further (0 = never)"),
 
         // --- comparison controllers (paper Figs 13-16; libcloud/control/controllers.h) -------------
