@@ -29,6 +29,16 @@ target_compile_definitions(cloud_tests PRIVATE
     # the golden checksums (test_golden.cpp) hold for this build only
     CLOUD_GOLDEN_REFERENCE_BUILD=$<AND:$<CONFIG:Release>,$<STREQUAL:${CLOUD_MARCH},x86-64-v3>,$<CXX_COMPILER_ID:GNU>>)
 add_dependencies(cloud_tests cloudmorph)
+# catch_discover_tests hands ctest a CMake list: a ';' in a test case's name splits it into
+# entries that match no test case, which ctest then counts as passed without running anything.
+file(GLOB cloud_test_sources ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+foreach(src ${cloud_test_sources})
+    file(READ ${src} text)
+    string(REGEX MATCH "TEST_CASE\\(\"[^\"]*;[^\"]*\"" bad "${text}")
+    if(bad)
+        message(FATAL_ERROR "${src}: a test case's name holds ';', which ctest would split (never running it): ${bad}")
+    endif()
+endforeach()
 catch_discover_tests(cloud_tests TEST_SPEC "~[stability]~[meshes]")
 
 # Tests of the optional public meshes ([meshes]: Stanford bunny, dragon, ...), found at run time
