@@ -126,11 +126,13 @@ FillGuide buildFillGuide(const SdfFieldView& target, const Vec3f* x, std::size_t
     }
     if (out.holeCells == 0) return out;
     // Below slowFraction the fill slows with the share of unfilled cells, and a part the cloud
-    // has not reached may be too small to count in it: the connected sets of them.
+    // has not reached may be too small to count in it: the sets of them linked by steps of at
+    // most clumpGap cells along each axis.
     const double clumpCells = double(s.clumpVolume) / (double(c) * c * c);
     if (s.clumpVolume > 0.f && double(out.holeCells) <= double(s.slowFraction) * double(out.insideCells)) {
         std::vector<uint8_t> seen(cells, 0);
         std::vector<uint32_t> stack;
+        const int r = std::max(1, s.clumpGap), span = 2 * r + 1;  // the cube of cells one clump spans a step
         for (std::size_t id = 0; id < cells; ++id) {
             if (!hole[id] || seen[id]) continue;
             std::size_t size = 0;
@@ -141,8 +143,8 @@ FillGuide buildFillGuide(const SdfFieldView& target, const Vec3f* x, std::size_t
                 stack.pop_back();
                 ++size;
                 const int i = int(q % nx), j = int((q / nx) % ny), k = int(q / (nx * ny));
-                for (int d = 0; d < 27; ++d) {
-                    const int a = i + d % 3 - 1, b = j + (d / 3) % 3 - 1, e = k + d / 9 - 1;
+                for (int d = 0; d < span * span * span; ++d) {
+                    const int a = i + d % span - r, b = j + (d / span) % span - r, e = k + d / (span * span) - r;
                     if (a < 0 || b < 0 || e < 0 || a >= dim[0] || b >= dim[1] || e >= dim[2]) continue;
                     const std::size_t m = index(a, b, e);
                     if (hole[m] && !seen[m]) seen[m] = 1, stack.push_back(uint32_t(m));

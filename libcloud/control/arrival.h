@@ -52,11 +52,14 @@ struct FillGuideSettings {
     /// 0.886 at 0.7 (docs/READINGS.md).
     float sendFraction = 0.7f;
     std::size_t maxCells = std::size_t(1) << 23;  ///< the cell grows when the target's box needs more
-    /// m^3 (control.fill_clump): unfilled cells connected (26-neighbourhood) over at least this
-    /// volume are a clump, a part the cloud has not reached (the far tip of a target beside the
-    /// source), too few cells to count against formedFraction. A target with a clump is not
-    /// formed (0: no clumps).
+    /// m^3 (control.fill_clump): unfilled cells linked over at least this volume are a clump, a
+    /// part the cloud has not reached (the far tip of a target beside the source), too few cells
+    /// to count against formedFraction. A target with a clump is not formed (0: no clumps).
     float clumpVolume = 0.f;
+    /// Unfilled cells at most this many cells apart along each axis are linked: a far part the
+    /// cloud has partly reached reads as unfilled cells with a filled one or two between them
+    /// (1: the 26-neighbourhood).
+    int clumpGap = 2;
     /// The fill speed's share while a clump is filled (clumpScaleFor).
     float clumpScale = 0.5f;
     /// A target formed but for a clump fills it from the cells holding more than their share:
@@ -72,7 +75,7 @@ struct FillGuide {
     std::shared_ptr<const SdfField> field;
     /// The cells that can be unfilled (FillGuideSettings::depth, thinReach), and those that are.
     std::size_t insideCells = 0, holeCells = 0;
-    /// The largest connected set of unfilled cells (searched only while they are at most
+    /// The largest linked set of unfilled cells (searched only while they are at most
     /// slowFraction of the cells), whether it is a clump (FillGuideSettings::clumpVolume), and
     /// whether the field sends the cloud to it from the cells over their share (the target reads
     /// formed but for the clump).
