@@ -163,9 +163,9 @@ TEST_CASE("The fill guide finds the unfilled part of a target and points the clo
 }
 
 TEST_CASE("The fill guide finds a clump of unfilled cells too few to count against the target's cells", "[arrival]") {
-    // A box 1.2 m wide filled on the lattice but for a cube of 4^3 points by one face (a part the
-    // cloud has not reached), the points it lacks moved into the middle: fewer than 1% of the
-    // cells read unfilled, so the share alone counts the target as formed.
+    // A box 1.2 m wide filled on the lattice but for a cube of 4^3 points two spacings inside its
+    // +x face (a part the cloud has not reached), the points it lacks moved into the middle:
+    // fewer than 1% of the cells read unfilled, so the share alone counts the target as formed.
     ParamSet sdf;
     sdf.set("sdf.resolution", "64");
     const float d = 0.05f, o = 0.3f * d;  // the box's faces off the lattice's planes

@@ -21,7 +21,8 @@ namespace {
 constexpr uint32_t kStateMagic = 0x4B434D43;  // "CMCK"
 // 2: theta (empty unless microphysics.kessler); 3: the control-particle set; 4: the arrival
 // control's speed and fill guide; 5: the fill's progress (control.fill_patience); 6: the
-// target's fill speed; 7: its settle (control.settle_time)
+// target's fill speed; 7: its settle (control.settle_time); 8: the cloud's count at the last
+// guide (control.fill_clump)
 constexpr uint32_t kStateVersion = 8;
 
 template <typename T>
