@@ -4,7 +4,7 @@
 # of the device tool:
 #   carry [".gpu/cuda"], command:
 #   mkdir -p /tmp/g && tar -xJf .gpu/cuda/bundle.tar.xz -C /tmp/g && bash /tmp/g/gpu_check.sh
-# Everything the check prints is also written to $OUT (tests.txt, bench.txt, cli.txt, gpu.txt).
+# Everything the check prints also comes back as $OUT/gpu-check.tgz (tests.txt, bench.txt, cli.txt, gpu.txt, ...).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BUILD=${1:-build}

@@ -8,8 +8,12 @@ REPO=$PWD  # the device tool starts in the repository's root
 cd "$(dirname "$0")"
 BIN=$PWD
 export LD_LIBRARY_PATH=$PWD/lib
-OUT=${OUT:-/tmp/gpu-out}
-mkdir -p "$OUT"
+# The device tool returns at most 8 files: the parts are written to a work folder and come
+# back as one archive, $OUT/gpu-check.tgz.
+FINAL=${OUT:-/tmp/gpu-out}
+OUT=$(mktemp -d)
+mkdir -p "$FINAL"
+trap 'tar -czf "$FINAL/gpu-check.tgz" -C "$OUT" .' EXIT
 nvidia-smi --query-gpu=name,memory.total,driver_version,clocks.max.mem --format=csv | tee "$OUT/gpu.txt"
 timeout ${TESTS_S:-170} ./cloud_cuda_tests -d yes >"$OUT/tests.txt" 2>&1
 rc=$?
