@@ -21,6 +21,7 @@
 #include <cstring>
 #include <istream>
 #include <map>
+#include <memory>
 #include <numeric>
 #include <ostream>
 #include <vector>
@@ -132,7 +133,10 @@ public:
     std::size_t nMarks = 0;
     StageTimes times;
 
+    std::unique_ptr<LaunchProfile> profile;  // CLOUD_CUDA_PROFILE
+
     ~CudaSimImpl() {
+        if (profile) profile->print(stderr);
         if (pbfExec) cudaGraphExecDestroy(pbfExec);
         for (Mark& k : marks) cudaEventDestroy(k.a), cudaEventDestroy(k.b);
         if (pinned) cudaFreeHost(pinned);
@@ -501,7 +505,7 @@ struct DeviceStep {
     PhaseStats phaseRound(float dt) { return m.phaseOnDevice(dt); }
     bool patchLists(float, float) { return false; }  // the device rebuilds after a round
     void pbf(const FluidParams& fluid) {
-        if (m.core.S.cudaGraphs && !m.ex.debugSync && m.pbfLaunched)
+        if (m.core.S.cudaGraphs && !m.ex.debugSync && !m.ex.profile && m.pbfLaunched)
             m.pbfGraph(fluid);
         else
             m.pbfIterations(fluid);
@@ -538,6 +542,11 @@ CudaSimulation::CudaSimulation(const SimSettings& s, ParticleStore particles) : 
     CLOUD_CUDA_CHECK(cudaStreamCreateWithFlags(&m->ex.stream, cudaStreamNonBlocking));
     // CLOUD_CUDA_SYNC=1: synchronise and check after every launch (names the failing pass).
     m->ex.debugSync = std::getenv("CLOUD_CUDA_SYNC") != nullptr;
+    // CLOUD_CUDA_PROFILE=1: time every launch by name (synchronised), the table at the end.
+    if (std::getenv("CLOUD_CUDA_PROFILE")) {
+        m->profile = std::make_unique<LaunchProfile>();
+        m->ex.profile = m->profile.get();
+    }
     m->ops.ex = m->ex;
     m->ops.m = m.get();
     CLOUD_CUDA_CHECK(cudaMallocHost(&m->pinned, 16));

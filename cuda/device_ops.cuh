@@ -110,7 +110,9 @@ inline GridView buildCellGrid(const CudaExec& ex, const Vec3f* pos, std::size_t 
         std::size_t temp = 0;
         CLOUD_CUDA_CHECK(cub::DeviceRadixSort::SortPairs(nullptr, temp, k, v, cubItems(n), 0, bits, ex.stream));
         growBuffer(cubTemp, temp, false, ex.stream, "cub scratch");
-        CLOUD_CUDA_CHECK(cub::DeviceRadixSort::SortPairs(cubTemp.ptr, temp, k, v, cubItems(n), 0, bits, ex.stream));
+        ex.timed("cub-grid-sort", [&] {
+            CLOUD_CUDA_CHECK(cub::DeviceRadixSort::SortPairs(cubTemp.ptr, temp, k, v, cubItems(n), 0, bits, ex.stream));
+        });
     }
     const uint32_t* sk = k.Current();
     uint32_t* start = cellStart.ptr;
@@ -150,8 +152,10 @@ struct DeviceOps {
         std::size_t temp = 0;
         CLOUD_CUDA_CHECK(cub::DeviceSelect::Flagged(nullptr, temp, iota, flags, out, count, cubItems(n), ex.stream));
         growBuffer(cubTemp, temp, false, ex.stream, "cub scratch");
-        CLOUD_CUDA_CHECK(
-            cub::DeviceSelect::Flagged(cubTemp.ptr, temp, iota, flags, out, count, cubItems(n), ex.stream));
+        ex.timed("cub-select", [&] {
+            CLOUD_CUDA_CHECK(
+                cub::DeviceSelect::Flagged(cubTemp.ptr, temp, iota, flags, out, count, cubItems(n), ex.stream));
+        });
         uint32_t c = 0;
         read(&c, count, 1);
         return c;
@@ -166,7 +170,9 @@ struct DeviceOps {
         std::size_t temp = 0;
         CLOUD_CUDA_CHECK(cub::DeviceRadixSort::SortPairs(nullptr, temp, k, v, cubItems(n), 0, 63, ex.stream));
         growBuffer(cubTemp, temp, false, ex.stream, "cub scratch");
-        CLOUD_CUDA_CHECK(cub::DeviceRadixSort::SortPairs(cubTemp.ptr, temp, k, v, cubItems(n), 0, 63, ex.stream));
+        ex.timed("cub-sort-pairs", [&] {
+            CLOUD_CUDA_CHECK(cub::DeviceRadixSort::SortPairs(cubTemp.ptr, temp, k, v, cubItems(n), 0, 63, ex.stream));
+        });
         swapped = k.Current() != keys;
     }
     void scan(const uint32_t* in, uint32_t* out, std::size_t n) {
@@ -174,7 +180,9 @@ struct DeviceOps {
             std::size_t temp = 0;
             CLOUD_CUDA_CHECK(cub::DeviceScan::ExclusiveSum(nullptr, temp, in, out, cubItems(n), ex.stream));
             growBuffer(cubTemp, temp, false, ex.stream, "cub scratch");
-            CLOUD_CUDA_CHECK(cub::DeviceScan::ExclusiveSum(cubTemp.ptr, temp, in, out, cubItems(n), ex.stream));
+            ex.timed("cub-scan", [&] {
+                CLOUD_CUDA_CHECK(cub::DeviceScan::ExclusiveSum(cubTemp.ptr, temp, in, out, cubItems(n), ex.stream));
+            });
         }
         ex.parallelFor("ops-scan-total", 1,
                        [=] __device__(std::size_t) { out[n] = n > 0 ? out[n - 1] + in[n - 1] : 0u; });
@@ -190,7 +198,9 @@ struct DeviceOps {
     template <typename T>
     void read(T* dst, const T* src, std::size_t count) {
         if (count == 0) return;
-        CLOUD_CUDA_CHECK(cudaMemcpyAsync(dst, src, count * sizeof(T), cudaMemcpyDeviceToHost, ex.stream));
+        ex.timed("read-back", [&] {
+            CLOUD_CUDA_CHECK(cudaMemcpyAsync(dst, src, count * sizeof(T), cudaMemcpyDeviceToHost, ex.stream));
+        });
         CLOUD_CUDA_CHECK(cudaStreamSynchronize(ex.stream));
     }
 };

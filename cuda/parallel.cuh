@@ -5,6 +5,11 @@
 
 #include <cuda_runtime.h>
 
+#include <chrono>
+#include <cstdio>
+#include <map>
+#include <string>
+
 #include "libcloud/core/error.h"
 #include "libcloud/core/parallel.h"
 
@@ -25,10 +30,40 @@ __global__ void cloudParallelForKernel(std::size_t n, F f) {
     if (i < n) f(i);
 }
 
+/// CLOUD_CUDA_PROFILE=1: every launch and whole-array operation synchronised and timed on the
+/// host by name (launch overhead included), the table printed to stderr when the simulation
+/// ends. For finding the slow pass of a stage; the stage tables stay the figures to report.
+struct LaunchProfile {
+    struct Entry {
+        double ms = 0;
+        long calls = 0;
+    };
+    std::map<std::string, Entry> byName;
+    void print(std::FILE* f) const {
+        std::fprintf(f, "%-28s %12s %10s %12s\n", "launch (CLOUD_CUDA_PROFILE)", "total ms", "calls", "ms/call");
+        for (const auto& [name, e] : byName)
+            std::fprintf(f, "%-28s %12.3f %10ld %12.4f\n", name.c_str(), e.ms, e.calls, e.ms / double(e.calls));
+    }
+};
+
 struct CudaExec {
     static constexpr Backend backend = Backend::Cuda;
     cudaStream_t stream = nullptr;
-    bool debugSync = false;  ///< synchronise and check after every launch
+    bool debugSync = false;            ///< synchronise and check after every launch
+    LaunchProfile* profile = nullptr;  ///< CLOUD_CUDA_PROFILE: time every launch by name
+
+    /// Runs `f` (launches on `stream`); with a profile, synchronised before and after and timed as `name`.
+    template <typename F>
+    void timed(const char* name, const F& f) const {
+        if (!profile) return f();
+        CLOUD_CUDA_CHECK(cudaStreamSynchronize(stream));
+        const auto t0 = std::chrono::steady_clock::now();
+        f();
+        CLOUD_CUDA_CHECK(cudaStreamSynchronize(stream));
+        LaunchProfile::Entry& e = profile->byName[name];
+        e.ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+        ++e.calls;
+    }
 
     template <typename F>
     void parallelFor(const char* name, std::size_t n, const F& f, std::size_t /*grain: host only*/ = 0) const {
@@ -41,10 +76,12 @@ struct CudaExec {
             if (blockSize <= 0) blockSize = 256;
         }
         const std::size_t blocks = (n + blockSize - 1) / blockSize;
-        cloudParallelForKernel<F><<<unsigned(blocks), blockSize, 0, stream>>>(n, f);
-        cudaError_t err = cudaGetLastError();
-        if (err != cudaSuccess)
-            CLOUD_THROW(CudaError, "CUDA: launch of '" << name << "' failed: " << cudaGetErrorString(err));
+        timed(name, [&] {
+            cloudParallelForKernel<F><<<unsigned(blocks), blockSize, 0, stream>>>(n, f);
+            cudaError_t err = cudaGetLastError();
+            if (err != cudaSuccess)
+                CLOUD_THROW(CudaError, "CUDA: launch of '" << name << "' failed: " << cudaGetErrorString(err));
+        });
         if (debugSync) CLOUD_CUDA_CHECK(cudaStreamSynchronize(stream));
     }
     void synchronize() const { CLOUD_CUDA_CHECK(cudaStreamSynchronize(stream)); }
