@@ -75,20 +75,52 @@ double relDiff(double a, double b, double scale) { return std::abs(a - b) / std:
 struct FrameDiffs {
     double rho = 0, mom = 0, momScale = 0, iou = 0;
 };
-FrameDiffs compareFrames(const RunSummary& a, const RunSummary& b) {
+FrameDiffs compareFrames(const RunSummary& a, const RunSummary& b, bool sameCount = true) {
     REQUIRE(a.frames.size() == b.frames.size());
     FrameDiffs d;
     for (const auto& f : a.frames) d.momScale = std::max(d.momScale, f.metrics.meanMomentum);
     for (std::size_t k = 0; k < a.frames.size(); ++k) {
         const Metrics &x = a.frames[k].metrics, &y = b.frames[k].metrics;
         INFO("frame " << k);
-        CHECK(x.count == y.count);
+        if (sameCount) CHECK(x.count == y.count);
         CHECK(y.finite);
         d.rho = std::max(d.rho, relDiff(x.meanDensity, y.meanDensity, x.meanDensity));
         d.mom = std::max(d.mom, relDiff(x.meanMomentum, y.meanMomentum, d.momScale));
         d.iou = std::max(d.iou, std::abs(x.iou - y.iou));
     }
     return d;
+}
+
+/// How far the CPU moves from itself when every start position moves by about a float
+/// rounding (particles.jitter raised by 1e-6 and by 2e-6 of the spacing, 2-6e-8 m at these
+/// spacings): the worse of the two. A scene that starts on a lattice amplifies such a
+/// difference through the PBF iterations and the phase thresholds, as it amplifies the
+/// device's FMA rounding.
+FrameDiffs roundingSpread(const Scene& sc, const RunSummary& cpu) {
+    FrameDiffs worst;
+    for (double dj : {1e-6, 2e-6}) {
+        Scene moved = sc;
+        moved.params.set("particles.jitter", std::to_string(moved.params.getFloat("particles.jitter") + dj));
+        const FrameDiffs d = compareFrames(cpu, runOn(moved, Backend::Cpu), false);
+        worst.rho = std::max(worst.rho, d.rho), worst.mom = std::max(worst.mom, d.mom);
+        worst.iou = std::max(worst.iou, d.iou), worst.momScale = d.momScale;
+    }
+    return worst;
+}
+
+/// The device run b of scene sc tracks the CPU run a: each per-frame difference within twice
+/// the CPU's own rounding spread, plus a floor (mean density 1e-4 relative, momentum 1e-3 of its
+/// largest value, IoU 0.005: a few voxels). A pass that differs between the backends moves the
+/// metrics systematically, beyond what rounding does.
+void checkTracksCpu(const Scene& sc, const RunSummary& a, const RunSummary& b, const char* what) {
+    const FrameDiffs d = compareFrames(a, b), s = roundingSpread(sc, a);
+    std::printf(
+        "%s, %zu particles, %zu frames: device against CPU: mean-density rel %.3g, momentum %.3g (of max %.3g), IoU "
+        "%.3g; CPU against itself moved by rounding: %.3g, %.3g, %.3g\n",
+        what, a.particles, a.frames.size(), d.rho, d.mom, d.momScale, d.iou, s.rho, s.mom, s.iou);
+    CHECK(d.rho <= 2 * s.rho + 1e-4);
+    CHECK(d.mom <= 2 * s.mom + 1e-3);
+    CHECK(d.iou <= 2 * s.iou + 0.005);
 }
 
 /// at[id] = the index of the particle with that id (ids are 0..n-1 at the start; others: n).
@@ -232,21 +264,10 @@ TEST_CASE("CUDA: per-frame metrics agree with the CPU over 30 frames of a scene"
     Scene sc = sceneOf({ShapeSpec::sphere(Vec3f(0, 0.3f, 0), 0.3f)},
                        ShapeSpec::box(Vec3f(-0.3f, 0.05f, -0.25f), Vec3f(0.3f, 0.55f, 0.25f)), 30, 0.03f);
     const RunSummary a = runOn(sc, Backend::Cpu), b = runOn(sc, Backend::Cuda);
-    REQUIRE(a.frames.size() == b.frames.size());
-    // Tolerances: the per-particle differences start at float rounding (test above) and grow
-    // chaotically through the PBF iterations; the metrics are means over ~4000 particles, so
-    // they stay far closer than any particle. NOT YET MEASURED on a device (no card could be
-    // started on 2026-12-14): the expectation is mean density within 1e-4 relative, momentum
-    // within 1e-3 of its largest value, IoU within 1 voxel in a few thousand, and the
-    // tolerances leave a factor of ~10 above that. Replace with the measured figures.
-    const FrameDiffs d = compareFrames(a, b);
-    std::printf(
-        "30 frames, %zu particles: worst mean-density rel diff %.3g, momentum %.3g (of max %.3g), IoU %.3g; "
-        "final IoU cpu %.4f gpu %.4f\n",
-        a.particles, d.rho, d.mom, d.momScale, d.iou, a.frames.back().metrics.iou, b.frames.back().metrics.iou);
-    CHECK(d.rho < 1e-3);
-    CHECK(d.mom < 1e-2);
-    CHECK(d.iou < 1e-2);
+    // Measured on an H200 (2026-12-25): the device 4.0e-3, 0.30, 0.013 from the CPU; the CPU
+    // 7.6e-3, 0.32, 0.034 from itself with the start moved by rounding (the cloud is at rest:
+    // its largest mean momentum is 8.6e-6, so the momentum's relative figures are noise).
+    checkTracksCpu(sc, a, b, "30 frames");
 }
 
 TEST_CASE("CUDA: the arrival control (travel, fill guide, rest) tracks the CPU", "[cuda][sim][arrival]") {
@@ -259,31 +280,22 @@ TEST_CASE("CUDA: the arrival control (travel, fill guide, rest) tracks the CPU",
     REQUIRE(a.arrivals.size() == 1);
     REQUIRE(b.arrivals.size() == 1);
     CHECK(a.arrivals[0].speed == b.arrivals[0].speed);
-    const FrameDiffs d = compareFrames(a, b);
-    std::printf("arrival, %zu particles, 40 frames: worst mean-density rel diff %.3g, momentum %.3g, IoU %.3g\n",
-                a.particles, d.rho, d.mom, d.iou);
-    // The tolerances of the plain scene above: the guide is built on the host from positions
-    // that agree to those tolerances (cell counts can differ where a particle sits on a face).
-    CHECK(d.rho < 1e-3);
-    CHECK(d.mom < 1e-2);
-    CHECK(d.iou < 1e-2);
+    // The guide is built on the host from positions that agree to rounding (cell counts can
+    // differ where a particle sits on a face). Measured on an H200 (2026-12-25): the device
+    // 4.2e-4, 9.4e-5, 2.6e-3 from the CPU; the CPU 1.1e-3, 2.5e-4, 2.6e-3 from itself.
+    checkTracksCpu(sc, a, b, "arrival");
 }
 
 namespace {
 
 /// A sphere settling into a box for 20 frames with one parameter set (a pass that reads the
-/// target per particle), on both backends, within the tolerances of the plain scene above
-/// (such a pass adds no reduction).
+/// target per particle), on both backends, tracking as checkTracksCpu says.
 void checkSettlingTracksCpu(const char* key, const char* value) {
     Scene sc = sceneOf({ShapeSpec::sphere(Vec3f(0, 0.3f, 0), 0.3f)},
                        ShapeSpec::box(Vec3f(-0.3f, 0.05f, -0.25f), Vec3f(0.3f, 0.55f, 0.25f)), 20, 0.04f);
     sc.params.set(key, value);
     const RunSummary a = runOn(sc, Backend::Cpu), b = runOn(sc, Backend::Cuda);
-    const FrameDiffs d = compareFrames(a, b);
-    std::printf("%s %s, %zu particles, 20 frames: worst mean-density rel diff %.3g, IoU %.3g\n", key, value,
-                a.particles, d.rho, d.iou);
-    CHECK(d.rho < 1e-3);
-    CHECK(d.iou < 1e-2);
+    checkTracksCpu(sc, a, b, (std::string(key) + " " + value).c_str());
 }
 
 }  // namespace
@@ -291,6 +303,8 @@ void checkSettlingTracksCpu(const char* key, const char* value) {
 TEST_CASE("CUDA: partial cohesion toward the filled profile tracks the CPU", "[cuda][sim]") {
     // fluid.cohesion corrects under-density against the filled-target profile (the
     // "filled-rest" pass, one SDF sample a particle): the same pass bodies on both backends.
+    // Measured on an H200 (2026-12-25): the device 1.3e-3 (density) and 4.5e-3 (IoU) from the
+    // CPU; the CPU 1.8e-3 and 0.027 from itself.
     checkSettlingTracksCpu("fluid.cohesion", "0.1");
 }
 
@@ -366,7 +380,7 @@ TEST_CASE("CUDA: the Kessler microphysics conserves water and tracks the CPU", "
     REQUIRE(a.frames.size() == b.frames.size());
     const Metrics& m0 = b.frames.front().metrics;
     REQUIRE(m0.hasTheta);
-    double worstTheta = 0, worstLiquid = 0, worstHeight = 0;
+    double worstTheta = 0, worstLiquid = 0, worstHeight = 0, exchanged = 0;
     for (std::size_t k = 0; k < b.frames.size(); ++k) {
         const Metrics &x = a.frames[k].metrics, &y = b.frames[k].metrics;
         INFO("frame " << k);
@@ -377,6 +391,7 @@ TEST_CASE("CUDA: the Kessler microphysics conserves water and tracks the CPU", "
         worstTheta = std::max(worstTheta, std::abs(x.meanTheta - y.meanTheta));
         worstLiquid = std::max(worstLiquid, relDiff(x.liquid, y.liquid, x.liquid));
         worstHeight = std::max(worstHeight, std::abs(x.meanHeight - y.meanHeight));
+        exchanged = std::max(exchanged, std::abs(y.liquid - m0.liquid));
     }
     const Metrics &x = a.frames.back().metrics, &y = b.frames.back().metrics;
     std::printf(
@@ -384,8 +399,11 @@ TEST_CASE("CUDA: the Kessler microphysics conserves water and tracks the CPU", "
         "liquid rel %.3g, height %.3g m\n",
         a.particles, m0.meanHeight, x.meanHeight, y.meanHeight, worstTheta, worstLiquid, worstHeight);
     CHECK(y.meanHeight > m0.meanHeight + 0.005);  // it rose on the device too
-    CHECK(y.liquid > m0.liquid);                  // and condensed
-    // expf/powf within 2 ulps and FMA on the device: means over ~1,800 particles.
+    // and liquid and vapor exchanged (as the CPU's Kessler run checks; here the start is
+    // below saturation, so liquid evaporates: -1.4% by frame 20 on both backends)
+    CHECK(exchanged > 0.01 * m0.liquid);
+    // expf/powf within 2 ulps and FMA on the device: means over ~1,800 particles. Measured
+    // on an H200 (2026-12-25): 7.0e-8 K, 1.3e-8 relative and 2.3e-8 m.
     CHECK(worstTheta < 1e-3);
     CHECK(worstLiquid < 1e-3);
     CHECK(worstHeight < 1e-4);
