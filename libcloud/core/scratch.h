@@ -13,10 +13,10 @@
 namespace cloud {
 
 /// Slots in a block: cellsOf (phase_step.h) sorts the sites and finds their cells in 7;
-/// a kind of transition (startKind, finishKind) takes those and 4 more; uniqueKeys
+/// a kind of transition (startKind, finishKind) takes those and 5 more; uniqueKeys
 /// (splat_step.h) sorts and deduplicates keys in 6.
 constexpr int kCellsSlots = 7;
-constexpr int kKindSlots = kCellsSlots + 4;
+constexpr int kKindSlots = kCellsSlots + 5;
 constexpr int kUniqueSlots = 6;
 
 enum class Scratch : int {

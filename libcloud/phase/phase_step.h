@@ -76,34 +76,29 @@ struct RestRule {
 
 /// Shares `budget[0]` among the cells of `colour` (cellQuotas of the host code before):
 /// first takes from the budget what the previous colour made (counts of its cells), then
-/// writes quota[g] for the cells of this colour. Serial (one thread): a few thousand cells.
-CLOUD_HD_INLINE void shareBudget(int colour, uint32_t cells, const uint64_t* cellKey, const uint32_t* cellFirst,
+/// writes quota[g] for the cells of this colour. The cells of colour c are
+/// [colourStart[c], colourStart[c + 1]) (sorted by key), so the sites of this colour and of
+/// later ones come from cellFirst. Serial (one thread) over this colour's and the previous
+/// colour's cells.
+CLOUD_HD_INLINE void shareBudget(int colour, const uint32_t* colourStart, const uint32_t* cellFirst,
                                  const uint32_t* made, long long* budget, long long* quota) {
     if (colour > 0)
-        for (uint32_t g = 0; g < cells; ++g)
-            if (keyColour(cellKey[g]) == colour - 1) budget[0] -= made[g];
+        for (uint32_t g = colourStart[colour - 1]; g < colourStart[colour]; ++g) budget[0] -= made[g];
     if (colour > 7) return;
-    long long sites = 0, later = 0;
-    for (uint32_t g = 0; g < cells; ++g) {
-        const int c = keyColour(cellKey[g]);
-        const long long sz = cellFirst[g + 1] - cellFirst[g];
-        if (c == colour) sites += sz;
-        if (c > colour) later += sz;
-    }
+    const uint32_t g0 = colourStart[colour], g1 = colourStart[colour + 1];
+    const long long sites = cellFirst[g1] - cellFirst[g0];
+    const long long later = cellFirst[colourStart[8]] - cellFirst[g1];
     long long b = budget[0];
-    for (uint32_t g = 0; g < cells; ++g)
-        if (keyColour(cellKey[g]) == colour) quota[g] = 0;
+    for (uint32_t g = g0; g < g1; ++g) quota[g] = 0;
     if (sites == 0 || b <= 0) return;
     b = (long long)(double(b) * double(sites) / double(sites + later) + 0.5);
     if (b <= 0) b = 1;
     long long given = 0;
-    for (uint32_t g = 0; g < cells; ++g)
-        if (keyColour(cellKey[g]) == colour) {
-            quota[g] = (long long)(double(b) * double(cellFirst[g + 1] - cellFirst[g]) / double(sites));
-            given += quota[g];
-        }
-    for (uint32_t g = 0; g < cells && given < b; ++g)
-        if (keyColour(cellKey[g]) == colour) ++quota[g], ++given;
+    for (uint32_t g = g0; g < g1; ++g) {
+        quota[g] = (long long)(double(b) * double(cellFirst[g + 1] - cellFirst[g]) / double(sites));
+        given += quota[g];
+    }
+    for (uint32_t g = g0; g < g1 && given < b; ++g) ++quota[g], ++given;
 }
 
 /// The sites of one kind grouped into cells: `site` sorted by key, cell g holds
@@ -149,13 +144,15 @@ Cells cellsOf(Ops& ops, const uint64_t* key, const uint32_t* sites, std::size_t 
 }
 
 /// One kind's cells and the storage they write: kMaxPerSite records a site, each cell's
-/// record count and quota. Scratch slots slot .. slot + 10 (cellsOf takes the first 7).
+/// record count and quota, and where each colour's cells start (9 entries: the 8 colours,
+/// then the cell count). Scratch slots slot .. slot + 11 (cellsOf takes the first 7).
 template <class Rec>
 struct Kind {
     Cells cells;
     Rec* rec = nullptr;
     uint32_t* count = nullptr;
     long long* quota = nullptr;
+    uint32_t* colourStart = nullptr;
 };
 
 /// Each colour in turn: share the budget among its cells (one serial pass), then run
@@ -167,10 +164,10 @@ void byColour(Ops& ops, const Kind<Rec>& kind, long long* budget, const char* na
     Rec* rec = kind.rec;
     uint32_t* made = kind.count;
     long long* quota = kind.quota;
+    const uint32_t* colourStart = kind.colourStart;
     for (int colour = 0; colour <= 8; ++colour) {
-        ex.parallelFor("phase-quota", 1, [=] CLOUD_HD(std::size_t) {
-            shareBudget(colour, c.count, c.key, c.first, made, budget, quota);
-        });
+        ex.parallelFor("phase-quota", 1,
+                       [=] CLOUD_HD(std::size_t) { shareBudget(colour, colourStart, c.first, made, budget, quota); });
         if (colour == 8) break;
         ex.parallelFor(
             name, c.count,
@@ -251,6 +248,14 @@ Kind<Rec> startKind(Ops& ops, const uint64_t* key, const uint32_t* sites, std::s
     k.rec = ops.template scratch<Rec>(slot + 7, ns * kMaxPerSite);
     k.count = ops.template scratch<uint32_t>(slot + 8, k.cells.count + 1);
     k.quota = ops.template scratch<long long>(slot + 9, k.cells.count);
+    uint32_t* colourStart = k.colourStart = ops.template scratch<uint32_t>(slot + 11, 9);
+    const Cells c = k.cells;
+    // Cell g starts every colour after the previous cell's, up to its own (the count: 8).
+    ops.ex.parallelFor("phase-colours", std::size_t(c.count) + 1, [=] CLOUD_HD(std::size_t g) {
+        const int at = g < c.count ? keyColour(c.key[g]) : 8;
+        const int before = g > 0 ? keyColour(c.key[g - 1]) : -1;
+        for (int colour = before + 1; colour <= at; ++colour) colourStart[colour] = uint32_t(g);
+    });
     return k;
 }
 
