@@ -125,6 +125,7 @@ inline GridView buildCellGrid(const CudaExec& ex, const Vec3f* pos, std::size_t 
 /// The Ops of libcloud/core/host_ops.h on the device. Scratch persists between calls (it only grows).
 struct DeviceOps {
     CudaExec ex;
+    bool eagerAirMemo = true;  // phase_step.h's condense: every air spot's density first, one thread a spot
     DeviceBuffer<uint64_t> slots[int(Scratch::Count)];  // libcloud/core/scratch.h
     DeviceBuffer<uint8_t> cubTemp;
     struct Grid {

@@ -14,36 +14,12 @@
 #include "vdb/coverage.h"
 #include "vdb/run_scene.h"
 #include "vdb/shapes_io.h"
+#include "tests/sdf_util.h"
 
 using namespace cloud;
+using testutil::analyticField;
 
 namespace {
-
-// A dense SDF filled from an analytic signed distance function (exact, no mesher).
-template <typename F>
-SdfField analyticField(Vec3f lo, Vec3f hi, float voxel, const F& phi) {
-    SdfField f;
-    f.voxel = voxel;
-    f.origin = lo;
-    for (int a = 0; a < 3; ++a) f.n[a] = int(std::ceil((hi[a] - lo[a]) / voxel)) + 1;
-    const SdfFieldView v = f.view();
-    f.phi.resize(std::size_t(f.n[0]) * f.n[1] * f.n[2]);
-    f.grad.resize(f.phi.size());
-    for (int k = 0; k < f.n[2]; ++k)
-        for (int j = 0; j < f.n[1]; ++j)
-            for (int i = 0; i < f.n[0]; ++i) {
-                const Vec3f p = lo + Vec3f(float(i), float(j), float(k)) * voxel;
-                const std::size_t id = v.index(i, j, k);
-                f.phi[id] = phi(p);
-                const float e = 1e-3f;
-                Vec3f g((phi(p + Vec3f(e, 0, 0)) - phi(p - Vec3f(e, 0, 0))),
-                        (phi(p + Vec3f(0, e, 0)) - phi(p - Vec3f(0, e, 0))),
-                        (phi(p + Vec3f(0, 0, e)) - phi(p - Vec3f(0, 0, e))));
-                const float l = length(g);
-                f.grad[id] = l > 0 ? g / l : Vec3f(0, 0, 0);
-            }
-    return f;
-}
 
 // Exact signed distance of the box [-a, a] (half extents a).
 float boxPhi(const Vec3f& p, const Vec3f& a) {

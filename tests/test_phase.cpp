@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 
 #include <tbb/global_control.h>
 
@@ -12,6 +13,7 @@
 #include "libcloud/phase/phase.h"
 #include "libcloud/pbf/simulation.h"
 #include "tests/phase_util.h"
+#include "tests/sdf_util.h"
 #include "vdb/run_scene.h"
 #include "vdb/shapes_io.h"
 
@@ -202,6 +204,66 @@ TEST_CASE("Phase transitions are identical whatever the thread count", "[phase][
     CHECK(a.meanDensity == b.meanDensity);  // bit for bit
     CHECK(a.meanMomentum == b.meanMomentum);
     CHECK(a.iou == b.iou);
+}
+
+TEST_CASE("A condensation round computing every air spot's density first gives the lazy round's bits",
+          "[phase][determinism]") {
+    // The device computes each air spot's cloud density before the cells run (a cell is one
+    // thread there); the host when a site first tries the spot. A jittered ball at rest inside
+    // a larger ball target, air parcels on the target's lattice points: both orders on the
+    // host, compared bit for bit, cell spots included.
+    ParamSet p;
+    p.set("particles.spacing", "0.05");
+    const SimSettings s = SimSettings::fromParams(p);
+    const float d = s.spacing;
+    const SdfField target = testutil::analyticField(Vec3f(-0.5f, -0.5f, -0.5f), Vec3f(0.5f, 0.5f, 0.5f), 0.025f,
+                                                    [](const Vec3f& q) { return length(q) - 0.35f; });
+    ParticleStore P0;
+    AirParcels air0;
+    uint32_t r = 7;
+    auto jitter = [&] {
+        r = r * 1664525u + 1013904223u;
+        return 0.2f * d * (float(r >> 8) / float(1u << 24) - 0.5f);
+    };
+    for (int k = -7; k <= 7; ++k)
+        for (int j = -7; j <= 7; ++j)
+            for (int i = -7; i <= 7; ++i) {
+                const Vec3f q = Vec3f(float(i), float(j), float(k)) * d;
+                if (length(q) < 0.27f) {
+                    P0.x.push_back(q + Vec3f(jitter(), jitter(), jitter()));
+                } else if (length(q) < 0.35f) {
+                    air0.x.push_back(q), air0.mass.push_back(s.mass), air0.vapor.push_back(0.8f * s.mass);
+                    air0.id.push_back(uint32_t(air0.id.size()));
+                }
+            }
+    prepareParticles(s, P0);
+    P0.p = P0.x;
+    for (uint32_t i = 0; i < P0.size(); ++i) P0.id.push_back(i);
+    NeighborGrid g;
+    const std::vector<float> rho = testutil::exactDensities(g, P0, s.h);
+    PhaseSettings ph = phaseSettingsFromParams(p, s);
+    ph.condense = true;
+    auto round = [&](bool eager, ParticleStore& P, AirParcels& air) {
+        P = P0, air = air0;
+        PhaseWorkspace ws;
+        ws.setEagerAirMemo(eager);
+        uint32_t nextId = uint32_t(P0.size());
+        return applyPhaseTransitions(ws, ph, P, air, rho.data(), g.neighbors(), target.view(), s.dt(), 0, nextId);
+    };
+    ParticleStore lazyP, eagerP;
+    AirParcels lazyAir, eagerAir;
+    const PhaseStats a = round(false, lazyP, lazyAir), b = round(true, eagerP, eagerAir);
+    INFO(P0.size() << " particles, " << air0.size() << " parcels: condensed " << a.condensed << " and " << b.condensed);
+    REQUIRE(a.condensed > 100);
+    CHECK(b.condensed == a.condensed);
+    REQUIRE(eagerP.size() == lazyP.size());
+    REQUIRE(eagerAir.size() == lazyAir.size());
+    CHECK(std::memcmp(eagerP.x.data(), lazyP.x.data(), lazyP.size() * sizeof(Vec3f)) == 0);
+    CHECK(std::memcmp(eagerP.v.data(), lazyP.v.data(), lazyP.size() * sizeof(Vec3f)) == 0);
+    CHECK(eagerP.mass == lazyP.mass);
+    CHECK(eagerP.water == lazyP.water);
+    CHECK(eagerP.id == lazyP.id);
+    CHECK(eagerAir.id == lazyAir.id);
 }
 
 TEST_CASE("Equal volumes: no air parcels, no phase stage", "[phase][effects]") {

@@ -18,7 +18,8 @@ struct HostOps {
     TbbExec ex;
     std::vector<uint64_t> slots[int(Scratch::Count)];  // 8-byte aligned scratch
     NeighborGrid grids[int(GridSlot::Count)];
-    std::size_t growths = 0;  // how many times scratch() had to reallocate a slot
+    std::size_t growths = 0;    // how many times scratch() had to reallocate a slot
+    bool eagerAirMemo = false;  // phase_step.h's condense: the air spots' densities when first tried
 
     /// Scratch memory for `count` T in slot `slot` (libcloud/core/scratch.h; contents not kept
     /// between calls).

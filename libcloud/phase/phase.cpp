@@ -48,6 +48,7 @@ std::size_t PhaseWorkspace::growths() const { return mImpl->growths + mImpl->sto
 const uint32_t* PhaseWorkspace::keepAt() const {
     return reinterpret_cast<const uint32_t*>(mImpl->slots[int(Scratch::KeepAt)].data());
 }
+void PhaseWorkspace::setEagerAirMemo(bool on) { mImpl->eagerAirMemo = on; }
 std::size_t PhaseWorkspace::bytes() const {
     const HostPhaseOps& o = *mImpl;
     std::size_t b = 0;

@@ -105,6 +105,10 @@ public:
     /// keepAt()[i] after it, removed where keepAt()[i] == keepAt()[i + 1]; the condensed ones
     /// follow from keepAt()[n] (n + 1 entries, n the count before; valid until the next round).
     const uint32_t* keepAt() const;
+    /// Whether a condensation round computes every air spot's cloud density before its cells
+    /// run (the device's order: there a cell is one thread) or when a site first tries the spot
+    /// (the host's default). The same function of the same inputs: the same bits either way.
+    void setEagerAirMemo(bool on);
     struct Impl;
 
 private:

@@ -406,7 +406,23 @@ Made<NewCloud> condense(Ops& ops, const PhaseSettings& s, const PhaseState& st, 
     // The cloud part at each spot a parcel may take, once a round (a row per parcel).
     const int per = s.cellSpots ? kAirSpots : 1;
     float* memo = ops.template scratch<float>(Scratch::AirCloudDensity, A * std::size_t(per));
-    ops.ex.parallelFor("phase-clear", A * std::size_t(per), [=] CLOUD_HD(std::size_t a) { memo[a] = kAirUnknown; });
+    if (ops.eagerAirMemo) {
+        // Every spot's cloud part before the cells run, one thread a spot (Ops::eagerAirMemo:
+        // the device, where a cell is one thread). What a site would compute on first trying the
+        // spot, so the same bits; a spot outside the target is never tried (airRoom).
+        ops.ex.parallelFor("phase-air-memo", A * std::size_t(per), [=] CLOUD_HD(std::size_t e) {
+            const std::size_t a = e / std::size_t(per);
+            const int k = int(e % std::size_t(per));
+            const Vec3f qk = airSpot(ax[a], k, half);
+            float sum = 0.f;
+            if (k > 0 && !(target.phiAt(qk) < 0.f))
+                memo[e] = kAirUnknown;
+            else
+                memo[e] = cloudDensityWithin(cg, P, qk, am[a], h, md2, bound, sum) ? sum : kAirNotWithin;
+        });
+    } else {
+        ops.ex.parallelFor("phase-clear", A * std::size_t(per), [=] CLOUD_HD(std::size_t a) { memo[a] = kAirUnknown; });
+    }
     byColour(ops, kind, budget, "phase-condense", [=] CLOUD_HD(std::size_t g, long long q, NewCloud* out) -> uint32_t {
         uint32_t m = 0;
         for (uint32_t k = c.first[g]; k < c.first[g + 1] && m < q; ++k) {
@@ -656,6 +672,7 @@ void compact(Ops& ops, const PhaseState& st, const uint8_t* removed, const uint8
 ///   ParticlesView cloudOut(m, uint32_t*& id)  storage for the next cloud (m particles)
 ///   void airOut(m, Vec3f*&, float*&, float*&, uint32_t*&)  storage for the next air
 ///   void commit(cloudCount, airCount)   the out storage becomes the state
+///   bool eagerAirMemo                   condense computes every air spot's density first
 template <class Ops>
 PhaseStats phaseRound(Ops& ops, const PhaseSettings& s, const PhaseState& st, const float* rho, NeighborView nb,
                       const SdfFieldView& target, float dt, long frame, uint32_t& nextId) {
