@@ -65,8 +65,10 @@ struct CudaExec {
         ++e.calls;
     }
 
+    /// `grain` 1 (items heavy and uneven, like a cell of phase sites): one thread a block, so
+    /// that the items run on separate warps and SMs instead of diverging inside one warp.
     template <typename F>
-    void parallelFor(const char* name, std::size_t n, const F& f, std::size_t /*grain: host only*/ = 0) const {
+    void parallelFor(const char* name, std::size_t n, const F& f, std::size_t grain = 0) const {
         if (n == 0) return;
         // Block size from the occupancy API, cached once per functor type.
         static int blockSize = 0;
@@ -75,9 +77,10 @@ struct CudaExec {
             CLOUD_CUDA_CHECK(cudaOccupancyMaxPotentialBlockSize(&minGrid, &blockSize, cloudParallelForKernel<F>, 0, 0));
             if (blockSize <= 0) blockSize = 256;
         }
-        const std::size_t blocks = (n + blockSize - 1) / blockSize;
+        const int threads = grain == 1 ? 1 : blockSize;
+        const std::size_t blocks = (n + threads - 1) / threads;
         timed(name, [&] {
-            cloudParallelForKernel<F><<<unsigned(blocks), blockSize, 0, stream>>>(n, f);
+            cloudParallelForKernel<F><<<unsigned(blocks), threads, 0, stream>>>(n, f);
             cudaError_t err = cudaGetLastError();
             if (err != cudaSuccess)
                 CLOUD_THROW(CudaError, "CUDA: launch of '" << name << "' failed: " << cudaGetErrorString(err));
