@@ -2,8 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <climits>
 #include <cstdint>
-#include <queue>
+#include <cstring>
 #include <vector>
 
 #include <tbb/parallel_for.h>
@@ -15,6 +16,54 @@ namespace {
 
 /// The radius (m) of a sphere of the volume that `fillCount` lattice points at `spacing` m
 /// fill: how far the fill carries cloud across a target.
+/// A monotone priority queue (radix heap) of non-negative float keys, as Dijkstra uses one:
+/// it pops keys in non-decreasing order as long as no key pushed is below the last one
+/// popped. A non-negative float's bits order as the float, so the keys are their bits; an
+/// item sits in the bucket of the highest bit where its key differs from the last key popped.
+class RadixQueue {
+public:
+    bool empty() const { return mSize == 0; }
+    void push(float key, uint32_t id) {
+        const uint32_t k = bitsOf(key);
+        mBuckets[bucketOf(k)].push_back({k, id});
+        ++mSize;
+    }
+    /// The item with the smallest key (any of them where several tie).
+    std::pair<float, uint32_t> pop() {
+        if (mBuckets[0].empty()) {
+            int b = 1;
+            while (mBuckets[b].empty()) ++b;
+            // The bucket's smallest key becomes the last one popped: every other key of the
+            // bucket then differs from it below bit b - 1, so they all move to lower buckets.
+            uint32_t lo = UINT32_MAX;
+            for (const Item& it : mBuckets[b]) lo = std::min(lo, it.key);
+            mLast = lo;
+            for (const Item& it : mBuckets[b]) mBuckets[bucketOf(it.key)].push_back(it);
+            mBuckets[b].clear();
+        }
+        const Item it = mBuckets[0].back();
+        mBuckets[0].pop_back();
+        --mSize;
+        float key;
+        std::memcpy(&key, &it.key, sizeof key);
+        return {key, it.id};
+    }
+
+private:
+    struct Item {
+        uint32_t key, id;
+    };
+    static uint32_t bitsOf(float f) {
+        uint32_t k;
+        std::memcpy(&k, &f, sizeof k);
+        return k;
+    }
+    int bucketOf(uint32_t k) const { return k == mLast ? 0 : 32 - __builtin_clz(k ^ mLast); }
+    std::vector<Item> mBuckets[33];
+    uint32_t mLast = 0;
+    std::size_t mSize = 0;
+};
+
 double fillRadius(std::size_t fillCount, float spacing) {
     const double volume = double(fillCount) * double(spacing) * spacing * spacing;
     return std::cbrt(3.0 * volume / (4.0 * double(kPi)));
@@ -161,29 +210,37 @@ FillGuide buildFillGuide(const SdfFieldView& target, const Vec3f* x, std::size_t
     // Dijkstra from the unfilled cells over the 26-neighbourhood; a step through a cell outside
     // the target costs outsideCost times its length.
     std::vector<float> dist(cells, INFINITY);
-    using Item = std::pair<float, uint32_t>;
-    std::priority_queue<Item, std::vector<Item>, std::greater<Item>> queue;
+    // A step's cost is positive and float addition is monotone, so Dijkstra's distances are
+    // the least float path sums whatever order equal keys pop in.
+    RadixQueue queue;
     for (std::size_t id = 0; id < cells; ++id)
-        if (hole[id]) dist[id] = 0.f, queue.push({0.f, uint32_t(id)});
-    float stepLen[27];
+        if (hole[id]) dist[id] = 0.f, queue.push(0.f, uint32_t(id));
+    // Each step's cost inside and outside the target, and its offset in the cell array.
+    float stepIn[27], stepOut[27];
+    int64_t stepOffset[27];
     for (int d = 0; d < 27; ++d) {
         const int di = d % 3 - 1, dj = (d / 3) % 3 - 1, dk = d / 9 - 1;
-        stepLen[d] = c * std::sqrt(float(di * di + dj * dj + dk * dk));
+        stepIn[d] = c * std::sqrt(float(di * di + dj * dj + dk * dk));
+        stepOut[d] = stepIn[d] * s.outsideCost;
+        stepOffset[d] = int64_t(di) + int64_t(nx) * (int64_t(dj) + int64_t(ny) * int64_t(dk));
     }
     while (!queue.empty()) {
-        const auto [dq, id] = queue.top();
-        queue.pop();
+        const auto [dq, id] = queue.pop();
         if (dq > dist[id]) continue;
         const int i = int(id % nx), j = int((id / nx) % ny), k = int(id / (nx * ny));
+        // A cell off the box's faces has all 26 neighbours.
+        const bool inner = i > 0 && j > 0 && k > 0 && i + 1 < dim[0] && j + 1 < dim[1] && k + 1 < dim[2];
         for (int d = 0; d < 27; ++d) {
             if (d == 13) continue;
-            const int a = i + d % 3 - 1, b = j + (d / 3) % 3 - 1, e = k + d / 9 - 1;
-            if (a < 0 || b < 0 || e < 0 || a >= dim[0] || b >= dim[1] || e >= dim[2]) continue;
-            const std::size_t m = index(a, b, e);
-            const float w = stepLen[d] * (phi[m] < 0.f ? 1.f : s.outsideCost);
+            if (!inner) {
+                const int a = i + d % 3 - 1, b = j + (d / 3) % 3 - 1, e = k + d / 9 - 1;
+                if (a < 0 || b < 0 || e < 0 || a >= dim[0] || b >= dim[1] || e >= dim[2]) continue;
+            }
+            const std::size_t m = std::size_t(int64_t(id) + stepOffset[d]);
+            const float w = phi[m] < 0.f ? stepIn[d] : stepOut[d];
             if (dq + w < dist[m]) {
                 dist[m] = dq + w;
-                queue.push({dist[m], uint32_t(m)});
+                queue.push(dist[m], uint32_t(m));
             }
         }
     }
