@@ -258,7 +258,8 @@ public:
     };
 
     // ---- neighbours -----------------------------------------------------------------------
-    NeighborView lists() const { return {stride, exactCount.ptr, exactIndex.ptr, n}; }
+    /// The exact lists, interleaved (NeighborView: entry e of i at i + e n), as the candidates.
+    NeighborView lists() const { return {stride, exactCount.ptr, exactIndex.ptr, n, n}; }
 
     template <typename K>
     void radixSort(cub::DoubleBuffer<K>& keys, cub::DoubleBuffer<uint32_t>& vals, int endBit) {
@@ -292,10 +293,10 @@ public:
         const uint32_t* ccount = candCount.ptr;
         uint32_t* out = exactIndex.ptr;
         uint32_t* ocount = exactCount.ptr;
-        const std::size_t s = stride;
+        const std::size_t rows = n;
         const float h2 = core.S.h * core.S.h;
         ex.parallelFor("neighbors-filter", n, [=] CLOUD_HD(std::size_t i) {
-            ocount[i] = NeighborBodies::filter(pos, i, cand + i * s, ccount[i], h2, out + i * s);
+            ocount[i] = NeighborBodies::filter(pos, i, cand + i, ccount[i], h2, out + i, rows);
         });
     }
 
@@ -346,8 +347,9 @@ public:
             uint32_t* index = candIndex.ptr;
             uint32_t* most = dFlag + 1;
             const uint32_t s = stride;
+            const std::size_t rows = n;  // interleaved rows (NeighborView)
             ex.parallelFor("neighbors", n, [=] __device__(std::size_t i) {
-                const uint32_t c = NeighborBodies::gather(g, pos, i, radius, s, index + i * std::size_t(s));
+                const uint32_t c = NeighborBodies::gather(g, pos, i, radius, s, index + i, rows);
                 count[i] = c;
                 if (!NeighborBodies::fits(c, s)) atomicMax(most, c);
             });

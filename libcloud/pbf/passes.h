@@ -45,7 +45,7 @@ CLOUD_HD_INLINE float densityAt(std::size_t i, const Vec3f* x, const float* mass
     using F = typename L::F;
     const LaneVec<F> xi(x[i]);
     F r = L::first(mass[i] * poly6(0.f, kn));
-    for (std::size_t k = nb.begin(i), ke = nb.end(i); k < ke; k += L::width) {
+    for (std::size_t k = nb.begin(i), ke = nb.end(i); k < ke; k += L::width * nb.step()) {
         const auto b = L::block(nb.index, k, ke, i, nb.n);
         r += L::gather(mass, b) * poly6(length2(xi - L::gather(x, b)), kn);
     }
@@ -67,7 +67,7 @@ CLOUD_HD_INLINE Vec3f weightedGradSum(std::size_t i, const Vec3f* x, NeighborVie
     using F = typename L::F;
     const LaneVec<F> xi(x[i]);
     LaneVec<F> s;
-    for (std::size_t k = nb.begin(i), ke = nb.end(i); k < ke; k += L::width) {
+    for (std::size_t k = nb.begin(i), ke = nb.end(i); k < ke; k += L::width * nb.step()) {
         const auto b = L::block(nb.index, k, ke, i, nb.n);
         const LaneVec<F> r = xi - L::gather(x, b);
         s += r * (spikyGradFactor(length2(r), kn) * weight(b));
@@ -154,7 +154,7 @@ void lambdaPass(const Exec& ex, std::size_t n, const Vec3f* p, const float* mass
         F rl = L::first(mass[i] * poly6(0.f, kn));
         LaneVec<F> gl;
         F sl(0.f);
-        for (std::size_t k = nb.begin(i), ke = nb.end(i); k < ke; k += L::width) {
+        for (std::size_t k = nb.begin(i), ke = nb.end(i); k < ke; k += L::width * nb.step()) {
             const auto b = L::block(nb.index, k, ke, i, nb.n);
             const LaneVec<F> d = pi - L::gather(p, b);
             const F mj = L::gather(mass, b);
@@ -191,7 +191,7 @@ void deltaPass(const Exec& ex, std::size_t n, const Vec3f* p, const float* mass,
         const LaneVec<F> pi(p[i]);
         const float li = lambda[i];
         LaneVec<F> d;
-        for (std::size_t k = nb.begin(i), ke = nb.end(i); k < ke; k += L::width) {
+        for (std::size_t k = nb.begin(i), ke = nb.end(i); k < ke; k += L::width * nb.step()) {
             const auto b = L::block(nb.index, k, ke, i, nb.n);
             const LaneVec<F> r = pi - L::gather(p, b);
             const F r2 = length2(r);
@@ -241,7 +241,7 @@ void xsphPass(const Exec& ex, std::size_t n, const Vec3f* p, const Vec3f* v, con
         using F = typename L::F;
         const LaneVec<F> pi(p[i]), vi(v[i]);
         LaneVec<F> s;
-        for (std::size_t k = nb.begin(i), ke = nb.end(i); k < ke; k += L::width) {
+        for (std::size_t k = nb.begin(i), ke = nb.end(i); k < ke; k += L::width * nb.step()) {
             const auto b = L::block(nb.index, k, ke, i, nb.n);
             const F w = L::gather(mass, b) / L::gatherOwn(rho, b) * poly6(length2(pi - L::gather(p, b)), kn);
             s += (L::gather(v, b) - vi) * w;
@@ -260,7 +260,7 @@ void vorticityPass(const Exec& ex, std::size_t n, const Vec3f* p, const Vec3f* v
         using F = typename L::F;
         const LaneVec<F> pi(p[i]), vi(v[i]);
         LaneVec<F> w;
-        for (std::size_t k = nb.begin(i), ke = nb.end(i); k < ke; k += L::width) {
+        for (std::size_t k = nb.begin(i), ke = nb.end(i); k < ke; k += L::width * nb.step()) {
             const auto b = L::block(nb.index, k, ke, i, nb.n);
             const LaneVec<F> r = pi - L::gather(p, b);
             const LaneVec<F> gradJ = r * -spikyGradFactor(length2(r), kn);  // grad_j W_ij

@@ -470,7 +470,7 @@ CLOUD_HD_INLINE bool closestRandomPair(const NeighborView& nb, const ParticlesVi
                                        uint64_t r, uint32_t& a, uint32_t& b) {
     uint32_t live[kMaxLive];
     int nl = 0;
-    for (std::size_t e = nb.begin(i); e < nb.end(i) && nl < kMaxLive; ++e) {
+    for (std::size_t e = nb.begin(i), ee = nb.end(i); e < ee && nl < kMaxLive; e += nb.step()) {
         const uint32_t j = nb.index[e];
         if (!removed[j] && (!outsideSite || rule.outside(target.phiAt(P.p[j])))) live[nl++] = j;
     }

@@ -1,7 +1,7 @@
 // libcloud/sph/lanes.h - neighbour loops a block of lanes at a time.
 //
 // A neighbour-loop body is written once over a lane type L (passes.h):
-//     for (k = nb.begin(i); k < nb.end(i); k += L::width) {
+//     for (k = nb.begin(i); k < nb.end(i); k += L::width * nb.step()) {
 //         const auto b = L::block(nb.index, k, nb.end(i), i);   // up to `width` neighbours
 //         ... L::gather(mass, b), L::gather(p, b) ...            // values of those neighbours
 //     }

@@ -115,17 +115,23 @@ struct GridView {
     }
 };
 
-/// Neighbour lists in fixed-stride slots: the neighbours of i are
-/// index[i * stride .. i * stride + count[i]). One pass fills them (no count-then-fill). The
-/// stride is a multiple of 32 (NeighborBodies::grow): the host's lane blocks load 8 slots at once.
+/// Neighbour lists in fixed-stride slots, count[i] of them for particle i, in one of two
+/// layouts. Row-major (pitch 0, the host's): index[i * stride .. i * stride + count[i]), so
+/// that the host's lane blocks load 8 slots at once (the stride is a multiple of 32,
+/// NeighborBodies::grow). Interleaved (pitch = n, the device's): entry e of i at
+/// index[i + e * pitch], so that the threads of a warp read their e-th entries side by side.
+/// A loop walks k = begin(i); k < end(i); k += step() (the host's lane blocks need pitch 0).
+/// One pass fills them (no count-then-fill).
 struct NeighborView {
     uint32_t stride = 0;
     const uint32_t* count = nullptr;
     const uint32_t* index = nullptr;
     std::size_t n = 0;  ///< rows (particles); the host's lane blocks read the arrays' last entry with care
+    std::size_t pitch = 0;
     // 64-bit offsets: n * stride passes 2^32 from 67M particles at stride 64.
-    CLOUD_HD_INLINE std::size_t begin(std::size_t i) const { return i * stride; }
-    CLOUD_HD_INLINE std::size_t end(std::size_t i) const { return i * stride + count[i]; }
+    CLOUD_HD_INLINE std::size_t begin(std::size_t i) const { return pitch ? i : i * stride; }
+    CLOUD_HD_INLINE std::size_t step() const { return pitch ? pitch : 1; }
+    CLOUD_HD_INLINE std::size_t end(std::size_t i) const { return begin(i) + std::size_t(count[i]) * step(); }
 };
 
 /// The per-particle bodies of a neighbour build, shared by the TBB builder below and the
@@ -140,11 +146,12 @@ struct NeighborBodies {
             for (int a = 0; a < 3; ++a) k |= uint64_t((uint32_t(c[a] + (1 << 20)) >> b) & 1u) << (3 * b + a);
         return k;
     }
-    /// Candidates j != i closer than h into out[0, stride); returns how many there are. The
-    /// last slot takes the stores past a full row, so a row holds stride - 1: a count of
-    /// stride or more overflowed (fits() is false) and the build repeats with grow()'s stride.
+    /// Candidates j != i closer than h into the row out[0], out[step], .. (stride slots; step
+    /// 1 or the interleaved pitch, see NeighborView); returns how many there are. The last
+    /// slot takes the stores past a full row, so a row holds stride - 1: a count of stride or
+    /// more overflowed (fits() is false) and the build repeats with grow()'s stride.
     CLOUD_HD_INLINE static uint32_t gather(const GridView& g, const Vec3f* x, std::size_t i, float h, uint32_t stride,
-                                           uint32_t* out) {
+                                           uint32_t* out, std::size_t step = 1) {
         uint32_t c = 0;
         const Vec3f xi = x[i];
         const float h2 = h * h;
@@ -153,7 +160,7 @@ struct NeighborBodies {
             // Branch-free (kept/dropped is random in a moving cloud; mispredictions cost more
             // than stores): every candidate is stored at out[c], the dropped ones overwritten
             // by the next; once c reaches the last slot the row is full (see fits()).
-            out[c < last ? c : last] = j;
+            out[std::size_t(c < last ? c : last) * step] = j;
             c += (j != i && length2(xi - x[j]) < h2) ? 1u : 0u;
         });
         return c;
@@ -277,16 +284,17 @@ struct NeighborBodies {
         }
         return total;
     }
-    /// Keep the candidates cand[0, ncand) of i closer than sqrt(h2) at positions x, in order.
+    /// Keep the candidates cand[0], cand[step], .. (ncand of them) of i closer than sqrt(h2) at
+    /// positions x, in order, into out's row of the same layout.
     CLOUD_HD_INLINE static uint32_t filter(const Vec3f* x, std::size_t i, const uint32_t* cand, uint32_t ncand,
-                                           float h2, uint32_t* out) {
+                                           float h2, uint32_t* out, std::size_t step = 1) {
         const Vec3f xi = x[i];
         uint32_t k = 0;
         // Branch-free: write every candidate, advance past the kept ones (3x faster on the
         // host, measured side by side); the row has room since k <= e < ncand < stride.
         for (uint32_t e = 0; e < ncand; ++e) {
-            const uint32_t j = cand[e];
-            out[k] = j;
+            const uint32_t j = cand[std::size_t(e) * step];
+            out[std::size_t(k) * step] = j;
             k += length2(xi - x[j]) < h2 ? 1u : 0u;
         }
         return k;
