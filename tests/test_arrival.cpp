@@ -7,9 +7,11 @@
 #include <algorithm>
 #include <cmath>
 #include <numeric>
+#include <queue>
 #include <sstream>
 
 #include "libcloud/control/arrival.h"
+#include "libcloud/core/radix_queue.h"
 #include "libcloud/core/params.h"
 #include "libcloud/pbf/passes.h"
 #include "libcloud/phase/phase.h"
@@ -65,6 +67,42 @@ double overshoot(const std::vector<double>& iou) {
 }
 
 }  // namespace
+
+TEST_CASE("The fill guide's radix queue pops Dijkstra's keys in the binary heap's order", "[arrival]") {
+    // Dijkstra's pattern: pop the smallest key, push it plus positive steps (ties included,
+    // and keys across many exponents), the same on a radix queue and a std::priority_queue.
+    // Every popped key must equal the heap's; ids may differ among equal keys.
+    RadixQueue radix;
+    using Item = std::pair<float, uint32_t>;
+    std::priority_queue<Item, std::vector<Item>, std::greater<Item>> heap;
+    const float steps[] = {1.f, 1.41421354f, 1.73205078f, 8.f, 1e-3f, 250.f};
+    uint32_t r = 12345;
+    for (uint32_t k = 0; k < 40; ++k) radix.push(0.f, k), heap.push({0.f, k});
+    std::size_t pops = 0, mismatches = 0;
+    float last = 0.f;
+    bool ordered = true;
+    while (!heap.empty()) {
+        REQUIRE_FALSE(radix.empty());
+        const auto [a, ida] = radix.pop();
+        const auto [b, idb] = heap.top();
+        heap.pop();
+        mismatches += a != b;
+        ordered = ordered && a >= last;
+        last = a;
+        ++pops;
+        if (pops < 20000)
+            for (int e = 0; e < 3; ++e) {
+                r = r * 1664525u + 1013904223u;
+                const float w = steps[(r >> 8) % 6] * (1.f + float(r >> 24) / 256.f);
+                radix.push(a + w, r), heap.push({b + w, r});
+            }
+    }
+    INFO(pops << " pops");
+    CHECK(radix.empty());
+    CHECK(pops > 20000);
+    CHECK(mismatches == 0);
+    CHECK(ordered);
+}
 
 TEST_CASE("Arrival: a displaced pair is formed by its arrival frame, without overshoot, and comes to rest",
           "[arrival]") {
