@@ -276,7 +276,7 @@ Made<Rec> finishKind(Ops& ops, const Kind<Rec>& k, Scratch slot) {
 CLOUD_HD_INLINE int nearestFreeAir(const GridView& ag, const Vec3f* ax, const uint8_t* airUsed, const Vec3f& pi,
                                    float h, float* cd, uint32_t* ca) {
     int nc = 0;
-    ag.forCandidates(pi, [&](uint32_t a) {
+    ag.forCandidatesWithin(pi, h, [&](uint32_t a) {
         const float d2 = length2(ax[a] - pi);
         if (airUsed[a] || !(d2 < h * h)) return;
         if (nc == kMaxCandidates && !(d2 < cd[nc - 1] || (d2 == cd[nc - 1] && a < ca[nc - 1]))) return;
@@ -299,7 +299,7 @@ CLOUD_HD_INLINE bool cloudDensityWithin(const GridView& cg, const ParticlesView&
                                         float h, float md2, float bound, float& rq) {
     rq = mass * poly6(0.f, h);
     bool within = !(rq > bound);
-    cg.forCellsWithin(qa, 1e30f, [&](int, uint32_t b) {
+    cg.forCellsWithin(qa, h, [&](int, uint32_t b) {
         for (uint32_t k = cg.cellStart[b]; within && k < cg.cellStart[b + 1]; ++k) {
             const uint32_t j = cg.order[k];
             const float d2 = length2(P.p[j] - qa);
