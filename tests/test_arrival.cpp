@@ -433,6 +433,47 @@ TEST_CASE("In an unfilled cell the cloud coasts while the fill drive runs and is
     CHECK(controlForce(c, -0.2f, grad, c.restDensity, n, u, far).x == Approx((-c.fillSpeed - u.x) * c.responseRate));
 }
 
+TEST_CASE("Inside a formed target the cloud is brought to rest at control.rest_share of the rate", "[arrival]") {
+    ParamSet p;
+    ControlParams c = SimSettings::fromParams(p).control;
+    REQUIRE(c.restShare == 1.f);
+    const Vec3f grad(0, 1, 0), n(0, 0, 0), u(0.2f, -0.1f, 0.05f);
+    const SdfSample formed{-1.f, Vec3f(0, 0, 0)};  // the target has no unfilled part
+    const Vec3f f1 = controlForce(c, -0.2f, grad, c.restDensity, n, u, formed);
+    CHECK(length(f1 + u * c.responseRate) < 1e-6f);
+    p.set("control.rest_share", "0.25");
+    c = SimSettings::fromParams(p).control;
+    const Vec3f fq = controlForce(c, -0.2f, grad, c.restDensity, n, u, formed);
+    CHECK(length(fq + u * (0.25f * c.responseRate)) < 1e-6f);
+    // Outside the target, and inside one that still lacks cloud, the rate is the whole one.
+    const Vec3f out = controlForce(c, 0.3f, grad, c.restDensity, n, u, formed);
+    CHECK(length(out - (arrivalVelocity(c, 0.3f, grad, formed) - u) * c.responseRate) < 1e-6f);
+    const SdfSample lacking{10.f * c.fillLength, Vec3f(1, 0, 0)};
+    const Vec3f in = controlForce(c, -0.2f, grad, c.restDensity, n, u, lacking);
+    CHECK(length(in - (arrivalVelocity(c, -0.2f, grad, lacking) - u) * c.responseRate) < 1e-6f);
+}
+
+TEST_CASE("control.rest_share below 1: a box whose faces lie on the fill's outer layer settles sooner", "[arrival]") {
+    // A sphere grown into a box 0.4 m beside it whose faces lie 3 mm outside the fill's outer
+    // layer (5 cm spacing): the fill's IoU is ~0.97, and the cloud's packed outer layer spills
+    // past the faces until pressure has moved it in, which the steering to rest slows down.
+    const float m = 0.028f;
+    const TargetSpec t =
+        TargetSpec::at(0, ShapeSpec::box(Vec3f(0.55f - m, -0.3f - m, -0.3f - m), Vec3f(1.15f + m, 0.3f + m, 0.3f + m)));
+    Scene sc = testutil::quietScene({ShapeSpec::sphere(Vec3f(0, 0, 0), 0.4f)}, {t}, 240, 0.05f);
+    sc.params.set("sdf.resolution", "64");
+    const RunSummary d = runScene(sc, RunOptions());
+    sc.params.set("control.rest_share", "0.625");
+    const RunSummary r = runScene(sc, RunOptions());
+    const double ceiling = ceilingOf(sc);
+    const double a = d.frames.back().metrics.iou, b = r.frames.back().metrics.iou;
+    INFO("ceiling " << ceiling << ", IoU at frame 240: rest_share 1 " << a << ", 0.625 " << b);
+    CHECK(b > a + 0.03);
+    CHECK(b >= 0.87 * ceiling);  // the default's cloud reaches 0.82 of it by frame 240
+    CHECK(overshoot(iouOf(r)) <= 0.02);
+    CHECK(r.frames.back().metrics.count == d.frames.back().metrics.count);
+}
+
 TEST_CASE("The travel speed covers the distance in control.travel_share of the time left", "[arrival]") {
     ParamSet p;
     const float share = float(p.getFloat("control.travel_share"));

@@ -250,6 +250,7 @@ TEST_CASE("A settings struct built without a ParamSet holds the table's defaults
         CHECK(b.fillScale == a.fillScale);
         CHECK(b.approachRate == a.approachRate);
         CHECK(b.responseRate == a.responseRate);
+        CHECK(b.restShare == a.restShare);
         CHECK(b.fillSpeed == a.fillSpeed);
         CHECK(b.fillLength == derived(a.fillLength));
         CHECK(b.coastLength == derived(a.coastLength));

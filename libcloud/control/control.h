@@ -82,6 +82,7 @@ struct ControlParams {
     float fillScale = 1.f;       ///< the fill speed's share while the target fills (ArrivalSteer)
     float approachRate = 4.f;    ///< 1/s, u* = min(approachSpeed, approachRate phi) outside
     float responseRate = 16.f;   ///< 1/s, a = responseRate (u* - u): at least 4 x approachRate, no overshoot
+    float restShare = 1.f;       ///< inside a target with no unfilled part (u* = 0) the rate is restShare responseRate
     float fillSpeed = 0.5f;      ///< m/s, |u*| toward the nearest unfilled part of the target (ArrivalSteer)
     /// control.surface_steer = inward: within fillLength outside the control's surface the
     /// guide's path gives way to -grad phi (arrivalVelocity); guide: the path all the way in.
@@ -195,7 +196,11 @@ CLOUD_HD_INLINE Vec3f controlForce(const ControlParams& c, float phi, const Vec3
         // (steered to rest there, the front would stop at the hole's edge and the holes fill
         // only as fast as pressure pushes); as the drive fades (fillScale: the target formed,
         // or control.fill_patience) the damping returns, so that the cloud comes to rest.
-        const float rate = phi <= 0.f && fill.phi >= 0.f && fill.phi < c.coastLength
+        // Inside a target with no unfilled part the steering only brings the cloud to rest,
+        // at restShare of the rate: against a strong one the packed outer layer relaxes
+        // inward (pressure) only slowly.
+        const float rate = phi <= 0.f && fill.phi < 0.f ? c.responseRate * c.restShare
+                           : phi <= 0.f && fill.phi < c.coastLength
                                ? c.responseRate * (1.f - fminf(1.f, fmaxf(0.f, c.fillScale)))
                                : c.responseRate;
         return drive + (arrivalVelocity(c, phi, grad, fill) - u) * rate;

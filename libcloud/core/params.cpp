@@ -95,6 +95,7 @@ std::vector<ParamInfo> makeTable() {
         choice("control.approach", "arrive", {"arrive", "printed"}, "paper controller: arrive = steer toward the target at a speed that falls to zero at its surface and, inside it, toward its unfilled parts (timed by each target's \"arrive\" frame); printed = Eqs 15-17 alone"),
         real("control.approach_rate", "1/s", "4", 0.01, 100, "arrive: outside the target the steered speed is min(travel speed, this x distance)"),
         real("control.response_rate", "1/s", "16", 0.01, 1000, "arrive: the velocity follows the steered one at this rate (>= 4 x approach_rate: no overshoot)"),
+        real("control.rest_share", "1", "1", 0.05, 4, "arrive: inside a target with no unfilled part the velocity falls to rest at this share of control.response_rate (below 1 the packed outer layer relaxes sooner; docs/READINGS.md)"),
         real("control.max_approach_speed", "m/s", "3", 0.01, 1e4, "arrive: the travel speed never exceeds this (a target too far for it is reported late)"),
         real("control.min_approach_speed", "m/s", "0.3", 0, 1e4, "arrive: the travel speed is at least this, however much time the shot leaves"),
         real("control.travel_share", "1", "0.5", 0.05, 1, "arrive: the cloud travels to its target in this share of the time to the target's arrival frame (the travel speed: distance over it) and forms it in the rest"),

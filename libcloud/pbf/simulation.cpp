@@ -119,6 +119,7 @@ SimSettings SimSettings::fromParams(const ParamSet& p) {
     c.approachSpeed = float(p.getFloat("control.min_approach_speed"));
     c.approachRate = float(p.getFloat("control.approach_rate"));
     c.responseRate = float(p.getFloat("control.response_rate"));
+    c.restShare = float(p.getFloat("control.rest_share"));
     c.fillSpeed = float(p.getFloat("control.fill_speed"));
     c.fillLength = float(p.getFloat("control.fill_length")) * s.h;
     c.steerInward = choiceOf<bool>(p, "control.surface_steer", {{"guide", false}, {"inward", true}});
