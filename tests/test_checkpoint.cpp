@@ -6,7 +6,10 @@
 #include <fstream>
 #include <sstream>
 
+#include <nlohmann/json.hpp>
+
 #include "libcloud/core/error.h"
+#include "libcloud/core/hash.h"
 #include "libcloud/core/params.h"
 #include "libcloud/pbf/simulation.h"
 #include "testutil.h"
@@ -142,6 +145,72 @@ TEST_CASE("A checkpoint from another scene, version or file is refused", "[check
     testutil::writeText(path, "garbage");
     CHECK_THROWS_WITH(sceneFromCheckpoint(dir / "run"), Catch::Contains("not a cloudmorph checkpoint"));
     CHECK_THROWS_WITH(sceneFromCheckpoint(dir / "nowhere"), Catch::Contains("no checkpoint to resume from"));
+}
+
+TEST_CASE("A checkpoint written before a parameter existed resumes where the scene keeps its default", "[checkpoint]") {
+    const Scene sc = growth(10);
+    const std::string key = "control.rest_share";  // any parameter; the record drops it
+    nlohmann::json rec = nlohmann::json::parse(sceneToJson(sc));
+    REQUIRE(rec["params"].contains(key));
+    rec["params"].erase(key);
+    CHECK(sameScene(sc, sceneToJson(sc)));
+    CHECK(sameScene(sc, rec.dump()));
+    Scene longer = sc;
+    longer.params.set("frames", "20");
+    CHECK(sameScene(longer, rec.dump()));
+    Scene set = sc;
+    set.params.set(key, "0.5");
+    CHECK_FALSE(sameScene(set, rec.dump()));
+    Scene other = sc;
+    other.params.set("control.alpha", "0.2");
+    CHECK_FALSE(sameScene(other, rec.dump()));
+    nlohmann::json unknown = rec;
+    unknown["params"]["control.gone"] = "1";  // a parameter this version does not have
+    CHECK_FALSE(sameScene(sc, unknown.dump()));
+    nlohmann::json moved = rec;
+    moved["sources"][0]["min"][0] = -0.3;
+    CHECK_FALSE(sameScene(sc, moved.dump()));
+    CHECK_FALSE(sameScene(sc, "not json"));
+
+    // End to end: a checkpoint whose record lacks the key (as an earlier build wrote it)
+    // resumes with the scene, and alone; with the key set otherwise it is refused.
+    testutil::TempDir dir("ckold");
+    RunOptions o;
+    o.outDir = dir / "run";
+    o.stopAfterFrame = 2;
+    CHECK_THROWS_AS(runScene(growth(10), o), Interrupted);
+    const std::string path = checkpointPath(dir / "run");
+    std::string bytes = testutil::slurp(path);
+    const std::string was = sceneToJson(growth(10)), now = rec.dump();
+    const auto at = bytes.find(was);
+    REQUIRE(at != std::string::npos);
+    REQUIRE(at >= 8);
+    {  // the record's hash as sceneHash makes it (what the patch below redoes for `now`)
+        nlohmann::json w0 = nlohmann::json::parse(was);
+        w0["params"]["frames"] = "0";
+        Fnv1a hw;
+        hw.bytes(w0.dump());
+        uint64_t stored = 0;
+        std::memcpy(&stored, &bytes[at + was.size()], sizeof stored);
+        REQUIRE(stored == hw.value);
+    }
+    const uint64_t n = now.size();
+    bytes.replace(at, was.size(), now);
+    std::memcpy(&bytes[at - 8], &n, sizeof n);  // the record's length before it
+    // ... and the hash after it, of the record as that build made it (frames 0: sceneHash).
+    nlohmann::json rec0 = rec;
+    rec0["params"]["frames"] = "0";
+    Fnv1a h;
+    h.bytes(rec0.dump());
+    std::memcpy(&bytes[at + now.size()], &h.value, sizeof h.value);
+    testutil::writeText(path, bytes);
+    RunOptions r = o;
+    r.stopAfterFrame = -1;
+    r.resume = true;
+    CHECK_THROWS_WITH(runScene(set, r), Catch::Contains("the checkpoint is from another scene"));
+    const Scene alone = sceneFromCheckpoint(dir / "run");
+    const RunSummary done = runScene(alone, r);
+    CHECK(done.frames.size() == 11);
 }
 
 TEST_CASE("A state saved without microphysics does not load into a simulation with it", "[checkpoint][bad-input]") {

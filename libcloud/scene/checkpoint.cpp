@@ -207,13 +207,33 @@ Scene sceneFromCheckpoint(const std::string& outDir) {
     return sceneFromJson(c.sceneJson, path);
 }
 
+bool sameScene(const Scene& scene, const std::string& recorded) {
+    nlohmann::json r, c = nlohmann::json::parse(sceneToJson(scene));
+    try {
+        r = nlohmann::json::parse(recorded);
+    } catch (const nlohmann::json::exception&) {
+        return false;
+    }
+    if (!r.is_object() || !r.contains("params") || !r["params"].is_object()) return false;
+    nlohmann::json rp = r["params"], cp = c["params"];
+    rp.erase("frames"), cp.erase("frames");
+    for (auto it = cp.begin(); it != cp.end(); ++it) {
+        const bool same = rp.contains(it.key()) ? rp[it.key()] == it.value() : scene.params.isDefault(it.key());
+        if (!same) return false;
+        rp.erase(it.key());
+    }
+    if (!rp.empty()) return false;  // a parameter this version does not know
+    r.erase("params"), c.erase("params");
+    return r == c;
+}
+
 std::unique_ptr<std::istream> openCheckpoint(const Scene& scene, const std::string& outDir, int frames,
                                              CheckpointInfo& info) {
     const std::string path = checkpointPath(outDir);
     auto is = std::make_unique<std::ifstream>(path, std::ios::binary);
     if (!*is) CLOUD_THROW(IoError, qpath(path) << ": no checkpoint to resume from");
     info = readCheckpointHeader(*is, path);
-    if (info.hash != sceneHash(scene))
+    if (info.hash != sceneHash(scene) && !sameScene(scene, info.sceneJson))
         CLOUD_THROW(ValueError, qpath(path) << ": the checkpoint is from another scene (or other parameters); "
                                                "resume with the scene that wrote it, or `simulate --resume "
                                             << outDir << "` alone");

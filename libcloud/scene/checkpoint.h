@@ -68,6 +68,11 @@ void writeCheckpoint(const std::string& outDir, const Scene& scene, int frame, s
 std::unique_ptr<std::istream> openCheckpoint(const Scene& scene, const std::string& outDir, int frames,
                                              CheckpointInfo& info);
 
+/// Whether `scene` is the one recorded as `recorded` (sceneToJson, as a checkpoint holds it):
+/// the same shapes and parameters, `frames` aside. A parameter that the record lacks (added to
+/// cloudmorph after the checkpoint was written) is the same where `scene` holds its default.
+bool sameScene(const Scene& scene, const std::string& recorded);
+
 /// The scene recorded in a checkpoint (for `simulate --resume DIR`).
 /// @throw IoError naming the file when it is missing, corrupt or from another version.
 Scene sceneFromCheckpoint(const std::string& outDir);
