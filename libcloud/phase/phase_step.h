@@ -74,9 +74,9 @@ struct RestRule {
     CLOUD_HD_INLINE float surplusRest(float phi) const { return outside(phi) ? rest(phi + offset) : rho0; }
 };
 
-/// Shares `budget[0]` among the cells of `colour` (cellQuotas of the host code before):
-/// first takes from the budget what the previous colour made (counts of its cells), then
-/// writes quota[g] for the cells of this colour. The cells of colour c are
+/// Shares `budget[0]` among the cells of `colour`: first takes from the budget what the
+/// previous colour made (counts of its cells), then writes quota[g] for the cells of this
+/// colour. The cells of colour c are
 /// [colourStart[c], colourStart[c + 1]) (sorted by key), so the sites of this colour and of
 /// later ones come from cellFirst. Serial (one thread) over this colour's and the previous
 /// colour's cells.
