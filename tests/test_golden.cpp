@@ -68,15 +68,15 @@ TEST_CASE("Short runs of the reference scenes keep their density bits", "[golden
     const bool reference = CLOUD_GOLDEN_REFERENCE_BUILD;
     const bool print = std::getenv("CLOUD_GOLDEN_PRINT") != nullptr;
     const std::vector<GoldenRun> runs = {
-        {"default", "data/default.json", 8, {}, 0xeb9748202b9f8356ull},
-        {"growth", "bench/scenes/growth.json", 10, {}, 0xb770ed1b825271bdull},
-        {"shrink", "bench/scenes/shrink.json", 10, {}, 0xae55bc355ea0d573ull},
+        {"default", "data/default.json", 8, {}, 0xc41f4a614323bd43ull},
+        {"growth", "bench/scenes/growth.json", 10, {}, 0x84e984c443b76648ull},
+        {"shrink", "bench/scenes/shrink.json", 10, {}, 0xe95b823d2f7e3278ull},
         {"control-particles",
          "bench/scenes/sphere_to_cube.json",
          6,
          {"control.controller=control-particles"},
-         0xacd9b273b3c3760eull},
-        {"kessler", "data/warm_bubble.json", 6, {}, 0x59bebad6c9d8f28full},
+         0x97b03bfe61871110ull},
+        {"kessler", "data/warm_bubble.json", 6, {}, 0x1d65bdf6f34a195bull},
     };
     for (const GoldenRun& r : runs) {
         DYNAMIC_SECTION(r.name) {

@@ -1,7 +1,7 @@
-// The host splat (libcloud/splat/splat.cpp, a task per brick) against splatRound over HostOps
-// (libcloud/splat/splat_step.h, the device's schedule: sorted keys, a gather per voxel slot,
-// a selection), which is kept as the reference: the same voxels in the same order and the
-// same value bits, on clouds that exercise the bricks' edges.
+// The host splat (libcloud/splat/splat.cpp, a scatter a task per tile) against splatRound over
+// HostOps (libcloud/splat/splat_step.h, the device's schedule: sorted keys, a gather per voxel
+// slot, a selection), which is kept as the reference: the same voxels in the same order and
+// the same value bits, on clouds that exercise the bricks' and the tiles' edges.
 #include <catch2/catch.hpp>
 
 #include <cmath>

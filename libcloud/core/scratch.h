@@ -48,6 +48,7 @@ enum class Scratch : int {
     SplatDilated,
     SplatBricks,
     SplatBricksLast = SplatBricks + kUniqueSlots - 1,
+    SplatColumns,
     SplatValues,
     SplatCoords,
     SplatKeep,
@@ -64,7 +65,7 @@ enum class Scratch : int {
 CLOUD_HD_INLINE constexpr Scratch operator+(Scratch s, int k) { return Scratch(int(s) + k); }
 
 /// The hashed cell grids an Ops builds (Ops::grid): the air parcels and the cloud of a phase
-/// round, the particles of a splat.
-enum class GridSlot : int { Air, Cloud, Splat, Count };
+/// round.
+enum class GridSlot : int { Air, Cloud, Count };
 
 }  // namespace cloud

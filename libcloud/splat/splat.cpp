@@ -6,18 +6,27 @@
 #include <memory>
 #include <utility>
 
+#include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_reduce.h>
 
 #include "libcloud/core/error.h"
 #include "libcloud/core/host_ops.h"
+#include "libcloud/sph/lanes.h"
 #include "libcloud/splat/splat_step.h"
 
 namespace cloud {
 
 namespace {
 
+using splat_detail::brickRange;
+using splat_detail::lowerBoundFrom;
 using splat_detail::packCell;
-using splat_detail::SplatCells;
+using splat_detail::splatAdd;
+using splat_detail::splatCoord;
+using splat_detail::splatKernel;
+using splat_detail::splatR2;
+using splat_detail::splatWeight;
+using splat_detail::unpackCell;
 
 /// The sorted distinct cells of size 1/invH that hold the particles. A task per chunk of
 /// the particles drops the repeats that a small table of recent keys catches (the simulation
@@ -93,59 +102,323 @@ void dilate(const std::vector<uint64_t>& in, uint64_t s, std::vector<uint64_t>& 
     }
 }
 
-/// The particles of the occupied cells' grid buckets (SplatCells), copied out in cell order
-/// with the weights m q[f] of `fields` fields.
-struct CellCopy {
-    std::vector<uint32_t> count, start;
+/// The particles in (cell, index) order: cell c of `occ` (sorted, distinct) holds entries
+/// start[c] .. start[c + 1] of px, py, pz and w[f] = m q[f] (m for the density), by index.
+struct CellOrder {
+    struct Slot {
+        uint64_t key;
+        uint32_t rank;
+    };
+    std::vector<Slot> table;
+    std::vector<uint32_t> cell, start, at;
     std::vector<float> px, py, pz, w[kMaxSplatFields];
-    std::vector<uint64_t> filled;
-    SplatCells build(const GridView& g, const std::vector<uint64_t>& occ, const Vec3f* x, const float* mass,
-                     const float* const* q, int fields) {
-        const std::size_t n = occ.size();
-        count.resize(n + 1), start.resize(n + 1);
-        const uint64_t* key = occ.data();
-        uint32_t *cnt = count.data(), *st = start.data();
-        auto bucketOf = [=](std::size_t i) {
-            int c[3];
-            splat_detail::unpackCell(key[i], c);
-            return CellKey::hash(c[0], c[1], c[2], g.mask);
-        };
-        TbbExec{}.parallelFor("splat-cell-count", n, [=](std::size_t i) {
-            const uint32_t b = bucketOf(i);
-            cnt[i] = g.cellStart[b + 1] - g.cellStart[b];
-        });
-        HostOps{}.scan(cnt, st, n);
-        px.resize(st[n]), py.resize(st[n]), pz.resize(st[n]);
-        float *ox = px.data(), *oy = py.data(), *oz = pz.data(), *ow[kMaxSplatFields] = {};
-        for (int f = 0; f < fields; ++f) w[f].resize(st[n]), ow[f] = w[f].data();
-        const float* qf[kMaxSplatFields] = {};
-        for (int f = 0; f < fields; ++f) qf[f] = q[f];
-        TbbExec{}.parallelFor("splat-cell-copy", n, [=](std::size_t i) {
-            const uint32_t b = bucketOf(i);
-            for (uint32_t k = g.cellStart[b], o = st[i]; k < g.cellStart[b + 1]; ++k, ++o) {
-                const uint32_t j = g.order[k];
-                ox[o] = x[j].x, oy[o] = x[j].y, oz[o] = x[j].z;
-                for (int f = 0; f < fields; ++f) ow[f][o] = mass[j] * (qf[f] ? qf[f][j] : 1.f);
-            }
-        });
-        filled.assign((std::size_t(g.mask) + 64) / 64, 0);
-        for (std::size_t i = 0; i < n; ++i) {
-            const uint32_t b = bucketOf(i);
-            filled[b >> 6] |= uint64_t(1) << (b & 63u);
+    void build(const std::vector<uint64_t>& occ, const Vec3f* x, const float* mass, const float* const* q, int fields,
+               std::size_t n, float invH) {
+        const std::size_t cells = occ.size();
+        cell.resize(n);
+        uint32_t* ci = cell.data();
+        // Each cell's rank in `occ` from an open-addressed table of the cells (a quarter full
+        // at most), a task per chunk of the particles, the last particle's cell kept.
+        int bits = 2;
+        while ((std::size_t(1) << bits) < 4 * cells) ++bits;
+        const uint64_t mask = (uint64_t(1) << bits) - 1;
+        table.assign(mask + 1, Slot{~uint64_t(0), 0});  // no cell packs to all ones
+        auto home = [bits](uint64_t k) { return (k * 0x9E3779B97F4A7C15ull) >> (64 - bits); };
+        for (std::size_t r = 0; r < cells; ++r) {
+            uint64_t s = home(occ[r]);
+            while (table[s].key != ~uint64_t(0)) s = (s + 1) & mask;
+            table[s] = Slot{occ[r], uint32_t(r)};
         }
-        SplatCells cells;
-        cells.key = key, cells.n = n, cells.start = st;
-        cells.px = ox, cells.py = oy, cells.pz = oz;
-        for (int f = 0; f < fields; ++f) cells.w[f] = ow[f];
-        cells.filled = filled.data();
-        return cells;
+        const Slot* t = table.data();
+        constexpr std::size_t kChunk = 4096;
+        TbbExec{}.parallelFor(
+            "splat-cell-index", (n + kChunk - 1) / kChunk,
+            [=](std::size_t ch) {
+                uint64_t last = ~uint64_t(0);
+                uint32_t at = 0;
+                for (std::size_t i = ch * kChunk, e = std::min(n, i + kChunk); i < e; ++i) {
+                    int c[3];
+                    CellKey::cellOf(x[i], invH, c);
+                    const uint64_t k = packCell(c[0], c[1], c[2]);
+                    if (k != last) {
+                        uint64_t s = home(k);
+                        while (t[s].key != k) s = (s + 1) & mask;  // every particle's cell is in the table
+                        at = t[s].rank, last = k;
+                    }
+                    ci[i] = at;
+                }
+            },
+            1);
+        // A counting sort, stable: O(n) serial, about a third of a millisecond per 100K.
+        start.assign(cells + 1, 0);
+        for (std::size_t i = 0; i < n; ++i) ++start[ci[i] + 1];
+        for (std::size_t c = 0; c < cells; ++c) start[c + 1] += start[c];
+        at.assign(start.begin(), start.end() - 1);
+        px.resize(n), py.resize(n), pz.resize(n);
+        for (int f = 0; f < fields; ++f) w[f].resize(n);
+        for (std::size_t i = 0; i < n; ++i) {
+            const uint32_t o = at[ci[i]]++;
+            px[o] = x[i].x, py[o] = x[i].y, pz[o] = x[i].z;
+            for (int f = 0; f < fields; ++f) w[f][o] = splatWeight(mass[i], q[f] ? q[f][i] : 1.f);
+        }
     }
 };
 
-/// splatRound's voxels and bits by a task per brick, for C fields at once: the bricks from
-/// the occupied cells by three axis dilations (no sort of 27 keys a cell), the occupied
-/// cells' particles copied out in cell order, gatherRun into room for every voxel of a
-/// brick, then each field's kept voxels packed in brick order.
+/// Where a tile writes field f's voxels of brick b (an index into the bricks of the whole
+/// splat): val[f][start[b] + e] and ijk[f][3 (start[b] + e) ..] for e < kept[f][b].
+struct BrickOut {
+    float* val[kMaxSplatFields] = {};
+    int32_t* ijk[kMaxSplatFields] = {};
+    uint32_t* kept[kMaxSplatFields] = {};
+    const uint32_t* start = nullptr;
+};
+
+/// The voxels of a row that one AVX2 add takes.
+constexpr int kLanes = 8;
+
+/// Tiles of kTileCells^3 cells: the host's unit of work, a dense block of the voxels of its
+/// cells that the particles of its cells and of the cells around it add to.
+constexpr int kTileShift = 4;
+constexpr int kTileCells = 1 << kTileShift;
+
+/// The tile of each brick (its packCell fields shifted by kTileShift), sorted, distinct.
+std::vector<uint64_t> tilesOf(const std::vector<uint64_t>& bricks) {
+    constexpr uint64_t kField = (uint64_t(1) << 21) - 1;
+    std::vector<uint64_t> t;
+    uint64_t last = ~uint64_t(0);
+    for (const uint64_t k : bricks) {
+        const uint64_t tk = ((k >> 42 & kField) >> kTileShift) << 42 | ((k >> 21 & kField) >> kTileShift) << 21 |
+                            (k & kField) >> kTileShift;
+        if (tk != last) t.push_back(tk), last = tk;
+    }
+    std::sort(t.begin(), t.end());
+    t.erase(std::unique(t.begin(), t.end()), t.end());
+    return t;
+}
+
+/// The splat of one tile for C fields: every particle of the tile's cells and of the cells
+/// around them, in (cell, index) order, adds m q W to the tile's voxels within h of it that
+/// lie in a brick next to its cell (splat_step.h's sum for each voxel, in its order); then
+/// each of the tile's bricks takes its voxels with a value > 0, in brick order.
+template <int C>
+struct TileSplat {
+    const uint64_t* occ = nullptr;
+    std::size_t nOcc = 0;
+    const CellOrder* cells = nullptr;
+    const uint64_t* bricks = nullptr;
+    std::size_t nBricks = 0;
+    BrickOut out;
+    float h = 0, vs = 0, rho0 = 0;
+    float coef = 0;  ///< SphKernel(h).poly6
+    int per = 0;
+
+    void operator()(uint64_t tile, std::vector<float>& buf) const {
+        constexpr uint64_t kField = (uint64_t(1) << 21) - 1;
+        constexpr int kOff = 1 << 20;
+        const int X[3] = {int((tile >> 42 & kField) << kTileShift) - kOff,
+                          int((tile >> 21 & kField) << kTileShift) - kOff, int((tile & kField) << kTileShift) - kOff};
+        // The tile's voxels [vlo, vhi] per axis, and for a particle of cell X - 1 + m the
+        // voxels of the bricks next to its cell: [alo[m], ahi[m]] within them.
+        int vlo[3], vhi[3], dim[3], alo[3][kTileCells + 2], ahi[3][kTileCells + 2];
+        for (int a = 0; a < 3; ++a) {
+            int lo, hi;
+            brickRange(X[a], h, vs, per, vlo[a], hi);
+            brickRange(X[a] + kTileCells - 1, h, vs, per, lo, vhi[a]);
+            dim[a] = vhi[a] - vlo[a] + 1;
+            if (dim[a] <= 0) return;  // no voxel centre in the tile (a voxel wider than h)
+            for (int m = 0; m < kTileCells + 2; ++m) {
+                brickRange(X[a] + m - 2, h, vs, per, alo[a][m], hi);
+                brickRange(X[a] + m, h, vs, per, lo, ahi[a][m]);
+                alo[a][m] = std::max(alo[a][m], vlo[a]), ahi[a][m] = std::min(ahi[a][m], vhi[a]);
+            }
+        }
+        // Rows of whole lane blocks (scatterRows adds aligned blocks), and a block's room past
+        // the last row (scatterLanes adds a block from a row's first voxel it reaches).
+        dim[0] = (dim[0] + kLanes - 1) / kLanes * kLanes;
+        const std::size_t stride = std::size_t(dim[0]) * dim[1] * dim[2] + kLanes;
+        buf.assign(stride * C + dim[0] + dim[1] + dim[2] + 3 * kLanes, 0.f);
+        float* acc[C];
+        for (int f = 0; f < C; ++f) acc[f] = buf.data() + f * stride;
+        // The voxel centres' coordinates i vs per axis, from vlo (and a block's room past the
+        // last): stored, so that no subtraction from them is contracted with their product.
+        float* at[3] = {buf.data() + stride * C, nullptr, nullptr};
+        at[1] = at[0] + dim[0] + kLanes, at[2] = at[1] + dim[1] + kLanes;
+        for (int a = 0; a < 3; ++a)
+            for (int i = 0; i < dim[a]; ++i) at[a][i] = splatCoord(vlo[a] + i, vs);
+        const CellOrder& co = *cells;
+        std::size_t hint = 0;
+        for (int m0 = 0; m0 < kTileCells + 2; ++m0) {
+            if (alo[0][m0] > ahi[0][m0]) continue;
+            for (int m1 = 0; m1 < kTileCells + 2; ++m1) {
+                if (alo[1][m1] > ahi[1][m1]) continue;
+                const int cx = X[0] - 1 + m0, cy = X[1] - 1 + m1;
+                const std::size_t lo = lowerBoundFrom(occ, nOcc, hint, packCell(cx, cy, X[2] - 1));
+                const std::size_t hi = lowerBoundFrom(occ, nOcc, lo, packCell(cx, cy, X[2] + kTileCells + 1));
+                hint = lo;
+                for (std::size_t c = lo; c < hi; ++c) {
+                    const int m2 = int(int64_t(occ[c] & kField) - kOff) - (X[2] - 1);
+                    if (alo[2][m2] > ahi[2][m2]) continue;
+                    const int range[3][2] = {
+                        {alo[0][m0], ahi[0][m0]}, {alo[1][m1], ahi[1][m1]}, {alo[2][m2], ahi[2][m2]}};
+                    bool narrow = false;
+#if defined(CLOUD_HAVE_AVX2_LANES)
+                    narrow = range[0][1] - range[0][0] < kLanes && range[1][1] - range[1][0] < kLanes &&
+                             range[2][1] - range[2][0] < kLanes;
+#endif
+                    for (uint32_t p = co.start[c]; p < co.start[c + 1]; ++p) {
+                        float w[C];
+                        for (int f = 0; f < C; ++f) w[f] = co.w[f][p];
+                        const Vec3f xp(co.px[p], co.py[p], co.pz[p]);
+                        if (narrow)
+                            scatterLanes(xp, w, range, vlo, dim, at, acc);
+                        else
+                            scatterRows(xp, w, range, vlo, dim, at, acc);
+                    }
+                }
+            }
+        }
+        std::size_t bh = 0;
+        for (int cx = X[0]; cx < X[0] + kTileCells; ++cx)
+            for (int cy = X[1]; cy < X[1] + kTileCells; ++cy) {
+                const std::size_t lo = lowerBoundFrom(bricks, nBricks, bh, packCell(cx, cy, X[2]));
+                const std::size_t hi = lowerBoundFrom(bricks, nBricks, lo, packCell(cx, cy, X[2] + kTileCells));
+                bh = lo;
+                for (std::size_t b = lo; b < hi; ++b) emitBrick(b, vlo, dim, acc);
+            }
+    }
+
+#if defined(CLOUD_HAVE_AVX2_LANES)
+    /// scatterRows for ranges of at most kLanes voxels a side (voxels of h / 2 or larger):
+    /// the rows that may hold a voxel within h from one test a plane (a lane a row), then
+    /// one add a row from its first voxel in the range, with the same roundings.
+    void scatterLanes(const Vec3f& xj, const float* w, const int (&range)[3][2], const int* vlo, const int* dim,
+                      const float* const* at, float* const* acc) const {
+        const float h2 = h * h;
+        const __m256 vh2 = _mm256_set1_ps(h2), vcoef = _mm256_set1_ps(coef), zero = _mm256_setzero_ps();
+        const __m256i iota = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+        const int ia = range[0][0] - vlo[0], ja = range[1][0] - vlo[1], ka = range[2][0] - vlo[2];
+        const int nk = range[2][1] - range[2][0] + 1;
+        const uint32_t rowLanes = (1u << (range[1][1] - range[1][0] + 1)) - 1;
+        const __m256 live =
+            _mm256_castsi256_ps(_mm256_cmpgt_epi32(_mm256_set1_epi32(range[0][1] - range[0][0] + 1), iota));
+        const __m256 dy = _mm256_sub_ps(_mm256_loadu_ps(at[1] + ja), _mm256_set1_ps(xj.y));
+        alignas(32) float dyy[kLanes];
+        _mm256_store_ps(dyy, _mm256_mul_ps(dy, dy));
+        const __m256 vdyy = _mm256_load_ps(dyy);
+        float dzs[kLanes];
+        uint64_t rows = 0;  // bit 8 k + j: the row (j, k) of the range
+        for (int k = 0; k < nk; ++k) {
+            // |p - x|^2 >= splatR2(0, dy, dz) in every rounding: a row beyond h holds no
+            // voxel within it.
+            const float dz = at[2][ka + k] - xj.z;
+            dzs[k] = dz;
+            const __m256 vdz = _mm256_set1_ps(dz);
+            const __m256 t = _mm256_fmadd_ps(vdz, vdz, vdyy);
+            rows |= uint64_t(uint32_t(_mm256_movemask_ps(_mm256_cmp_ps(t, vh2, _CMP_LT_OQ))) & rowLanes) << (8 * k);
+        }
+        const __m256 dx = _mm256_sub_ps(_mm256_loadu_ps(at[0] + ia), _mm256_set1_ps(xj.x));
+        __m256 vw[C];
+        for (int f = 0; f < C; ++f) vw[f] = _mm256_set1_ps(w[f]);
+        for (; rows; rows &= rows - 1) {
+            const int b = __builtin_ctzll(rows), k = b >> 3, j = b & 7;
+            const __m256 vdz = _mm256_set1_ps(dzs[k]);
+            const __m256 r2 = _mm256_fmadd_ps(vdz, vdz, _mm256_fmadd_ps(dx, dx, _mm256_set1_ps(dyy[j])));
+            const __m256 d = _mm256_max_ps(_mm256_sub_ps(vh2, r2), zero);
+            const __m256 in = _mm256_and_ps(_mm256_cmp_ps(r2, vh2, _CMP_LT_OQ), live);
+            const __m256 W = _mm256_and_ps(in, _mm256_mul_ps(_mm256_mul_ps(_mm256_mul_ps(vcoef, d), d), d));
+            const std::size_t row = (std::size_t(ka + k) * dim[1] + std::size_t(ja + j)) * dim[0] + std::size_t(ia);
+            for (int f = 0; f < C; ++f) {
+                float* a = acc[f] + row;
+                _mm256_storeu_ps(a, _mm256_fmadd_ps(_mm256_and_ps(in, vw[f]), W, _mm256_loadu_ps(a)));
+            }
+        }
+    }
+#endif
+
+    /// One particle's adds: voxels range[a][0] .. range[a][1] per axis (absolute indices,
+    /// inside the tile), those closer than h.
+    void scatterRows(const Vec3f& xj, const float* w, const int (&range)[3][2], const int* vlo, const int* dim,
+                     const float* const* at, float* const* acc) const {
+        const float h2 = h * h;
+        const int ia = range[0][0], ib = range[0][1];
+#if defined(CLOUD_HAVE_AVX2_LANES)
+        const __m256 vx = _mm256_set1_ps(xj.x), vh2 = _mm256_set1_ps(h2);
+        const __m256 vcoef = _mm256_set1_ps(coef), zero = _mm256_setzero_ps();
+        const __m256i iota = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+        __m256 vw[C];
+        for (int f = 0; f < C; ++f) vw[f] = _mm256_set1_ps(w[f]);
+#endif
+        for (int k = range[2][0]; k <= range[2][1]; ++k) {
+            const float dz = at[2][k - vlo[2]] - xj.z;
+            // |p - x|^2 >= dz^2 and >= splatR2(0, dy, dz) in every rounding: a plane or a row
+            // beyond h holds no voxel within it.
+            if (!(dz * dz < h2)) continue;
+            for (int j = range[1][0]; j <= range[1][1]; ++j) {
+                const float dy = at[1][j - vlo[1]] - xj.y;
+                if (!(splatR2(0.f, dy, dz) < h2)) continue;
+                const std::size_t row = (std::size_t(k - vlo[2]) * dim[1] + std::size_t(j - vlo[1])) * dim[0];
+#if defined(CLOUD_HAVE_AVX2_LANES)
+                // The scalar branch below in AVX2, with its fused multiply-adds and roundings.
+                // A lane out of the range or of h adds 0 * 0: its sum keeps its bits.
+                const __m256 vdz = _mm256_set1_ps(dz), vdyy = _mm256_set1_ps(dy * dy);
+                for (int b = (ia - vlo[0]) & ~(kLanes - 1); b <= ib - vlo[0]; b += kLanes) {
+                    const __m256i lane = _mm256_add_epi32(_mm256_set1_epi32(b), iota);
+                    const __m256i live = _mm256_and_si256(_mm256_cmpgt_epi32(lane, _mm256_set1_epi32(ia - vlo[0] - 1)),
+                                                          _mm256_cmpgt_epi32(_mm256_set1_epi32(ib - vlo[0] + 1), lane));
+                    const __m256 dx = _mm256_sub_ps(_mm256_loadu_ps(at[0] + b), vx);
+                    const __m256 r2 = _mm256_fmadd_ps(vdz, vdz, _mm256_fmadd_ps(dx, dx, vdyy));
+                    const __m256 d = _mm256_max_ps(_mm256_sub_ps(vh2, r2), zero);
+                    const __m256 in = _mm256_and_ps(_mm256_cmp_ps(r2, vh2, _CMP_LT_OQ), _mm256_castsi256_ps(live));
+                    const __m256 W = _mm256_and_ps(in, _mm256_mul_ps(_mm256_mul_ps(_mm256_mul_ps(vcoef, d), d), d));
+                    for (int f = 0; f < C; ++f) {
+                        float* a = acc[f] + row + std::size_t(b);
+                        _mm256_storeu_ps(a, _mm256_fmadd_ps(_mm256_and_ps(in, vw[f]), W, _mm256_loadu_ps(a)));
+                    }
+                }
+#else
+                for (int i = ia; i <= ib; ++i) {
+                    const float r2 = splatR2(at[0][i - vlo[0]] - xj.x, dy, dz);
+                    if (!(r2 < h2)) continue;
+                    const float W = splatKernel(coef, h2 - r2);
+                    for (int f = 0; f < C; ++f) {
+                        float& a = acc[f][row + std::size_t(i - vlo[0])];
+                        a = splatAdd(a, w[f], W);
+                    }
+                }
+#endif
+            }
+        }
+    }
+
+    /// Brick b's voxels with a value > 0, in brick order (k, then j, then i), per field.
+    void emitBrick(std::size_t b, const int* vlo, const int* dim, float* const* acc) const {
+        int c[3], lo[3], hi[3];
+        unpackCell(bricks[b], c);
+        for (int a = 0; a < 3; ++a) brickRange(c[a], h, vs, per, lo[a], hi[a]);
+        for (int f = 0; f < C; ++f) {
+            uint32_t kept = 0;
+            const std::size_t at = out.start[b];
+            for (int k = lo[2]; k <= hi[2]; ++k)
+                for (int j = lo[1]; j <= hi[1]; ++j)
+                    for (int i = lo[0]; i <= hi[0]; ++i) {
+                        const std::size_t v =
+                            (std::size_t(k - vlo[2]) * dim[1] + std::size_t(j - vlo[1])) * dim[0] + (i - vlo[0]);
+                        const float value = acc[f][v] / rho0;
+                        if (!(value > 0.f)) continue;
+                        out.val[f][at + kept] = value;
+                        int32_t* o = out.ijk[f] + 3 * (at + kept);
+                        o[0] = i, o[1] = j, o[2] = k;
+                        ++kept;
+                    }
+            out.kept[f][b] = kept;
+        }
+    }
+};
+
+/// splatRound's voxels and bits by a task per tile, for C fields at once: the bricks from
+/// the occupied cells by three axis dilations (no sort of 27 keys a cell), the particles
+/// copied out in (cell, index) order, each tile's scatter into room for every voxel of its
+/// bricks, then each field's kept voxels packed in brick order.
 template <int C>
 std::vector<SparseVoxels> splat(const Vec3f* x, const float* mass, const float* const* q, std::size_t n, float h,
                                 float vs, float rho0) {
@@ -154,9 +427,6 @@ std::vector<SparseVoxels> splat(const Vec3f* x, const float* mass, const float* 
     std::vector<SparseVoxels> out(C);
     for (SparseVoxels& o : out) o.voxelSize = vs;
     if (n == 0) return out;
-    NeighborGrid grid;
-    grid.build(x, n, h);
-    const GridView g = grid.grid();
     std::vector<uint64_t> keys, occ, a, b;
     occupiedCells(x, n, 1.f / h, keys, occ);
     dilate(occ, 1, a);
@@ -164,8 +434,8 @@ std::vector<SparseVoxels> splat(const Vec3f* x, const float* mass, const float* 
     dilate(b, uint64_t(1) << 42, a);
     const std::vector<uint64_t>& bricks = a;
     const std::size_t nBricks = bricks.size();
-    CellCopy copy;
-    const SplatCells cells = copy.build(g, occ, x, mass, q, C);
+    CellOrder order;
+    order.build(occ, x, mass, q, C, n, 1.f / h);
     const int per = int(std::ceil(h / vs)) + 1;
     // Room for every voxel of every brick, then each field's kept ones packed.
     std::vector<uint32_t> room(nBricks + 1), start(nBricks + 1), at(nBricks + 1);
@@ -175,10 +445,10 @@ std::vector<SparseVoxels> splat(const Vec3f* x, const float* mass, const float* 
         uint32_t* r = room.data();
         TbbExec{}.parallelFor("splat-room", nBricks, [=](std::size_t i) {
             int c[3], lo, hi;
-            splat_detail::unpackCell(bk[i], c);
+            unpackCell(bk[i], c);
             uint32_t total = 1;
             for (int d = 0; d < 3; ++d) {
-                splat_detail::brickRange(c[d], h, vs, per, lo, hi);
+                brickRange(c[d], h, vs, per, lo, hi);
                 total *= hi >= lo ? uint32_t(hi - lo + 1) : 0u;
             }
             r[i] = total;
@@ -188,38 +458,22 @@ std::vector<SparseVoxels> splat(const Vec3f* x, const float* mass, const float* 
     const std::size_t voxels = std::max<std::size_t>(start[nBricks], 1);
     std::array<std::unique_ptr<float[]>, C> val;
     std::array<std::unique_ptr<int32_t[]>, C> ijk;
-    splat_detail::RunOut ro;
-    ro.start = start.data();
+    TileSplat<C> job;
+    job.occ = occ.data(), job.nOcc = occ.size(), job.cells = &order;
+    job.bricks = bk, job.nBricks = nBricks;
+    job.h = h, job.vs = vs, job.rho0 = rho0, job.coef = SphKernel(h).poly6, job.per = per;
+    job.out.start = start.data();
     for (int f = 0; f < C; ++f) {
         val[f].reset(new float[voxels]);
         ijk[f].reset(new int32_t[voxels * 3]);
-        kept[f].resize(nBricks + 1);
-        ro.val[f] = val[f].get(), ro.ijk[f] = ijk[f].get(), ro.kept[f] = kept[f].data();
+        kept[f].assign(nBricks + 1, 0);
+        job.out.val[f] = val[f].get(), job.out.ijk[f] = ijk[f].get(), job.out.kept[f] = kept[f].data();
     }
-    // A task per kRun bricks in key order, gathered in runs of up to kRunBricks of a column
-    // (consecutive keys: z + 1, same x and y) that fill at most kGroups groups of voxels
-    // together; each run's columns a step on from the last's.
-    constexpr std::size_t kRun = 32;
-    const uint32_t* rm = room.data();
+    const std::vector<uint64_t> tiles = tilesOf(bricks);
+    tbb::enumerable_thread_specific<std::vector<float>> buffers;
+    const uint64_t* tk = tiles.data();
     TbbExec{}.parallelFor(
-        "splat", (nBricks + kRun - 1) / kRun,
-        [=](std::size_t r) {
-            std::size_t hint[25] = {};
-            const std::size_t end = std::min(nBricks, (r + 1) * kRun);
-            for (std::size_t i = r * kRun; i < end;) {
-                constexpr uint32_t kBatch = splat_detail::kBatch;
-                constexpr uint64_t kZ = (uint64_t(1) << 21) - 1;  // packCell's z field
-                std::size_t e = i + 1;
-                for (uint32_t voxels = rm[i];
-                     e < end && e - i < std::size_t(splat_detail::kRunBricks) && bk[e] == bk[e - 1] + 1 &&
-                     (bk[e - 1] & kZ) != kZ && voxels + rm[e] <= kBatch;
-                     ++e)
-                    voxels += rm[e];
-                splat_detail::gatherRun<C>(g, cells, x, mass, q, bk + i, int(e - i), h, vs, per, rho0, ro, i, hint);
-                i = e;
-            }
-        },
-        1);
+        "splat", tiles.size(), [&, tk](std::size_t t) { job(tk[t], buffers.local()); }, 1);
     const uint32_t* st = start.data();
     for (int f = 0; f < C; ++f) {
         hostOps.scan(kept[f].data(), at.data(), nBricks);

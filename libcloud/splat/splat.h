@@ -1,8 +1,8 @@
 // libcloud/splat/splat.h - particles -> density on a sparse voxel lattice with the Poly6 kernel.
 //
-// A gather, not a scatter: each voxel sums the particles within h in the fixed order of the
-// neighbour grid, so every voxel value is identical run after run and whatever the thread
-// count (no float atomics). Voxel (i, j, k) has its centre at world (i, j, k) * voxelSize
+// Each voxel sums the particles within h in one fixed order (libcloud/splat/splat_step.h), so
+// every voxel value is identical run after run, whatever the thread count and on either
+// backend (no float atomics). Voxel (i, j, k) has its centre at world (i, j, k) * voxelSize
 // (OpenVDB's convention). Only voxels within h of a particle are visited: the cells of
 // size h that hold particles, dilated by one cell.
 #pragma once

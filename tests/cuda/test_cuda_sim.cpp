@@ -198,8 +198,7 @@ TEST_CASE("CUDA: the device splat gives the CPU's voxels, the same bits twice", 
         const SparseVoxels a = cpu.splat(SplatField::Density, vs), b = gpu.splat(SplatField::Density, vs),
                            c = gpu.splat(SplatField::Density, vs);
         INFO("voxel " << vs << " m: " << a.value.size() << " voxels on the CPU, " << b.value.size() << " on the GPU");
-        // Same bricks in the same order; a voxel whose sum is a few ulps above zero could
-        // drop out on one side only, so the lists must agree exactly and the values to rounding.
+        // Same bricks in the same order, and the same voxels in them.
         REQUIRE(a.ijk == b.ijk);
         double worst = 0, total = 0;
         for (std::size_t k = 0; k < a.value.size(); ++k) {
@@ -207,9 +206,11 @@ TEST_CASE("CUDA: the device splat gives the CPU's voxels, the same bits twice", 
             total += b.value[k];
         }
         std::printf("splat %.4f m: %zu voxels, worst |cpu - gpu| %.3g (values up to ~1)\n", vs, a.value.size(), worst);
+        // The same sums in the same order, each operation rounded alike (splat_step.h); a
+        // host without FMA rounds each product on its own, within the tolerance.
         CHECK(worst < 1e-5);
         CHECK(total > 0);
-        // Deterministic: a gather in the grid's fixed order, no atomics.
+        // Deterministic: a gather in a fixed order, no atomics.
         CHECK(b.value == c.value);
     }
     const SparseVoxels wa = cpu.splat(SplatField::Liquid, 0.5f * s.h), wb = gpu.splat(SplatField::Liquid, 0.5f * s.h);
