@@ -206,16 +206,23 @@ TEST_CASE("CUDA: the device splat gives the CPU's voxels, the same bits twice", 
             total += b.value[k];
         }
         std::printf("splat %.4f m: %zu voxels, worst |cpu - gpu| %.3g (values up to ~1)\n", vs, a.value.size(), worst);
-        // The same sums in the same order, each operation rounded alike (splat_step.h); a
-        // host without FMA rounds each product on its own, within the tolerance.
-        CHECK(worst < 1e-5);
+#if defined(__FMA__)
+        // The same sums in the same order, each operation rounded alike (splat_step.h).
+        CHECK(worst == 0);
+#else
+        CHECK(worst < 1e-5);  // a host without FMA rounds each product on its own
+#endif
         CHECK(total > 0);
         // Deterministic: a gather in a fixed order, no atomics.
         CHECK(b.value == c.value);
     }
     const SparseVoxels wa = cpu.splat(SplatField::Liquid, 0.5f * s.h), wb = gpu.splat(SplatField::Liquid, 0.5f * s.h);
     REQUIRE(wa.ijk == wb.ijk);
+#if defined(__FMA__)
+    CHECK(wa.value == wb.value);
+#else
     for (std::size_t k = 0; k < wa.value.size(); ++k) CHECK(wa.value[k] == Approx(wb.value[k]).margin(1e-5));
+#endif
     // One pass of three fields: on each side every field's voxels and bits of its splat alone.
     const std::vector<SplatField> fields{SplatField::Vapor, SplatField::Density, SplatField::Liquid};
     const std::vector<SparseVoxels> cpuPass = cpu.splat(fields, 0.5f * s.h), gpuPass = gpu.splat(fields, 0.5f * s.h);
