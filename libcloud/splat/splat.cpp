@@ -181,9 +181,12 @@ constexpr int kLanes = 8;
 constexpr int kTileShift = 4;
 constexpr int kTileCells = 1 << kTileShift;
 
+/// A packCell field (21 bits) and the offset it adds to a cell coordinate.
+constexpr uint64_t kField = (uint64_t(1) << 21) - 1;
+constexpr int kFieldOffset = 1 << 20;
+
 /// The tile of each brick (its packCell fields shifted by kTileShift), sorted, distinct.
 std::vector<uint64_t> tilesOf(const std::vector<uint64_t>& bricks) {
-    constexpr uint64_t kField = (uint64_t(1) << 21) - 1;
     std::vector<uint64_t> t;
     uint64_t last = ~uint64_t(0);
     for (const uint64_t k : bricks) {
@@ -213,10 +216,9 @@ struct TileSplat {
     int per = 0;
 
     void operator()(uint64_t tile, std::vector<float>& buf) const {
-        constexpr uint64_t kField = (uint64_t(1) << 21) - 1;
-        constexpr int kOff = 1 << 20;
-        const int X[3] = {int((tile >> 42 & kField) << kTileShift) - kOff,
-                          int((tile >> 21 & kField) << kTileShift) - kOff, int((tile & kField) << kTileShift) - kOff};
+        const int X[3] = {int((tile >> 42 & kField) << kTileShift) - kFieldOffset,
+                          int((tile >> 21 & kField) << kTileShift) - kFieldOffset,
+                          int((tile & kField) << kTileShift) - kFieldOffset};
         // The tile's voxels [vlo, vhi] per axis, and for a particle of cell X - 1 + m the
         // voxels of the bricks next to its cell: [alo[m], ahi[m]] within them.
         int vlo[3], vhi[3], dim[3], alo[3][kTileCells + 2], ahi[3][kTileCells + 2];
@@ -256,7 +258,7 @@ struct TileSplat {
                 const std::size_t hi = lowerBoundFrom(occ, nOcc, lo, packCell(cx, cy, X[2] + kTileCells + 1));
                 hint = lo;
                 for (std::size_t c = lo; c < hi; ++c) {
-                    const int m2 = int(int64_t(occ[c] & kField) - kOff) - (X[2] - 1);
+                    const int m2 = int(int64_t(occ[c] & kField) - kFieldOffset) - (X[2] - 1);
                     if (alo[2][m2] > ahi[2][m2]) continue;
                     const int range[3][2] = {
                         {alo[0][m0], ahi[0][m0]}, {alo[1][m1], ahi[1][m1]}, {alo[2][m2], ahi[2][m2]}};
@@ -288,13 +290,28 @@ struct TileSplat {
     }
 
 #if defined(CLOUD_HAVE_AVX2_LANES)
+    /// acc[f][at + l] = splatAdd(acc[f][at + l], w_f, W) for the lanes l of `live` within h:
+    /// kLanes voxels of a row at dx from the particle (dz, dy^2 the row's). A lane out of the
+    /// range or of h adds 0 * 0: its sum keeps its bits.
+    void addRow(__m256 dx, __m256 vdz, __m256 vdyy, __m256 live, const __m256* vw, float* const* acc,
+                std::size_t at) const {
+        const __m256 vh2 = _mm256_set1_ps(h * h);
+        const __m256 r2 = _mm256_fmadd_ps(vdz, vdz, _mm256_fmadd_ps(dx, dx, vdyy));
+        const __m256 d = _mm256_max_ps(_mm256_sub_ps(vh2, r2), _mm256_setzero_ps());
+        const __m256 in = _mm256_and_ps(_mm256_cmp_ps(r2, vh2, _CMP_LT_OQ), live);
+        const __m256 W = _mm256_and_ps(in, _mm256_mul_ps(_mm256_mul_ps(_mm256_mul_ps(_mm256_set1_ps(coef), d), d), d));
+        for (int f = 0; f < C; ++f) {
+            float* a = acc[f] + at;
+            _mm256_storeu_ps(a, _mm256_fmadd_ps(_mm256_and_ps(in, vw[f]), W, _mm256_loadu_ps(a)));
+        }
+    }
+
     /// scatterRows for ranges of at most kLanes voxels a side (voxels of h / 2 or larger):
     /// the rows that may hold a voxel within h from one test a plane (a lane a row), then
     /// one add a row from its first voxel in the range, with the same roundings.
     void scatterLanes(const Vec3f& xj, const float* w, const int (&range)[3][2], const int* vlo, const int* dim,
                       const float* const* at, float* const* acc) const {
-        const float h2 = h * h;
-        const __m256 vh2 = _mm256_set1_ps(h2), vcoef = _mm256_set1_ps(coef), zero = _mm256_setzero_ps();
+        const __m256 vh2 = _mm256_set1_ps(h * h);
         const __m256i iota = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
         const int ia = range[0][0] - vlo[0], ja = range[1][0] - vlo[1], ka = range[2][0] - vlo[2];
         const int nk = range[2][1] - range[2][0] + 1;
@@ -321,16 +338,8 @@ struct TileSplat {
         for (int f = 0; f < C; ++f) vw[f] = _mm256_set1_ps(w[f]);
         for (; rows; rows &= rows - 1) {
             const int b = __builtin_ctzll(rows), k = b >> 3, j = b & 7;
-            const __m256 vdz = _mm256_set1_ps(dzs[k]);
-            const __m256 r2 = _mm256_fmadd_ps(vdz, vdz, _mm256_fmadd_ps(dx, dx, _mm256_set1_ps(dyy[j])));
-            const __m256 d = _mm256_max_ps(_mm256_sub_ps(vh2, r2), zero);
-            const __m256 in = _mm256_and_ps(_mm256_cmp_ps(r2, vh2, _CMP_LT_OQ), live);
-            const __m256 W = _mm256_and_ps(in, _mm256_mul_ps(_mm256_mul_ps(_mm256_mul_ps(vcoef, d), d), d));
             const std::size_t row = (std::size_t(ka + k) * dim[1] + std::size_t(ja + j)) * dim[0] + std::size_t(ia);
-            for (int f = 0; f < C; ++f) {
-                float* a = acc[f] + row;
-                _mm256_storeu_ps(a, _mm256_fmadd_ps(_mm256_and_ps(in, vw[f]), W, _mm256_loadu_ps(a)));
-            }
+            addRow(dx, _mm256_set1_ps(dzs[k]), _mm256_set1_ps(dyy[j]), live, vw, acc, row);
         }
     }
 #endif
@@ -342,8 +351,7 @@ struct TileSplat {
         const float h2 = h * h;
         const int ia = range[0][0], ib = range[0][1];
 #if defined(CLOUD_HAVE_AVX2_LANES)
-        const __m256 vx = _mm256_set1_ps(xj.x), vh2 = _mm256_set1_ps(h2);
-        const __m256 vcoef = _mm256_set1_ps(coef), zero = _mm256_setzero_ps();
+        const __m256 vx = _mm256_set1_ps(xj.x);
         const __m256i iota = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
         __m256 vw[C];
         for (int f = 0; f < C; ++f) vw[f] = _mm256_set1_ps(w[f]);
@@ -359,21 +367,13 @@ struct TileSplat {
                 const std::size_t row = (std::size_t(k - vlo[2]) * dim[1] + std::size_t(j - vlo[1])) * dim[0];
 #if defined(CLOUD_HAVE_AVX2_LANES)
                 // The scalar branch below in AVX2, with its fused multiply-adds and roundings.
-                // A lane out of the range or of h adds 0 * 0: its sum keeps its bits.
                 const __m256 vdz = _mm256_set1_ps(dz), vdyy = _mm256_set1_ps(dy * dy);
                 for (int b = (ia - vlo[0]) & ~(kLanes - 1); b <= ib - vlo[0]; b += kLanes) {
                     const __m256i lane = _mm256_add_epi32(_mm256_set1_epi32(b), iota);
                     const __m256i live = _mm256_and_si256(_mm256_cmpgt_epi32(lane, _mm256_set1_epi32(ia - vlo[0] - 1)),
                                                           _mm256_cmpgt_epi32(_mm256_set1_epi32(ib - vlo[0] + 1), lane));
                     const __m256 dx = _mm256_sub_ps(_mm256_loadu_ps(at[0] + b), vx);
-                    const __m256 r2 = _mm256_fmadd_ps(vdz, vdz, _mm256_fmadd_ps(dx, dx, vdyy));
-                    const __m256 d = _mm256_max_ps(_mm256_sub_ps(vh2, r2), zero);
-                    const __m256 in = _mm256_and_ps(_mm256_cmp_ps(r2, vh2, _CMP_LT_OQ), _mm256_castsi256_ps(live));
-                    const __m256 W = _mm256_and_ps(in, _mm256_mul_ps(_mm256_mul_ps(_mm256_mul_ps(vcoef, d), d), d));
-                    for (int f = 0; f < C; ++f) {
-                        float* a = acc[f] + row + std::size_t(b);
-                        _mm256_storeu_ps(a, _mm256_fmadd_ps(_mm256_and_ps(in, vw[f]), W, _mm256_loadu_ps(a)));
-                    }
+                    addRow(dx, vdz, vdyy, _mm256_castsi256_ps(live), vw, acc, row + std::size_t(b));
                 }
 #else
                 for (int i = ia; i <= ib; ++i) {
