@@ -102,14 +102,13 @@ void benchSplat(const std::vector<int>& counts, int threads, int reps) {
         std::vector<double> ms, cpu;
         const SparseVoxels v = timedSplats(reps, ms, cpu, [&] { return sim->splat(SplatField::Density, vs); });
         // The frame's IoU and coverage of the cube's target (run_scene.cpp: the interior
-        // counted once a target).
-        const SdfFieldView target = sim->target()->view();
-        const std::size_t interior = countInterior(target, vs);
+        // sampled once a target).
+        const TargetInterior interior = targetInterior(sim->target()->view(), vs);
         std::vector<double> oms;
         OverlapStats o;
         for (int r = 0; r < reps; ++r) {
             const auto t0 = std::chrono::steady_clock::now();
-            o = overlap(v, 0.5f, target, interior);
+            o = overlap(v, 0.5f, interior);
             oms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
         }
         std::sort(oms.begin(), oms.end());

@@ -16,6 +16,7 @@
 #include "libcloud/core/host_ops.h"
 #include "libcloud/splat/splat.h"
 #include "libcloud/splat/splat_step.h"
+#include "tests/sdf_util.h"
 
 using namespace cloud;
 
@@ -173,4 +174,52 @@ TEST_CASE("Splat: the fields of a pass map to their arrays, and a list of 0 or 4
     CHECK_THROWS_WITH(splatFieldArrays({}, water, vapor), "splat: 0 fields, expected 1 to 3");
     CHECK_THROWS_WITH(splatFieldArrays(std::vector<SplatField>(4, SplatField::Density), water, vapor),
                       "splat: 4 fields, expected 1 to 3");
+}
+
+TEST_CASE("Overlap: the interior's bits give every voxel's sampled answer, in the box and beyond", "[splat]") {
+    // A ball of radius 0.3 whose field's box cuts it at x = 0.2 (phi < 0 on that face, so the
+    // field continued beyond the box is negative there too), and a cloud that spills past
+    // the box on every side: the voxels beyond it are sampled.
+    const SdfField f = testutil::analyticField(Vec3f(-0.41f, -0.37f, -0.43f), Vec3f(0.2f, 0.39f, 0.36f), 0.02f,
+                                               [](const Vec3f& p) { return length(p) - 0.3f; });
+    const SdfFieldView t = f.view();
+    const Cloud c = randomCloud(6000, Vec3f(-0.6f, -0.55f, -0.5f), Vec3f(0.5f, 0.6f, 0.55f), 11);
+    for (const float vs : {0.05f, 0.031f}) {
+        const SparseVoxels v = splatDensity(c.x.data(), c.mass.data(), c.x.size(), 0.1f, vs, 1.2f);
+        const TargetInterior in = targetInterior(t, vs);
+        // |B|: every lattice voxel of the box's index range [ceil(lo / vs), floor(hi / vs)] sampled.
+        int a0[3], a1[3];
+        for (int a = 0; a < 3; ++a)
+            a0[a] = int(std::ceil(t.boxMin()[a] / vs)), a1[a] = int(std::floor(t.boxMax()[a] / vs));
+        std::size_t inside = 0, beyondBox = 0, cloudVoxels = 0, both = 0;
+        for (int k = a0[2]; k <= a1[2]; ++k)
+            for (int j = a0[1]; j <= a1[1]; ++j)
+                for (int i = a0[0]; i <= a1[0]; ++i) inside += t.phiAt(Vec3f(float(i), float(j), float(k)) * vs) < 0.f;
+        const float threshold = 0.4f;
+        for (std::size_t e = 0; e < v.value.size(); ++e) {
+            if (!(v.value[e] > threshold)) continue;
+            ++cloudVoxels;
+            const auto& ijk = v.ijk[e];
+            const Vec3f p = Vec3f(float(ijk[0]), float(ijk[1]), float(ijk[2])) * vs;
+            const bool sampled = t.phiAt(p) < 0.f;
+            CHECK(in.inside(ijk) == sampled);
+            both += sampled;
+            beyondBox += sampled && ijk[0] > a1[0];
+        }
+        INFO("voxel " << vs << ": " << inside << " inside, " << cloudVoxels << " cloud voxels, " << both
+                      << " of them inside (" << beyondBox << " beyond the box)");
+        CHECK(in.count == inside);
+        CHECK(beyondBox > 0);
+        const OverlapStats o = overlap(v, threshold, in);
+        CHECK(o.targetVoxels == inside);
+        CHECK(o.cloudVoxels == cloudVoxels);
+        CHECK(o.both == both);
+        CHECK(o.iou == Approx(double(both) / double(cloudVoxels + inside - both)));
+        CHECK(o.coverage == Approx(double(both) / double(inside)));
+    }
+    const SparseVoxels v = splatDensity(c.x.data(), c.mass.data(), c.x.size(), 0.1f, 0.05f, 1.2f);
+    CHECK_THROWS_WITH(overlap(v, 0.5f, targetInterior(t, 0.04f)),
+                      "overlap: the voxels are of 0.05 m, the target's interior of 0.04 m");
+    CHECK(targetInterior(SdfFieldView(), 0.05f).count == 0);
+    CHECK(overlap(v, 0.5f, targetInterior(SdfFieldView(), 0.05f)).both == 0);
 }

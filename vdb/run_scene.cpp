@@ -619,12 +619,12 @@ private:
     }
 
     void overlapWithTarget(const SparseVoxels& vox, Metrics& m) {
-        // |target interior| on the output lattice changes only with the target.
+        // The target's interior on the output lattice changes only with the target.
         if (mSim.target() != mInteriorOf) {
             mInteriorOf = mSim.target();
-            mInteriorVoxels = countInterior(mInteriorOf->view(), mOut.voxel);
+            mInterior = targetInterior(mInteriorOf->view(), mOut.voxel);
         }
-        OverlapStats o = overlap(vox, mOut.iouThreshold, mSim.target()->view(), mInteriorVoxels);
+        OverlapStats o = overlap(vox, mOut.iouThreshold, mInterior);
         m.iou = o.iou;
         m.coverage = o.coverage;
     }
@@ -664,7 +664,7 @@ private:
     std::size_t mNext = 0;       ///< the next target of the timeline to start
     std::size_t mFillCount = 0;  ///< the lattice fill of the target driving the simulation
     const SdfField* mInteriorOf = nullptr;
-    std::size_t mInteriorVoxels = 0;
+    TargetInterior mInterior;
     FrameWriter mWriter;
     MetricsFiles mMetricsFiles;
 };

@@ -533,25 +533,60 @@ std::vector<const float*> splatFieldArrays(const std::vector<SplatField>& fields
     return q;
 }
 
-std::size_t countInterior(const SdfFieldView& t, float vs) {
-    if (!t.valid()) return 0;
+namespace {
+/// Whether lattice voxel (i, j, k) of `vs` has its centre inside the target.
+bool voxelInside(const SdfFieldView& t, float vs, int i, int j, int k) {
+    return t.phiAt(Vec3f(float(i), float(j), float(k)) * vs) < 0.f;
+}
+}  // namespace
+
+bool TargetInterior::inside(const std::array<int32_t, 3>& c) const {
+    if (!target.valid()) return false;
+    int o[3];
+    for (int a = 0; a < 3; ++a) {
+        o[a] = c[a] - lo[a];
+        if (o[a] < 0 || o[a] >= dim[a]) return voxelInside(target, voxelSize, c[0], c[1], c[2]);
+    }
+    const std::size_t row = std::size_t(o[1]) + std::size_t(dim[1]) * std::size_t(o[2]);
+    return bits[row * rowWords + std::size_t(o[0] >> 6)] >> (o[0] & 63) & 1u;
+}
+
+TargetInterior targetInterior(const SdfFieldView& t, float vs) {
+    TargetInterior in;
+    in.target = t;
+    in.voxelSize = vs;
+    if (!t.valid()) return in;
     const Vec3f lo = t.boxMin(), hi = t.boxMax();
-    int a0[3], a1[3];
-    for (int a = 0; a < 3; ++a) a0[a] = int(std::ceil(lo[a] / vs)), a1[a] = int(std::floor(hi[a] / vs));
-    return tbb::parallel_reduce(
-        tbb::blocked_range<int>(a0[2], a1[2] + 1), std::size_t(0),
-        [&](const tbb::blocked_range<int>& r, std::size_t acc) {
-            for (int k = r.begin(); k < r.end(); ++k)
-                for (int j = a0[1]; j <= a1[1]; ++j)
-                    for (int i = a0[0]; i <= a1[0]; ++i) acc += t.phiAt(Vec3f(float(i), float(j), float(k)) * vs) < 0.f;
+    for (int a = 0; a < 3; ++a) {
+        in.lo[a] = int(std::ceil(lo[a] / vs));
+        in.dim[a] = std::max(0, int(std::floor(hi[a] / vs)) - in.lo[a] + 1);
+    }
+    in.rowWords = (std::size_t(in.dim[0]) + 63) / 64;
+    const std::size_t rows = std::size_t(in.dim[1]) * std::size_t(in.dim[2]);
+    in.bits.assign(rows * in.rowWords, 0);
+    uint64_t* bits = in.bits.data();
+    in.count = tbb::parallel_reduce(
+        tbb::blocked_range<std::size_t>(0, rows), std::size_t(0),
+        [&](const tbb::blocked_range<std::size_t>& r, std::size_t acc) {
+            for (std::size_t row = r.begin(); row < r.end(); ++row) {
+                const int j = in.lo[1] + int(row % std::size_t(in.dim[1]));
+                const int k = in.lo[2] + int(row / std::size_t(in.dim[1]));
+                uint64_t* w = bits + row * in.rowWords;
+                for (int i = 0; i < in.dim[0]; ++i)
+                    if (voxelInside(t, vs, in.lo[0] + i, j, k)) w[i >> 6] |= uint64_t(1) << (i & 63), ++acc;
+            }
             return acc;
         },
         std::plus<std::size_t>());
+    return in;
 }
 
-OverlapStats overlap(const SparseVoxels& v, float threshold, const SdfFieldView& t, std::size_t targetVoxels) {
+OverlapStats overlap(const SparseVoxels& v, float threshold, const TargetInterior& interior) {
+    if (v.voxelSize != interior.voxelSize)
+        CLOUD_THROW(ValueError, "overlap: the voxels are of " << v.voxelSize << " m, the target's interior of "
+                                                              << interior.voxelSize << " m");
     OverlapStats s;
-    s.targetVoxels = targetVoxels != ~std::size_t(0) ? targetVoxels : countInterior(t, v.voxelSize);
+    s.targetVoxels = interior.count;
     // Counts, so a parallel sum is exact: the same numbers whatever the thread count.
     using Counts = std::pair<std::size_t, std::size_t>;  // cloud voxels, and those inside
     const Counts sum = tbb::parallel_reduce(
@@ -560,9 +595,7 @@ OverlapStats overlap(const SparseVoxels& v, float threshold, const SdfFieldView&
             for (std::size_t i = r.begin(); i < r.end(); ++i) {
                 if (!(v.value[i] > threshold)) continue;
                 ++acc.first;
-                const auto& c = v.ijk[i];
-                if (t.valid() && t.phiAt(Vec3f(float(c[0]), float(c[1]), float(c[2])) * v.voxelSize) < 0.f)
-                    ++acc.second;
+                if (interior.inside(v.ijk[i])) ++acc.second;
             }
             return acc;
         },

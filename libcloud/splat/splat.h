@@ -56,12 +56,28 @@ struct OverlapStats {
     std::size_t cloudVoxels = 0, targetVoxels = 0, both = 0;
 };
 
-/// A = voxels with value > threshold; B = lattice voxels inside the target (phi < 0).
-/// `targetVoxels` is |B| when the caller already has it (countInterior), else it is counted.
-OverlapStats overlap(const SparseVoxels& v, float threshold, const SdfFieldView& target,
-                     std::size_t targetVoxels = ~std::size_t(0));
+/// The voxels of the lattice `voxelSize` (m) whose centre is inside the target (phi < 0), as
+/// one bit each over the lattice voxels within the target's box: what overlap() tests for
+/// every cloud voxel, sampled once a target instead of once a frame.
+struct TargetInterior {
+    SdfFieldView target;  ///< the field's storage must outlive this
 
-/// Number of voxels of the lattice `voxelSize` whose centre is inside the target.
-std::size_t countInterior(const SdfFieldView& target, float voxelSize);
+    float voxelSize = 0.f;  ///< m
+    int lo[3] = {0, 0, 0};  ///< the box's first lattice voxel
+    int dim[3] = {0, 0, 0};
+    std::size_t count = 0;  ///< voxels inside, |B|
+    std::size_t rowWords = 0;
+    std::vector<uint64_t> bits;  ///< row (j, k) of x bits at (j + dim[1] k) rowWords
+
+    /// Whether lattice voxel c is inside: its bit within the box; beyond it, the field sampled.
+    bool inside(const std::array<int32_t, 3>& c) const;
+};
+
+/// The interior of `target` on the lattice `voxelSize` (m). An invalid target has none.
+TargetInterior targetInterior(const SdfFieldView& target, float voxelSize);
+
+/// A = voxels with value > threshold; B = lattice voxels inside the target (phi < 0), on the
+/// lattice of `interior` (v.voxelSize).
+OverlapStats overlap(const SparseVoxels& v, float threshold, const TargetInterior& interior);
 
 }  // namespace cloud
