@@ -290,13 +290,28 @@ CLOUD_HD_INLINE int nearestFreeAir(const GridView& ag, const Vec3f* ax, const ui
     return nc;
 }
 
+/// Whether a cloud particle lies closer to qa than the minimum distance md (md2 = md^2, md
+/// at most the grid's cell): only the cells within md are read, up to the first such particle.
+CLOUD_HD_INLINE bool overlapsCloud(const GridView& cg, const ParticlesView& P, const Vec3f& qa, float md2) {
+    bool hit = false;
+    cg.forCellsWithin(qa, sqrtf(md2), [&](int, uint32_t b) {
+        for (uint32_t k = cg.cellStart[b]; !hit && k < cg.cellStart[b + 1]; ++k)
+            hit = !(length2(P.p[cg.order[k]] - qa) >= md2);
+    });
+    return hit;
+}
+
 /// The density a new particle of mass `mass` at `qa` would sit in from itself and the cloud,
 /// into rq; false, and rq partial, as soon as the particle overlaps a cloud particle (closer
 /// than the minimum distance, Figure 5) or the sum passes `bound`. The terms are >= 0, so
 /// the sum only grows: a sum that passed `bound` ends above it, and a true has summed every
-/// term in the same order.
+/// term in the same order. Most trials overlap (a disordered cloud comes close to most
+/// lattice points), so the few cells within the minimum distance are read first: the answer
+/// and the sum do not change, the sum's loop still checks every distance.
 CLOUD_HD_INLINE bool cloudDensityWithin(const GridView& cg, const ParticlesView& P, const Vec3f& qa, float mass,
                                         float h, float md2, float bound, float& rq) {
+    rq = 0.f;
+    if (md2 * cg.invCell * cg.invCell <= 1.f && overlapsCloud(cg, P, qa, md2)) return false;
     rq = mass * poly6(0.f, h);
     bool within = !(rq > bound);
     cg.forCellsWithin(qa, h, [&](int, uint32_t b) {
