@@ -68,14 +68,14 @@ TEST_CASE("Short runs of the reference scenes keep their density bits", "[golden
     const bool reference = CLOUD_GOLDEN_REFERENCE_BUILD;
     const bool print = std::getenv("CLOUD_GOLDEN_PRINT") != nullptr;
     const std::vector<GoldenRun> runs = {
-        {"default", "data/default.json", 8, {}, 0xc41f4a614323bd43ull},
+        {"default", "data/default.json", 8, {}, 0xf641e6054a856e4eull},
         {"growth", "bench/scenes/growth.json", 10, {}, 0x84e984c443b76648ull},
-        {"shrink", "bench/scenes/shrink.json", 10, {}, 0xe95b823d2f7e3278ull},
+        {"shrink", "bench/scenes/shrink.json", 10, {}, 0xb55fec2bd5def365ull},
         {"control-particles",
          "bench/scenes/sphere_to_cube.json",
          6,
          {"control.controller=control-particles"},
-         0x97b03bfe61871110ull},
+         0xac9e8d861f1d7d08ull},
         {"kessler", "data/warm_bubble.json", 6, {}, 0x1d65bdf6f34a195bull},
     };
     for (const GoldenRun& r : runs) {

@@ -9,6 +9,7 @@
 #include <cmath>
 #include <numeric>
 #include <random>
+#include <string>
 #include <vector>
 
 #include <sys/mman.h>
@@ -258,12 +259,16 @@ bool sameRows(const NeighborView& a, const NeighborView& b, std::size_t n) {
     return true;
 }
 
-/// What a phase round hands the lists: particles removed (keepAt), some kept ones moved, new
-/// ones appended; the patched lists against a build at the references patchNeighbors gives.
+/// What a phase round hands the lists: particles removed, some kept ones moved, new ones
+/// condensed, laid out as phase_step.h's step 4 does (the removed slots below the next count
+/// filled in order by the new ones, then by the kept ones beyond that count; new ones left
+/// over from the old count on); the patched lists against a build at the references
+/// patchNeighbors gives.
 struct PatchCase {
     std::vector<Vec3f> ref, pos, newRef;
-    std::vector<uint32_t> keepAt;
-    std::size_t nOld = 0, n = 0;
+    std::vector<uint32_t> newOf;
+    std::vector<uint8_t> isNew;  ///< per new slot: a condensed particle
+    std::size_t nOld = 0, n = 0, movedSlots = 0;
     NeighborGrid lists;
     bool patched = false;
 
@@ -277,19 +282,35 @@ struct PatchCase {
         lists.build(ref.data(), nOld, h + skin);
         lists.buildNeighbors(ref.data(), nOld, h + skin);
         lists.filterNeighbors(before.data(), nOld, h);
-        keepAt.assign(nOld + 1, 0);
+        std::vector<uint32_t> removed;
+        for (std::size_t i = 0; i < nOld; ++i)
+            if (removeEvery > 0 && int(i % removeEvery) == 1) removed.push_back(uint32_t(i));
+        n = nOld - removed.size() + added;
+        newOf.assign(nOld, kNoSlot);
+        std::vector<uint8_t> gone(nOld, 0);
+        for (uint32_t i : removed) gone[i] = 1;
+        for (std::size_t i = 0; i < nOld; ++i)
+            if (!gone[i] && i < n) newOf[i] = uint32_t(i);
+        std::size_t next = added;  // the removed slot the next kept particle beyond n takes
+        for (std::size_t i = n; i < nOld; ++i)
+            if (!gone[i]) newOf[i] = removed[next++], ++movedSlots;
+        pos.assign(n, Vec3f(0, 0, 0));
+        isNew.assign(n, 1);
         for (std::size_t i = 0; i < nOld; ++i) {
-            const bool removed = removeEvery > 0 && int(i % removeEvery) == 1;
-            keepAt[i + 1] = keepAt[i] + (removed ? 0u : 1u);
-            if (removed) continue;
+            if (newOf[i] == kNoSlot) continue;
             Vec3f p = before[i];
             if (moveEvery > 0 && int(i % moveEvery) == 2) p += Vec3f(0.3f * h, 0, 0);  // merged: moved
-            pos.push_back(p);
+            pos[newOf[i]] = p;
+            isNew[newOf[i]] = 0;
         }
-        for (const Vec3f& p : cloudOf(added, 12)) pos.push_back(p);
-        n = pos.size();
+        const std::vector<Vec3f> fresh = cloudOf(added, 12);
+        for (std::size_t k = 0; k < added; ++k) {
+            const std::size_t w = k < removed.size() ? removed[k] : nOld + (k - removed.size());
+            REQUIRE(isNew[w]);
+            pos[w] = fresh[k];
+        }
         newRef.resize(n);
-        patched = lists.patchNeighbors(ref.data(), nOld, keepAt.data(), pos.data(), n, h + skin, 0.25f * skin * skin, h,
+        patched = lists.patchNeighbors(ref.data(), nOld, newOf.data(), pos.data(), n, h + skin, 0.25f * skin * skin, h,
                                        newRef.data());
     }
 };
@@ -297,23 +318,33 @@ struct PatchCase {
 
 TEST_CASE("Lists patched after removals, moves and additions equal a build at the new references", "[neighbors]") {
     const float h = 0.05f, skin = 0.2f * h;
-    for (const int removeEvery : {0, 9}) {
-        INFO("removing every " << removeEvery << "th");
-        PatchCase c(3000, removeEvery, removeEvery ? 13 : 0, 300, h, skin);
+    struct Round {
+        int removeEvery;
+        std::size_t added;
+        const char* what;
+    };
+    // Growth only; an exchange (as many condensed as removed); more removed than condensed
+    // (kept particles from the tail move into the holes); more condensed than removed.
+    for (const Round r : {Round{0, 300, "growth"}, Round{9, 334, "exchange"}, Round{9, 40, "shrink"},
+                          Round{9, 500, "exchange and growth"}}) {
+        INFO(r.what << ": removing every " << r.removeEvery << "th, " << r.added << " added");
+        PatchCase c(3000, r.removeEvery, r.removeEvery ? 13 : 0, r.added, h, skin);
         REQUIRE(c.patched);
         // References: kept where the particle stayed within skin/2, the position elsewhere.
         std::size_t placed = 0;
         for (std::size_t i = 0; i < c.nOld; ++i) {
-            if (c.keepAt[i] == c.keepAt[i + 1]) continue;
-            const std::size_t w = c.keepAt[i];
-            const bool moved = removeEvery && i % 13 == 2;
+            if (c.newOf[i] == kNoSlot) continue;
+            const std::size_t w = c.newOf[i];
+            const bool moved = r.removeEvery && i % 13 == 2;
             const Vec3f want = moved ? c.pos[w] : c.ref[i];
             REQUIRE((c.newRef[w].x == want.x && c.newRef[w].y == want.y && c.newRef[w].z == want.z));
             placed += moved;
         }
-        for (std::size_t w = c.keepAt[c.nOld]; w < c.n; ++w)
-            REQUIRE((c.newRef[w].x == c.pos[w].x && c.newRef[w].y == c.pos[w].y && c.newRef[w].z == c.pos[w].z));
-        CHECK((removeEvery ? placed > 100 : placed == 0));
+        for (std::size_t w = 0; w < c.n; ++w)
+            if (c.isNew[w])
+                REQUIRE((c.newRef[w].x == c.pos[w].x && c.newRef[w].y == c.pos[w].y && c.newRef[w].z == c.pos[w].z));
+        CHECK((r.removeEvery ? placed > 100 : placed == 0));
+        CHECK((std::string(r.what) == "shrink" ? c.movedSlots > 200 : c.movedSlots == 0));
         NeighborGrid fresh;
         fresh.build(c.newRef.data(), c.n, h + skin);
         fresh.buildNeighbors(c.newRef.data(), c.n, h + skin);
@@ -329,11 +360,9 @@ TEST_CASE("A patch that would change the cell table's size is refused (the lists
     // 3000 -> about 1000 particles: a table of 2048 buckets instead of 8192.
     PatchCase c(3000, 0, 0, 0, h, skin);  // nothing changed: patched
     CHECK(c.patched);
-    std::vector<uint32_t> keepAt(3001, 0);
-    for (std::size_t i = 0; i < 3000; ++i) keepAt[i + 1] = keepAt[i] + (i % 3 == 0 ? 1u : 0u);
+    std::vector<uint32_t> newOf(3000, kNoSlot);
     std::vector<Vec3f> pos, ref(1000);
-    for (std::size_t i = 0; i < 3000; ++i)
-        if (i % 3 == 0) pos.push_back(c.ref[i]);
-    CHECK(!c.lists.patchNeighbors(c.ref.data(), 3000, keepAt.data(), pos.data(), pos.size(), h + skin,
+    for (std::size_t i = 0; i < 1000; ++i) newOf[i] = uint32_t(i), pos.push_back(c.ref[i]);
+    CHECK(!c.lists.patchNeighbors(c.ref.data(), 3000, newOf.data(), pos.data(), pos.size(), h + skin,
                                   0.25f * skin * skin, h, ref.data()));
 }

@@ -388,13 +388,34 @@ TEST_CASE("After an evaporation round the patched neighbour lists equal a build 
     PhaseWorkspace ws;
     AirParcels air;
     uint32_t nextId = uint32_t(n0);
+    const std::vector<uint32_t> id0 = P.id;
     const PhaseStats st =
         applyPhaseTransitions(ws, ph, P, air, rho.data(), g.neighbors(), SdfFieldView(), s.dt(), 0, nextId);
     const std::size_t n = P.size();
     REQUIRE(st.evaporated == 300);
     REQUIRE(CellKey::tableSize(n) == CellKey::tableSize(n0));
+    // Step 4's layout: a kept particle below the new count keeps its slot; those beyond it
+    // fill the removed slots in order; every slot holds one particle.
+    const uint32_t* newOf = ws.newOf();
+    std::vector<int> held(n, 0);
+    uint32_t lastMoved = 0;
+    std::size_t moved = 0;
+    for (std::size_t i = 0; i < n0; ++i) {
+        if (newOf[i] == kNoSlot) continue;
+        REQUIRE(newOf[i] < n);
+        ++held[newOf[i]];
+        CHECK(P.id[newOf[i]] == id0[i]);
+        if (i < n) {
+            CHECK(newOf[i] == i);
+        } else {
+            CHECK((moved == 0 || newOf[i] > lastMoved));
+            lastMoved = newOf[i], ++moved;
+        }
+    }
+    CHECK(std::count(held.begin(), held.end(), 1) == std::ptrdiff_t(n));
+    CHECK(moved > 0);
     std::vector<Vec3f> ref(n);
-    REQUIRE(g.patchNeighbors(ref0.data(), n0, ws.keepAt(), P.p.data(), n, r, 0.25f * skin * skin, s.h, ref.data()));
+    REQUIRE(g.patchNeighbors(ref0.data(), n0, newOf, P.p.data(), n, r, 0.25f * skin * skin, s.h, ref.data()));
     NeighborGrid fresh;
     fresh.build(ref.data(), n, r);
     fresh.buildNeighbors(ref.data(), n, r);

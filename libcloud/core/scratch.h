@@ -35,12 +35,13 @@ enum class Scratch : int {
     CondenseKindLast = CondenseKind + kKindSlots - 1,
     EvaporateKind,
     EvaporateKindLast = EvaporateKind + kKindSlots - 1,
-    // phase_step.h: the compaction
-    Keep,
-    KeepAt,
+    // phase_step.h: the next state
+    RemovedList,
+    NewOf,
+    TailFlags,
+    TailList,
     AirKeep,
     AirKeepAt,
-    Totals,
     // splat_step.h
     SplatCellKeys,
     SplatOccupied,

@@ -285,7 +285,7 @@ struct HostStep {
         if (s.mW.refPos.size() != before) return false;
         std::vector<Vec3f>& ref = s.mW.tmpV;
         ref.resize(n);
-        const bool ok = s.mGrid.patchNeighbors(s.mW.refPos.data(), before, s.mPhaseWs->keepAt(), s.mP.p.data(), n,
+        const bool ok = s.mGrid.patchNeighbors(s.mW.refPos.data(), before, s.mPhaseWs->newOf(), s.mP.p.data(), n,
                                                radius, keep2, s.mC.S.h, ref.data());
         if (ok) s.mW.refPos.swap(ref);
         return ok;

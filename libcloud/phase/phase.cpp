@@ -45,8 +45,8 @@ struct PhaseWorkspace::Impl : HostPhaseOps {};
 PhaseWorkspace::PhaseWorkspace() : mImpl(new Impl) {}
 PhaseWorkspace::~PhaseWorkspace() = default;
 std::size_t PhaseWorkspace::growths() const { return mImpl->growths + mImpl->storeGrowths; }
-const uint32_t* PhaseWorkspace::keepAt() const {
-    return reinterpret_cast<const uint32_t*>(mImpl->slots[int(Scratch::KeepAt)].data());
+const uint32_t* PhaseWorkspace::newOf() const {
+    return reinterpret_cast<const uint32_t*>(mImpl->slots[int(Scratch::NewOf)].data());
 }
 void PhaseWorkspace::setEagerAirMemo(bool on) { mImpl->eagerAirMemo = on; }
 std::size_t PhaseWorkspace::bytes() const {

@@ -101,10 +101,11 @@ public:
     std::size_t growths() const;
     /// Bytes it holds (scratch and the spare stores).
     std::size_t bytes() const;
-    /// The last round that changed the particles renumbered them: particle i before it is
-    /// keepAt()[i] after it, removed where keepAt()[i] == keepAt()[i + 1]; the condensed ones
-    /// follow from keepAt()[n] (n + 1 entries, n the count before; valid until the next round).
-    const uint32_t* keepAt() const;
+    /// Where the last round that changed the particles put them: particle i before it is
+    /// newOf()[i] after it, or 0xFFFFFFFF where it was removed (n entries, n the count before;
+    /// valid until the next round). The condensed particles take the slots no one kept.
+    /// Every kept particle below the next count keeps its index (phase_step.h, step 4).
+    const uint32_t* newOf() const;
     /// Whether a condensation round computes every air spot's cloud density before its cells
     /// run (the device's order: there a cell is one thread) or when a site first tries the spot
     /// (the host's default). The same function of the same inputs: the same bits either way.

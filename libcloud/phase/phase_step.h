@@ -17,8 +17,12 @@
 //     meet. A site makes at most kMaxPerSite transitions a frame; a condensation site looks
 //     at its kMaxCandidates nearest air parcels, an evaporation site draws from its first
 //     kMaxLive live neighbours (never binding at h = 2d: ~8 and ~30 are typical);
-//  4. compaction: cloud particles kept (stable), then the condensed ones in cell order; air
-//     parcels kept, then the evaporated ones. Ids continue from nextId in that order.
+//  4. the next state: the cloud's removed slots below its next count are filled in ascending
+//     order by the condensed particles (cell order), then by the kept particles beyond that
+//     count (ascending); condensed ones left over follow from the old count. Every other
+//     particle keeps its index, so the neighbour lists change only around what moved. Air
+//     parcels kept (stable), then the evaporated ones. Ids continue from nextId, the
+//     condensed ones first.
 // Outputs live in per-site slots (kMaxPerSite each), so no pass allocates or races.
 #pragma once
 
@@ -593,24 +597,32 @@ void appendMade(Ops& ops, const Made<Rec>& made, const Put& put) {
     });
 }
 
-/// Step 4, the cloud: the kept particles (stable, at keepAt), then the condensed ones in
-/// cell order from nKept, their ids from id0.
+/// The slot of the k-th condensed particle: the k-th removed one's (`removed` ascending, r of
+/// them), then from n on. Where fewer are condensed than removed, the kept particles beyond
+/// the next count take the removed slots after those (newOf).
+CLOUD_HD_INLINE uint32_t grownSlot(uint32_t k, const uint32_t* removed, uint32_t r, uint32_t n) {
+    return k < r ? removed[k] : n + (k - r);
+}
+
+/// Step 4, the cloud: kept particle i at newOf[i], the condensed ones at grownSlot (their ids
+/// from id0 in cell order).
 template <class Ops>
-void writeCloud(Ops& ops, const PhaseState& st, const uint8_t* removed, const uint32_t* keepAt, uint32_t nKept,
+void writeCloud(Ops& ops, const PhaseState& st, const uint32_t* newOf, const uint32_t* removedList, uint32_t r,
                 const Made<NewCloud>& grown, const ParticlesView& Q, uint32_t* nid, uint32_t id0, float dt) {
     const auto& ex = ops.ex;
     const ParticlesView P = st.P;
     const uint32_t* oid = st.id;
+    const uint32_t n = uint32_t(P.n);
     ex.parallelFor("phase-compact", P.n, [=] CLOUD_HD(std::size_t i) {
-        if (removed[i]) return;
-        const uint32_t w = keepAt[i];
+        const uint32_t w = newOf[i];
+        if (w == kNoSlot) return;
         Q.x[w] = P.x[i], Q.p[w] = P.p[i], Q.v[w] = P.v[i], Q.mass[w] = P.mass[i];
         Q.water[w] = P.water[i], Q.vapor[w] = P.vapor[i], nid[w] = oid[i];
         if (Q.theta) Q.theta[w] = P.theta[i];
     });
     if (!grown.rec) return;
     appendMade(ops, grown, [=] CLOUD_HD(uint32_t k, const NewCloud& in) {
-        const uint32_t w = nKept + k;
+        const uint32_t w = grownSlot(k, removedList, r, n);
         Q.x[w] = in.p - in.v * dt, Q.p[w] = in.p, Q.v[w] = in.v;
         Q.mass[w] = in.mass, Q.water[w] = in.water, Q.vapor[w] = in.vapor;
         if (Q.theta) Q.theta[w] = in.theta;
@@ -640,34 +652,46 @@ void writeAir(Ops& ops, const PhaseState& st, const uint8_t* airUsed, const uint
     });
 }
 
-/// Step 4: compaction (stable) and the air's bookkeeping; ids continue from nextId, the
-/// condensed ones first.
+/// Step 4: the next cloud (see the header), the air compacted (stable), and their ids from
+/// nextId, the condensed ones first. Scratch::NewOf keeps each old particle's slot.
 template <class Ops>
 void compact(Ops& ops, const PhaseState& st, const uint8_t* removed, const uint8_t* airUsed,
              const Made<NewCloud>& grown, const Made<NewAir>& freed, float dt, uint32_t& nextId) {
     const auto& ex = ops.ex;
     const std::size_t n = st.P.n, A = st.airCount;
-    uint32_t* keep = ops.template scratch<uint32_t>(Scratch::Keep, n);
-    uint32_t* keepAt = ops.template scratch<uint32_t>(Scratch::KeepAt, n + 1);
-    ex.parallelFor("phase-keep", n, [=] CLOUD_HD(std::size_t i) { keep[i] = removed[i] ? 0u : 1u; });
-    ops.scan(keep, keepAt, n);
+    uint32_t* removedList = ops.template scratch<uint32_t>(Scratch::RemovedList, n);
+    const uint32_t r = uint32_t(ops.select(removed, n, removedList));
+    const uint32_t g = grown.total;
+    const std::size_t nNext = n - r + g;
+    uint32_t* newOf = ops.template scratch<uint32_t>(Scratch::NewOf, n);
+    ex.parallelFor("phase-slots", n, [=] CLOUD_HD(std::size_t i) {
+        newOf[i] = removed[i] ? kNoSlot : uint32_t(i);
+    });
+    if (nNext < n) {
+        // The kept particles from nNext on move to the removed slots after the condensed ones'.
+        uint8_t* beyond = ops.template scratch<uint8_t>(Scratch::TailFlags, n - nNext);
+        uint32_t* tail = ops.template scratch<uint32_t>(Scratch::TailList, n - nNext);
+        ex.parallelFor("phase-tail", n - nNext, [=] CLOUD_HD(std::size_t k) { beyond[k] = removed[nNext + k] ? 0 : 1; });
+        const std::size_t moved = ops.select(beyond, n - nNext, tail);
+        ex.parallelFor("phase-tail", moved, [=] CLOUD_HD(std::size_t t) {
+            newOf[nNext + tail[t]] = removedList[g + t];
+        });
+    }
     uint32_t* airKeep = ops.template scratch<uint32_t>(Scratch::AirKeep, A > 0 ? A : 1);
     uint32_t* airKeepAt = ops.template scratch<uint32_t>(Scratch::AirKeepAt, A + 1);
     ex.parallelFor("phase-keep", A, [=] CLOUD_HD(std::size_t a) { airKeep[a] = airUsed[a] ? 0u : 1u; });
     ops.scan(airKeep, airKeepAt, A);
-    uint32_t* totals = ops.template scratch<uint32_t>(Scratch::Totals, 2);  // both counts in one read-back
-    ex.parallelFor("phase-totals", 1, [=] CLOUD_HD(std::size_t) { totals[0] = keepAt[n], totals[1] = airKeepAt[A]; });
-    uint32_t kept[2];
-    ops.read(kept, totals, 2);
-    const std::size_t nNext = kept[0] + grown.total, aNext = kept[1] + freed.total;
+    uint32_t airKept = 0;
+    ops.read(&airKept, airKeepAt + A, 1);
+    const std::size_t aNext = airKept + freed.total;
     uint32_t* nid = nullptr;
     const ParticlesView Q = ops.cloudOut(nNext, nid);
     Vec3f* qax = nullptr;
     float *qam = nullptr, *qav = nullptr;
     uint32_t* qaid = nullptr;
     ops.airOut(aNext, qax, qam, qav, qaid);
-    writeCloud(ops, st, removed, keepAt, kept[0], grown, Q, nid, nextId, dt);
-    writeAir(ops, st, airUsed, airKeepAt, kept[1], freed, qax, qam, qav, qaid, nextId + grown.total);
+    writeCloud(ops, st, newOf, removedList, r, grown, Q, nid, nextId, dt);
+    writeAir(ops, st, airUsed, airKeepAt, airKept, freed, qax, qam, qav, qaid, nextId + grown.total);
     nextId += grown.total + freed.total;
     ops.commit(nNext, aNext);
 }

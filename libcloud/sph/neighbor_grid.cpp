@@ -246,105 +246,110 @@ void NeighborGrid::buildNeighbors(const Vec3f* x, std::size_t n, float h) {
     }
 }
 
-bool NeighborGrid::patchNeighbors(const Vec3f* oldRef, std::size_t nOld, const uint32_t* keepAt, const Vec3f* pos,
+bool NeighborGrid::patchNeighbors(const Vec3f* oldRef, std::size_t nOld, const uint32_t* newOf, const Vec3f* pos,
                                   std::size_t n, float radius, float keep2, float h, Vec3f* ref) {
     // The old rows are ordered by the old table's buckets: a table of another size (or
     // another cell) orders them differently.
     if (CellKey::tableSize(n) != std::size_t(mMask) + 1 || 1.f / radius != mInvCell || mCount.size() != nOld)
         return false;
-    const std::size_t kept = keepAt[nOld];
+    const uint32_t stride = mStride;
+    // Each slot's old particle (kNoSlot: a new one), whether it is placed (its row gathered
+    // anew) and its reference. A kept particle in its own slot within sqrt(keep2) of its
+    // reference keeps both; one moved to another slot keeps its reference but is placed.
+    mOldOf.assign(n, kNoSlot);
     mPlaced.resize(n);
-    mOldOf.resize(kept);
-    uint8_t* placed = mPlaced.data();
     uint32_t* oldOf = mOldOf.data();
+    uint8_t* placed = mPlaced.data();
     TbbExec{}.parallelFor("patch-refs", nOld, [=](std::size_t i) {
-        const uint32_t w = keepAt[i];
-        if (w == keepAt[i + 1]) return;  // removed
-        oldOf[w] = uint32_t(i);
-        const bool keep = length2(pos[w] - oldRef[i]) <= keep2;  // NaN is placed
-        placed[w] = keep ? 0 : 1;
-        ref[w] = keep ? oldRef[i] : pos[w];
+        if (newOf[i] != kNoSlot) oldOf[newOf[i]] = uint32_t(i);
     });
-    TbbExec{}.parallelFor("patch-refs", n - kept, [=](std::size_t k) {
-        placed[kept + k] = 1;
-        ref[kept + k] = pos[kept + k];
+    TbbExec{}.parallelFor("patch-refs", n, [=](std::size_t w) {
+        const uint32_t i = oldOf[w];
+        const bool keep = i != kNoSlot && length2(pos[w] - oldRef[i]) <= keep2;  // NaN is placed
+        placed[w] = keep && i == w ? 0 : 1;
+        ref[w] = keep ? oldRef[i] : pos[w];
     });
     mPlacedList.clear();
     for (std::size_t w = 0; w < n; ++w)
         if (placed[w]) mPlacedList.push_back(uint32_t(w));
-    // Only particles added: the old rows stay where they are and take the new ones in place,
-    // and only the rows that changed are filtered again. Otherwise every row is renumbered
-    // into the exact lists' storage, swapped in and filtered.
-    const bool append = kept == nOld && (mPlacedList.empty() || mPlacedList.front() >= kept);
+    // The old particles whose entries leave the rows (removed, or placed): the rows that hold
+    // one are the rows of its old candidates (the relation is symmetric). Those of them that
+    // stay in place, unplaced, are merged again from their old rows (`redo`).
+    mRedo.assign(n, 0);
+    uint8_t* redo = mRedo.data();
+    auto leaves = [&](uint32_t o) { return newOf[o] == kNoSlot || placed[newOf[o]]; };
+    for (std::size_t o = 0; o < nOld; ++o) {
+        if (!leaves(uint32_t(o))) continue;
+        const uint32_t* row = mIndex.data() + o * stride;
+        for (uint32_t e = 0; e < mCount[o]; ++e)
+            if (!leaves(row[e])) redo[row[e]] = 1;
+    }
 
     build(ref, n, radius);
     const GridView g = grid();
-    const uint32_t stride = mStride;
     mIndex.resize(std::max(mIndex.size(), n * stride));
     mExactIndex.resize(std::max(mExactIndex.size(), n * stride));
-    if (append) mCount.resize(n);
     mExactCount.resize(n);
-    uint32_t* out = append ? mIndex.data() : mExactIndex.data();
-    uint32_t* ocount = append ? mCount.data() : mExactCount.data();
+    // The old counts of the rows merged again, before the placed rows' counts overwrite theirs.
+    std::vector<uint32_t>& count = mCount;
+    count.resize(n);
+    uint32_t* idx = mIndex.data();
+    uint32_t* cnt = count.data();
     const uint32_t* list = mPlacedList.data();
     TbbExec{}.parallelFor("patch-gather", mPlacedList.size(), [=](std::size_t k) {
         const uint32_t t = list[k];
-        ocount[t] = gatherRow(g, ref, n, t, radius, stride, out + std::size_t(t) * stride);
+        cnt[t] = gatherRow(g, ref, n, t, radius, stride, idx + std::size_t(t) * stride);
     });
     uint32_t most = 0;
-    for (uint32_t t : mPlacedList) most = std::max(most, ocount[t]);
+    for (uint32_t t : mPlacedList) most = std::max(most, cnt[t]);
     if (!NeighborBodies::fits(most, stride)) return false;
 
-    // Every placed t joins the rows of its candidates (the relation is symmetric): counted,
-    // scanned, scattered with t ascending.
+    // Every placed t joins the rows of its unplaced candidates: counted, scanned, scattered
+    // with t ascending.
     mInsStart.assign(n + 1, 0);
     uint32_t* start = mInsStart.data();
     for (uint32_t t : mPlacedList)
-        for (uint32_t e = 0; e < ocount[t]; ++e) {
-            const uint32_t j = out[std::size_t(t) * stride + e];
+        for (uint32_t e = 0; e < cnt[t]; ++e) {
+            const uint32_t j = idx[std::size_t(t) * stride + e];
             if (!placed[j]) ++start[j + 1];
         }
     for (std::size_t w = 0; w < n; ++w) start[w + 1] += start[w];
     mIns.resize(start[n]);
     mScatter.assign(start, start + n);
     for (uint32_t t : mPlacedList)
-        for (uint32_t e = 0; e < ocount[t]; ++e) {
-            const uint32_t j = out[std::size_t(t) * stride + e];
+        for (uint32_t e = 0; e < cnt[t]; ++e) {
+            const uint32_t j = idx[std::size_t(t) * stride + e];
             if (!placed[j]) mIns[mScatter[j]++] = t;
         }
 
-    // The other rows: their old rows renumbered, merged with what joined them.
-    const uint32_t* cand = mIndex.data();
-    const uint32_t* ccount = mCount.data();
-    const uint32_t* key = mKey.data();
-    uint32_t* ins = mIns.data();
-    if (append) {
-        uint32_t* count = mCount.data();
-        TbbExec{}.parallelFor("patch-rows", kept, [=](std::size_t w) {
-            count[w] = NeighborBodies::insertRow(g, ref, w, radius, key, out + w * stride, count[w], ins + start[w],
-                                                 start[w + 1] - start[w], stride);
-        });
-    } else {
-        TbbExec{}.parallelFor("patch-rows", kept, [=](std::size_t w) {
-            if (placed[w]) return;
-            const std::size_t i = oldOf[w];
-            ocount[w] = NeighborBodies::patchRow(g, ref, w, radius, key, cand + i * stride, ccount[i], keepAt, placed,
-                                                 ins + start[w], start[w + 1] - start[w], stride, out + w * stride);
-        });
-    }
-    most = 0;
-    for (std::size_t w = 0; w < kept; ++w) most = std::max(most, ocount[w]);
-    if (!NeighborBodies::fits(most, stride)) return false;
-    if (!append) {
-        mIndex.swap(mExactIndex);
-        mCount.swap(mExactCount);
-        filterNeighbors(pos, n, h);
-        return true;
-    }
-    // The rows that changed: the placed ones and those they joined.
+    // The unplaced rows that change: those that lose an entry are merged from their old row
+    // (same slot, same indices) without it; those that only gain are merged in place.
     mScatter.clear();
     for (std::size_t w = 0; w < n; ++w)
-        if (placed[w] || start[w + 1] > start[w]) mScatter.push_back(uint32_t(w));
+        if (!placed[w] && (redo[w] || start[w + 1] > start[w])) mScatter.push_back(uint32_t(w));
+    const uint32_t* key = mKey.data();
+    uint32_t* ins = mIns.data();
+    const uint32_t* rows = mScatter.data();
+    tbb::enumerable_thread_specific<std::vector<uint32_t>> buffers{std::vector<uint32_t>(stride)};
+    TbbExec{}.parallelFor("patch-rows", mScatter.size(), [&, ins, rows, start, idx, cnt, key, redo](std::size_t k) {
+        const uint32_t w = rows[k];
+        uint32_t* row = idx + std::size_t(w) * stride;
+        const uint32_t nins = start[w + 1] - start[w];
+        if (!redo[w]) {
+            cnt[w] = NeighborBodies::insertRow(g, ref, w, radius, key, row, cnt[w], ins + start[w], nins, stride);
+            return;
+        }
+        std::vector<uint32_t>& tmp = buffers.local();
+        const uint32_t c = NeighborBodies::patchRow(g, ref, w, radius, key, row, cnt[w], newOf, placed, ins + start[w],
+                                                    nins, stride, tmp.data());
+        std::copy(tmp.begin(), tmp.begin() + std::min(c, stride), row);
+        cnt[w] = c;
+    });
+    most = 0;
+    for (uint32_t w : mScatter) most = std::max(most, cnt[w]);
+    if (!NeighborBodies::fits(most, stride)) return false;
+    // The rows that changed, filtered again at pos: the placed ones and those just merged.
+    mScatter.insert(mScatter.end(), mPlacedList.begin(), mPlacedList.end());
     filterRows(pos, mScatter.data(), mScatter.size(), h);
     return true;
 }
@@ -380,7 +385,8 @@ std::size_t NeighborGrid::bytes() const {
            sizeof(uint32_t) *
                (mKey.capacity() + mCellStart.capacity() + mOrder.capacity() + mIndex.capacity() + mCount.capacity() +
                 mScatter.capacity() + mExactIndex.capacity() + mExactCount.capacity() + mPlacedList.capacity() +
-                mOldOf.capacity() + mInsStart.capacity() + mIns.capacity());
+                mOldOf.capacity() + mInsStart.capacity() + mIns.capacity()) +
+           mRedo.capacity();
 }
 
 }  // namespace cloud

@@ -17,6 +17,9 @@
 
 namespace cloud {
 
+/// The slot of a particle that a phase round removed (NeighborGrid::patchNeighbors' newOf).
+constexpr uint32_t kNoSlot = 0xFFFFFFFFu;
+
 struct CellKey {
     CLOUD_HD_INLINE static void cellOf(const Vec3f& p, float invCell, int c[3]) {
         c[0] = int(floorf(p.x * invCell));
@@ -207,30 +210,30 @@ struct NeighborBodies {
             ins[b] = v;
         }
     }
-    /// Row w of the candidate lists after a phase round renumbered the particles (old j ->
-    /// keepAt[j], removed where keepAt[j] == keepAt[j + 1]) and placed some anew (`placed`, new
-    /// indices): its old row `old` (old indices; w neither removed nor placed) without the
-    /// removed and placed ones, merged with the placed ones `ins` (ascending, closer than
-    /// `radius` at the reference positions ref) into out[0, stride). The order is gather()'s
-    /// over the grid built at ref: by the rank of a candidate's bucket (key, new indices) in
-    /// forCellsWithin's order around ref[w], then by index; the old row is in that order
-    /// already (its particles kept their references and the table its size). `ins` is sorted
-    /// in place. Returns the count; fits() as for gather().
+    /// Row w of the candidate lists after a phase round moved or removed some particles (old j
+    /// -> newOf[j], kNoSlot where removed) and placed some anew (`placed`, new indices): its
+    /// old row `old` (old indices; w neither removed nor placed) without the removed and
+    /// placed ones, merged with the placed ones `ins` (ascending, closer than `radius` at the
+    /// reference positions ref) into out[0, stride). An old entry that stays is a particle
+    /// that kept its slot (one that moved is placed), so the old row's order holds. The order
+    /// is gather()'s over the grid built at ref: by the rank of a candidate's bucket (key, new
+    /// indices) in forCellsWithin's order around ref[w], then by index. `ins` is sorted in
+    /// place. Returns the count; fits() as for gather().
     CLOUD_HD_INLINE static uint32_t patchRow(const GridView& g, const Vec3f* ref, std::size_t w, float radius,
                                              const uint32_t* key, const uint32_t* old, uint32_t nold,
-                                             const uint32_t* keepAt, const uint8_t* placed, uint32_t* ins,
-                                             uint32_t nins, uint32_t stride, uint32_t* out) {
+                                             const uint32_t* newOf, const uint8_t* placed, uint32_t* ins, uint32_t nins,
+                                             uint32_t stride, uint32_t* out) {
         const uint32_t last = stride - 1;
         uint32_t c = 0, e = 0;
-        // The next surviving old candidate, renumbered; false past the last.
+        // The next surviving old candidate; false past the last.
         uint32_t j = 0;
         int rj = -1;  // j's rank, -1 until needed
         auto nextOld = [&]() {
             rj = -1;
             while (e < nold) {
                 const uint32_t o = old[e++];
-                if (keepAt[o] == keepAt[o + 1] || placed[keepAt[o]]) continue;
-                j = keepAt[o];
+                if (newOf[o] == kNoSlot || placed[newOf[o]]) continue;
+                j = newOf[o];
                 return true;
             }
             return false;
@@ -311,18 +314,19 @@ public:
     void buildNeighbors(const Vec3f* x, std::size_t n, float h);
 
     /// After a phase round: the grid and candidate lists (radius `radius`) of the n particles
-    /// that the round made from the nOld ones these lists hold (old i -> keepAt[i], removed
-    /// where keepAt[i] == keepAt[i + 1], new ones from keepAt[nOld]), then the exact lists
-    /// within h at pos. A kept particle within sqrt(keep2) of its reference position oldRef[i]
-    /// (the skin check's bound) keeps it; a new one, or one the round moved farther, is placed
-    /// at pos. The new references go to ref (n). Only the rows of placed particles are gathered;
-    /// the others are merged from their old rows, giving the same lists, in the same order,
-    /// as build(ref) and buildNeighbors(ref). The exact lists must be the ones at pos of the
+    /// that the round made from the nOld ones these lists hold (old i -> newOf[i], kNoSlot
+    /// where removed; the slots no old particle took hold new ones), then the exact lists
+    /// within h at pos. A kept particle in its own slot within sqrt(keep2) of its reference
+    /// position oldRef[i] (the skin check's bound) keeps it; one moved to another slot keeps
+    /// it too but is placed (its row gathered again), and a new one, or one the round moved
+    /// farther, is placed at pos. The new references go to ref (n). Only the rows of placed
+    /// particles are gathered, and only the rows next to a placed or removed one are merged
+    /// again (the others stay as they are), giving the same lists, in the same order, as
+    /// build(ref) and buildNeighbors(ref). The exact lists must be the ones at pos of the
     /// particles the round neither moved nor removed (the step's, filtered at p before the
-    /// round): where the round only added particles, only the rows that changed are filtered
-    /// again. False (the lists unusable: rebuild them) when the cell table would change size
-    /// or a row would overflow the stride.
-    bool patchNeighbors(const Vec3f* oldRef, std::size_t nOld, const uint32_t* keepAt, const Vec3f* pos, std::size_t n,
+    /// round): only the rows that changed are filtered again. False (the lists unusable:
+    /// rebuild them) when the cell table would change size or a row would overflow the stride.
+    bool patchNeighbors(const Vec3f* oldRef, std::size_t nOld, const uint32_t* newOf, const Vec3f* pos, std::size_t n,
                         float radius, float keep2, float h, Vec3f* ref);
 
     /// From the candidate lists of the last buildNeighbors (radius h(1+skin)), keep the
@@ -351,9 +355,9 @@ private:
     uint32_t mMask = 0;
     uint32_t mStride = 64;
     std::vector<uint32_t> mKey, mCellStart, mOrder, mIndex, mCount, mScatter, mExactIndex, mExactCount;
-    // patchNeighbors: placed flags and list, the old index of each kept particle, the placed
-    // ones inserted into each row (CSR).
-    std::vector<uint8_t> mPlaced;
+    // patchNeighbors: placed flags and list, the old index of each slot, the rows merged
+    // again, the placed ones inserted into each row (CSR).
+    std::vector<uint8_t> mPlaced, mRedo;
     std::vector<uint32_t> mPlacedList, mOldOf, mInsStart, mIns;
 };
 
