@@ -615,11 +615,11 @@ void CudaSimulation::setStageTiming(bool on) { m->timing = on; }
 Metrics CudaSimulation::metrics(float eta) {
     CudaSimImpl& s = *m;
     DeviceStep b{s};
-    if (s.n > 0 && refreshNeighbors(b, false)) s.hostValid = false;  // a rebuild re-sorts the particles
+    if (s.n > 0 && metricsDensities(b)) s.hostValid = false;  // a rebuild re-sorts the particles
     MetricsSums sums;
     {
         CudaSimImpl::Stage t(&s, "metrics");
-        // Densities at x, the block sums of libcloud/scene/metrics_step.h on the device; only the
+        // The densities at x (above), the block sums of libcloud/scene/metrics_step.h on the device; only the
         // last <= 256 sums of the cloud and of the air come back (no particle does).
         MetricsInput in;
         in.n = s.n;
@@ -627,7 +627,6 @@ Metrics CudaSimulation::metrics(float eta) {
         in.theta = s.core.S.kessler.on ? s.theta.ptr : nullptr, in.rho = s.rho.ptr;
         in.target = b.targetView();
         in.h = s.core.S.h, in.rho0 = s.core.S.fluid.restDensity, in.eta = eta;
-        if (s.n > 0) densityPass(s.ex, s.n, s.x.ptr, s.mass.ptr, s.lists(), s.core.S.h, s.rho.ptr);
         s.ensure(s.metricSums, metricsRoom(s.n, s.airCount));
         sums = sumMetrics(s.ex, in, s.airCount, s.dAir.mass.ptr, s.dAir.vapor.ptr, s.metricSums.ptr,
                           ReadSums{s.ex.stream});

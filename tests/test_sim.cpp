@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <unordered_map>
 
 #include <tbb/global_control.h>
@@ -14,6 +15,7 @@
 #include "libcloud/geometry/shapes.h"
 #include "libcloud/pbf/simulation.h"
 #include "scene_util.h"
+#include "sdf_util.h"
 #include "testutil.h"
 #include "vdb/grid_io.h"
 #include "vdb/run_scene.h"
@@ -67,6 +69,53 @@ TEST_CASE("PBF relaxes a block compressed to 1.5 rho0 within a few steps", "[sim
     INFO("mean C before " << c0 << ", after 4 steps " << c1);
     CHECK(c1 < 0.02);
     CHECK(sim.metrics(0.1f).finite);
+}
+
+TEST_CASE("A step after the metrics starts from their densities, unless the particles were changed", "[sim][pbf]") {
+    // The metrics compute the lists and densities at x that the next step starts from, once
+    // for both: the same bits as a step without metrics before it. Particles changed through
+    // particles() in between have their densities computed again.
+    ParamSet p;
+    p.set("particles.spacing", "0.05");
+    // Eq 15 unsaturated and without its dead zone: the drive follows every density.
+    p.set("control.density_unit", "0.1");
+    p.set("control.alpha", "10");
+    p.set("control.dead_zone", "0");
+    p.set("control.approach", "printed");
+    const SimSettings s = SimSettings::fromParams(p);
+    ParticleStore P;
+    const float d = s.spacing / std::cbrt(1.3f);
+    for (int k = 0; k < 10; ++k)
+        for (int j = 0; j < 10; ++j)
+            for (int i = 0; i < 10; ++i) P.x.push_back(Vec3f(float(i), float(j), float(k)) * d);
+    // A target around the moved particles (444 + f: the lattice's middle): the control force
+    // reads their densities at x.
+    const auto target = std::make_shared<SdfField>(
+        testutil::analyticField(Vec3f(-0.2f, -0.2f, -0.2f), Vec3f(0.6f, 0.6f, 0.6f), 0.02f,
+                                [](const Vec3f& q) { return length(q - Vec3f(0.2f, 0.2f, 0.2f)) - 0.15f; }));
+    auto run = [&](bool metrics, bool move) {
+        Simulation sim(s, P);
+        sim.setTarget(target);
+        for (int f = 0; f < 3; ++f) {
+            if (metrics) sim.metrics(0.1f);
+            if (move) {  // by id: a rebuild re-sorts the particles
+                ParticleStore& q = sim.particles();
+                const auto at = std::find(q.id.begin(), q.id.end(), uint32_t(444 + f)) - q.id.begin();
+                q.x[at] += Vec3f(0.3f * d, 0.f, 0.f);
+            }
+            sim.step();
+        }
+        // In id order (the two runs re-sort at different steps).
+        std::vector<Vec3f> x(sim.particles().size());
+        for (std::size_t i = 0; i < x.size(); ++i) x[sim.particles().id[i]] = sim.particles().x[i];
+        return x;
+    };
+    auto same = [](const std::vector<Vec3f>& a, const std::vector<Vec3f>& b) {
+        return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(Vec3f)) == 0;
+    };
+    CHECK(same(run(true, false), run(false, false)));
+    CHECK(same(run(true, true), run(false, true)));
+    CHECK(!same(run(false, true), run(false, false)));
 }
 
 TEST_CASE("fluid.cohesion pulls an under-dense block together: the unilateral constraint leaves it", "[sim][pbf]") {

@@ -329,10 +329,9 @@ Metrics Simulation::metrics(float eta) {
     if (n == 0)
         return metricsOf(mP, nullptr, mAir, mC.framePhase, mC.target.get(), mC.S.h, mC.S.fluid.restDensity, eta);
     HostStep b{*this};
-    refreshNeighbors(b, false);
-    ScopedStage t(&mTimes, "metrics");
     mW.rho.resize(n);
-    densityPass(TbbExec{}, n, mP.x.data(), mP.mass.data(), mGrid.neighbors(), mC.S.h, mW.rho.data());
+    metricsDensities(b);
+    ScopedStage t(&mTimes, "metrics");
     return metricsOf(mP, mW.rho.data(), mAir, mC.framePhase, mC.target.get(), mC.S.h, mC.S.fluid.restDensity, eta);
 }
 

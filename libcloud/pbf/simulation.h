@@ -130,6 +130,9 @@ struct StepState {
     uint32_t nextId = 0;
     long frame = 0, steps = 0, rebuilds = 0;
     int substep = 0;
+    /// The exact lists and rho() are at the current x: the frame's metrics computed them there
+    /// (metricsDensities in libcloud/pbf/step.h), and the next step starts from them.
+    bool rhoAtX = false;
 };
 
 class Simulation {
@@ -161,7 +164,11 @@ public:
     void advanceFrame();
 
     const ParticleStore& particles() const { return mP; }
-    ParticleStore& particles() { return mP; }
+    /// The particles, to change: the next step computes their densities again.
+    ParticleStore& particles() {
+        mC.rhoAtX = false;
+        return mP;
+    }
     const SimSettings& settings() const { return mC.S; }
     StageTimes& stageTimes() { return mTimes; }
     const NeighborGrid& grid() const { return mGrid; }

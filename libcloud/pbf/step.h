@@ -96,6 +96,29 @@ bool refreshNeighbors(B& b, bool predicted) {
     return true;
 }
 
+/// Algorithm 1 step 1: the lists exact at x (particles sorted by cell for memory locality
+/// where they are rebuilt) and rho_i at x into rho(), unless they already are there
+/// (st.rhoAtX). True on a rebuild.
+template <typename B>
+bool densitiesAtX(B& b) {
+    StepState& st = b.state();
+    if (st.rhoAtX) return false;
+    const bool rebuilt = refreshNeighbors(b, false);
+    const ParticlesView P = b.view();
+    auto t = b.stage("density");
+    densityPass(b.ex(), b.count(), P.x, P.mass, b.lists(), st.S.h, b.rho());
+    return rebuilt;
+}
+
+/// The frame's metrics read the densities at x: the ones the next step starts from
+/// (densitiesAtX), computed once for both. rho() must hold count() entries. True on a rebuild.
+template <typename B>
+bool metricsDensities(B& b) {
+    const bool rebuilt = densitiesAtX(b);
+    b.state().rhoAtX = true;
+    return rebuilt;
+}
+
 /// One time step of dt (Algorithm 1).
 template <typename B>
 void algorithm1Step(B& b) {
@@ -106,16 +129,13 @@ void algorithm1Step(B& b) {
     ++st.steps;
     b.prepareStep();
     if (b.count() == 0) return;
-    // 1. neighbours and rho_i at x (particles sorted by cell for memory locality)
-    refreshNeighbors(b, false);
+    // 1. neighbours and rho_i at x
+    densitiesAtX(b);
+    st.rhoAtX = false;  // the step moves x
     std::size_t n = b.count();
     const bool control = st.target != nullptr;
     const bool needNormal = control && controlReadsNormal(S.control);
     ParticlesView P = b.view();
-    {
-        auto t = b.stage("density");
-        densityPass(ex, n, P.x, P.mass, b.lists(), h, b.rho());
-    }
     if (needNormal) {
         auto t = b.stage("color-normal");
         colorNormalPass(ex, n, P.x, P.mass, b.rho(), b.lists(), h, b.normal());
@@ -248,6 +268,7 @@ inline void restoreRecord(StepState& st, const SimState& r) {
     st.frame = r.frame;
     st.nextId = r.nextId;
     st.substep = 0;
+    st.rhoAtX = false;
     setSteer(st, r.steer);
 }
 
