@@ -102,9 +102,10 @@ public:
     /// Bytes it holds (scratch and the spare stores).
     std::size_t bytes() const;
     /// Where the last round that changed the particles put them: particle i before it is
-    /// newOf()[i] after it, or 0xFFFFFFFF where it was removed (n entries, n the count before;
-    /// valid until the next round). The condensed particles take the slots no one kept.
-    /// Every kept particle below the next count keeps its index (phase_step.h, step 4).
+    /// newOf()[i] after it, or kNoSlot (libcloud/sph/neighbor_grid.h) where it was removed (n
+    /// entries, n the count before; valid until the next round). The condensed particles take
+    /// the slots no one kept. Every kept particle below the next count keeps its index
+    /// (phase_step.h, step 4).
     const uint32_t* newOf() const;
     /// Whether a condensation round computes every air spot's cloud density before its cells
     /// run (the device's order: there a cell is one thread) or when a site first tries the spot

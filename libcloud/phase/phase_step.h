@@ -664,18 +664,16 @@ void compact(Ops& ops, const PhaseState& st, const uint8_t* removed, const uint8
     const uint32_t g = grown.total;
     const std::size_t nNext = n - r + g;
     uint32_t* newOf = ops.template scratch<uint32_t>(Scratch::NewOf, n);
-    ex.parallelFor("phase-slots", n, [=] CLOUD_HD(std::size_t i) {
-        newOf[i] = removed[i] ? kNoSlot : uint32_t(i);
-    });
+    ex.parallelFor("phase-slots", n, [=] CLOUD_HD(std::size_t i) { newOf[i] = removed[i] ? kNoSlot : uint32_t(i); });
     if (nNext < n) {
         // The kept particles from nNext on move to the removed slots after the condensed ones'.
         uint8_t* beyond = ops.template scratch<uint8_t>(Scratch::TailFlags, n - nNext);
         uint32_t* tail = ops.template scratch<uint32_t>(Scratch::TailList, n - nNext);
-        ex.parallelFor("phase-tail", n - nNext, [=] CLOUD_HD(std::size_t k) { beyond[k] = removed[nNext + k] ? 0 : 1; });
+        ex.parallelFor("phase-tail", n - nNext,
+                       [=] CLOUD_HD(std::size_t k) { beyond[k] = removed[nNext + k] ? 0 : 1; });
         const std::size_t moved = ops.select(beyond, n - nNext, tail);
-        ex.parallelFor("phase-tail", moved, [=] CLOUD_HD(std::size_t t) {
-            newOf[nNext + tail[t]] = removedList[g + t];
-        });
+        ex.parallelFor("phase-tail", moved,
+                       [=] CLOUD_HD(std::size_t t) { newOf[nNext + tail[t]] = removedList[g + t]; });
     }
     uint32_t* airKeep = ops.template scratch<uint32_t>(Scratch::AirKeep, A > 0 ? A : 1);
     uint32_t* airKeepAt = ops.template scratch<uint32_t>(Scratch::AirKeepAt, A + 1);

@@ -290,11 +290,11 @@ bool NeighborGrid::patchNeighbors(const Vec3f* oldRef, std::size_t nOld, const u
     mIndex.resize(std::max(mIndex.size(), n * stride));
     mExactIndex.resize(std::max(mExactIndex.size(), n * stride));
     mExactCount.resize(n);
-    // The old counts of the rows merged again, before the placed rows' counts overwrite theirs.
-    std::vector<uint32_t>& count = mCount;
-    count.resize(n);
+    // The rows stay in their slots: a placed row is gathered over its old one, an unplaced
+    // row keeps its old entries and count until it is merged below.
+    mCount.resize(n);
     uint32_t* idx = mIndex.data();
-    uint32_t* cnt = count.data();
+    uint32_t* cnt = mCount.data();
     const uint32_t* list = mPlacedList.data();
     TbbExec{}.parallelFor("patch-gather", mPlacedList.size(), [=](std::size_t k) {
         const uint32_t t = list[k];
