@@ -366,3 +366,50 @@ TEST_CASE("A patch that would change the cell table's size is refused (the lists
     CHECK(!c.lists.patchNeighbors(c.ref.data(), 3000, newOf.data(), pos.data(), pos.size(), h + skin,
                                   0.25f * skin * skin, h, ref.data()));
 }
+
+TEST_CASE("The cells near a point: those within the radius, each bucket once, in offset order", "[neighbors]") {
+    // Against every one of the 27 cells' box distances, for radii from 0 to the cell size and
+    // points anywhere in their cell (on its faces included); then forCellsWithin's buckets
+    // against the first cell of each bucket in offset order, with tables of 16 buckets (most
+    // points' 27 cells collide) and of 1024.
+    const float cell = 0.05f;
+    std::mt19937 rng(11);
+    std::uniform_real_distribution<float> u(0.f, 1.f);
+    int repeats = 0;
+    for (const uint32_t mask : {15u, 1023u}) {
+        GridView v;
+        v.invCell = 1.f / cell;
+        v.mask = mask;
+        for (int t = 0; t < 20000; ++t) {
+            const float radius = t % 50 == 0 ? cell : cell * u(rng);
+            Vec3f p(u(rng) - 0.5f, u(rng) - 0.5f, u(rng) - 0.5f);
+            if (t % 7 == 0) p.x = std::floor(p.x / cell) * cell;  // on a face
+            int c[3];
+            const uint32_t near = v.cellsNear(p, radius, c);
+            uint32_t want = 0;
+            std::vector<std::pair<int, uint32_t>> cells;
+            for (int o = 0; o < 27; ++o) {
+                const int d[3] = {o % 3 - 1, o / 3 % 3 - 1, o / 9 - 1};
+                float d2 = 0.f;
+                for (int a = 0; a < 3; ++a) {
+                    const float lo = p[a] - float(c[a]) * cell, hi = cell - lo;
+                    d2 += d[a] < 0 ? lo * lo : (d[a] > 0 ? hi * hi : 0.f);
+                }
+                if (d2 >= radius * radius) continue;
+                want |= 1u << o;
+                const uint32_t b = CellKey::hash(c[0] + d[0], c[1] + d[1], c[2] + d[2], mask);
+                bool seen = false;
+                for (const auto& e : cells) seen |= e.second == b;
+                if (seen)
+                    ++repeats;
+                else
+                    cells.emplace_back(o, b);
+            }
+            REQUIRE(near == want);
+            std::vector<std::pair<int, uint32_t>> got;
+            v.forCellsWithin(p, radius, [&](int o, uint32_t b) { got.emplace_back(o, b); });
+            REQUIRE(got == cells);
+        }
+    }
+    CHECK(repeats > 10000);  // the small table's collisions were exercised
+}

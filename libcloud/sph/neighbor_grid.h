@@ -73,14 +73,21 @@ struct GridView {
     CLOUD_HD_INLINE void forCellsWithin(const Vec3f& p, float radius, const F& f) const {
         int c[3];
         const uint32_t near = cellsNear(p, radius, c);
+        // Two cells share a bucket only on a hash collision: a bit per bucket's low 6 bits
+        // rules most repeats out before the list of buckets seen is searched.
         uint32_t seen[27];
         int nseen = 0;
+        uint64_t low = 0;
         for (int o = 0; o < 27; ++o) {
             if (!(near >> o & 1u)) continue;
             const uint32_t b = bucketAt(c, o);
-            bool dup = false;
-            for (int s = 0; s < nseen; ++s) dup |= seen[s] == b;
-            if (dup) continue;
+            const uint64_t bit = uint64_t(1) << (b & 63u);
+            if (low & bit) {
+                bool dup = false;
+                for (int s = 0; s < nseen; ++s) dup |= seen[s] == b;
+                if (dup) continue;
+            }
+            low |= bit;
             seen[nseen++] = b;
             f(o, b);
         }
