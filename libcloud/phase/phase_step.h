@@ -329,8 +329,8 @@ CLOUD_HD_INLINE bool cloudDensityWithin(const GridView& cg, const ParticlesView&
     return within;
 }
 
-/// The memo of cloudDensityWithin per air parcel: not yet known, or the sum (<= the bound),
-/// or kAirNotWithin (false).
+/// The memo of cloudDensityWithin per air spot: not yet known, or the sum (<= the bound), or
+/// kAirNotWithin (false, or a spot off the lattice point that lies outside the target).
 constexpr float kAirUnknown = -1.f;
 constexpr float kAirNotWithin = 3e38f;
 
@@ -347,23 +347,25 @@ CLOUD_HD_INLINE Vec3f airSpot(const Vec3f& q, int k, float half) {
 }
 
 /// cloudDensityWithin at qa, then the cell's m new particles `out` (no overlap with them,
-/// and their terms added while the sum stays within `bound`). The cloud's part depends on
-/// the spot alone during a round (the cloud is the round's start, a cell's new particles
-/// are `out`), so it is computed once a round into memo[a] (a: the spot's slot): the sites of one
-/// cell try the same parcels, and a parcel is only tried by one cell of a colour at a time
-/// (same-colour cells are 3h apart), so the memo needs no atomics.
+/// and their terms added while the sum stays within `bound`); a spot the memo already rules
+/// out reads nothing else. The cloud's part depends on the spot alone during a round (the
+/// cloud is the round's start, a cell's new particles are `out`), so it is computed once a
+/// round into memo[a] (a: the spot's slot): the sites of one cell try the same parcels, and a
+/// parcel is only tried by one cell of a colour at a time (same-colour cells are 3h apart),
+/// so the memo needs no atomics.
 CLOUD_HD_INLINE bool densityWithin(const GridView& cg, const ParticlesView& P, const NewCloud* out, uint32_t m,
                                    const Vec3f& qa, float mass, float h, float md2, float bound, float* memo,
                                    uint32_t a, float& rq) {
+    float cloudPart = memo[a];
+    if (cloudPart == kAirNotWithin) return false;
     for (uint32_t r = 0; r < m; ++r)
         if (!(length2(out[r].p - qa) >= md2)) return false;
-    float cloudPart = memo[a];
     if (cloudPart == kAirUnknown) {
         float sum = 0.f;
         cloudPart = cloudDensityWithin(cg, P, qa, mass, h, md2, bound, sum) ? sum : kAirNotWithin;
         memo[a] = cloudPart;
+        if (cloudPart == kAirNotWithin) return false;
     }
-    if (cloudPart == kAirNotWithin) return false;
     rq = cloudPart;
     bool within = true;
     for (uint32_t r = 0; within && r < m; ++r) {
@@ -382,12 +384,17 @@ CLOUD_HD_INLINE bool airRoom(const GridView& cg, const ParticlesView& P, const N
                              const SdfFieldView& target, const RestRule& rule, const Vec3f& q, float mass, float h,
                              float md2, float bound, float eta, float half, int k0, int k1, float* memo, Vec3f& at) {
     for (int k = k0; k < k1; ++k) {
+        if (memo[k] == kAirNotWithin) continue;
         const Vec3f qk = airSpot(q, k, half);
-        float phi = 0.f;
-        if (k > 0 && !((phi = target.phiAt(qk)) < 0.f)) continue;
+        if (k > 0 && memo[k] == kAirUnknown) {
+            if (!(target.phiAt(qk) < 0.f)) {  // outside: ruled out for the round, sampled once
+                memo[k] = kAirNotWithin;
+                continue;
+            }
+        }
         float rq = 0.f;
         if (!densityWithin(cg, P, out, m, qk, mass, h, md2, bound, memo, uint32_t(k), rq)) continue;
-        if (k == 0) phi = target.phiAt(qk);  // sampled only for a trial within the bound
+        const float phi = target.phiAt(qk);  // sampled only for a trial within the bound
         if (rq > (1.f - eta) * rule.rest(phi)) continue;
         at = qk;
         return true;
@@ -428,14 +435,14 @@ Made<NewCloud> condense(Ops& ops, const PhaseSettings& s, const PhaseState& st, 
     if (ops.eagerAirMemo) {
         // Every spot's cloud part before the cells run, one thread a spot (Ops::eagerAirMemo:
         // the device, where a cell is one thread). What a site would compute on first trying the
-        // spot, so the same bits; a spot outside the target is never tried (airRoom).
+        // spot, so the same bits; a spot outside the target is ruled out, as airRoom does.
         ops.ex.parallelFor("phase-air-memo", A * std::size_t(per), [=] CLOUD_HD(std::size_t e) {
             const std::size_t a = e / std::size_t(per);
             const int k = int(e % std::size_t(per));
             const Vec3f qk = airSpot(ax[a], k, half);
             float sum = 0.f;
             if (k > 0 && !(target.phiAt(qk) < 0.f))
-                memo[e] = kAirUnknown;
+                memo[e] = kAirNotWithin;
             else
                 memo[e] = cloudDensityWithin(cg, P, qk, am[a], h, md2, bound, sum) ? sum : kAirNotWithin;
         });
