@@ -11,6 +11,7 @@
 #include "libcloud/core/params.h"
 #include "libcloud/pbf/passes.h"
 #include "libcloud/phase/phase.h"
+#include "libcloud/phase/phase_step.h"
 #include "libcloud/pbf/simulation.h"
 #include "tests/phase_util.h"
 #include "tests/sdf_util.h"
@@ -264,6 +265,71 @@ TEST_CASE("A condensation round computing every air spot's density first gives t
     CHECK(eagerP.water == lazyP.water);
     CHECK(eagerP.id == lazyP.id);
     CHECK(eagerAir.id == lazyAir.id);
+}
+
+TEST_CASE("A trial's cloud density: the answer and the sum of a plain pass over the cells within h", "[phase]") {
+    // cloudDensityWithin reads the cells within the minimum distance first and may stop on
+    // their terms alone; a plain pass sums the cells within h in the grid's order and stops at
+    // the first overlap or once past the bound. Both must agree on every trial, and a trial
+    // within the bound must carry the plain pass's sum bit for bit. Spots on and off a
+    // jittered lattice, bounds that each answer takes a share of.
+    using namespace phase_detail;
+    ParamSet p;
+    p.set("particles.spacing", "0.05");
+    const SimSettings s = SimSettings::fromParams(p);
+    const float d = s.spacing, h = s.h, md = 0.6f * d, md2 = md * md;
+    std::vector<Vec3f> x;
+    std::vector<float> mass;
+    uint32_t r = 5;
+    auto jitter = [&] {
+        r = r * 1664525u + 1013904223u;
+        return 0.4f * d * (float(r >> 8) / float(1u << 24) - 0.5f);
+    };
+    for (int k = -6; k <= 6; ++k)
+        for (int j = -6; j <= 6; ++j)
+            for (int i = -6; i <= 6; ++i)
+                if ((i * 7 + j * 3 + k) % 5 != 0) {  // holes, so that some spots are free
+                    x.push_back(Vec3f(float(i), float(j), float(k)) * d + Vec3f(jitter(), jitter(), jitter()));
+                    mass.push_back(s.mass * (1.f + 0.1f * float(x.size() % 3)));
+                }
+    NeighborGrid g;
+    g.build(x.data(), x.size(), h);
+    SortedPoints c;
+    c.grid = g.grid();
+    std::vector<Vec3f> sp(x.size());
+    std::vector<float> sm(x.size());
+    for (std::size_t k = 0; k < x.size(); ++k) sp[k] = x[c.grid.order[k]], sm[k] = mass[c.grid.order[k]];
+    c.p = sp.data(), c.mass = sm.data();
+    int within = 0, overlap = 0, past = 0;
+    for (int t = 0; t < 6000; ++t) {
+        const Vec3f qa = Vec3f(float(t % 9 - 4), float(t / 9 % 9 - 4), float(t / 81 % 9 - 4)) * d +
+                         Vec3f(jitter(), jitter(), jitter()) * float(t % 3);
+        const float bound = s.fluid.restDensity * (0.3f + 0.3f * float(t % 9));
+        // The plain pass.
+        float want = s.mass * poly6(0.f, h);
+        bool ok = !(want > bound), hit = false;
+        c.grid.forCellsWithin(qa, h, [&](int, uint32_t b) {
+            for (uint32_t k = c.grid.cellStart[b]; ok && k < c.grid.cellStart[b + 1]; ++k) {
+                const float d2 = length2(sp[k] - qa);
+                want += sm[k] * poly6(d2, h);
+                hit |= d2 < md2;
+                ok = d2 >= md2 && !(want > bound);
+            }
+        });
+        float got = 0.f;
+        const bool answer = cloudDensityWithin(c, qa, s.mass, h, md2, bound, got);
+        REQUIRE(answer == ok);
+        if (ok) {
+            REQUIRE(std::memcmp(&got, &want, sizeof(float)) == 0);
+            ++within;
+        } else {
+            (hit ? overlap : past) += 1;
+        }
+    }
+    INFO(within << " within, " << overlap << " overlapping, " << past << " past the bound");
+    CHECK(within > 300);
+    CHECK(overlap > 300);
+    CHECK(past > 300);
 }
 
 TEST_CASE("Equal volumes: no air parcels, no phase stage", "[phase][effects]") {

@@ -30,6 +30,8 @@ enum class Scratch : int {
     Removed,
     AirUsed,
     AirCloudDensity,
+    CloudSortedP,
+    CloudSortedMass,
     // phase_step.h: each kind's cells, records, counts, quotas and offsets
     CondenseKind,
     CondenseKindLast = CondenseKind + kKindSlots - 1,

@@ -275,6 +275,32 @@ Made<Rec> finishKind(Ops& ops, const Kind<Rec>& k, Scratch slot) {
     return made;
 }
 
+/// Positions in a grid's order: p[k] of particle grid.order[k], so that a cell's particles
+/// lie side by side (with mass[k] where the round sums densities).
+struct SortedPoints {
+    GridView grid;
+    const Vec3f* p = nullptr;
+    const float* mass = nullptr;
+};
+
+/// The grid of `pos` (slot `g`, cells of `cell`) and its positions (and masses, `mass` not
+/// null) in its order, into scratch slots sp and sm.
+template <class Ops>
+SortedPoints sortedPoints(Ops& ops, GridSlot g, const Vec3f* pos, const float* mass, std::size_t n, float cell,
+                          Scratch sp, Scratch sm) {
+    SortedPoints s;
+    s.grid = ops.grid(g, pos, n, cell);
+    Vec3f* p = ops.template scratch<Vec3f>(sp, n);
+    float* m = mass ? ops.template scratch<float>(sm, n) : nullptr;
+    const uint32_t* order = s.grid.order;
+    ops.ex.parallelFor("phase-grid-order", n, [=] CLOUD_HD(std::size_t k) {
+        p[k] = pos[order[k]];
+        if (m) m[k] = mass[order[k]];
+    });
+    s.p = p, s.mass = m;
+    return s;
+}
+
 /// The nearest free air parcels within h of `pi`, by (distance, index), at most
 /// kMaxCandidates: squared distances in cd, indices in ca; returns how many.
 CLOUD_HD_INLINE int nearestFreeAir(const GridView& ag, const Vec3f* ax, const uint8_t* airUsed, const Vec3f& pi,
@@ -295,34 +321,49 @@ CLOUD_HD_INLINE int nearestFreeAir(const GridView& ag, const Vec3f* ax, const ui
 }
 
 /// Whether a cloud particle lies closer to qa than the minimum distance md (md2 = md^2, md
-/// at most the grid's cell): only the cells within md are read, up to the first such particle.
-CLOUD_HD_INLINE bool overlapsCloud(const GridView& cg, const ParticlesView& P, const Vec3f& qa, float md2) {
+/// at most the grid's cell): only the cells within md are read, up to the first such
+/// particle. Without one, `near` is the sum of their particles' mass-weighted Poly6 terms.
+CLOUD_HD_INLINE bool overlapsCloud(const SortedPoints& c, const Vec3f& qa, float md2, float h, float& near) {
     bool hit = false;
-    cg.forCellsWithin(qa, sqrtf(md2), [&](int, uint32_t b) {
-        for (uint32_t k = cg.cellStart[b]; !hit && k < cg.cellStart[b + 1]; ++k)
-            hit = !(length2(P.p[cg.order[k]] - qa) >= md2);
+    near = 0.f;
+    c.grid.forCellsWithin(qa, sqrtf(md2), [&](int, uint32_t b) {
+        for (uint32_t k = c.grid.cellStart[b]; !hit && k < c.grid.cellStart[b + 1]; ++k) {
+            const float d2 = length2(c.p[k] - qa);
+            hit = !(d2 >= md2);
+            near += c.mass[k] * poly6(d2, h);
+        }
     });
     return hit;
 }
+
+/// A sum of n >= 0 terms, in any order, lies within n 2^-24 of the exact sum (relative):
+/// one of a subset that passes the bound by this factor leaves every order's full sum past
+/// it (up to 8K terms in each).
+constexpr float kSubsetSlack = 1.001f;
 
 /// The density a new particle of mass `mass` at `qa` would sit in from itself and the cloud,
 /// into rq; false, and rq partial, as soon as the particle overlaps a cloud particle (closer
 /// than the minimum distance, Figure 5) or the sum passes `bound`. The terms are >= 0, so
 /// the sum only grows: a sum that passed `bound` ends above it, and a true has summed every
 /// term in the same order. Most trials overlap (a disordered cloud comes close to most
-/// lattice points), so the few cells within the minimum distance are read first: the answer
-/// and the sum do not change, the sum's loop still checks every distance.
-CLOUD_HD_INLINE bool cloudDensityWithin(const GridView& cg, const ParticlesView& P, const Vec3f& qa, float mass,
-                                        float h, float md2, float bound, float& rq) {
+/// lattice points), so the few cells within the minimum distance are read first, and most
+/// of the rest pass the bound on those cells' terms alone (kSubsetSlack): the answer and
+/// the sum do not change, the sum's loop still checks every distance.
+CLOUD_HD_INLINE bool cloudDensityWithin(const SortedPoints& c, const Vec3f& qa, float mass, float h, float md2,
+                                        float bound, float& rq) {
     rq = 0.f;
-    if (md2 * cg.invCell * cg.invCell <= 1.f && overlapsCloud(cg, P, qa, md2)) return false;
-    rq = mass * poly6(0.f, h);
+    const GridView& cg = c.grid;
+    const float self = mass * poly6(0.f, h);
+    if (md2 * cg.invCell * cg.invCell <= 1.f) {
+        float near = 0.f;
+        if (overlapsCloud(c, qa, md2, h, near) || self + near > bound * kSubsetSlack) return false;
+    }
+    rq = self;
     bool within = !(rq > bound);
     cg.forCellsWithin(qa, h, [&](int, uint32_t b) {
         for (uint32_t k = cg.cellStart[b]; within && k < cg.cellStart[b + 1]; ++k) {
-            const uint32_t j = cg.order[k];
-            const float d2 = length2(P.p[j] - qa);
-            rq += P.mass[j] * poly6(d2, h);
+            const float d2 = length2(c.p[k] - qa);
+            rq += c.mass[k] * poly6(d2, h);
             within = d2 >= md2 && !(rq > bound);
         }
     });
@@ -353,16 +394,15 @@ CLOUD_HD_INLINE Vec3f airSpot(const Vec3f& q, int k, float half) {
 /// round into memo[a] (a: the spot's slot): the sites of one cell try the same parcels, and a
 /// parcel is only tried by one cell of a colour at a time (same-colour cells are 3h apart),
 /// so the memo needs no atomics.
-CLOUD_HD_INLINE bool densityWithin(const GridView& cg, const ParticlesView& P, const NewCloud* out, uint32_t m,
-                                   const Vec3f& qa, float mass, float h, float md2, float bound, float* memo,
-                                   uint32_t a, float& rq) {
+CLOUD_HD_INLINE bool densityWithin(const SortedPoints& cloud, const NewCloud* out, uint32_t m, const Vec3f& qa,
+                                   float mass, float h, float md2, float bound, float* memo, uint32_t a, float& rq) {
     float cloudPart = memo[a];
     if (cloudPart == kAirNotWithin) return false;
     for (uint32_t r = 0; r < m; ++r)
         if (!(length2(out[r].p - qa) >= md2)) return false;
     if (cloudPart == kAirUnknown) {
         float sum = 0.f;
-        cloudPart = cloudDensityWithin(cg, P, qa, mass, h, md2, bound, sum) ? sum : kAirNotWithin;
+        cloudPart = cloudDensityWithin(cloud, qa, mass, h, md2, bound, sum) ? sum : kAirNotWithin;
         memo[a] = cloudPart;
         if (cloudPart == kAirNotWithin) return false;
     }
@@ -380,9 +420,9 @@ CLOUD_HD_INLINE bool densityWithin(const GridView& cg, const ParticlesView& P, c
 /// particle would sit in below (1 - eta) of the rest profile there; a spot other than the
 /// lattice point must lie inside the target. memo[k]: the cloud part at spot k (the parcel's
 /// row of the round's memo).
-CLOUD_HD_INLINE bool airRoom(const GridView& cg, const ParticlesView& P, const NewCloud* out, uint32_t m,
-                             const SdfFieldView& target, const RestRule& rule, const Vec3f& q, float mass, float h,
-                             float md2, float bound, float eta, float half, int k0, int k1, float* memo, Vec3f& at) {
+CLOUD_HD_INLINE bool airRoom(const SortedPoints& cloud, const NewCloud* out, uint32_t m, const SdfFieldView& target,
+                             const RestRule& rule, const Vec3f& q, float mass, float h, float md2, float bound,
+                             float eta, float half, int k0, int k1, float* memo, Vec3f& at) {
     for (int k = k0; k < k1; ++k) {
         if (memo[k] == kAirNotWithin) continue;
         const Vec3f qk = airSpot(q, k, half);
@@ -393,7 +433,7 @@ CLOUD_HD_INLINE bool airRoom(const GridView& cg, const ParticlesView& P, const N
             }
         }
         float rq = 0.f;
-        if (!densityWithin(cg, P, out, m, qk, mass, h, md2, bound, memo, uint32_t(k), rq)) continue;
+        if (!densityWithin(cloud, out, m, qk, mass, h, md2, bound, memo, uint32_t(k), rq)) continue;
         const float phi = target.phiAt(qk);  // sampled only for a trial within the bound
         if (rq > (1.f - eta) * rule.rest(phi)) continue;
         at = qk;
@@ -416,7 +456,8 @@ Made<NewCloud> condense(Ops& ops, const PhaseSettings& s, const PhaseState& st, 
     const Kind<NewCloud> kind =
         startKind<NewCloud>(ops, sites.key, sites.condense, nC, grow, budget, Scratch::CondenseKind);
     const GridView ag = ops.grid(GridSlot::Air, st.airX, A, h);
-    const GridView cg = ops.grid(GridSlot::Cloud, P.p, n, h);
+    const SortedPoints cloud =
+        sortedPoints(ops, GridSlot::Cloud, P.p, P.mass, n, h, Scratch::CloudSortedP, Scratch::CloudSortedMass);
     const Cells c = kind.cells;
     const Vec3f* ax = st.airX;
     const float* am = st.airMass;
@@ -444,7 +485,7 @@ Made<NewCloud> condense(Ops& ops, const PhaseSettings& s, const PhaseState& st, 
             if (k > 0 && !(target.phiAt(qk) < 0.f))
                 memo[e] = kAirNotWithin;
             else
-                memo[e] = cloudDensityWithin(cg, P, qk, am[a], h, md2, bound, sum) ? sum : kAirNotWithin;
+                memo[e] = cloudDensityWithin(cloud, qk, am[a], h, md2, bound, sum) ? sum : kAirNotWithin;
         });
     } else {
         ops.ex.parallelFor("phase-clear", A * std::size_t(per), [=] CLOUD_HD(std::size_t a) { memo[a] = kAirUnknown; });
@@ -468,7 +509,7 @@ Made<NewCloud> condense(Ops& ops, const PhaseSettings& s, const PhaseState& st, 
                     if (added >= want || m >= q || here >= kMaxPerSite) break;
                     const uint32_t a = ca[t];
                     Vec3f qa;
-                    if (!airRoom(cg, P, out, m, target, rule, ax[a], am[a], h, md2, bound, eta, half, pass == 0 ? 0 : 1,
+                    if (!airRoom(cloud, out, m, target, rule, ax[a], am[a], h, md2, bound, eta, half, pass == 0 ? 0 : 1,
                                  pass == 0 ? 1 : kAirSpots, memo + std::size_t(a) * per, qa))
                         continue;
                     airUsed[a] = 1;
