@@ -25,6 +25,16 @@ namespace {
 ShapeSpec box(Vec3f lo, Vec3f hi) { return ShapeSpec::box(lo, hi); }
 ShapeSpec sphere(Vec3f c, float r) { return ShapeSpec::sphere(c, r); }
 
+/// Offsets in [-amp/2, amp/2) from a linear congruential sequence seeded with r (m).
+struct Jitter {
+    uint32_t r;
+    float amp;
+    float operator()() {
+        r = r * 1664525u + 1013904223u;
+        return amp * (float(r >> 8) / float(1u << 24) - 0.5f);
+    }
+};
+
 Scene growthScene(int frames) {
     Scene sc;
     sc.sources = {box(Vec3f(-0.3f, 0, -0.3f), Vec3f(0.3f, 0.5f, 0.3f))};
@@ -221,11 +231,7 @@ TEST_CASE("A condensation round computing every air spot's density first gives t
                                                     [](const Vec3f& q) { return length(q) - 0.35f; });
     ParticleStore P0;
     AirParcels air0;
-    uint32_t r = 7;
-    auto jitter = [&] {
-        r = r * 1664525u + 1013904223u;
-        return 0.2f * d * (float(r >> 8) / float(1u << 24) - 0.5f);
-    };
+    Jitter jitter{7, 0.2f * d};
     for (int k = -7; k <= 7; ++k)
         for (int j = -7; j <= 7; ++j)
             for (int i = -7; i <= 7; ++i) {
@@ -280,11 +286,7 @@ TEST_CASE("A trial's cloud density: the answer and the sum of a plain pass over 
     const float d = s.spacing, h = s.h, md = 0.6f * d, md2 = md * md;
     std::vector<Vec3f> x;
     std::vector<float> mass;
-    uint32_t r = 5;
-    auto jitter = [&] {
-        r = r * 1664525u + 1013904223u;
-        return 0.4f * d * (float(r >> 8) / float(1u << 24) - 0.5f);
-    };
+    Jitter jitter{5, 0.4f * d};
     for (int k = -6; k <= 6; ++k)
         for (int j = -6; j <= 6; ++j)
             for (int i = -6; i <= 6; ++i)

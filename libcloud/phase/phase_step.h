@@ -275,27 +275,25 @@ Made<Rec> finishKind(Ops& ops, const Kind<Rec>& k, Scratch slot) {
     return made;
 }
 
-/// Positions in a grid's order: p[k] of particle grid.order[k], so that a cell's particles
-/// lie side by side (with mass[k] where the round sums densities).
+/// The round's cloud in its grid's order: p[k], mass[k] of particle grid.order[k], so that a
+/// cell's particles lie side by side.
 struct SortedPoints {
     GridView grid;
     const Vec3f* p = nullptr;
     const float* mass = nullptr;
 };
 
-/// The grid of `pos` (slot `g`, cells of `cell`) and its positions (and masses, `mass` not
-/// null) in its order, into scratch slots sp and sm.
+/// The cloud's grid (cells of h) and its positions and masses in the grid's order.
 template <class Ops>
-SortedPoints sortedPoints(Ops& ops, GridSlot g, const Vec3f* pos, const float* mass, std::size_t n, float cell,
-                          Scratch sp, Scratch sm) {
+SortedPoints sortedCloud(Ops& ops, const ParticlesView& P, float h) {
     SortedPoints s;
-    s.grid = ops.grid(g, pos, n, cell);
-    Vec3f* p = ops.template scratch<Vec3f>(sp, n);
-    float* m = mass ? ops.template scratch<float>(sm, n) : nullptr;
+    s.grid = ops.grid(GridSlot::Cloud, P.p, P.n, h);
+    Vec3f* p = ops.template scratch<Vec3f>(Scratch::CloudSortedP, P.n);
+    float* m = ops.template scratch<float>(Scratch::CloudSortedMass, P.n);
     const uint32_t* order = s.grid.order;
-    ops.ex.parallelFor("phase-grid-order", n, [=] CLOUD_HD(std::size_t k) {
-        p[k] = pos[order[k]];
-        if (m) m[k] = mass[order[k]];
+    ops.ex.parallelFor("phase-cloud-order", P.n, [=] CLOUD_HD(std::size_t k) {
+        p[k] = P.p[order[k]];
+        m[k] = P.mass[order[k]];
     });
     s.p = p, s.mass = m;
     return s;
@@ -426,11 +424,9 @@ CLOUD_HD_INLINE bool airRoom(const SortedPoints& cloud, const NewCloud* out, uin
     for (int k = k0; k < k1; ++k) {
         if (memo[k] == kAirNotWithin) continue;
         const Vec3f qk = airSpot(q, k, half);
-        if (k > 0 && memo[k] == kAirUnknown) {
-            if (!(target.phiAt(qk) < 0.f)) {  // outside: ruled out for the round, sampled once
-                memo[k] = kAirNotWithin;
-                continue;
-            }
+        if (k > 0 && memo[k] == kAirUnknown && !(target.phiAt(qk) < 0.f)) {
+            memo[k] = kAirNotWithin;  // outside: ruled out for the round, sampled once
+            continue;
         }
         float rq = 0.f;
         if (!densityWithin(cloud, out, m, qk, mass, h, md2, bound, memo, uint32_t(k), rq)) continue;
@@ -456,8 +452,7 @@ Made<NewCloud> condense(Ops& ops, const PhaseSettings& s, const PhaseState& st, 
     const Kind<NewCloud> kind =
         startKind<NewCloud>(ops, sites.key, sites.condense, nC, grow, budget, Scratch::CondenseKind);
     const GridView ag = ops.grid(GridSlot::Air, st.airX, A, h);
-    const SortedPoints cloud =
-        sortedPoints(ops, GridSlot::Cloud, P.p, P.mass, n, h, Scratch::CloudSortedP, Scratch::CloudSortedMass);
+    const SortedPoints cloud = sortedCloud(ops, P, h);
     const Cells c = kind.cells;
     const Vec3f* ax = st.airX;
     const float* am = st.airMass;
